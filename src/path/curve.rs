@@ -1,0 +1,440 @@
+//! Curves given in another parameter, re-parameterised by numerically computed arc length.
+//!
+//! A regular curve $c(u)$, $u \in [u_0, u_1]$, has arc length
+//! $s(u) = \int_{u_0}^{u} \|c'(w)\|\,dw$, computed once by adaptive Gauss-Legendre
+//! quadrature into a table of panels; $u(s)$ is then found by Newton's method inside a panel
+//! ($du/ds = 1/\|c'\|$). Curvature is $\kappa = (c' \times c'')/\|c'\|^3$.
+
+use std::sync::Arc as Shared;
+
+use nalgebra::Vector2;
+
+use super::{Frame, Path};
+use crate::error::{finite, Error, Result};
+
+/// Position and first two derivatives of a curve at one parameter value.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CurvePoint {
+    pub p: Vector2<f64>,
+    pub d1: Vector2<f64>,
+    pub d2: Vector2<f64>,
+}
+
+/// A curve in its own parameter; implemented by the spline and the closure-based curves.
+pub(crate) trait Curve: Send + Sync + std::fmt::Debug {
+    /// The parameter interval.
+    fn domain(&self) -> (f64, f64);
+    /// Position and derivatives at `u` (inside the domain).
+    fn eval(&self, u: f64) -> CurvePoint;
+    /// Parameter values where the curve is less smooth (spline knots); panels start there.
+    fn breaks(&self) -> Vec<f64>;
+}
+
+// Gauss-Legendre nodes and weights on [-1, 1], 10 points.
+const GL_X: [f64; 5] = [
+    0.148_874_338_981_631_2,
+    0.433_395_394_129_247_2,
+    0.679_409_568_299_024_4,
+    0.865_063_366_688_984_5,
+    0.973_906_528_517_171_7,
+];
+const GL_W: [f64; 5] = [
+    0.295_524_224_714_752_9,
+    0.269_266_719_309_996_4,
+    0.219_086_362_515_982,
+    0.149_451_349_150_580_6,
+    0.066_671_344_308_688_1,
+];
+
+fn gauss<F: Fn(f64) -> f64>(f: &F, a: f64, b: f64) -> f64 {
+    let m = 0.5 * (a + b);
+    let h = 0.5 * (b - a);
+    let mut sum = 0.0;
+    for (x, w) in GL_X.iter().zip(GL_W) {
+        sum += w * (f(m - h * x) + f(m + h * x));
+    }
+    sum * h
+}
+
+/// A [`Curve`] with its arc-length table.
+#[derive(Debug, Clone)]
+pub(crate) struct ArcLength<C> {
+    curve: C,
+    /// Panel boundaries in the curve parameter.
+    u: Vec<f64>,
+    /// Arc length at each panel boundary.
+    s: Vec<f64>,
+}
+
+impl<C: Curve> ArcLength<C> {
+    /// Tabulates the arc length of `curve`. `field` names the input in errors.
+    pub(crate) fn new(curve: C, field: &'static str) -> Result<Self> {
+        let speed = |u: f64| curve.eval(u).d1.norm();
+        let mut u = vec![];
+        let mut s = vec![0.0];
+        let mut budget = MAX_PANELS;
+        let breaks = curve.breaks();
+        for w in breaks.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            // Start each break interval with a few panels so the error estimate sees its shape.
+            let pieces = 8;
+            for k in 0..pieces {
+                let pa = a + (b - a) * k as f64 / pieces as f64;
+                let pb = a + (b - a) * (k + 1) as f64 / pieces as f64;
+                subdivide(
+                    &speed,
+                    pa,
+                    pb,
+                    gauss(&speed, pa, pb),
+                    &mut budget,
+                    &mut u,
+                    &mut s,
+                );
+            }
+        }
+        u.push(breaks[breaks.len() - 1]);
+        let total = s[s.len() - 1];
+        if !total.is_finite() {
+            return Err(Error::FunctionNotFinite {
+                field,
+                at: f64::NAN,
+                value: total,
+            });
+        }
+        if !(total > 0.0) {
+            return Err(Error::ZeroLength { field });
+        }
+        Ok(ArcLength { curve, u, s })
+    }
+
+    pub(crate) fn curve(&self) -> &C {
+        &self.curve
+    }
+
+    /// Arc length at parameter `u`.
+    pub(crate) fn s_of_u(&self, u: f64) -> f64 {
+        let k = panel(&self.u, u);
+        let speed = |w: f64| self.curve.eval(w).d1.norm();
+        self.s[k] + gauss(&speed, self.u[k], u)
+    }
+
+    /// Parameter at arc length `s` (clamped to the length).
+    pub(crate) fn u_of_s(&self, s: f64) -> f64 {
+        let len = self.s[self.s.len() - 1];
+        let s = s.clamp(0.0, len);
+        let k = panel(&self.s, s);
+        let (ua, ub) = (self.u[k], self.u[k + 1]);
+        let (sa, sb) = (self.s[k], self.s[k + 1]);
+        let speed = |w: f64| self.curve.eval(w).d1.norm();
+        let mut u = if sb > sa {
+            ua + (ub - ua) * (s - sa) / (sb - sa)
+        } else {
+            ua
+        };
+        for _ in 0..8 {
+            let err = sa + gauss(&speed, ua, u) - s;
+            let v = speed(u);
+            if v <= 0.0 {
+                break;
+            }
+            let next = (u - err / v).clamp(ua, ub);
+            let done = (next - u).abs() <= 1e-15 * (1.0 + u.abs());
+            u = next;
+            if done {
+                break;
+            }
+        }
+        u
+    }
+
+    fn frame_at_u(&self, u: f64) -> Frame {
+        let c = self.curve.eval(u);
+        let v = c.d1.norm();
+        Frame {
+            point: c.p,
+            tangent_angle: c.d1.y.atan2(c.d1.x),
+            curvature: if v > 0.0 {
+                (c.d1.x * c.d2.y - c.d1.y * c.d2.x) / (v * v * v)
+            } else {
+                0.0
+            },
+        }
+    }
+}
+
+/// Index k of the panel [x_k, x_{k+1}] holding `v`.
+fn panel(x: &[f64], v: f64) -> usize {
+    let k = x.partition_point(|&b| b <= v);
+    k.saturating_sub(1).min(x.len() - 2)
+}
+
+/// Most panels an arc-length table may use; a curve that needs more (a closure with a
+/// singularity, say) keeps the estimate it has, which stays finite or is rejected.
+const MAX_PANELS: usize = 1 << 15;
+
+/// Adaptive bisection until the two-half estimate agrees with the whole to 1e-14 relative.
+fn subdivide<F: Fn(f64) -> f64>(
+    f: &F,
+    a: f64,
+    b: f64,
+    whole: f64,
+    budget: &mut usize,
+    u: &mut Vec<f64>,
+    s: &mut Vec<f64>,
+) {
+    let m = 0.5 * (a + b);
+    let left = gauss(f, a, m);
+    let right = gauss(f, m, b);
+    let base = s[s.len() - 1];
+    let converged = (left + right - whole).abs() <= 1e-14 * (base + whole).abs().max(1e-300);
+    if converged || *budget == 0 || !(m > a && m < b) {
+        u.push(a);
+        s.push(base + left + right);
+        return;
+    }
+    *budget -= 1;
+    subdivide(f, a, m, left, budget, u, s);
+    subdivide(f, m, b, right, budget, u, s);
+}
+
+impl<C: Curve> Path for ArcLength<C> {
+    fn length(&self) -> f64 {
+        self.s[self.s.len() - 1]
+    }
+
+    fn frame(&self, s: f64) -> Frame {
+        self.frame_at_u(self.u_of_s(s))
+    }
+}
+
+/// A scalar function of one variable, shared so that paths stay cheap to clone.
+pub type ScalarFn = Shared<dyn Fn(f64) -> f64 + Send + Sync>;
+
+/// Derivatives of a closure by five-point finite differences, one-sided near the ends of
+/// the domain so that the closure is never evaluated outside it.
+fn derivatives(f: &ScalarFn, u: f64, lo: f64, hi: f64) -> (f64, f64, f64) {
+    // Near-optimal for unit-scale functions: truncation h^4 and rounding eps/h balance.
+    let h = (1e-3 * u.abs().max(1.0)).min((hi - lo) / 8.0);
+    let f0 = f(u);
+    if u - 2.0 * h >= lo && u + 2.0 * h <= hi {
+        let (fm2, fm1, fp1, fp2) = (f(u - 2.0 * h), f(u - h), f(u + h), f(u + 2.0 * h));
+        let d1 = (fm2 - 8.0 * fm1 + 8.0 * fp1 - fp2) / (12.0 * h);
+        let d2 = (-fm2 + 16.0 * fm1 - 30.0 * f0 + 16.0 * fp1 - fp2) / (12.0 * h * h);
+        (f0, d1, d2)
+    } else {
+        // Forward (or backward) stencils of the same order, pointing into the domain.
+        let sgn = if u - 2.0 * h < lo { 1.0 } else { -1.0 };
+        let g = |k: f64| f(u + sgn * k * h);
+        let (g1, g2, g3, g4, g5) = (g(1.0), g(2.0), g(3.0), g(4.0), g(5.0));
+        let d1 = sgn * (-25.0 * f0 + 48.0 * g1 - 36.0 * g2 + 16.0 * g3 - 3.0 * g4) / (12.0 * h);
+        let d2 = (45.0 * f0 - 154.0 * g1 + 214.0 * g2 - 156.0 * g3 + 61.0 * g4 - 10.0 * g5)
+            / (12.0 * h * h);
+        (f0, d1, d2)
+    }
+}
+
+/// Checks a closure on a grid over its domain.
+fn check_fn(field: &'static str, f: &ScalarFn, lo: f64, hi: f64) -> Result<()> {
+    let n = 256;
+    for k in 0..=n {
+        let u = lo + (hi - lo) * k as f64 / n as f64;
+        let v = f(u);
+        if !v.is_finite() {
+            return Err(Error::FunctionNotFinite {
+                field,
+                at: u,
+                value: v,
+            });
+        }
+    }
+    Ok(())
+}
+
+fn check_interval(field_lo: &'static str, field_hi: &'static str, lo: f64, hi: f64) -> Result<()> {
+    finite(field_lo, lo)?;
+    finite(field_hi, hi)?;
+    if hi <= lo {
+        return Err(Error::NotIncreasing {
+            field: field_hi,
+            index: 1,
+            previous: lo,
+            value: hi,
+        });
+    }
+    Ok(())
+}
+
+#[derive(Clone)]
+struct XyCurve {
+    x: ScalarFn,
+    y: ScalarFn,
+    lo: f64,
+    hi: f64,
+}
+
+impl std::fmt::Debug for XyCurve {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("XyCurve")
+            .field("lo", &self.lo)
+            .field("hi", &self.hi)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Curve for XyCurve {
+    fn domain(&self) -> (f64, f64) {
+        (self.lo, self.hi)
+    }
+    fn eval(&self, u: f64) -> CurvePoint {
+        let (x, dx, ddx) = derivatives(&self.x, u, self.lo, self.hi);
+        let (y, dy, ddy) = derivatives(&self.y, u, self.lo, self.hi);
+        CurvePoint {
+            p: Vector2::new(x, y),
+            d1: Vector2::new(dx, dy),
+            d2: Vector2::new(ddx, ddy),
+        }
+    }
+    fn breaks(&self) -> Vec<f64> {
+        let n = 32;
+        (0..=n)
+            .map(|k| self.lo + (self.hi - self.lo) * k as f64 / n as f64)
+            .collect()
+    }
+}
+
+/// A parametric curve $(x(t), y(t))$, $t \in [t_0, t_1]$, from closures, re-parameterised by
+/// arc length. Derivatives are taken by fifth-order finite differences, which stay inside
+/// the domain.
+///
+/// # Examples
+/// ```
+/// use diffdrive_refine::{Parametric, Path};
+/// // A half circle of radius 2, traversed at non-uniform speed.
+/// let c = Parametric::new(|t: f64| 2.0 * (t * t).cos(), |t: f64| 2.0 * (t * t).sin(),
+///                         0.0, std::f64::consts::PI.sqrt())?;
+/// assert!((c.length() / (2.0 * std::f64::consts::PI) - 1.0).abs() < 1e-9);
+/// # Ok::<(), diffdrive_refine::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Parametric {
+    inner: ArcLength<XyCurve>,
+}
+
+impl Parametric {
+    /// The curve $t \mapsto (x(t), y(t))$ on $[t_0, t_1]$.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`] / [`Error::NotIncreasing`] for a bad interval,
+    /// [`Error::FunctionNotFinite`] when a closure returns NaN or an infinity on the interval,
+    /// [`Error::ZeroLength`] for a curve that does not move.
+    pub fn new<X, Y>(x: X, y: Y, t0: f64, t1: f64) -> Result<Self>
+    where
+        X: Fn(f64) -> f64 + Send + Sync + 'static,
+        Y: Fn(f64) -> f64 + Send + Sync + 'static,
+    {
+        Self::from_shared(Shared::new(x), Shared::new(y), t0, t1)
+    }
+
+    pub(crate) fn from_shared(x: ScalarFn, y: ScalarFn, t0: f64, t1: f64) -> Result<Self> {
+        check_interval("parametric.t0", "parametric.t1", t0, t1)?;
+        check_fn("parametric.x", &x, t0, t1)?;
+        check_fn("parametric.y", &y, t0, t1)?;
+        let curve = XyCurve {
+            x,
+            y,
+            lo: t0,
+            hi: t1,
+        };
+        Ok(Parametric {
+            inner: ArcLength::new(curve, "parametric")?,
+        })
+    }
+
+    /// The parameter interval $[t_0, t_1]$.
+    pub fn domain(&self) -> (f64, f64) {
+        self.inner.curve().domain()
+    }
+
+    /// Arc length reached at parameter `t` (clamped to the domain).
+    pub fn arc_length_at(&self, t: f64) -> f64 {
+        let (lo, hi) = self.domain();
+        self.inner.s_of_u(t.clamp(lo, hi))
+    }
+
+    /// Parameter at arc length `s` (clamped to the length).
+    pub fn parameter_at(&self, s: f64) -> f64 {
+        self.inner.u_of_s(s)
+    }
+
+    /// $\|(x'(t), y'(t))\|$, the speed of the curve in its own parameter.
+    pub fn parameter_speed(&self, t: f64) -> f64 {
+        let (lo, hi) = self.domain();
+        self.inner.curve().eval(t.clamp(lo, hi)).d1.norm()
+    }
+}
+
+impl Path for Parametric {
+    fn length(&self) -> f64 {
+        self.inner.length()
+    }
+    fn frame(&self, s: f64) -> Frame {
+        self.inner.frame(s)
+    }
+}
+
+/// The graph $y = h(x)$ over $[x_0, x_1]$: the setting of eq. (16), travelled towards
+/// increasing $x$.
+///
+/// # Examples
+/// ```
+/// use diffdrive_refine::{GraphPath, Path};
+/// let g = GraphPath::new(|x: f64| 0.5 * x, 0.0, 2.0)?;
+/// assert!((g.length() - 5f64.sqrt()).abs() < 1e-12);
+/// assert!(g.g_sigma(1.0, 1.0) > 0.0); // above the graph is on the left
+/// # Ok::<(), diffdrive_refine::Error>(())
+/// ```
+#[derive(Clone)]
+pub struct GraphPath {
+    inner: Parametric,
+    h: ScalarFn,
+}
+
+impl std::fmt::Debug for GraphPath {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GraphPath")
+            .field("domain", &self.inner.domain())
+            .finish_non_exhaustive()
+    }
+}
+
+impl GraphPath {
+    /// The graph of `h` over $[x_0, x_1]$.
+    ///
+    /// # Errors
+    /// As [`Parametric::new`].
+    pub fn new<H>(h: H, x0: f64, x1: f64) -> Result<Self>
+    where
+        H: Fn(f64) -> f64 + Send + Sync + 'static,
+    {
+        check_interval("graph.x0", "graph.x1", x0, x1)?;
+        let h: ScalarFn = Shared::new(h);
+        check_fn("graph.h", &h, x0, x1)?;
+        let inner = Parametric::from_shared(Shared::new(|x| x), h.clone(), x0, x1)?;
+        Ok(GraphPath { inner, h })
+    }
+
+    /// $G_\Sigma(x, y) = y - h(x)$ of eq. (16); positive on the left of the direction of
+    /// travel (above the graph).
+    pub fn g_sigma(&self, x: f64, y: f64) -> f64 {
+        y - (self.h)(x)
+    }
+}
+
+impl Path for GraphPath {
+    fn length(&self) -> f64 {
+        self.inner.length()
+    }
+    fn frame(&self, s: f64) -> Frame {
+        self.inner.frame(s)
+    }
+}

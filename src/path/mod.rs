@@ -1,0 +1,267 @@
+//! Planar paths parameterised by arc length, and the closest-point projection that the
+//! Theorem III controller needs.
+//!
+//! A path is a curve $c(s)$, $s \in [0, \ell]$, with unit tangent
+//! $t(s) = (\cos\theta_t, \sin\theta_t)$, left normal $n(s) = (-\sin\theta_t, \cos\theta_t)$ and
+//! signed curvature $\kappa(s) = \theta_t'(s)$ (positive when the path turns left).
+//!
+//! The projection of a point $p$ returns the arc length $s^*$ of the closest point, the signed
+//! lateral offset $G = (p - c(s^*))\cdot n(s^*)$ (positive on the left of the direction of
+//! travel), and the tangent angle $\theta_t(s^*)$. It generalises $G_\Sigma$ of eq. (16), which
+//! exists only for graphs $y = h(x)$: for those, $G_\Sigma = y - h(x)$ has the same sign
+//! as $G$. Arguments $s$ outside $[0, \ell]$ are clamped to the nearest end, as documented on
+//! each method; everything else about a path is fixed at construction, where bad input is an
+//! [`Error`](crate::Error).
+//!
+//! Kinds: [`Line`], [`CircularArc`], [`GraphPath`] ($y = h(x)$), [`Parametric`] (closures
+//! $x(t), y(t)$ with numerically computed arc length), [`Spline`] (interpolating cubic
+//! through points) and [`Composite`] (a chain of paths).
+
+mod arc;
+mod composite;
+mod curve;
+mod line;
+mod spline;
+
+pub use arc::CircularArc;
+pub use composite::{Composite, Kink};
+pub use curve::{GraphPath, Parametric};
+pub use line::Line;
+pub use spline::Spline;
+
+use nalgebra::Vector2;
+
+/// Position, tangent angle and curvature of a path at one arc length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    /// The point $c(s)$.
+    pub point: Vector2<f64>,
+    /// The tangent angle $\theta_t(s)$ in $(-\pi, \pi]$.
+    pub tangent_angle: f64,
+    /// The signed curvature $\kappa(s)$ (1/m, positive to the left).
+    pub curvature: f64,
+}
+
+impl Frame {
+    /// The unit tangent $(\cos\theta_t, \sin\theta_t)$.
+    pub fn tangent(&self) -> Vector2<f64> {
+        let (s, c) = self.tangent_angle.sin_cos();
+        Vector2::new(c, s)
+    }
+
+    /// The left unit normal $(-\sin\theta_t, \cos\theta_t)$.
+    pub fn normal(&self) -> Vector2<f64> {
+        let (s, c) = self.tangent_angle.sin_cos();
+        Vector2::new(-s, c)
+    }
+}
+
+/// The closest point of a path to a given point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Projection {
+    /// Arc length of the closest point.
+    pub s: f64,
+    /// Signed lateral offset $G = (p - c(s))\cdot n(s)$, positive on the left.
+    pub offset: f64,
+    /// Tangent angle at the closest point.
+    pub tangent_angle: f64,
+    /// Curvature at the closest point.
+    pub curvature: f64,
+    /// The closest point itself.
+    pub point: Vector2<f64>,
+}
+
+/// A planar curve parameterised by arc length.
+///
+/// Implementors provide [`length`](Path::length) and [`frame`](Path::frame); the other
+/// methods have default implementations in terms of those two, which the closed-form kinds
+/// override.
+pub trait Path: Send + Sync + std::fmt::Debug {
+    /// The length $\ell$ (m), always positive.
+    fn length(&self) -> f64;
+
+    /// Position, tangent angle and curvature at arc length `s` (clamped to $[0, \ell]$).
+    fn frame(&self, s: f64) -> Frame;
+
+    /// The point $c(s)$ (`s` clamped to $[0, \ell]$).
+    fn point(&self, s: f64) -> Vector2<f64> {
+        self.frame(s).point
+    }
+
+    /// The unit tangent $t(s)$ (`s` clamped to $[0, \ell]$).
+    fn tangent(&self, s: f64) -> Vector2<f64> {
+        self.frame(s).tangent()
+    }
+
+    /// The tangent angle $\theta_t(s)$ (`s` clamped to $[0, \ell]$).
+    fn tangent_angle(&self, s: f64) -> f64 {
+        self.frame(s).tangent_angle
+    }
+
+    /// The signed curvature $\kappa(s)$ (`s` clamped to $[0, \ell]$).
+    fn curvature(&self, s: f64) -> f64 {
+        self.frame(s).curvature
+    }
+
+    /// The closest point of the path to `p`.
+    ///
+    /// With `hint` (typically the previous projection, in a control loop) the search stays
+    /// near it, which is faster and keeps the projection on the same branch where a path
+    /// passes near itself (a figure-eight). Without it the whole path is searched.
+    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
+        project_sampled(self, p, hint)
+    }
+}
+
+impl<P: Path + ?Sized> Path for Box<P> {
+    fn length(&self) -> f64 {
+        (**self).length()
+    }
+    fn frame(&self, s: f64) -> Frame {
+        (**self).frame(s)
+    }
+    fn point(&self, s: f64) -> Vector2<f64> {
+        (**self).point(s)
+    }
+    fn tangent_angle(&self, s: f64) -> f64 {
+        (**self).tangent_angle(s)
+    }
+    fn curvature(&self, s: f64) -> f64 {
+        (**self).curvature(s)
+    }
+    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
+        (**self).project(p, hint)
+    }
+}
+
+impl<P: Path + ?Sized> Path for std::sync::Arc<P> {
+    fn length(&self) -> f64 {
+        (**self).length()
+    }
+    fn frame(&self, s: f64) -> Frame {
+        (**self).frame(s)
+    }
+    fn point(&self, s: f64) -> Vector2<f64> {
+        (**self).point(s)
+    }
+    fn tangent_angle(&self, s: f64) -> f64 {
+        (**self).tangent_angle(s)
+    }
+    fn curvature(&self, s: f64) -> f64 {
+        (**self).curvature(s)
+    }
+    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
+        (**self).project(p, hint)
+    }
+}
+
+/// The projection record at arc length `s`.
+pub(crate) fn projection_at<P: Path + ?Sized>(path: &P, p: Vector2<f64>, s: f64) -> Projection {
+    let f = path.frame(s);
+    Projection {
+        s,
+        offset: (p - f.point).dot(&f.normal()),
+        tangent_angle: f.tangent_angle,
+        curvature: f.curvature,
+        point: f.point,
+    }
+}
+
+/// Samples in a search window; enough to separate the local minima of the distance on the
+/// paths this library builds (curvature radius well above the sample spacing).
+const SAMPLES_GLOBAL: usize = 512;
+const SAMPLES_LOCAL: usize = 12;
+
+/// Closest point by sampling the distance on a window, then a safeguarded Newton step on
+/// $f(s) = (p - c(s))\cdot t(s)$, whose roots with $f' < 0$ are the local minima.
+pub(crate) fn project_sampled<P: Path + ?Sized>(
+    path: &P,
+    p: Vector2<f64>,
+    hint: Option<f64>,
+) -> Projection {
+    let len = path.length();
+    let (lo, hi, n) = match hint {
+        Some(h) if h.is_finite() => {
+            let h = h.clamp(0.0, len);
+            let d = (p - path.point(h)).norm();
+            // Points within distance d of p are within 2d of c(h); the floor keeps the window
+            // open when the robot sits on the path.
+            let w = 2.0 * d + 0.01 * len.min(10.0);
+            ((h - w).max(0.0), (h + w).min(len), SAMPLES_LOCAL)
+        }
+        _ => (0.0, len, SAMPLES_GLOBAL),
+    };
+    let step = (hi - lo) / n as f64;
+    let mut best_s = lo;
+    let mut best_d2 = f64::INFINITY;
+    for k in 0..=n {
+        let s = lo + step * k as f64;
+        let d2 = (p - path.point(s)).norm_squared();
+        if d2 < best_d2 {
+            best_d2 = d2;
+            best_s = s;
+        }
+    }
+    let a = (best_s - step).max(lo);
+    let b = (best_s + step).min(hi);
+    let s = refine(path, p, a, b, best_s);
+    projection_at(path, p, s)
+}
+
+/// The arc length in `[a, b]` closest to `p`, starting from `s0`.
+fn refine<P: Path + ?Sized>(path: &P, p: Vector2<f64>, a: f64, b: f64, s0: f64) -> f64 {
+    let f = |s: f64| {
+        let fr = path.frame(s);
+        let e = p - fr.point;
+        let t = fr.tangent();
+        let n = fr.normal();
+        (e.dot(&t), -1.0 + fr.curvature * e.dot(&n))
+    };
+    let (fa, _) = f(a);
+    let (fb, _) = f(b);
+    // f > 0 means the closest point lies ahead. Without a sign change from + to - the
+    // minimum over [a, b] is at an end.
+    if !(fa > 0.0 && fb < 0.0) {
+        let da = (p - path.point(a)).norm_squared();
+        let db = (p - path.point(b)).norm_squared();
+        let ds0 = (p - path.point(s0)).norm_squared();
+        return if ds0 <= da && ds0 <= db {
+            s0
+        } else if da <= db {
+            a
+        } else {
+            b
+        };
+    }
+    let (mut lo, mut hi) = (a, b);
+    let mut s = s0.clamp(a, b);
+    for _ in 0..60 {
+        let (fs, dfs) = f(s);
+        if fs.abs() < 1e-15 || (hi - lo) < 1e-14 * (1.0 + s.abs()) {
+            break;
+        }
+        if fs > 0.0 {
+            lo = s;
+        } else {
+            hi = s;
+        }
+        let newton = s - fs / dfs;
+        s = if dfs < 0.0 && newton > lo && newton < hi {
+            newton
+        } else {
+            0.5 * (lo + hi)
+        };
+    }
+    s
+}
+
+/// Wraps an angle into $(-\pi, \pi]$.
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    let w = a.rem_euclid(2.0 * PI);
+    if w > PI {
+        w - 2.0 * PI
+    } else {
+        w
+    }
+}

@@ -1,0 +1,189 @@
+//! The interpolating cubic spline through points.
+//!
+//! Natural cubic splines $x(u)$, $y(u)$ in the cumulative chord length $u$ (zero second
+//! derivative at both ends), then re-parameterised by arc length. Through collinear points
+//! the spline is exactly the straight line.
+
+use nalgebra::Vector2;
+
+use super::curve::{ArcLength, Curve, CurvePoint};
+use super::{Frame, Path};
+use crate::error::{finite, Error, Result};
+
+#[derive(Debug, Clone)]
+struct Cubic {
+    /// Knots in the chord-length parameter.
+    u: Vec<f64>,
+    /// Knot values and second derivatives for x and y.
+    x: Vec<f64>,
+    y: Vec<f64>,
+    mx: Vec<f64>,
+    my: Vec<f64>,
+}
+
+/// Second derivatives of the natural cubic spline through (u_i, f_i), by the Thomas algorithm.
+fn natural_moments(u: &[f64], f: &[f64]) -> Vec<f64> {
+    let n = u.len();
+    let mut m = vec![0.0; n];
+    if n < 3 {
+        return m;
+    }
+    // Interior equations: h_{i-1} m_{i-1} + 2 (h_{i-1} + h_i) m_i + h_i m_{i+1} = rhs_i.
+    let mut diag = vec![0.0; n];
+    let mut rhs = vec![0.0; n];
+    for i in 1..n - 1 {
+        let h0 = u[i] - u[i - 1];
+        let h1 = u[i + 1] - u[i];
+        diag[i] = 2.0 * (h0 + h1);
+        rhs[i] = 6.0 * ((f[i + 1] - f[i]) / h1 - (f[i] - f[i - 1]) / h0);
+    }
+    for i in 2..n - 1 {
+        let h0 = u[i] - u[i - 1];
+        let w = h0 / diag[i - 1];
+        diag[i] -= w * h0;
+        rhs[i] -= w * rhs[i - 1];
+    }
+    for i in (1..n - 1).rev() {
+        let h1 = u[i + 1] - u[i];
+        m[i] = (rhs[i] - h1 * m[i + 1]) / diag[i];
+    }
+    m
+}
+
+impl Cubic {
+    fn piece(&self, v: f64) -> usize {
+        let k = self.u.partition_point(|&b| b <= v);
+        k.saturating_sub(1).min(self.u.len() - 2)
+    }
+}
+
+fn eval_1d(u0: f64, u1: f64, f0: f64, f1: f64, m0: f64, m1: f64, v: f64) -> (f64, f64, f64) {
+    let h = u1 - u0;
+    let a = (u1 - v) / h;
+    let b = (v - u0) / h;
+    let val = a * f0 + b * f1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
+    let d1 = (f1 - f0) / h + ((1.0 - 3.0 * a * a) * m0 + (3.0 * b * b - 1.0) * m1) * h / 6.0;
+    let d2 = a * m0 + b * m1;
+    (val, d1, d2)
+}
+
+impl Curve for Cubic {
+    fn domain(&self) -> (f64, f64) {
+        (self.u[0], self.u[self.u.len() - 1])
+    }
+
+    fn eval(&self, v: f64) -> CurvePoint {
+        let k = self.piece(v);
+        let (u0, u1) = (self.u[k], self.u[k + 1]);
+        let (x, dx, ddx) = eval_1d(
+            u0,
+            u1,
+            self.x[k],
+            self.x[k + 1],
+            self.mx[k],
+            self.mx[k + 1],
+            v,
+        );
+        let (y, dy, ddy) = eval_1d(
+            u0,
+            u1,
+            self.y[k],
+            self.y[k + 1],
+            self.my[k],
+            self.my[k + 1],
+            v,
+        );
+        CurvePoint {
+            p: Vector2::new(x, y),
+            d1: Vector2::new(dx, dy),
+            d2: Vector2::new(ddx, ddy),
+        }
+    }
+
+    fn breaks(&self) -> Vec<f64> {
+        self.u.clone()
+    }
+}
+
+/// The natural cubic spline through `points`, parameterised by arc length.
+///
+/// # Examples
+/// ```
+/// use diffdrive_refine::{Path, Spline};
+/// let s = Spline::new(&[[0.0, 0.0], [1.0, 1.0], [2.0, 0.0], [3.0, 1.0]])?;
+/// assert!(s.length() > 3.0 * 2f64.sqrt() - 1e-9);
+/// assert!((s.point(0.0) - nalgebra::Vector2::new(0.0, 0.0)).norm() < 1e-12);
+/// # Ok::<(), diffdrive_refine::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Spline {
+    inner: ArcLength<Cubic>,
+}
+
+impl Spline {
+    /// The spline through `points` (at least two; consecutive points distinct).
+    ///
+    /// # Errors
+    /// [`Error::TooFewPoints`], [`Error::NotFinite`] (naming the coordinate), and
+    /// [`Error::RepeatedPoint`] for two equal consecutive points.
+    pub fn new(points: &[[f64; 2]]) -> Result<Self> {
+        if points.len() < 2 {
+            return Err(Error::TooFewPoints {
+                field: "points",
+                required: 2,
+                got: points.len(),
+            });
+        }
+        for p in points {
+            finite("points.x", p[0])?;
+            finite("points.y", p[1])?;
+        }
+        let mut u = Vec::with_capacity(points.len());
+        u.push(0.0);
+        for (i, w) in points.windows(2).enumerate() {
+            let chord = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+            let next = u[i] + chord;
+            // A chord that does not advance u (zero, or lost to rounding) is a repeated point.
+            if !(next > u[i]) || !next.is_finite() {
+                return Err(Error::RepeatedPoint {
+                    field: "points",
+                    index: i,
+                    x: w[0][0],
+                    y: w[0][1],
+                });
+            }
+            u.push(next);
+        }
+        let x: Vec<f64> = points.iter().map(|p| p[0]).collect();
+        let y: Vec<f64> = points.iter().map(|p| p[1]).collect();
+        let cubic = Cubic {
+            mx: natural_moments(&u, &x),
+            my: natural_moments(&u, &y),
+            u,
+            x,
+            y,
+        };
+        Ok(Spline {
+            inner: ArcLength::new(cubic, "points")?,
+        })
+    }
+
+    /// Arc length at each of the interpolated points.
+    pub fn knot_arc_lengths(&self) -> Vec<f64> {
+        self.inner
+            .curve()
+            .u
+            .iter()
+            .map(|&u| self.inner.s_of_u(u))
+            .collect()
+    }
+}
+
+impl Path for Spline {
+    fn length(&self) -> f64 {
+        self.inner.length()
+    }
+    fn frame(&self, s: f64) -> Frame {
+        self.inner.frame(s)
+    }
+}

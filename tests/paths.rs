@@ -1,0 +1,259 @@
+//! Paths: closed-form lengths, numeric arc lengths on curves of known length, projections.
+
+mod common;
+
+use std::f64::consts::{PI, TAU};
+
+use diffdrive_refine::{CircularArc, Composite, Error, GraphPath, Line, Parametric, Path, Spline};
+use nalgebra::Vector2;
+use proptest::prelude::*;
+
+fn v(x: f64, y: f64) -> Vector2<f64> {
+    Vector2::new(x, y)
+}
+
+/// The closest point by brute force on a fine grid: an independent reference.
+fn brute_force_distance(path: &dyn Path, p: Vector2<f64>) -> f64 {
+    let n = 200_000;
+    (0..=n)
+        .map(|k| (p - path.point(path.length() * k as f64 / n as f64)).norm())
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn closed_form_lengths() {
+    let line = Line::new(v(1.0, 2.0), v(4.0, 6.0)).expect("valid");
+    assert!((line.length() - 5.0).abs() < 1e-12);
+    let circle = CircularArc::new(v(0.3, -1.0), 1.7, 0.4, TAU).expect("valid");
+    assert!((circle.length() - TAU * 1.7).abs() < 1e-12);
+    let arc = CircularArc::new(v(0.0, 0.0), 2.5, 1.0, -0.8).expect("valid");
+    assert!((arc.length() - 2.0).abs() < 1e-12);
+    assert!(
+        (arc.curvature(1.0) + 0.4).abs() < 1e-12,
+        "clockwise arc turns right"
+    );
+    // The end of the arc is where the sweep says.
+    let end = arc.point(arc.length());
+    assert!((end - 2.5 * v(0.2f64.cos(), 0.2f64.sin())).norm() < 1e-12);
+}
+
+#[test]
+fn parametric_arc_length_on_known_curves() {
+    // Circle of radius 1.3 with a non-uniform parameterisation.
+    let c = Parametric::new(
+        |t| 1.3 * (t * t).cos(),
+        |t| 1.3 * (t * t).sin(),
+        0.0,
+        TAU.sqrt(),
+    )
+    .expect("valid");
+    assert!(common::rel(c.length(), 1.3 * TAU) < 1e-9, "{}", c.length());
+    // Cycloid arch: length 8 a.
+    let a = 0.7;
+    let cy = Parametric::new(
+        move |t| a * (t - t.sin()),
+        move |t| a * (1.0 - t.cos()),
+        0.0,
+        TAU,
+    )
+    .expect("valid");
+    assert!(common::rel(cy.length(), 8.0 * a) < 1e-9, "{}", cy.length());
+    // Parabola y = x^2 on [0, 1]: (2 sqrt5 + asinh 2) / 4.
+    let g = GraphPath::new(|x| x * x, 0.0, 1.0).expect("valid");
+    let exact = (2.0 * 5f64.sqrt() + 2f64.asinh()) / 4.0;
+    assert!(common::rel(g.length(), exact) < 1e-9, "{}", g.length());
+    // Curvature of the circle, and of the parabola at its vertex (2).
+    assert!((c.curvature(1.0) - 1.0 / 1.3).abs() < 1e-7);
+    assert!((g.curvature(0.0) - 2.0).abs() < 1e-6);
+}
+
+#[test]
+fn spline_arc_length_on_known_curves() {
+    // Unevenly spaced collinear points: the natural spline is the segment itself.
+    let pts = [[0.0, 0.0], [0.3, 0.4], [1.5, 2.0], [1.8, 2.4], [3.0, 4.0]];
+    let s = Spline::new(&pts).expect("valid");
+    assert!(common::rel(s.length(), 5.0) < 1e-12, "{}", s.length());
+    // Arc length against a fine polyline of the same spline (Richardson-free reference).
+    let wavy =
+        Spline::new(&[[0.0, 0.0], [1.0, 1.0], [2.0, -0.5], [3.0, 0.3], [4.0, 0.0]]).expect("valid");
+    let n = 400_000;
+    let mut poly = 0.0;
+    let mut prev = wavy.point(0.0);
+    for k in 1..=n {
+        let p = wavy.point(wavy.length() * k as f64 / n as f64);
+        poly += (p - prev).norm();
+        prev = p;
+    }
+    // The polyline's error is O(kappa^2 h^3) per chord: far below 1e-9 here.
+    assert!(
+        common::rel(wavy.length(), poly) < 1e-9,
+        "{} vs {}",
+        wavy.length(),
+        poly
+    );
+    // Points are interpolated.
+    let knots = wavy.knot_arc_lengths();
+    assert!((wavy.point(knots[2]) - v(2.0, -0.5)).norm() < 1e-10);
+}
+
+#[test]
+fn arc_length_parameterisation_has_unit_speed() {
+    let wavy = Spline::new(&[[0.0, 0.0], [1.0, 1.0], [2.0, -0.5], [3.0, 0.3]]).expect("valid");
+    let h = 1e-5;
+    for k in 1..50 {
+        let s = wavy.length() * k as f64 / 50.0;
+        let speed = (wavy.point(s + h) - wavy.point(s - h)).norm() / (2.0 * h);
+        assert!((speed - 1.0).abs() < 1e-8, "speed {speed} at {s}");
+        let heading = (wavy.point(s + h) - wavy.point(s - h)).normalize();
+        assert!((heading - wavy.tangent(s)).norm() < 1e-8);
+        let turn =
+            diffdrive_refine::wrap_angle(wavy.tangent_angle(s + h) - wavy.tangent_angle(s - h));
+        assert!((turn / (2.0 * h) - wavy.curvature(s)).abs() < 1e-5);
+    }
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    assert!(matches!(
+        Spline::new(&[[0.0, 0.0]]),
+        Err(Error::TooFewPoints { .. })
+    ));
+    assert!(matches!(
+        Spline::new(&[[0.0, 0.0], [1.0, 1.0], [1.0, 1.0]]),
+        Err(Error::RepeatedPoint { index: 1, .. })
+    ));
+    assert!(matches!(
+        Spline::new(&[[0.0, f64::NAN], [1.0, 1.0]]),
+        Err(Error::NotFinite { .. })
+    ));
+    assert!(matches!(
+        Line::new(v(1.0, 1.0), v(1.0, 1.0)),
+        Err(Error::ZeroLength { .. })
+    ));
+    assert!(CircularArc::new(v(0.0, 0.0), 1.0, 0.0, 0.0).is_err());
+    assert!(CircularArc::new(v(0.0, 0.0), -1.0, 0.0, 1.0).is_err());
+    assert!(
+        Parametric::new(|t| t, |t| t.ln(), -1.0, 1.0).is_err(),
+        "NaN inside the domain"
+    );
+    assert!(
+        Parametric::new(|_| 1.0, |_| 2.0, 0.0, 1.0).is_err(),
+        "zero length"
+    );
+    assert!(
+        Parametric::new(|t| t, |t| t, 1.0, 1.0).is_err(),
+        "empty domain"
+    );
+}
+
+#[test]
+fn projection_offset_sign_on_both_sides() {
+    let paths: Vec<Box<dyn Path>> = vec![
+        Box::new(Line::new(v(0.0, 0.0), v(2.0, 1.0)).expect("valid")),
+        Box::new(CircularArc::new(v(0.0, 0.0), 1.0, 0.0, PI).expect("valid")),
+        Box::new(CircularArc::new(v(0.0, 0.0), 1.0, 0.0, -PI).expect("valid")),
+        Box::new(Spline::new(&[[0.0, 0.0], [1.0, 0.5], [2.0, 0.0], [3.0, -0.5]]).expect("valid")),
+        Box::new(GraphPath::new(|x| (2.0 * x).sin(), 0.0, 3.0).expect("valid")),
+    ];
+    for path in &paths {
+        for k in 1..10 {
+            let s = path.length() * k as f64 / 10.0;
+            let f = path.frame(s);
+            for side in [1.0, -1.0] {
+                let d = 0.05 * side;
+                let p = f.point + f.normal() * d;
+                let pr = path.project(p, None);
+                assert!(
+                    (pr.offset - d).abs() < 1e-9,
+                    "{path:?} at {s}: {} vs {d}",
+                    pr.offset
+                );
+                assert!((pr.s - s).abs() < 1e-7, "{path:?}: s {} vs {s}", pr.s);
+                let hinted = path.project(p, Some(s + 0.01));
+                assert!((hinted.s - s).abs() < 1e-7);
+            }
+        }
+    }
+}
+
+#[test]
+fn graph_offset_sign_agrees_with_eq_16() {
+    let g = GraphPath::new(|x| 0.3 * x * x - x, -1.0, 2.0).expect("valid");
+    for (x, y) in [(0.0, 0.5), (0.5, -1.0), (1.5, 0.0), (-0.5, 0.2)] {
+        let pr = g.project(v(x, y), None);
+        assert_eq!(
+            pr.offset.signum(),
+            g.g_sigma(x, y).signum(),
+            "at ({x}, {y})"
+        );
+    }
+}
+
+#[test]
+fn hint_keeps_a_figure_eight_on_its_branch() {
+    // Lemniscate of Gerono: crosses itself at the origin.
+    let c = Parametric::new(|t| t.sin(), |t| t.sin() * t.cos(), 0.0, TAU).expect("valid");
+    let s_first = c.project(v(0.0, 0.0), Some(0.0)).s;
+    let s_second = c.project(v(0.0, 0.0), Some(c.length() * 0.5)).s;
+    assert!(s_first < 1e-9, "{s_first}");
+    assert!((s_second - 0.5 * c.length()).abs() < 1e-6, "{s_second}");
+}
+
+#[test]
+fn composite_continuity_and_kinks() {
+    let a = Line::new(v(0.0, 0.0), v(1.0, 0.0)).expect("valid");
+    let b = CircularArc::new(v(1.0, 1.0), 1.0, -PI / 2.0, PI / 2.0).expect("valid");
+    let c = Line::new(v(2.0, 1.0), v(2.0, 3.0)).expect("valid");
+    let d = Line::new(v(2.0, 3.0), v(0.0, 3.0)).expect("valid");
+    let path = Composite::new(vec![Box::new(a), Box::new(b), Box::new(c), Box::new(d)])
+        .expect("continuous");
+    assert!((path.length() - (1.0 + PI / 2.0 + 2.0 + 2.0)).abs() < 1e-12);
+    // Smooth line-arc-line joints, one left-hand corner.
+    assert_eq!(path.kinks().len(), 1);
+    assert_eq!(path.kinks()[0].index, 2);
+    assert!((path.kinks()[0].angle - PI / 2.0).abs() < 1e-12);
+    assert!(
+        (path.point(1.0 + PI / 4.0) - v(1.0 + 0.5f64.sqrt(), 1.0 - 0.5f64.sqrt())).norm() < 1e-12
+    );
+    let gap = Line::new(v(2.0, 3.1), v(0.0, 3.0)).expect("valid");
+    let err = Composite::new(vec![Box::new(c), Box::new(gap)]).expect_err("gap");
+    assert!(
+        matches!(err, Error::Discontinuous { index: 0, .. }),
+        "{err}"
+    );
+    assert!(Composite::new(vec![]).is_err());
+    // Projection onto the chain.
+    let pr = path.project(v(1.5, -0.2), None);
+    assert!((pr.s - 1.0).abs() < 0.5 && pr.offset < 0.0);
+}
+
+fn smooth_points() -> impl Strategy<Value = Vec<[f64; 2]>> {
+    // Points marching forward with bounded turns: curvature stays moderate.
+    (prop::collection::vec(-0.6f64..0.6, 3..8), 0.5f64..2.0).prop_map(|(turns, step)| {
+        let mut pts = vec![[0.0, 0.0]];
+        let mut angle = 0.0f64;
+        for t in turns {
+            angle += t;
+            let last = pts[pts.len() - 1];
+            pts.push([last[0] + step * angle.cos(), last[1] + step * angle.sin()]);
+        }
+        pts
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn projection_matches_brute_force(pts in smooth_points(), u in 0.0f64..1.0,
+                                      off in -0.3f64..0.3, along in -0.2f64..0.2) {
+        let path = Spline::new(&pts).expect("distinct points");
+        let f = path.frame(u * path.length());
+        let p = f.point + f.normal() * off + f.tangent() * along;
+        let pr = path.project(p, None);
+        let d = (p - pr.point).norm();
+        let reference = brute_force_distance(&path, p);
+        prop_assert!(d <= reference + 1e-9, "projection {d} vs brute force {reference}");
+        prop_assert!(pr.offset.abs() <= d + 1e-12);
+    }
+}
