@@ -123,6 +123,16 @@ pub enum Error {
         /// The value it returned.
         value: f64,
     },
+    /// The closed loop did not bring the robot to the end of the path.
+    #[error("the robot travelled {travelled} m without reaching the end of the path (projection at s = {s} of {length} m)")]
+    EndNotReached {
+        /// Distance travelled when the integration gave up.
+        travelled: f64,
+        /// Arc length of the projection then.
+        s: f64,
+        /// The path's length.
+        length: f64,
+    },
 }
 
 /// The crate's result type.

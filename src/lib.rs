@@ -3,7 +3,9 @@
 //! # Modules, in the order the data flows
 //! robot and reachable set ([`Robot`], [`ReachableSet`]) -> paths ([`Path`]) and timing laws
 //! ([`TimingLaw`], [`Trajectory`]) -> compatibility ([`check_compatibility`]) and global
-//! rescaling ([`rescale_to_bound`]).
+//! rescaling ([`rescale_to_bound`]) -> closed-loop geometry ([`ClosedLoopGeometry`], with the
+//! steering law [`SteeringSettings`]) -> controller ([`PathFollower`]) -> simulation
+//! ([`simulate`], [`simulate_fleet`]).
 //!
 //! # References
 //! A. Zeiaee, R. Soltani-Zarrin, R. Langari, "A Novel Approach for Tracking Control of
@@ -11,16 +13,29 @@
 //! docs are this paper's.
 #![deny(missing_docs)]
 
+mod carry;
 mod compatibility;
+mod controller;
 mod error;
+mod geometry;
 mod path;
 mod reachable;
 mod rescale;
 mod robot;
+mod simulation;
+mod steering;
 mod timing;
 
+pub use carry::{
+    plan_paths, pole, rod_length_error, rotate_about, section_v_start, two_rotation_plans,
+    velocity_ratio, PoleRotation, RodPose, TwoRotationPlan,
+};
 pub use compatibility::{check_compatibility, SufficientBound, Verdict};
+pub use controller::{Command, PathFollower};
 pub use error::{Error, Result};
+pub use geometry::{
+    ClosedLoopGeometry, GeometryOptions, GeometrySample, HeadingAwareVerdict, WheelPath,
+};
 pub use path::{
     wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, Parametric, Path, Projection,
     Spline,
@@ -28,4 +43,11 @@ pub use path::{
 pub use reachable::{ReachableSet, SpeedBound};
 pub use rescale::{rescale_to_bound, ScaledTiming};
 pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};
-pub use timing::{AnalyticTiming, ConstantSpeed, SampledTiming, SpeedPeak, TimingLaw, Trajectory};
+pub use simulation::{
+    hold, shared_gamma, simulate, simulate_fleet, Record, SimLog, SimSettings, StopReason,
+};
+pub use steering::{Pose, SteeringSettings, Switching};
+pub use timing::{
+    AnalyticTiming, ConstantSpeed, PiecewiseSpeed, SampledTiming, SpeedLaw, SpeedPeak, SpeedSource,
+    TimingLaw, Trajectory,
+};

@@ -14,6 +14,7 @@ use std::fmt::Debug;
 use std::sync::Arc as Shared;
 
 use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{finite, positive, Error, Result};
 use crate::path::{Parametric, Path};
@@ -331,6 +332,131 @@ impl TimingLaw for SampledTiming {
     }
 }
 
+/// Piecewise-constant speed: speed `speeds[k]` from arc length `breaks[k]` to `breaks[k+1]`.
+///
+/// # Examples
+/// ```
+/// use diffdrive_refine::{PiecewiseSpeed, TimingLaw};
+/// let law = PiecewiseSpeed::new(vec![0.0, 1.0, 3.0], vec![0.5, 1.0])?;
+/// assert_eq!(law.duration(), 4.0);
+/// assert_eq!(law.speed_at(2.0), 1.0);
+/// # Ok::<(), diffdrive_refine::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct PiecewiseSpeed {
+    breaks: Vec<f64>,
+    speeds: Vec<f64>,
+    /// Time at each break.
+    times: Vec<f64>,
+}
+
+impl PiecewiseSpeed {
+    /// Speeds `speeds` (one fewer than `breaks`) between arc lengths `breaks`, which start at
+    /// 0 and increase strictly.
+    ///
+    /// # Errors
+    /// [`Error::TooFewPoints`], [`Error::LengthMismatch`], [`Error::OutOfRange`] for a first
+    /// break other than 0, [`Error::NotIncreasing`], and [`Error::NotPositive`] for a speed.
+    pub fn new(breaks: Vec<f64>, speeds: Vec<f64>) -> Result<Self> {
+        if breaks.len() < 2 {
+            return Err(Error::TooFewPoints {
+                field: "breaks",
+                required: 2,
+                got: breaks.len(),
+            });
+        }
+        if speeds.len() + 1 != breaks.len() {
+            return Err(Error::LengthMismatch {
+                field: "speeds",
+                expected: breaks.len() - 1,
+                got: speeds.len(),
+            });
+        }
+        finite("breaks", breaks[0])?;
+        if breaks[0] != 0.0 {
+            return Err(Error::OutOfRange {
+                field: "breaks",
+                range: "{0} at the first break",
+                value: breaks[0],
+                note: "",
+            });
+        }
+        let mut times = vec![0.0];
+        for k in 1..breaks.len() {
+            finite("breaks", breaks[k])?;
+            if !(breaks[k] > breaks[k - 1]) {
+                return Err(Error::NotIncreasing {
+                    field: "breaks",
+                    index: k,
+                    previous: breaks[k - 1],
+                    value: breaks[k],
+                });
+            }
+            let v = positive("speeds", speeds[k - 1])?;
+            times.push(times[k - 1] + (breaks[k] - breaks[k - 1]) / v);
+        }
+        Ok(PiecewiseSpeed {
+            breaks,
+            speeds,
+            times,
+        })
+    }
+
+    fn piece_by_time(&self, t: f64) -> usize {
+        self.times
+            .partition_point(|&b| b <= t)
+            .saturating_sub(1)
+            .min(self.speeds.len() - 1)
+    }
+}
+
+impl TimingLaw for PiecewiseSpeed {
+    fn duration(&self) -> f64 {
+        self.times[self.times.len() - 1]
+    }
+    fn arc_length(&self, t: f64) -> f64 {
+        let t = t.clamp(0.0, self.duration());
+        let k = self.piece_by_time(t);
+        self.breaks[k] + self.speeds[k] * (t - self.times[k])
+    }
+    fn speed(&self, t: f64) -> f64 {
+        self.speeds[self.piece_by_time(t)]
+    }
+    fn time_at(&self, s: f64) -> f64 {
+        let s = s.clamp(0.0, self.total_arc_length());
+        let k = self
+            .breaks
+            .partition_point(|&b| b <= s)
+            .saturating_sub(1)
+            .min(self.speeds.len() - 1);
+        self.times[k] + (s - self.breaks[k]) / self.speeds[k]
+    }
+    fn speed_at(&self, s: f64) -> f64 {
+        let k = self
+            .breaks
+            .partition_point(|&b| b <= s)
+            .saturating_sub(1)
+            .min(self.speeds.len() - 1);
+        self.speeds[k]
+    }
+    fn max_speed(&self) -> SpeedPeak {
+        let mut k = 0;
+        for j in 1..self.speeds.len() {
+            if self.speeds[j] > self.speeds[k] {
+                k = j;
+            }
+        }
+        SpeedPeak {
+            speed: self.speeds[k],
+            t: self.times[k],
+            s: self.breaks[k],
+        }
+    }
+    fn total_arc_length(&self) -> f64 {
+        self.breaks[self.breaks.len() - 1]
+    }
+}
+
 /// The timing of an analytic trajectory $(x(t), y(t))$: $S(t)$ is its arc length,
 /// $v = \|\dot\Sigma\|$.
 #[derive(Debug, Clone)]
@@ -488,5 +614,53 @@ impl Trajectory {
     /// Desired velocity $\dot\Sigma(t) = v(t)\, t(S(t))$.
     pub fn velocity(&self, t: f64) -> Vector2<f64> {
         self.path.tangent(self.timing.arc_length(t)) * self.timing.speed(t)
+    }
+}
+
+/// What the speed of a [`SpeedLaw`] is looked up by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpeedSource {
+    /// By time, $v = \|\dot\Sigma(t)\|$: eq. (17).
+    Time,
+    /// By the arc length $s$ of the robot's projection onto the path, $v = v_d(S^{-1}(s))$:
+    /// eq. (18), the paper's choice for incompatible trajectories.
+    PathArcLength,
+    /// By the distance $\sigma$ the robot has travelled: the parameter of the closed-loop
+    /// geometry, and so of the refined timing laws.
+    Travel,
+}
+
+/// A speed law for the controller: a timing law and what its speed is looked up by.
+#[derive(Debug, Clone)]
+pub struct SpeedLaw {
+    /// The timing law.
+    pub timing: Shared<dyn TimingLaw>,
+    /// The lookup variable.
+    pub source: SpeedSource,
+}
+
+impl SpeedLaw {
+    /// The law `timing` looked up by `source`.
+    pub fn new(timing: Shared<dyn TimingLaw>, source: SpeedSource) -> Self {
+        SpeedLaw { timing, source }
+    }
+
+    /// The commanded speed at time `t`, projection arc length `s` and travelled distance `sigma`.
+    pub fn speed(&self, t: f64, s: f64, sigma: f64) -> f64 {
+        match self.source {
+            SpeedSource::Time => self.timing.speed(t),
+            SpeedSource::PathArcLength => self.timing.speed_at(s),
+            SpeedSource::Travel => self.timing.speed_at(sigma),
+        }
+    }
+
+    /// The speed on the closed loop when no scaling acts: then the robot has travelled
+    /// $\sigma = S(t)$ at time $t$, so a law by time gives $v_d(S^{-1}(\sigma))$.
+    pub fn open_loop_speed(&self, s: f64, sigma: f64) -> f64 {
+        match self.source {
+            SpeedSource::Time | SpeedSource::Travel => self.timing.speed_at(sigma),
+            SpeedSource::PathArcLength => self.timing.speed_at(s),
+        }
     }
 }

@@ -227,25 +227,11 @@ fn composite_continuity_and_kinks() {
     assert!((pr.s - 1.0).abs() < 0.5 && pr.offset < 0.0);
 }
 
-fn smooth_points() -> impl Strategy<Value = Vec<[f64; 2]>> {
-    // Points marching forward with bounded turns: curvature stays moderate.
-    (prop::collection::vec(-0.6f64..0.6, 3..8), 0.5f64..2.0).prop_map(|(turns, step)| {
-        let mut pts = vec![[0.0, 0.0]];
-        let mut angle = 0.0f64;
-        for t in turns {
-            angle += t;
-            let last = pts[pts.len() - 1];
-            pts.push([last[0] + step * angle.cos(), last[1] + step * angle.sin()]);
-        }
-        pts
-    })
-}
-
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
     #[test]
-    fn projection_matches_brute_force(pts in smooth_points(), u in 0.0f64..1.0,
+    fn projection_matches_brute_force(pts in common::smooth_points(3..8), u in 0.0f64..1.0,
                                       off in -0.3f64..0.3, along in -0.2f64..0.2) {
         let path = Spline::new(&pts).expect("distinct points");
         let f = path.frame(u * path.length());

@@ -90,7 +90,9 @@ impl Path for CircularArc {
             return projection_at(self, p, hint.unwrap_or(0.0).clamp(0.0, len));
         }
         // Polar angle of p measured along the direction of travel from the start.
-        let rel = (self.turn() * (e.y.atan2(e.x) - self.start_angle)).rem_euclid(2.0 * PI);
+        let polar = e.y.atan2(e.x);
+        let rel = wrap_angle(self.turn() * (polar - self.start_angle));
+        let rel = if rel < 0.0 { rel + 2.0 * PI } else { rel };
         let reference = hint.filter(|h| h.is_finite()).map(|h| h.clamp(0.0, len));
         let key = |s: f64| match reference {
             Some(h) => (s - h).abs(),
@@ -105,13 +107,22 @@ impl Path for CircularArc {
                 best = (key(s), s);
             }
         }
+        if best.0.is_finite() && reference.is_some() {
+            // The perpendicular foot, in closed form (this runs in every control tick).
+            let dist = e.norm();
+            return Projection {
+                s: best.1,
+                offset: self.turn() * (self.radius - dist),
+                tangent_angle: wrap_angle(polar + self.turn() * FRAC_PI_2),
+                curvature: self.turn() / self.radius,
+                point: self.centre + e * (self.radius / dist),
+            };
+        }
         // The ends: the answer when no perpendicular foot lies on the arc, and otherwise
-        // compared by distance only without a hint (with one, the turn near it wins).
-        if best.0.is_infinite() || reference.is_none() {
-            for s in [0.0, len] {
-                if key(s) < best.0 {
-                    best = (key(s), s);
-                }
+        // compared by distance without a hint (with one, the turn nearest to it wins).
+        for s in [0.0, len] {
+            if key(s) < best.0 {
+                best = (key(s), s);
             }
         }
         projection_at(self, p, best.1)

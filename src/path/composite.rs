@@ -138,6 +138,13 @@ impl Path for Composite {
         let range = match hint {
             Some(h) => {
                 let k = self.piece_at(h.clamp(0.0, self.length()));
+                let pr = self.project_piece(k, p, hint);
+                // Inside its piece the hinted answer stands; at a piece's end a neighbour may
+                // hold a closer point.
+                let (a, b) = (self.starts[k], self.starts[k + 1]);
+                if pr.s > a && pr.s < b {
+                    return pr;
+                }
                 k.saturating_sub(1)..(k + 2).min(self.pieces.len())
             }
             None => 0..self.pieces.len(),

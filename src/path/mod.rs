@@ -257,10 +257,13 @@ fn refine<P: Path + ?Sized>(path: &P, p: Vector2<f64>, a: f64, b: f64, s0: f64) 
 
 /// Wraps an angle into $(-\pi, \pi]$.
 pub fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::PI;
-    let w = a.rem_euclid(2.0 * PI);
-    if w > PI {
-        w - 2.0 * PI
+    use std::f64::consts::{PI, TAU};
+    // round() rather than rem_euclid(): this runs in every control tick.
+    let w = a - TAU * (a / TAU).round();
+    if w <= -PI {
+        w + TAU
+    } else if w > PI {
+        w - TAU
     } else {
         w
     }

@@ -42,3 +42,23 @@ pub fn nasty() -> impl Strategy<Value = f64> {
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / a.abs().max(b.abs()).max(1e-300)
 }
+
+/// Points marching forward with bounded turns, so the spline's curvature stays moderate.
+pub fn smooth_points(count: std::ops::Range<usize>) -> impl Strategy<Value = Vec<[f64; 2]>> {
+    (prop::collection::vec(-0.5f64..0.5, count), 0.6f64..1.2).prop_map(|(turns, step)| {
+        let mut pts = vec![[0.0, 0.0]];
+        let mut angle = 0.0f64;
+        for t in turns {
+            angle += t;
+            let last = pts[pts.len() - 1];
+            pts.push([last[0] + step * angle.cos(), last[1] + step * angle.sin()]);
+        }
+        pts
+    })
+}
+
+/// Robots of practical proportions (the controller tests simulate them at 1 kHz).
+pub fn practical_robot() -> impl Strategy<Value = Robot> {
+    (0.02f64..0.1, 0.03f64..0.3, 0.2f64..1.3)
+        .prop_map(|(r, l, phi)| Robot::new(r, l, phi).expect("strategy stays in the valid range"))
+}

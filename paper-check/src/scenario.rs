@@ -1,0 +1,129 @@
+//! The Section V load-carrying scenario and its measurements.
+
+use std::sync::Arc;
+
+use diffdrive_refine::{
+    plan_paths, rod_length_error, section_v_start, shared_gamma, simulate_fleet,
+    two_rotation_plans, Command, PathFollower, Pose, Result, Robot, SimLog, SimSettings, SpeedLaw,
+    SpeedSource, SteeringSettings, StopReason, Switching, TwoRotationPlan,
+};
+use nalgebra::Vector2;
+
+/// Target centre, poles and speed of Section V.
+pub const END_CENTRE: [f64; 2] = [-7.4, 2.9];
+pub const POLE_1: [f64; 2] = [1.0, -2.0];
+pub const POLE_2: [f64; 2] = [-3.5, 3.0];
+pub const SPEED: f64 = 0.35;
+pub const ETA: f64 = 0.3;
+pub const EPS: f64 = 0.01;
+pub const PERIOD: f64 = 1e-3;
+
+pub fn v(p: [f64; 2]) -> Vector2<f64> {
+    Vector2::new(p[0], p[1])
+}
+
+/// Both switch-point solutions, and the index of the one used: the smaller total rotation.
+pub fn plans() -> Result<([TwoRotationPlan; 2], usize)> {
+    let plans = two_rotation_plans(section_v_start(), v(END_CENTRE), v(POLE_1), v(POLE_2))?;
+    let total = |p: &TwoRotationPlan| p.rotations[0].angle.abs() + p.rotations[1].angle.abs();
+    let used = if total(&plans[0]) <= total(&plans[1]) {
+        0
+    } else {
+        1
+    };
+    Ok((plans, used))
+}
+
+/// One run of the scenario.
+pub struct Run {
+    pub logs: Vec<SimLog>,
+    /// Whether both robots arrived before the time limit.
+    pub arrived: bool,
+    pub max_wheel_speed: f64,
+    pub min_gamma: f64,
+    pub max_rod_error: f64,
+    pub centre_error: f64,
+    pub duration: f64,
+    /// Sum over both robots of |u(k+1) - u(k)| (both wheels): the chattering.
+    pub chattering: f64,
+    /// Largest |G| after the first 5 s.
+    pub tracking_error: f64,
+}
+
+pub fn run(plan: &TwoRotationPlan, um: f64, switching: Switching, shared: bool) -> Result<Run> {
+    let robot = Robot::table_i();
+    let paths = plan_paths(plan)?;
+    let laws = plan.speed_laws(SPEED)?;
+    let steering = SteeringSettings {
+        eta: ETA,
+        switching,
+    };
+    let mut followers = vec![];
+    for i in 0..2 {
+        let law = SpeedLaw::new(Arc::new(laws[i].clone()), SpeedSource::PathArcLength);
+        followers.push(PathFollower::new(
+            robot,
+            paths[i].clone(),
+            steering,
+            law,
+            Some(um),
+        )?);
+    }
+    let start = section_v_start();
+    let starts = [
+        Pose::new(start.first.x, start.first.y, 0.0)?,
+        Pose::new(start.second.x, start.second.y, std::f64::consts::FRAC_PI_2)?,
+    ];
+    let settings = SimSettings {
+        period: PERIOD,
+        ..SimSettings::default()
+    };
+    let (logs, reason) =
+        simulate_fleet(&mut followers, &starts, &settings, |c: &mut [Command]| {
+            if shared {
+                shared_gamma(c)
+            }
+        })?;
+    let all = || logs.iter().flat_map(|l| l.records.iter());
+    let max_wheel_speed = all().map(|r| r.command.u.max_abs()).fold(0.0, f64::max);
+    let min_gamma = all().map(|r| r.command.gamma).fold(1.0, f64::min);
+    let n = logs[0].records.len().min(logs[1].records.len());
+    let max_rod_error = (0..n)
+        .map(|k| {
+            rod_length_error(
+                logs[0].records[k].pose.position(),
+                logs[1].records[k].pose.position(),
+                1.0,
+            )
+        })
+        .fold(0.0, f64::max);
+    let centre = 0.5 * (logs[0].final_pose.position() + logs[1].final_pose.position());
+    let duration = logs.iter().filter_map(|l| l.arrival).fold(0.0, f64::max);
+    let chattering = logs
+        .iter()
+        .map(|l| {
+            l.records
+                .windows(2)
+                .map(|w| {
+                    (w[1].command.u.left - w[0].command.u.left).abs()
+                        + (w[1].command.u.right - w[0].command.u.right).abs()
+                })
+                .sum::<f64>()
+        })
+        .sum();
+    let tracking_error = all()
+        .filter(|r| r.t >= 5.0)
+        .map(|r| r.command.offset.abs())
+        .fold(0.0, f64::max);
+    Ok(Run {
+        max_wheel_speed,
+        min_gamma,
+        max_rod_error,
+        centre_error: (centre - v(END_CENTRE)).norm(),
+        duration,
+        chattering,
+        tracking_error,
+        arrived: reason == StopReason::Arrived,
+        logs,
+    })
+}

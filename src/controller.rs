@@ -1,0 +1,171 @@
+//! The Theorem III path-following controller with the online speed scaling of eq. (18).
+//!
+//! Each tick:
+//! 1. project the CoM onto the path (warm-started at the previous projection): offset $G$,
+//!    tangent angle $\theta_t$, arc length $s$;
+//! 2. direction $\theta_c = \theta_t - \eta\,\operatorname{sw}(G)$ ([`SteeringSettings`]);
+//! 3. speed $v$ from the [`SpeedLaw`]: by time (eq. 17), by the projection's arc length
+//!    (eq. 18) or by the distance travelled (refined laws);
+//! 4. $u_a = v\,B_V(\beta)^{-1}(\cos\theta_c, \sin\theta_c)$ and, with a wheel limit,
+//!    $\gamma = \min(1, U_m/\max_i|u_{a,i}|)$, $u = \gamma u_a$ (eq. 18). Without a limit
+//!    $\gamma = 1$.
+//!
+//! The follower owns its state (projection hint, odometer), allocated once; a tick is a plain
+//! function call that allocates nothing, fit for a real control loop.
+//!
+//! # Examples
+//! ```
+//! use std::sync::Arc;
+//! use diffdrive_refine::*;
+//! use nalgebra::Vector2;
+//! let path: Arc<dyn Path> = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(3.0, 0.0))?);
+//! let law = SpeedLaw::new(Arc::new(ConstantSpeed::new(0.35, 3.0)?), SpeedSource::PathArcLength);
+//! let mut follower = PathFollower::new(Robot::table_i(), path, SteeringSettings::default(),
+//!                                      law, Some(10.0))?;
+//! let cmd = follower.tick(0.0, &Pose::new(0.0, 0.05, 0.0)?, 1e-3);
+//! assert!(cmd.gamma < 1.0 && cmd.u.max_abs() <= 10.0 * (1.0 + 1e-12));
+//! # Ok::<(), diffdrive_refine::Error>(())
+//! ```
+
+use std::sync::Arc as Shared;
+
+use nalgebra::Vector2;
+
+use crate::error::{positive, Result};
+use crate::path::Path;
+use crate::robot::{Robot, WheelSpeeds};
+use crate::steering::{Pose, SteeringSettings};
+use crate::timing::SpeedLaw;
+
+/// One control command and what it was computed from.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Command {
+    /// The wheel speeds to apply, $u = \gamma u_a$.
+    pub u: WheelSpeeds,
+    /// The unscaled wheel speeds $u_a$.
+    pub unscaled: WheelSpeeds,
+    /// The scaling $\gamma \in (0, 1]$ of eq. (18).
+    pub gamma: f64,
+    /// The speed law's CoM speed $v$ before scaling.
+    pub speed: f64,
+    /// Commanded direction $\theta_c$.
+    pub direction: f64,
+    /// Signed lateral offset $G$.
+    pub offset: f64,
+    /// Arc length of the projection.
+    pub s: f64,
+}
+
+impl Command {
+    /// Replaces the scaling by `gamma` (e.g. a scaling shared by several robots).
+    pub fn set_gamma(&mut self, gamma: f64) {
+        self.gamma = gamma;
+        self.u = self.unscaled.scaled(gamma);
+    }
+}
+
+/// The Theorem III controller for one robot on one path.
+#[derive(Debug, Clone)]
+pub struct PathFollower {
+    robot: Robot,
+    path: Shared<dyn Path>,
+    steering: SteeringSettings,
+    law: SpeedLaw,
+    limit: Option<f64>,
+    hint: Option<f64>,
+    travel: f64,
+}
+
+impl PathFollower {
+    /// A follower of `path` with speed law `law`; `wheel_limit` = `Some(Um)` turns on the
+    /// scaling $\gamma$ of eq. (18), `None` applies $u_a$ as it is (eq. 17).
+    ///
+    /// # Errors
+    /// Invalid steering settings, or a limit that is not positive.
+    pub fn new(
+        robot: Robot,
+        path: Shared<dyn Path>,
+        steering: SteeringSettings,
+        law: SpeedLaw,
+        wheel_limit: Option<f64>,
+    ) -> Result<Self> {
+        steering.validate()?;
+        if let Some(um) = wheel_limit {
+            positive("wheel_speed", um)?;
+        }
+        Ok(PathFollower {
+            robot,
+            path,
+            steering,
+            law,
+            limit: wheel_limit,
+            hint: None,
+            travel: 0.0,
+        })
+    }
+
+    /// The command at time `t` for the measured pose. Updates only the projection hint.
+    pub fn command(&mut self, t: f64, pose: &Pose) -> Command {
+        let pr = self.path.project(pose.position(), self.hint);
+        self.hint = Some(pr.s);
+        let direction = self.steering.direction(&pr);
+        let speed = self.law.speed(t, pr.s, self.travel);
+        let (sn, cs) = direction.sin_cos();
+        let unscaled = self
+            .robot
+            .wheel_speeds(pose.heading, Vector2::new(cs, sn) * speed);
+        let peak = unscaled.max_abs();
+        let gamma = match self.limit {
+            Some(um) if peak > um => um / peak,
+            _ => 1.0,
+        };
+        Command {
+            u: unscaled.scaled(gamma),
+            unscaled,
+            gamma,
+            speed,
+            direction,
+            offset: pr.offset,
+            s: pr.s,
+        }
+    }
+
+    /// Advances the odometer by the distance the CoM covers under `cmd` held for `dt`
+    /// ($\gamma v\,dt$: the CoM speed is constant while the wheel speeds are).
+    pub fn advance(&mut self, cmd: &Command, dt: f64) {
+        self.travel += cmd.gamma * cmd.speed * dt;
+    }
+
+    /// [`command`](Self::command) then [`advance`](Self::advance): one control tick.
+    pub fn tick(&mut self, t: f64, pose: &Pose, dt: f64) -> Command {
+        let cmd = self.command(t, pose);
+        self.advance(&cmd, dt);
+        cmd
+    }
+
+    /// Forgets the projection hint and the odometer (a new run).
+    pub fn reset(&mut self) {
+        self.hint = None;
+        self.travel = 0.0;
+    }
+
+    /// Distance travelled so far according to the odometer.
+    pub fn travel(&self) -> f64 {
+        self.travel
+    }
+
+    /// The path.
+    pub fn path(&self) -> &Shared<dyn Path> {
+        &self.path
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// The wheel limit, when $\gamma$ is on.
+    pub fn wheel_limit(&self) -> Option<f64> {
+        self.limit
+    }
+}

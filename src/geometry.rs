@@ -1,0 +1,570 @@
+//! The closed-loop geometry: the curve $(X, Y, \beta)$ the Theorem III controller drives,
+//! as a function of the distance travelled, before any timing is chosen.
+//!
+//! The robot is driftless and the commanded direction $\theta_c$ depends on position only
+//! ([`crate::SteeringSettings`]), so with the distance travelled by the CoM,
+//! $d\sigma = v\,dt$, the closed loop (eq. 19 with eq. 1) is
+//! $$\frac{dX}{d\sigma} = \cos\theta_c,\quad \frac{dY}{d\sigma} = \sin\theta_c,\quad
+//! \frac{d\beta}{d\sigma} = -\frac{\sin(\theta_c - \beta)}{L\sin\phi},$$
+//! whatever the speed law $v$. The heading therefore relaxes towards $\theta_c + \pi$ (the
+//! robot drives backwards, CoM ahead of the axle) at a rate up to $1/(L\sin\phi)$ per metre,
+//! about 34 /m for the robot of Table I. This is what makes an offline time-warp exact: the
+//! wheel speeds are $u = \dot\sigma\, q'(\sigma)$ with $q'(\sigma) = B_V(\beta(\sigma))^{-1}
+//! (\cos\theta_c, \sin\theta_c)$, whatever $\dot\sigma$ turns out to be.
+//!
+//! # Integration
+//! 1. Classical RK4 with a step of at most $0.05\,L\sin\phi$ (and $0.05\,\varepsilon/\eta$ for a
+//!    boundary layer), far inside RK4's stability region for the heading's relaxation rate.
+//! 2. With the sign law, the reaching phase keeps $\operatorname{sgn}(G)$ fixed; the step that
+//!    crosses $G = 0$ is cut at the crossing (bisection on the step length). From there the
+//!    robot slides along the path: the Filippov average of the two directions
+//!    $\theta_t \pm \eta$ gives $ds/d\sigma = \cos\eta$ and
+//!    $d\beta/d\sigma = -\cos\eta\,\sin(\theta_t - \beta)/(L\sin\phi)$. The wheel-speed
+//!    constraints downstream then cover both chattering directions.
+//! 3. The last step is cut where the projection reaches the end of the path.
+//! 4. Every node stores the $\sigma$-derivatives of its quantities, so samples between nodes
+//!    are cubic Hermite interpolants (fourth-order accurate, like the integrator).
+
+use std::sync::Arc as Shared;
+
+use nalgebra::Vector2;
+
+use crate::error::{positive, Error, Result};
+use crate::path::{Path, Projection};
+use crate::reachable::ReachableSet;
+use crate::robot::{Robot, WheelSpeeds};
+use crate::steering::{Pose, SteeringSettings, Switching};
+use crate::timing::SpeedLaw;
+
+/// Options of the geometry integration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GeometryOptions {
+    /// Largest internal step (m of travel); `None` picks $0.05\,L\sin\phi$ (and
+    /// $0.05\,\varepsilon/\eta$ for a boundary layer).
+    pub max_step: Option<f64>,
+    /// Give up when the robot has travelled this many times the path length plus its initial
+    /// distance from the path without reaching the end. Default 20.
+    pub max_travel_factor: f64,
+}
+
+impl Default for GeometryOptions {
+    fn default() -> Self {
+        GeometryOptions {
+            max_step: None,
+            max_travel_factor: 20.0,
+        }
+    }
+}
+
+/// The closed-loop state at one travelled distance $\sigma$.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GeometrySample {
+    /// Distance travelled by the CoM, $\sigma$ (m).
+    pub sigma: f64,
+    /// CoM position.
+    pub point: Vector2<f64>,
+    /// Heading $\beta$ (rad, continuous: not wrapped).
+    pub heading: f64,
+    /// $d\beta/d\sigma$.
+    pub heading_rate: f64,
+    /// Arc length of the CoM's projection onto the path.
+    pub s: f64,
+    /// $ds/d\sigma$.
+    pub s_rate: f64,
+    /// Signed lateral offset $G$.
+    pub offset: f64,
+    /// Commanded direction $\theta_c$; in sliding, the path tangent $\theta_t$ (continuous).
+    pub direction: f64,
+    /// $d\theta_c/d\sigma$.
+    pub direction_rate: f64,
+    /// Whether the sign law is sliding (chattering between $\theta_t \pm \eta$).
+    pub sliding: bool,
+}
+
+/// The wheel path at one $\sigma$: wheel speeds per unit CoM speed, $q'(\sigma)$, and their
+/// derivative $q''(\sigma)$, for each direction the controller may command there (two while
+/// the sign law chatters).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WheelPath {
+    /// $q'(\sigma)$ for each direction: $u = \dot\sigma\,q'$.
+    pub first: [WheelSpeeds; 2],
+    /// $q''(\sigma)$: $\dot u = \ddot\sigma\,q' + \dot\sigma^2 q''$.
+    pub second: [WheelSpeeds; 2],
+    /// How many of the two entries are used (1 or 2).
+    pub count: usize,
+}
+
+impl WheelPath {
+    /// $\max_i |q'_i|$ over the directions: wheel speed per unit CoM speed.
+    pub fn max_rate(&self) -> f64 {
+        self.first[..self.count]
+            .iter()
+            .map(WheelSpeeds::max_abs)
+            .fold(0.0, f64::max)
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    sigma: f64,
+    /// x, y, beta, s, g, theta.
+    v: [f64; 6],
+    /// Their sigma-derivatives.
+    d: [f64; 6],
+    sliding: bool,
+}
+
+/// The closed-loop curve of a robot under the Theorem III direction law.
+///
+/// # Examples
+/// ```
+/// use std::sync::Arc;
+/// use diffdrive_refine::*;
+/// use nalgebra::Vector2;
+/// let path = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?);
+/// let start = Pose::new(0.0, 0.1, 0.0)?;
+/// let geo = ClosedLoopGeometry::compute(Robot::table_i(), path, start,
+///                                       SteeringSettings::default(), GeometryOptions::default())?;
+/// // The robot ends on the path, driving backwards (heading = tangent + pi).
+/// let end = geo.sample(geo.travel());
+/// assert!(end.offset.abs() < 1e-9);
+/// assert!((wrap_angle(end.heading - std::f64::consts::PI)).abs() < 1e-6);
+/// # Ok::<(), diffdrive_refine::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct ClosedLoopGeometry {
+    robot: Robot,
+    steering: SteeringSettings,
+    nodes: Vec<Node>,
+}
+
+struct Integrator<'a> {
+    path: &'a dyn Path,
+    steering: &'a SteeringSettings,
+    /// 1 / (L sin phi).
+    relax: f64,
+    hint: f64,
+}
+
+impl Integrator<'_> {
+    fn project(&mut self, x: f64, y: f64) -> Projection {
+        let pr = self.path.project(Vector2::new(x, y), Some(self.hint));
+        self.hint = pr.s;
+        pr
+    }
+
+    /// Commanded direction, with the sign of the reaching phase frozen when given.
+    fn direction(&self, pr: &Projection, frozen_sign: Option<f64>) -> f64 {
+        match frozen_sign {
+            Some(sg) => pr.tangent_angle - self.steering.eta * sg,
+            None => self.steering.direction(pr),
+        }
+    }
+
+    /// Right-hand side in free (non-sliding) motion: (dx, dy, dbeta).
+    fn free_rhs(&mut self, y: [f64; 3], frozen: Option<f64>) -> [f64; 3] {
+        let pr = self.project(y[0], y[1]);
+        let th = self.direction(&pr, frozen);
+        [th.cos(), th.sin(), -(th - y[2]).sin() * self.relax]
+    }
+
+    fn free_step(&mut self, y: [f64; 3], h: f64, frozen: Option<f64>) -> [f64; 3] {
+        let add =
+            |a: [f64; 3], k: [f64; 3], c: f64| [a[0] + c * k[0], a[1] + c * k[1], a[2] + c * k[2]];
+        let k1 = self.free_rhs(y, frozen);
+        let k2 = self.free_rhs(add(y, k1, 0.5 * h), frozen);
+        let k3 = self.free_rhs(add(y, k2, 0.5 * h), frozen);
+        let k4 = self.free_rhs(add(y, k3, h), frozen);
+        let mut out = y;
+        for i in 0..3 {
+            out[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        out
+    }
+
+    /// Sliding right-hand side: (ds, dbeta).
+    fn slide_rhs(&self, s: f64, beta: f64) -> [f64; 2] {
+        let ce = self.steering.eta.cos();
+        let th = self.path.tangent_angle(s);
+        [ce, -ce * (th - beta).sin() * self.relax]
+    }
+
+    fn slide_step(&self, y: [f64; 2], h: f64) -> [f64; 2] {
+        let k1 = self.slide_rhs(y[0], y[1]);
+        let k2 = self.slide_rhs(y[0] + 0.5 * h * k1[0], y[1] + 0.5 * h * k1[1]);
+        let k3 = self.slide_rhs(y[0] + 0.5 * h * k2[0], y[1] + 0.5 * h * k2[1]);
+        let k4 = self.slide_rhs(y[0] + h * k3[0], y[1] + h * k3[1]);
+        [
+            y[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            y[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        ]
+    }
+
+    /// A node in free motion, with analytic sigma-derivatives.
+    fn free_node(&mut self, sigma: f64, y: [f64; 3], frozen: Option<f64>, prev_theta: f64) -> Node {
+        let pr = self.project(y[0], y[1]);
+        let th = unwrap_near(self.direction(&pr, frozen), prev_theta);
+        let rel = th - pr.tangent_angle;
+        let ds = rel.cos() / (1.0 - pr.curvature * pr.offset);
+        let dg = rel.sin();
+        let inside = match (self.steering.switching, frozen) {
+            (Switching::BoundaryLayer(eps), None) => pr.offset.abs() < eps,
+            _ => false,
+        };
+        let mut node = Node {
+            sigma,
+            v: [y[0], y[1], y[2], pr.s, pr.offset, th],
+            d: [
+                th.cos(),
+                th.sin(),
+                -(th - y[2]).sin() * self.relax,
+                ds,
+                dg,
+                0.0,
+            ],
+            sliding: false,
+        };
+        node.d[5] = self.direction_rate_with(pr.curvature, &node, inside);
+        node
+    }
+
+    /// $d\theta_c/d\sigma = \kappa\,ds/d\sigma - (\eta/\varepsilon)\,dG/d\sigma$ inside the layer.
+    fn direction_rate_with(&self, curvature: f64, n: &Node, inside: bool) -> f64 {
+        let layer = match self.steering.switching {
+            Switching::BoundaryLayer(eps) if inside => self.steering.eta / eps,
+            _ => 0.0,
+        };
+        curvature * n.d[3] - layer * n.d[4]
+    }
+
+    /// The direction rate at a free node as seen from inside (or outside) the layer.
+    fn direction_rate(&self, n: &Node, inside: bool) -> f64 {
+        self.direction_rate_with(self.path.curvature(n.v[3]), n, inside)
+    }
+
+    fn slide_node(&self, sigma: f64, s: f64, beta: f64, prev_theta: f64) -> Node {
+        let f = self.path.frame(s);
+        let th = unwrap_near(f.tangent_angle, prev_theta);
+        let ce = self.steering.eta.cos();
+        let r = self.slide_rhs(s, beta);
+        let t = f.tangent();
+        Node {
+            sigma,
+            v: [f.point.x, f.point.y, beta, s, 0.0, th],
+            d: [ce * t.x, ce * t.y, r[1], ce, 0.0, f.curvature * ce],
+            sliding: true,
+        }
+    }
+}
+
+/// `a` shifted by a multiple of 2 pi to lie within pi of `reference`.
+fn unwrap_near(a: f64, reference: f64) -> f64 {
+    reference + crate::path::wrap_angle(a - reference)
+}
+
+fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// Bisection iterations that cut a step at an event (2^-50 of a step).
+const EVENT_BISECTIONS: usize = 50;
+
+impl ClosedLoopGeometry {
+    /// Integrates the closed loop from `start` until the projection reaches the end of `path`.
+    ///
+    /// # Errors
+    /// Invalid `steering` or `options` ([`Error::OutOfRange`], [`Error::NotPositive`]), and
+    /// [`Error::EndNotReached`] when the robot travels
+    /// `max_travel_factor` times the path length without reaching the end.
+    pub fn compute(
+        robot: Robot,
+        path: Shared<dyn Path>,
+        start: Pose,
+        steering: SteeringSettings,
+        options: GeometryOptions,
+    ) -> Result<Self> {
+        steering.validate()?;
+        Pose::new(start.x, start.y, start.heading)?;
+        positive("max_travel_factor", options.max_travel_factor)?;
+        let mut h = 0.05 * robot.axle_offset();
+        if let Switching::BoundaryLayer(eps) = steering.switching {
+            h = h.min(0.05 * eps / steering.eta);
+        }
+        if let Some(m) = options.max_step {
+            h = h.min(positive("max_step", m)?);
+        }
+        let len = path.length();
+        let mut it = Integrator {
+            path: path.as_ref(),
+            steering: &steering,
+            relax: 1.0 / robot.axle_offset(),
+            hint: 0.0,
+        };
+        let p0 = path.project(start.position(), None);
+        it.hint = p0.s;
+        let budget = options.max_travel_factor * (len + (start.position() - p0.point).norm());
+        let sign_law = matches!(steering.switching, Switching::Sign);
+
+        let mut sigma = 0.0;
+        let mut y = [start.x, start.y, start.heading];
+        let first_theta = steering.direction(&p0);
+        let mut nodes = vec![];
+        let mut sg = sign(p0.offset);
+        let frozen = |sg: f64| if sign_law { Some(sg) } else { None };
+        // Where the right-hand side is smooth: one side of G = 0 (sign law), or inside or
+        // outside the layer. Steps are cut where the region changes, so RK4 keeps its order.
+        let region = |g: f64| match steering.switching {
+            Switching::Sign => sign(g),
+            Switching::BoundaryLayer(eps) if g.abs() < eps => 0.0,
+            Switching::BoundaryLayer(_) => 2.0 * sign(g),
+        };
+        let mut node = it.free_node(0.0, y, frozen(sg), first_theta);
+        let mut sliding = sign_law && sg == 0.0;
+        if sliding {
+            node = it.slide_node(0.0, p0.s, start.heading, first_theta);
+        }
+        nodes.push(node);
+
+        // Free motion (boundary layer, or the sign law's reaching phase).
+        while !sliding {
+            if node.v[3] >= len {
+                return Ok(Self::finish(robot, steering, nodes));
+            }
+            if sigma > budget {
+                return Err(Error::EndNotReached {
+                    travelled: sigma,
+                    s: node.v[3],
+                    length: len,
+                });
+            }
+            let rg = region(node.v[4]);
+            let event = |n: &Node| region(n.v[4]) != rg || n.v[3] >= len;
+            let mut next = it.free_step(y, h, frozen(sg));
+            let mut hn = h;
+            let mut nn = it.free_node(sigma + hn, next, frozen(sg), node.v[5]);
+            if event(&nn) {
+                // Cut the step at the first event: a region change or s = L.
+                let (mut lo, mut hi) = (0.0, 1.0);
+                for _ in 0..EVENT_BISECTIONS {
+                    let mid = 0.5 * (lo + hi);
+                    let yy = it.free_step(y, h * mid, frozen(sg));
+                    if event(&it.free_node(sigma + h * mid, yy, frozen(sg), node.v[5])) {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                hn = h * hi;
+                next = it.free_step(y, hn, frozen(sg));
+                nn = it.free_node(sigma + hn, next, frozen(sg), node.v[5]);
+                if nn.v[3] >= len {
+                    nn.v[3] = len;
+                } else if sign_law {
+                    // Two nodes at the switch, one per side: the derivatives jump there, and
+                    // each interpolating interval must see only its own side's.
+                    sliding = true;
+                    nodes.push(nn);
+                    nn = it.slide_node(sigma + hn, nn.v[3], next[2], nn.v[5]);
+                } else {
+                    // At the layer's edge the derivative of theta_c jumps: the interval before
+                    // it gets the derivative from the side it came from.
+                    let mut before = nn;
+                    before.d[5] = it.direction_rate(&nn, rg == 0.0);
+                    nodes.push(before);
+                }
+            }
+            sigma += hn;
+            y = next;
+            node = nn;
+            nodes.push(node);
+            sg = sign(node.v[4]);
+        }
+
+        // Sliding along the path (sign law only).
+        let ce = steering.eta.cos();
+        let mut z = [node.v[3], node.v[2]];
+        while z[0] < len {
+            if sigma > budget {
+                return Err(Error::EndNotReached {
+                    travelled: sigma,
+                    s: z[0],
+                    length: len,
+                });
+            }
+            let hn = h.min((len - z[0]) / ce);
+            z = it.slide_step(z, hn);
+            sigma += hn;
+            if len - z[0] < 1e-12 * (1.0 + len) {
+                z[0] = len;
+            }
+            node = it.slide_node(sigma, z[0].min(len), z[1], node.v[5]);
+            nodes.push(node);
+        }
+        Ok(Self::finish(robot, steering, nodes))
+    }
+
+    fn finish(robot: Robot, steering: SteeringSettings, nodes: Vec<Node>) -> Self {
+        ClosedLoopGeometry {
+            robot,
+            steering,
+            nodes,
+        }
+    }
+
+    /// Total distance travelled by the CoM until its projection reaches the end, $\sigma_{end}$.
+    pub fn travel(&self) -> f64 {
+        self.nodes[self.nodes.len() - 1].sigma
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// The steering settings.
+    pub fn steering(&self) -> &SteeringSettings {
+        &self.steering
+    }
+
+    /// Number of internal integration nodes.
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// The travelled distances of the internal nodes (where the integrator stepped).
+    pub fn node_sigmas(&self) -> impl Iterator<Item = f64> + '_ {
+        self.nodes.iter().map(|n| n.sigma)
+    }
+
+    /// The state at travelled distance `sigma` (clamped to $[0, \sigma_{end}]$), by cubic
+    /// Hermite interpolation between the integration nodes.
+    pub fn sample(&self, sigma: f64) -> GeometrySample {
+        let sigma = sigma.clamp(0.0, self.travel());
+        let k = self
+            .nodes
+            .partition_point(|n| n.sigma <= sigma)
+            .saturating_sub(1)
+            .min(self.nodes.len().saturating_sub(2));
+        let a = &self.nodes[k];
+        let b = self.nodes.get(k + 1).unwrap_or(a);
+        let h = b.sigma - a.sigma;
+        let mut v = [0.0; 6];
+        let mut d = [0.0; 6];
+        if h > 0.0 {
+            let t = (sigma - a.sigma) / h;
+            let (t2, t3) = (t * t, t * t * t);
+            let (h00, h10, h01, h11) = (
+                2.0 * t3 - 3.0 * t2 + 1.0,
+                t3 - 2.0 * t2 + t,
+                -2.0 * t3 + 3.0 * t2,
+                t3 - t2,
+            );
+            let (g00, g10, g01, g11) = (
+                6.0 * t2 - 6.0 * t,
+                3.0 * t2 - 4.0 * t + 1.0,
+                -6.0 * t2 + 6.0 * t,
+                3.0 * t2 - 2.0 * t,
+            );
+            for i in 0..6 {
+                v[i] = h00 * a.v[i] + h10 * h * a.d[i] + h01 * b.v[i] + h11 * h * b.d[i];
+                d[i] = (g00 * a.v[i] + g01 * b.v[i]) / h + g10 * a.d[i] + g11 * b.d[i];
+            }
+        } else {
+            v = a.v;
+            d = a.d;
+        }
+        GeometrySample {
+            sigma,
+            point: Vector2::new(v[0], v[1]),
+            heading: v[2],
+            heading_rate: d[2],
+            s: v[3],
+            s_rate: d[3],
+            offset: v[4],
+            direction: v[5],
+            direction_rate: d[5],
+            sliding: a.sliding,
+        }
+    }
+
+    /// Samples at each of `sigmas`.
+    pub fn resample(&self, sigmas: &[f64]) -> Vec<GeometrySample> {
+        sigmas.iter().map(|&s| self.sample(s)).collect()
+    }
+
+    /// The wheel path $q'(\sigma)$, $q''(\sigma)$ at a sample, evaluated analytically:
+    /// $q' = M^{-1}(\cos(\theta_c-\beta), \sin(\theta_c-\beta))$ and
+    /// $q'' = M^{-1}(\theta_c' - \beta')(-\sin(\theta_c-\beta), \cos(\theta_c-\beta))$.
+    pub fn wheel_path(&self, sample: &GeometrySample) -> WheelPath {
+        let eta = self.steering.eta;
+        let dirs: [f64; 2] = if sample.sliding {
+            [sample.direction + eta, sample.direction - eta]
+        } else {
+            [sample.direction, sample.direction]
+        };
+        let count = if sample.sliding { 2 } else { 1 };
+        let rate = sample.direction_rate - sample.heading_rate;
+        let mut first = [WheelSpeeds::default(); 2];
+        let mut second = [WheelSpeeds::default(); 2];
+        for k in 0..2 {
+            let (s, c) = dirs[k].sin_cos();
+            first[k] = self.robot.wheel_speeds(sample.heading, Vector2::new(c, s));
+            second[k] = self
+                .robot
+                .wheel_speeds(sample.heading, Vector2::new(-s, c) * rate);
+        }
+        WheelPath {
+            first,
+            second,
+            count,
+        }
+    }
+
+    /// The exact, heading-aware compatibility of a speed law with the wheel limit along this
+    /// closed loop: the largest wheel speed over the integration nodes and the midpoints
+    /// between them.
+    pub fn check(&self, law: &SpeedLaw, set: &ReachableSet) -> HeadingAwareVerdict {
+        let mut worst = HeadingAwareVerdict {
+            admissible: true,
+            sigma: 0.0,
+            s: 0.0,
+            max_wheel_speed: 0.0,
+            margin: set.wheel_speed_limit(),
+        };
+        for w in self.nodes.windows(2) {
+            for sigma in [w[0].sigma, 0.5 * (w[0].sigma + w[1].sigma), w[1].sigma] {
+                let smp = self.sample(sigma);
+                let u = law.open_loop_speed(smp.s, smp.sigma) * self.wheel_path(&smp).max_rate();
+                if u > worst.max_wheel_speed {
+                    worst.max_wheel_speed = u;
+                    worst.sigma = sigma;
+                    worst.s = smp.s;
+                }
+            }
+        }
+        worst.margin = set.wheel_speed_limit() - worst.max_wheel_speed;
+        worst.admissible = worst.margin >= 0.0;
+        worst
+    }
+}
+
+/// The heading-aware verdict of [`ClosedLoopGeometry::check`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingAwareVerdict {
+    /// Whether every wheel speed stays within the limit.
+    pub admissible: bool,
+    /// Travelled distance of the worst point.
+    pub sigma: f64,
+    /// Path arc length (of the projection) at the worst point.
+    pub s: f64,
+    /// The largest wheel speed $\max|u_i|$ along the closed loop.
+    pub max_wheel_speed: f64,
+    /// $U_m - \max|u_i|$: negative when the limit is exceeded.
+    pub margin: f64,
+}

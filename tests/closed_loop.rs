@@ -1,0 +1,344 @@
+//! The closed-loop geometry, the Theorem III controller and the exact simulator.
+
+mod common;
+
+use std::sync::Arc;
+
+use common::{practical_robot, smooth_points};
+use diffdrive_refine::*;
+use nalgebra::Vector2;
+use proptest::prelude::*;
+
+fn line(len: f64) -> Arc<dyn Path> {
+    Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(len, 0.0)).expect("valid"))
+}
+
+fn constant(v: f64, len: f64, source: SpeedSource) -> SpeedLaw {
+    SpeedLaw::new(Arc::new(ConstantSpeed::new(v, len).expect("valid")), source)
+}
+
+/// Fine RK4 on eq. (1) with constant wheel speeds: the reference for the exact hold.
+fn rk4_hold(robot: &Robot, pose: &Pose, u: WheelSpeeds, dt: f64, steps: usize) -> Pose {
+    let f = |q: [f64; 3]| {
+        let (v, w) = robot.velocity(q[2], u);
+        [v.x, v.y, w]
+    };
+    let h = dt / steps as f64;
+    let mut q = [pose.x, pose.y, pose.heading];
+    for _ in 0..steps {
+        let k1 = f(q);
+        let k2 = f([
+            q[0] + 0.5 * h * k1[0],
+            q[1] + 0.5 * h * k1[1],
+            q[2] + 0.5 * h * k1[2],
+        ]);
+        let k3 = f([
+            q[0] + 0.5 * h * k2[0],
+            q[1] + 0.5 * h * k2[1],
+            q[2] + 0.5 * h * k2[2],
+        ]);
+        let k4 = f([q[0] + h * k3[0], q[1] + h * k3[1], q[2] + h * k3[2]]);
+        for i in 0..3 {
+            q[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+    Pose {
+        x: q[0],
+        y: q[1],
+        heading: q[2],
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    #[test]
+    fn exact_hold_matches_fine_rk4(robot in common::robot(), h in common::heading(),
+                                   ul in -40.0f64..40.0, ur in -40.0f64..40.0,
+                                   same in any::<bool>(), dt in 1e-4f64..0.5) {
+        // Include the straight-line case uL = uR, where the arc formula must not cancel.
+        let u = WheelSpeeds { left: ul, right: if same { ul } else { ur } };
+        let p0 = Pose { x: 0.3, y: -0.2, heading: h };
+        // At most a few turns per hold, so that the RK4 reference itself is accurate.
+        let omega = robot.velocity(h, u).1.abs();
+        let dt = if omega * dt > 20.0 { 20.0 / omega } else { dt };
+        let exact = hold(&robot, &p0, u, dt);
+        let fine = rk4_hold(&robot, &p0, u, dt, 4000);
+        let scale = 1.0 + (ul.abs() + ur.abs()) * robot.wheel_radius() * dt;
+        prop_assert!((exact.x - fine.x).abs() < 1e-10 * scale, "{exact:?} vs {fine:?}");
+        prop_assert!((exact.y - fine.y).abs() < 1e-10 * scale);
+        prop_assert!((exact.heading - fine.heading).abs() < 1e-10 * scale);
+    }
+}
+
+#[test]
+fn geometry_converges_as_the_step_halves() {
+    let robot = Robot::table_i();
+    let path: Arc<dyn Path> = Arc::new(
+        Spline::new(&[[0.0, 0.0], [1.0, 0.6], [2.0, 0.2], [3.0, 0.9], [4.0, 0.5]]).expect("valid"),
+    );
+    for switching in [Switching::Sign, Switching::BoundaryLayer(0.02)] {
+        let steering = SteeringSettings {
+            eta: 0.4,
+            switching,
+        };
+        let start = Pose::new(0.1, -0.15, 2.0).expect("valid");
+        let geo = |h: f64| {
+            let opts = GeometryOptions {
+                max_step: Some(h),
+                ..GeometryOptions::default()
+            };
+            ClosedLoopGeometry::compute(robot, path.clone(), start, steering, opts)
+                .expect("reaches the end")
+        };
+        let (coarse, fine) = (geo(2e-3), geo(1e-3));
+        let mut worst: f64 = 0.0;
+        for k in 0..=2000 {
+            let sigma = coarse.travel().min(fine.travel()) * k as f64 / 2000.0;
+            worst = worst.max((coarse.sample(sigma).heading - fine.sample(sigma).heading).abs());
+        }
+        assert!(
+            worst < 1e-6,
+            "{switching:?}: heading changes by {worst} rad when the step halves"
+        );
+        assert!((coarse.travel() - fine.travel()).abs() < 1e-6);
+    }
+}
+
+/// Largest gap between the simulated heading and the geometry's at the same odometer reading.
+fn max_heading_gap(geo: &ClosedLoopGeometry, log: &SimLog, period: f64) -> f64 {
+    let mut travel = 0.0;
+    let mut worst: f64 = 0.0;
+    for r in &log.records {
+        let g = geo.sample(travel);
+        if travel < geo.travel() {
+            worst = worst.max(wrap_angle(g.heading - r.pose.heading).abs());
+        }
+        travel += r.command.gamma * r.command.speed * period;
+    }
+    worst
+}
+
+#[test]
+fn heading_profile_is_the_same_slow_or_fast() {
+    // Timing independence checked by simulation: two speeds, one geometry.
+    let robot = Robot::table_i();
+    let path: Arc<dyn Path> =
+        Arc::new(Spline::new(&[[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.3]]).expect("valid"));
+    let steering = SteeringSettings {
+        eta: 0.3,
+        switching: Switching::BoundaryLayer(0.02),
+    };
+    let start = Pose::new(0.0, 0.1, 1.0).expect("valid");
+    let geo = ClosedLoopGeometry::compute(
+        robot,
+        path.clone(),
+        start,
+        steering,
+        GeometryOptions::default(),
+    )
+    .expect("reaches the end");
+    let mut gaps = vec![];
+    for v in [0.05, 0.4] {
+        let law = constant(v, 10.0, SpeedSource::Travel);
+        let mut f = PathFollower::new(robot, path.clone(), steering, law, None).expect("valid");
+        // The zero-order hold adds an O(v dt) lag, so both runs hold for 20 micrometres of travel.
+        let period = 2e-5 / v;
+        let settings = SimSettings {
+            period,
+            ..SimSettings::default()
+        };
+        let (log, reason) = simulate(&mut f, start, &settings).expect("valid");
+        assert_eq!(reason, StopReason::Arrived);
+        gaps.push(max_heading_gap(&geo, &log, period));
+    }
+    // Eight times faster, the same curve: both runs match the timing-free geometry.
+    assert!(gaps.iter().all(|&g| g < 5e-4), "heading gaps {gaps:?}");
+}
+
+#[test]
+fn heading_aware_check_predicts_the_simulated_peak() {
+    let robot = Robot::table_i();
+    let path = line(3.0);
+    let steering = SteeringSettings {
+        eta: 0.3,
+        switching: Switching::BoundaryLayer(0.01),
+    };
+    let start = Pose::new(0.0, 0.2, 0.5).expect("valid");
+    let geo = ClosedLoopGeometry::compute(
+        robot,
+        path.clone(),
+        start,
+        steering,
+        GeometryOptions::default(),
+    )
+    .expect("reaches the end");
+    let law = constant(0.3, 3.0, SpeedSource::Travel);
+    let set = ReachableSet::new(robot, 20.0).expect("valid");
+    let verdict = geo.check(&law, &set);
+    let mut f = PathFollower::new(robot, path, steering, law, None).expect("valid");
+    let (log, _) = simulate(&mut f, start, &SimSettings::default()).expect("valid");
+    let simulated = log
+        .records
+        .iter()
+        .map(|r| r.command.u.max_abs())
+        .fold(0.0, f64::max);
+    assert!(
+        (verdict.max_wheel_speed - simulated).abs() < 0.01 * simulated,
+        "predicted {} vs simulated {simulated}",
+        verdict.max_wheel_speed
+    );
+    assert_eq!(verdict.admissible, simulated <= 20.0);
+}
+
+#[test]
+fn sign_law_slides_and_chatters() {
+    let robot = Robot::table_i();
+    let start = Pose::new(0.0, 0.05, 0.0).expect("valid");
+    let geo = ClosedLoopGeometry::compute(
+        robot,
+        line(2.0),
+        start,
+        SteeringSettings::default(),
+        GeometryOptions::default(),
+    )
+    .expect("reaches");
+    let end = geo.sample(geo.travel());
+    assert!(end.sliding && end.offset == 0.0);
+    // Reaching takes G0 / sin(eta) of travel; sliding progresses at cos(eta).
+    let eta: f64 = 0.3;
+    let reach = 0.05 / eta.sin();
+    let expected = reach + (2.0 - reach * eta.cos()) / eta.cos();
+    assert!(
+        (geo.travel() - expected).abs() < 1e-6,
+        "{} vs {expected}",
+        geo.travel()
+    );
+    assert_eq!(geo.wheel_path(&end).count, 2);
+}
+
+#[test]
+fn wheel_path_derivative_matches_finite_differences() {
+    let robot = Robot::table_i();
+    let path: Arc<dyn Path> =
+        Arc::new(Spline::new(&[[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.3]]).expect("valid"));
+    let steering = SteeringSettings {
+        eta: 0.3,
+        switching: Switching::BoundaryLayer(0.05),
+    };
+    let geo = ClosedLoopGeometry::compute(
+        robot,
+        path,
+        Pose::new(0.0, 0.1, 2.5).expect("valid"),
+        steering,
+        GeometryOptions::default(),
+    )
+    .expect("reaches");
+    let h = 1e-5;
+    for k in 1..40 {
+        let sigma = geo.travel() * k as f64 / 40.0;
+        let (a, b) = (geo.sample(sigma - h), geo.sample(sigma + h));
+        let (qa, qb) = (geo.wheel_path(&a).first[0], geo.wheel_path(&b).first[0]);
+        let q2 = geo.wheel_path(&geo.sample(sigma)).second[0];
+        let fd = (
+            (qb.left - qa.left) / (2.0 * h),
+            (qb.right - qa.right) / (2.0 * h),
+        );
+        let tol = 1e-3 * (1.0 + fd.0.abs() + fd.1.abs());
+        assert!(
+            (fd.0 - q2.left).abs() < tol && (fd.1 - q2.right).abs() < tol,
+            "at {sigma}: {fd:?} vs {q2:?}"
+        );
+    }
+}
+
+#[test]
+fn controller_and_simulator_reject_bad_settings() {
+    let robot = Robot::table_i();
+    let law = constant(0.3, 1.0, SpeedSource::Time);
+    let bad_eta = SteeringSettings {
+        eta: 1.6,
+        ..SteeringSettings::default()
+    };
+    assert!(PathFollower::new(robot, line(1.0), bad_eta, law.clone(), None).is_err());
+    let bad_layer = SteeringSettings {
+        switching: Switching::BoundaryLayer(0.0),
+        ..SteeringSettings::default()
+    };
+    assert!(PathFollower::new(robot, line(1.0), bad_layer, law.clone(), None).is_err());
+    assert!(PathFollower::new(
+        robot,
+        line(1.0),
+        SteeringSettings::default(),
+        law.clone(),
+        Some(-1.0)
+    )
+    .is_err());
+    let mut f =
+        PathFollower::new(robot, line(1.0), SteeringSettings::default(), law, None).expect("valid");
+    let bad = SimSettings {
+        period: 0.0,
+        ..SimSettings::default()
+    };
+    assert!(simulate(&mut f, Pose::default(), &bad).is_err());
+    let nan = Pose {
+        x: f64::NAN,
+        ..Pose::default()
+    };
+    assert!(simulate(&mut f, nan, &SimSettings::default()).is_err());
+}
+
+fn band(switching: Switching, v: f64) -> f64 {
+    match switching {
+        // One tick moves the CoM by v dt; chattering keeps |G| within a few of those.
+        Switching::Sign => 3.0 * v * 1e-3,
+        Switching::BoundaryLayer(eps) => eps,
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn commands_stay_admissible_and_the_path_is_tracked(
+        robot in practical_robot(), pts in smooth_points(3..6), heading in -3.2f64..3.2,
+        offset in -0.2f64..0.2, speed_frac in 0.2f64..3.0, um in 5.0f64..30.0,
+        layer in any::<bool>(), eta in 0.2f64..0.8,
+    ) {
+        let path: Arc<dyn Path> = Arc::new(Spline::new(&pts).expect("distinct points"));
+        let f0 = path.frame(0.0);
+        let p0 = f0.point + f0.normal() * offset;
+        let start = Pose::new(p0.x, p0.y, heading).expect("finite");
+        let set = ReachableSet::new(robot, um).expect("valid");
+        let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
+        let steering = SteeringSettings { eta, switching };
+        let settings = SimSettings { max_time: 120.0, ..SimSettings::default() };
+
+        // Below the tight disc: no scaling needed, ever.
+        let slow = set.bound(SpeedBound::TightDisc) * speed_frac.min(1.0) * 0.999;
+        let law = constant(slow, path.length(), SpeedSource::PathArcLength);
+        let mut f = PathFollower::new(robot, path.clone(), steering, law, None).expect("valid");
+        let (log, _) = simulate(&mut f, start, &settings).expect("valid");
+        for r in &log.records {
+            prop_assert!(r.command.u.max_abs() <= um, "unscaled {} > {um}", r.command.u.max_abs());
+        }
+
+        // Any speed, gamma on: never above the limit; the lateral error enters the band and stays.
+        let fast = set.bound(SpeedBound::TheoremI) * speed_frac;
+        let law = constant(fast, path.length(), SpeedSource::PathArcLength);
+        let mut f = PathFollower::new(robot, path.clone(), steering, law, Some(um)).expect("valid");
+        let (log, reason) = simulate(&mut f, start, &settings).expect("valid");
+        prop_assert_eq!(reason, StopReason::Arrived);
+        let mut inside = false;
+        for r in &log.records {
+            prop_assert!(r.command.u.max_abs() <= um * (1.0 + 1e-12));
+            let b = band(switching, fast);
+            if r.command.offset.abs() <= b {
+                inside = true;
+            } else {
+                prop_assert!(!inside, "left the band: |G| = {} > {b} at t = {}", r.command.offset.abs(), r.t);
+            }
+        }
+        prop_assert!(inside, "never reached the band");
+    }
+}
