@@ -61,7 +61,7 @@ fn controller(c: &mut Criterion) {
     };
     follower.tick(0.0, &pose, 1e-3);
     c.bench_function("controller_tick", |b| {
-        b.iter(|| follower.command(black_box(1.0), black_box(&pose)))
+        b.iter(|| follower.command(black_box(1.0), black_box(&pose), 1e-3))
     });
     let mut group = c.benchmark_group("section_v_simulation");
     group.sample_size(20);

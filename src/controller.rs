@@ -104,12 +104,13 @@ impl PathFollower {
         })
     }
 
-    /// The command at time `t` for the measured pose. Updates only the projection hint.
-    pub fn command(&mut self, t: f64, pose: &Pose) -> Command {
+    /// The command at time `t` for the measured pose, to be held for `dt`. Updates only the
+    /// projection hint.
+    pub fn command(&mut self, t: f64, pose: &Pose, dt: f64) -> Command {
         let pr = self.path.project(pose.position(), self.hint);
         self.hint = Some(pr.s);
         let direction = self.steering.direction(&pr);
-        let speed = self.law.speed(t, pr.s, self.travel);
+        let speed = self.law.speed(t, pr.s, self.travel, dt);
         let (sn, cs) = direction.sin_cos();
         let unscaled = self
             .robot
@@ -138,9 +139,15 @@ impl PathFollower {
 
     /// [`command`](Self::command) then [`advance`](Self::advance): one control tick.
     pub fn tick(&mut self, t: f64, pose: &Pose, dt: f64) -> Command {
-        let cmd = self.command(t, pose);
+        let cmd = self.command(t, pose, dt);
         self.advance(&cmd, dt);
         cmd
+    }
+
+    /// Whether the speed law has run out at time `t` for this command held over `dt` (see
+    /// [`SpeedLaw::is_over`]).
+    pub fn law_is_over(&self, t: f64, cmd: &Command, dt: f64) -> bool {
+        self.law.is_over(t, cmd.s, self.travel, dt)
     }
 
     /// Forgets the projection hint and the odometer (a new run).

@@ -133,6 +133,34 @@ pub enum Error {
         /// The path's length.
         length: f64,
     },
+    /// The limits cannot be met: no timing law exists.
+    #[error("infeasible at travelled distance {sigma} m (path arc length {s} m): {reason}")]
+    Infeasible {
+        /// Travelled distance where it binds.
+        sigma: f64,
+        /// Path arc length (of the projection) there.
+        s: f64,
+        /// What cannot be met.
+        reason: &'static str,
+    },
+    /// The convex solver stopped without a usable solution.
+    #[error("the {problem} solver stopped with status {status} after {iterations} iterations")]
+    Solver {
+        /// Which problem (`"time-optimal SOCP"`, `"minimal-warp QP"`).
+        problem: &'static str,
+        /// Clarabel's status, as text.
+        status: String,
+        /// Iterations run.
+        iterations: u32,
+    },
+    /// A combination of options that is not supported.
+    #[error("{field}: {reason}")]
+    Unsupported {
+        /// The input's name.
+        field: &'static str,
+        /// Why.
+        reason: &'static str,
+    },
 }
 
 /// The crate's result type.

@@ -21,7 +21,9 @@
 //!    $\theta_t \pm \eta$ gives $ds/d\sigma = \cos\eta$ and
 //!    $d\beta/d\sigma = -\cos\eta\,\sin(\theta_t - \beta)/(L\sin\phi)$. The wheel-speed
 //!    constraints downstream then cover both chattering directions.
-//! 3. The last step is cut where the projection reaches the end of the path.
+//! 3. Steps are also cut where the projection reaches a corner of the path
+//!    ([`Path::corners`]), with one node on each side of the jump in direction, and where
+//!    it reaches the end of the path.
 //! 4. Every node stores the $\sigma$-derivatives of its quantities, so samples between nodes
 //!    are cubic Hermite interpolants (fourth-order accurate, like the integrator).
 
@@ -136,6 +138,7 @@ pub struct ClosedLoopGeometry {
     robot: Robot,
     steering: SteeringSettings,
     nodes: Vec<Node>,
+    corners: Vec<f64>,
 }
 
 struct Integrator<'a> {
@@ -300,6 +303,16 @@ impl ClosedLoopGeometry {
             h = h.min(positive("max_step", m)?);
         }
         let len = path.length();
+        let corners = path.corners();
+        // The first corner strictly ahead of arc length s.
+        let corner_after = |s: f64| {
+            corners
+                .iter()
+                .copied()
+                .find(|&c| c > s + 1e-12 * (1.0 + c))
+                .unwrap_or(f64::INFINITY)
+        };
+        let mut corner_sigmas = vec![];
         let mut it = Integrator {
             path: path.as_ref(),
             steering: &steering,
@@ -334,7 +347,7 @@ impl ClosedLoopGeometry {
         // Free motion (boundary layer, or the sign law's reaching phase).
         while !sliding {
             if node.v[3] >= len {
-                return Ok(Self::finish(robot, steering, nodes));
+                return Ok(Self::finish(robot, steering, nodes, corner_sigmas));
             }
             if sigma > budget {
                 return Err(Error::EndNotReached {
@@ -344,12 +357,13 @@ impl ClosedLoopGeometry {
                 });
             }
             let rg = region(node.v[4]);
-            let event = |n: &Node| region(n.v[4]) != rg || n.v[3] >= len;
+            let corner = corner_after(node.v[3]);
+            let event = |n: &Node| region(n.v[4]) != rg || n.v[3] >= len.min(corner);
             let mut next = it.free_step(y, h, frozen(sg));
             let mut hn = h;
             let mut nn = it.free_node(sigma + hn, next, frozen(sg), node.v[5]);
             if event(&nn) {
-                // Cut the step at the first event: a region change or s = L.
+                // Cut the step at the first event: a region change, a corner or s = L.
                 let (mut lo, mut hi) = (0.0, 1.0);
                 for _ in 0..EVENT_BISECTIONS {
                     let mid = 0.5 * (lo + hi);
@@ -365,6 +379,11 @@ impl ClosedLoopGeometry {
                 nn = it.free_node(sigma + hn, next, frozen(sg), node.v[5]);
                 if nn.v[3] >= len {
                     nn.v[3] = len;
+                } else if nn.v[3] >= corner {
+                    // The direction jumps at a corner: one node just before it, one after.
+                    let ylo = it.free_step(y, h * lo, frozen(sg));
+                    nodes.push(it.free_node(sigma + h * lo, ylo, frozen(sg), node.v[5]));
+                    corner_sigmas.push(sigma + hn);
                 } else if sign_law {
                     // Two nodes at the switch, one per side: the derivatives jump there, and
                     // each interpolating interval must see only its own side's.
@@ -397,24 +416,49 @@ impl ClosedLoopGeometry {
                     length: len,
                 });
             }
-            let hn = h.min((len - z[0]) / ce);
+            let corner = corner_after(z[0]);
+            let hn = h.min((len.min(corner) - z[0]) / ce);
             z = it.slide_step(z, hn);
             sigma += hn;
             if len - z[0] < 1e-12 * (1.0 + len) {
                 z[0] = len;
             }
+            if z[0] < len && corner.is_finite() && (corner - z[0]).abs() <= 1e-12 * (1.0 + corner) {
+                // The tangent jumps at a corner: one node with the old tangent, one with the new.
+                let mut before =
+                    it.slide_node(sigma, corner - 1e-12 * (1.0 + corner), z[1], node.v[5]);
+                before.v[3] = corner;
+                nodes.push(before);
+                corner_sigmas.push(sigma);
+                z[0] = corner;
+                node = it.slide_node(sigma, corner, z[1], before.v[5]);
+                nodes.push(node);
+                continue;
+            }
             node = it.slide_node(sigma, z[0].min(len), z[1], node.v[5]);
             nodes.push(node);
         }
-        Ok(Self::finish(robot, steering, nodes))
+        Ok(Self::finish(robot, steering, nodes, corner_sigmas))
     }
 
-    fn finish(robot: Robot, steering: SteeringSettings, nodes: Vec<Node>) -> Self {
+    fn finish(
+        robot: Robot,
+        steering: SteeringSettings,
+        nodes: Vec<Node>,
+        corners: Vec<f64>,
+    ) -> Self {
         ClosedLoopGeometry {
             robot,
             steering,
             nodes,
+            corners,
         }
+    }
+
+    /// Travelled distances at which the robot passes a corner of the path (where the
+    /// commanded direction jumps).
+    pub fn corners(&self) -> &[f64] {
+        &self.corners
     }
 
     /// Total distance travelled by the CoM until its projection reaches the end, $\sigma_{end}$.

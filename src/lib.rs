@@ -5,7 +5,9 @@
 //! ([`TimingLaw`], [`Trajectory`]) -> compatibility ([`check_compatibility`]) and global
 //! rescaling ([`rescale_to_bound`]) -> closed-loop geometry ([`ClosedLoopGeometry`], with the
 //! steering law [`SteeringSettings`]) -> controller ([`PathFollower`]) -> simulation
-//! ([`simulate`], [`simulate_fleet`]).
+//! ([`simulate`], [`simulate_fleet`]). The time-warp ([`Refiner`]) sits between the
+//! geometry and the controller: it turns the closed loop and the wheel limits into a timing
+//! law the controller follows without its wheels ever saturating.
 //!
 //! # References
 //! A. Zeiaee, R. Soltani-Zarrin, R. Langari, "A Novel Approach for Tracking Control of
@@ -20,6 +22,7 @@ mod error;
 mod geometry;
 mod path;
 mod reachable;
+mod refine;
 mod rescale;
 mod robot;
 mod simulation;
@@ -41,6 +44,10 @@ pub use path::{
     Spline,
 };
 pub use reachable::{ReachableSet, SpeedBound};
+pub use refine::{
+    Boundary, Grid, Limits, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming,
+    Refiner, Report, ScheduleDeviation, SolveStatus, SolverInfo, TimeOptimalSolver, DEFAULT_MARGIN,
+};
 pub use rescale::{rescale_to_bound, ScaledTiming};
 pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};
 pub use simulation::{

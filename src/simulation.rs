@@ -65,7 +65,8 @@ pub struct Record {
 /// Why a simulation stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StopReason {
-    /// Every robot's projection reached the end of its path.
+    /// Every robot's projection reached the end of its path (or its speed law ran out at
+    /// zero speed, as a law that ends at rest does within rounding of the end).
     Arrived,
     /// The time limit came first.
     TimeLimit,
@@ -181,9 +182,10 @@ where
             if logs[i].arrival.is_some() {
                 continue;
             }
-            let cmd = followers[i].command(t, &poses[i]);
+            let cmd = followers[i].command(t, &poses[i], settings.period);
             let len = followers[i].path().length();
-            if cmd.s >= len - settings.end_tolerance {
+            let stopped = cmd.speed <= 1e-9 && followers[i].law_is_over(t, &cmd, settings.period);
+            if cmd.s >= len - settings.end_tolerance || stopped {
                 logs[i].arrival = Some(t);
                 continue;
             }

@@ -646,12 +646,29 @@ impl SpeedLaw {
         SpeedLaw { timing, source }
     }
 
-    /// The commanded speed at time `t`, projection arc length `s` and travelled distance `sigma`.
-    pub fn speed(&self, t: f64, s: f64, sigma: f64) -> f64 {
+    /// The commanded speed at time `t`, projection arc length `s` and travelled distance
+    /// `sigma`, for a command held over the next `dt`.
+    ///
+    /// By [`SpeedSource::Travel`] the speed is the law's at the middle of the hold, half a
+    /// period after the time at which the law reaches `sigma`: the odometer then follows the
+    /// law to second order in `dt`, and a law that starts at rest still gets the robot moving.
+    pub fn speed(&self, t: f64, s: f64, sigma: f64, dt: f64) -> f64 {
         match self.source {
             SpeedSource::Time => self.timing.speed(t),
             SpeedSource::PathArcLength => self.timing.speed_at(s),
-            SpeedSource::Travel => self.timing.speed_at(sigma),
+            SpeedSource::Travel => self.timing.speed(self.timing.time_at(sigma) + 0.5 * dt),
+        }
+    }
+
+    /// Whether the law has run out for a command held over `dt` (so a zero speed means the
+    /// motion is over).
+    pub fn is_over(&self, t: f64, s: f64, sigma: f64, dt: f64) -> bool {
+        let end = self.timing.total_arc_length();
+        match self.source {
+            SpeedSource::Time => t >= self.timing.duration(),
+            SpeedSource::PathArcLength => s >= end - 1e-9 * (1.0 + end),
+            // The mid-hold lookup of `speed` reaches past the law's end within half a period.
+            SpeedSource::Travel => self.timing.time_at(sigma) + 0.5 * dt >= self.timing.duration(),
         }
     }
 

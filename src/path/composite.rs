@@ -133,6 +133,17 @@ impl Path for Composite {
         self.pieces[k].frame(s - self.starts[k])
     }
 
+    fn corners(&self) -> Vec<f64> {
+        let mut out = vec![];
+        for (k, piece) in self.pieces.iter().enumerate() {
+            out.extend(piece.corners().into_iter().map(|c| c + self.starts[k]));
+            if let Some(kink) = self.kinks.iter().find(|kink| kink.index == k) {
+                out.push(kink.s);
+            }
+        }
+        out
+    }
+
     fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
         let hint = hint.filter(|h| h.is_finite());
         let range = match hint {

@@ -111,6 +111,13 @@ pub trait Path: Send + Sync + std::fmt::Debug {
     fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
         project_sampled(self, p, hint)
     }
+
+    /// Arc lengths where the tangent jumps (corners), in increasing order. A robot that
+    /// follows the path must change its velocity direction there at once, which only a stop
+    /// makes possible under an acceleration limit.
+    fn corners(&self) -> Vec<f64> {
+        Vec::new()
+    }
 }
 
 impl<P: Path + ?Sized> Path for Box<P> {
@@ -132,6 +139,9 @@ impl<P: Path + ?Sized> Path for Box<P> {
     fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
         (**self).project(p, hint)
     }
+    fn corners(&self) -> Vec<f64> {
+        (**self).corners()
+    }
 }
 
 impl<P: Path + ?Sized> Path for std::sync::Arc<P> {
@@ -152,6 +162,9 @@ impl<P: Path + ?Sized> Path for std::sync::Arc<P> {
     }
     fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
         (**self).project(p, hint)
+    }
+    fn corners(&self) -> Vec<f64> {
+        (**self).corners()
     }
 }
 

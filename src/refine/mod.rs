@@ -1,0 +1,769 @@
+//! Time-warp refinement: a timing law along the closed loop that keeps every wheel within
+//! its speed (and optionally acceleration) limit, by convex optimisation.
+//!
+//! # The problem
+//! The closed-loop geometry ([`ClosedLoopGeometry`]) gives, along the distance travelled
+//! $\sigma$, the wheel path $q'(\sigma) = B_V(\beta(\sigma))^{-1}(\cos\theta_c, \sin\theta_c)$ and
+//! its derivative $q''(\sigma)$, analytically. Any timing $\sigma(t)$ then gives the wheel
+//! speeds and accelerations exactly,
+//! $$u = \dot\sigma\,q'(\sigma), \qquad \dot u = \ddot\sigma\,q'(\sigma) + \dot\sigma^2 q''(\sigma).$$
+//! With the sign law, where the direction chatters between $\theta_t \pm \eta$, every
+//! constraint is imposed for both directions. With $b = \dot\sigma^2$ and $a = \ddot\sigma$
+//! (Verscheure et al. 2009) the speed limit $|u_i| \le U_m$ is a bound $b \le \bar b(\sigma)$
+//! and the acceleration limit $|\dot u_i| \le A_m$ is linear in $(a, b)$. Limits are
+//! tightened by a safety margin (default 0.5 %) so that what happens between grid nodes and
+//! under the zero-order hold of a real controller stays inside the true limits.
+//!
+//! # Objectives ([`Objective`])
+//! 1. **TimeOptimal**: the fastest law, rest to rest (or between given boundary speeds) with
+//!    an acceleration limit, free ends without one. Default solver: the O(N) reachability
+//!    pass (backward controllable sets, greedy forward pass, each stage's 2-variable linear
+//!    program solved exactly); reference: the SOCP of Verscheure et al. on Clarabel.
+//! 2. **MinimalWarp**: node times $\tau_i$ as close as the limits allow to the desired
+//!    schedule $t_i$ (least squares, optional smoothness weight on the warp rate), subject to
+//!    $\tau_{i+1} - \tau_i \ge \Delta_i/\bar v_i$; a QP on Clarabel. It slows down only where
+//!    the limits force it and catches up where there is slack, which the online $\gamma$ of
+//!    eq. (18) cannot. The law holds one speed per segment, so it jumps at nodes: it is
+//!    offered for speed limits only (an acceleration limit is rejected, not ignored).
+//! 3. **GlobalRescale**: eq. (15) as a time scaling of the desired law, with the paper's or the
+//!    tight bound; **OnlineGamma**: $v = \min(v_d, v_{\max})$, what eq. (18) does online. Both
+//!    are baselines in the same output type.
+//!
+//! # Output
+//! A [`Refined`]: the timing law ([`RefinedTiming`], a [`TimingLaw`] over $\sigma$, and
+//! [`Refined::speed_law`] for the controller) and a [`Report`] whose wheel speeds and
+//! accelerations are measured on a dense resampling between the nodes (at least ten points
+//! per segment), not only at the nodes. With `strict`, limits are tightened and the problem
+//! solved again until that resampling shows no excess at all.
+//!
+//! # References
+//! D. Verscheure, B. Demeulenaere, J. Swevers, J. De Schutter, M. Diehl, "Time-optimal path
+//! tracking for robots: a convex optimization approach", IEEE TAC 54(10), 2009.
+//! H. Pham, Q.-C. Pham, "A new approach to time-optimal path parameterization based on
+//! reachability analysis", IEEE T-RO 34(3), 2018.
+
+mod convex;
+mod problem;
+mod reachability;
+mod timing;
+
+use std::sync::Arc as Shared;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+pub use timing::RefinedTiming;
+
+use crate::compatibility::SufficientBound;
+use crate::error::{finite, positive, Error, Result};
+use crate::geometry::ClosedLoopGeometry;
+use crate::reachable::ReachableSet;
+use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
+use problem::Stage;
+
+/// Default safety margin on the limits: 0.5 %.
+pub const DEFAULT_MARGIN: f64 = 0.005;
+
+/// Most solves `strict` runs.
+const MAX_ROUNDS: usize = 30;
+
+/// Wheel limits.
+///
+/// # Examples
+/// ```
+/// use diffdrive_refine::Limits;
+/// let l = Limits::new(10.0).with_accel(40.0);
+/// assert_eq!((l.wheel_speed, l.wheel_accel, l.margin), (10.0, Some(40.0), 0.005));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    /// $U_m$, the largest wheel angular speed (rad/s).
+    pub wheel_speed: f64,
+    /// $A_m$, the largest wheel angular acceleration (rad/s^2), if limited.
+    pub wheel_accel: Option<f64>,
+    /// Safety margin: the limits are tightened by this fraction. Default 0.5 %.
+    pub margin: f64,
+}
+
+impl Limits {
+    /// Speed limit `wheel_speed`, no acceleration limit, the default margin.
+    pub fn new(wheel_speed: f64) -> Self {
+        Limits {
+            wheel_speed,
+            wheel_accel: None,
+            margin: DEFAULT_MARGIN,
+        }
+    }
+
+    /// The same with an acceleration limit.
+    pub fn with_accel(self, wheel_accel: f64) -> Self {
+        Limits {
+            wheel_accel: Some(wheel_accel),
+            ..self
+        }
+    }
+
+    /// Checks the limits.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a limit, [`Error::OutOfRange`] for a margin outside [0, 1).
+    pub fn validate(&self) -> Result<()> {
+        positive("limits.wheel_speed", self.wheel_speed)?;
+        if let Some(a) = self.wheel_accel {
+            positive("limits.wheel_accel", a)?;
+        }
+        finite("limits.margin", self.margin)?;
+        if !(0.0..1.0).contains(&self.margin) {
+            return Err(Error::OutOfRange {
+                field: "limits.margin",
+                range: "[0, 1)",
+                value: self.margin,
+                note: "",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// CoM speeds at the two ends. `None`: at rest when the acceleration is limited, free
+/// otherwise.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Boundary {
+    /// Speed at the start (m/s).
+    pub start_speed: Option<f64>,
+    /// Speed at the end (m/s).
+    pub end_speed: Option<f64>,
+}
+
+/// The grid in travelled distance.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Grid {
+    /// `N` segments of equal length, `N + 1` nodes.
+    Uniform(usize),
+    /// The caller's nodes: from 0 to the geometry's travel, strictly increasing.
+    Nodes(Vec<f64>),
+}
+
+/// Which solver the time-optimal objective uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeOptimalSolver {
+    /// The O(N) reachability pass (default).
+    #[default]
+    Reachability,
+    /// The Verscheure SOCP on Clarabel: the independent reference.
+    Socp,
+}
+
+/// Settings of the refinement.
+///
+/// # Examples
+/// ```
+/// use diffdrive_refine::{Grid, RefineSettings, TimeOptimalSolver};
+/// let s = RefineSettings::default();
+/// assert_eq!(s.grid, Grid::Uniform(1000));
+/// assert_eq!((s.oversample, s.strict, s.smoothness), (10, false, 0.0));
+/// assert_eq!(s.solver, TimeOptimalSolver::Reachability);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefineSettings {
+    /// The grid. Default 1000 uniform segments.
+    pub grid: Grid,
+    /// Boundary speeds. Default: rest to rest with an acceleration limit, free without.
+    pub boundary: Boundary,
+    /// Re-solve with tightened limits until the dense resampling shows no excess. Default off.
+    pub strict: bool,
+    /// Dense resampling points per segment for the report (at least 10). Default 10.
+    pub oversample: usize,
+    /// Solver of the time-optimal objective. Default the reachability pass.
+    pub solver: TimeOptimalSolver,
+    /// Weight of the warp-rate smoothness term of the minimal-warp objective. Default 0.
+    pub smoothness: f64,
+}
+
+impl Default for RefineSettings {
+    fn default() -> Self {
+        RefineSettings {
+            grid: Grid::Uniform(1000),
+            boundary: Boundary::default(),
+            strict: false,
+            oversample: 10,
+            solver: TimeOptimalSolver::Reachability,
+            smoothness: 0.0,
+        }
+    }
+}
+
+/// What to optimise. Desired laws are timing laws along the *path* (arc length of the
+/// robot's projection), as a user states them.
+#[derive(Debug, Clone, Copy)]
+pub enum Objective<'a> {
+    /// Minimum time.
+    TimeOptimal,
+    /// Closest to the desired schedule.
+    MinimalWarp(&'a dyn TimingLaw),
+    /// Eq. (15) as a time scaling of the desired law.
+    GlobalRescale(&'a dyn TimingLaw, SufficientBound),
+    /// $v = \min(v_d, v_{\max})$, what the online $\gamma$ of eq. (18) does.
+    OnlineGamma(&'a dyn TimingLaw),
+}
+
+/// The objective a law was computed for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectiveKind {
+    /// Minimum time.
+    TimeOptimal,
+    /// Closest to the desired schedule.
+    MinimalWarp,
+    /// Eq. (15) with the given bound.
+    GlobalRescale(SufficientBound),
+    /// The online scaling of eq. (18).
+    OnlineGamma,
+}
+
+/// How the solver finished.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolveStatus {
+    /// Computed in closed form or by the exact reachability pass.
+    Exact,
+    /// Clarabel: solved to its tolerances.
+    Solved,
+    /// Clarabel: solved to reduced accuracy.
+    AlmostSolved,
+}
+
+/// Solver status, iterations and time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SolverInfo {
+    /// How it finished.
+    pub status: SolveStatus,
+    /// Interior-point iterations (0 for exact methods).
+    pub iterations: u32,
+    /// Wall time of the solve (s).
+    pub seconds: f64,
+}
+
+/// Deviation of the node times from the desired schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScheduleDeviation {
+    /// Root mean square of $\tau_i - t_i$ over the nodes (s): the minimal-warp objective.
+    pub rms: f64,
+    /// Largest $|\tau_i - t_i|$ (s).
+    pub max: f64,
+}
+
+/// What the refined law achieves, measured on the dense resampling.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Duration of the law (s).
+    pub duration: f64,
+    /// Largest wheel speed $\max|u_i|$ on the dense resampling.
+    pub max_wheel_speed: f64,
+    /// Largest wheel acceleration on the dense resampling, when it is limited.
+    pub max_wheel_accel: Option<f64>,
+    /// $\max(0, \max|u_i|/U_m - 1)$: relative excess over the user's speed limit.
+    pub speed_excess: f64,
+    /// Relative excess over the acceleration limit, when limited.
+    pub accel_excess: Option<f64>,
+    /// Deviation from the desired schedule, when there is one.
+    pub schedule_deviation: Option<ScheduleDeviation>,
+    /// The last solve.
+    pub solver: SolverInfo,
+    /// Solves run (more than one only with `strict`).
+    pub rounds: usize,
+    /// Everything from the grid to the report (s).
+    pub total_seconds: f64,
+    /// Things the user should know.
+    pub warnings: Vec<String>,
+}
+
+/// A refined timing law and its report.
+#[derive(Debug, Clone)]
+pub struct Refined {
+    /// The objective.
+    pub objective: ObjectiveKind,
+    /// The law over the travelled distance.
+    pub timing: Shared<RefinedTiming>,
+    /// What it achieves.
+    pub report: Report,
+    path_s: Vec<f64>,
+}
+
+impl Refined {
+    /// The law as the controller takes it: by distance travelled.
+    pub fn speed_law(&self) -> SpeedLaw {
+        SpeedLaw::new(self.timing.clone(), SpeedSource::Travel)
+    }
+
+    /// Arc length of the path (at the robot's projection) at each node.
+    pub fn path_arc_lengths(&self) -> &[f64] {
+        &self.path_s
+    }
+}
+
+/// The refinement of one closed loop under given limits; solve it for any objective.
+///
+/// # Examples
+/// ```
+/// use std::sync::Arc;
+/// use diffdrive_refine::*;
+/// use nalgebra::Vector2;
+/// let path: Arc<dyn Path> = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?);
+/// let geo = ClosedLoopGeometry::compute(Robot::table_i(), path, Pose::new(0.0, 0.05, 3.0)?,
+///                                       SteeringSettings::default(), GeometryOptions::default())?;
+/// let refiner = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), RefineSettings::default())?;
+/// let fastest = refiner.solve(Objective::TimeOptimal)?;
+/// assert!(fastest.report.max_wheel_speed <= 10.0);
+/// assert!(fastest.report.max_wheel_accel.is_some_and(|a| a <= 40.0));
+/// # Ok::<(), diffdrive_refine::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Refiner<'g> {
+    geometry: &'g ClosedLoopGeometry,
+    limits: Limits,
+    settings: RefineSettings,
+    sigma: Vec<f64>,
+    /// Node stages at unit speed limit (b_max for Um = 1).
+    nodes: Vec<Stage>,
+    /// Dense stages: `oversample` per segment from its start.
+    dense: Vec<Stage>,
+    /// Each segment's end, approached from inside the segment.
+    ends: Vec<Stage>,
+    setup_seconds: f64,
+}
+
+impl<'g> Refiner<'g> {
+    /// Discretises the closed loop: node and dense samples of the wheel path.
+    ///
+    /// # Errors
+    /// Invalid limits or settings: a grid of fewer than one segment, nodes that do not start
+    /// at 0, end at the geometry's travel or increase, `oversample` below 10, a negative
+    /// smoothness or boundary speed.
+    pub fn new(
+        geometry: &'g ClosedLoopGeometry,
+        limits: Limits,
+        settings: RefineSettings,
+    ) -> Result<Self> {
+        let start = Instant::now();
+        limits.validate()?;
+        if settings.oversample < 10 {
+            return Err(Error::OutOfRange {
+                field: "oversample",
+                range: "[10, inf)",
+                value: settings.oversample as f64,
+                note: " (the report resamples at least ten points per segment)",
+            });
+        }
+        finite("smoothness", settings.smoothness)?;
+        if settings.smoothness < 0.0 {
+            return Err(Error::NotPositive {
+                field: "smoothness",
+                value: settings.smoothness,
+            });
+        }
+        for (field, v) in [
+            ("boundary.start_speed", settings.boundary.start_speed),
+            ("boundary.end_speed", settings.boundary.end_speed),
+        ] {
+            if let Some(v) = v {
+                finite(field, v)?;
+                if v < 0.0 {
+                    return Err(Error::NotPositive { field, value: v });
+                }
+            }
+        }
+        let travel = geometry.travel();
+        let mut sigma = match &settings.grid {
+            Grid::Uniform(n) => {
+                if *n < 1 {
+                    return Err(Error::TooFewPoints {
+                        field: "grid",
+                        required: 2,
+                        got: n + 1,
+                    });
+                }
+                let mut s: Vec<f64> = (0..=*n).map(|i| travel * i as f64 / *n as f64).collect();
+                s[*n] = travel;
+                s
+            }
+            Grid::Nodes(nodes) => check_nodes(nodes, travel)?,
+        };
+        // Corners are always nodes: the direction jumps there.
+        let gap = 1e-9 * (1.0 + travel);
+        for &c in geometry.corners() {
+            let k = sigma.partition_point(|&x| x < c);
+            let near = |j: usize| sigma.get(j).is_some_and(|&x| (x - c).abs() <= gap);
+            if !(near(k) || (k > 0 && near(k - 1))) && c > 0.0 && c < travel {
+                sigma.insert(k, c);
+            }
+        }
+        let m = settings.oversample;
+        let n = sigma.len() - 1;
+        let mut dense = Vec::with_capacity(n * m);
+        let mut ends = Vec::with_capacity(n);
+        for i in 0..n {
+            for j in 0..m {
+                let x = sigma[i] + (sigma[i + 1] - sigma[i]) * j as f64 / m as f64;
+                dense.push(Stage::at(geometry, &geometry.sample(x), 1.0));
+            }
+            // The end of a segment as seen from inside it (the left limit at a corner).
+            let end = sigma[i + 1] - 1e-9 * (sigma[i + 1] - sigma[i]);
+            let mut st = Stage::at(geometry, &geometry.sample(end), 1.0);
+            st.sigma = sigma[i + 1];
+            ends.push(st);
+        }
+        let mut refiner = Refiner {
+            geometry,
+            limits,
+            settings,
+            sigma,
+            nodes: vec![],
+            dense,
+            ends,
+            setup_seconds: 0.0,
+        };
+        // A node's speed bound is the least over the dense samples of the segments next to
+        // it, so that b, linear between nodes, stays under the bound at every dense sample.
+        let seg_bmin: Vec<f64> = (0..n)
+            .map(|i| {
+                refiner
+                    .segment(i)
+                    .map(|s| s.b_max)
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        let corners: Vec<f64> = geometry.corners().to_vec();
+        for i in 0..=n {
+            let mut st = if i < n {
+                refiner.dense[i * m]
+            } else {
+                refiner.ends[n - 1]
+            };
+            st.b_max = seg_bmin[i.min(n - 1)].min(seg_bmin[i.saturating_sub(1)]);
+            let at_corner = corners.iter().any(|&c| (c - refiner.sigma[i]).abs() <= gap);
+            if at_corner && refiner.limits.wheel_accel.is_some() {
+                // Only a stop turns the velocity through a corner at bounded acceleration.
+                st.b_max = 0.0;
+            }
+            if i < n {
+                // The acceleration of segment i acts over all of it: constrain it at the
+                // middle and at the end as well as at the node.
+                let delta = refiner.sigma[i + 1] - refiner.sigma[i];
+                st.add_segment_point(&refiner.dense[i * m + m / 2], 0.5, delta);
+                st.add_segment_point(&refiner.ends[i], 1.0, delta);
+            }
+            refiner.nodes.push(st);
+        }
+        refiner.setup_seconds = start.elapsed().as_secs_f64();
+        Ok(refiner)
+    }
+
+    /// The dense samples of segment `i`, from its start to its (left) end.
+    fn segment(&self, i: usize) -> impl Iterator<Item = &Stage> {
+        let m = self.settings.oversample;
+        self.dense[i * m..(i + 1) * m]
+            .iter()
+            .chain(std::iter::once(&self.ends[i]))
+    }
+
+    /// The grid.
+    pub fn nodes(&self) -> &[f64] {
+        &self.sigma
+    }
+
+    /// The geometry.
+    pub fn geometry(&self) -> &ClosedLoopGeometry {
+        self.geometry
+    }
+
+    /// Solves for `objective`.
+    ///
+    /// # Errors
+    /// [`Error::Infeasible`] (naming the distance and path arc length where it binds) when no
+    /// law meets the limits and boundary speeds; [`Error::Solver`] when Clarabel stops without
+    /// a solution; [`Error::Unsupported`] for the minimal warp with an acceleration limit.
+    pub fn solve(&self, objective: Objective<'_>) -> Result<Refined> {
+        let start = Instant::now();
+        let kind = match objective {
+            Objective::TimeOptimal => ObjectiveKind::TimeOptimal,
+            Objective::MinimalWarp(_) => ObjectiveKind::MinimalWarp,
+            Objective::GlobalRescale(_, b) => ObjectiveKind::GlobalRescale(b),
+            Objective::OnlineGamma(_) => ObjectiveKind::OnlineGamma,
+        };
+        let desired = match objective {
+            Objective::TimeOptimal => None,
+            Objective::MinimalWarp(d)
+            | Objective::GlobalRescale(d, _)
+            | Objective::OnlineGamma(d) => Some(self.desired_times(d)?),
+        };
+        let mut warnings = vec![];
+        if kind != ObjectiveKind::TimeOptimal && self.limits.wheel_accel.is_some() {
+            if kind == ObjectiveKind::MinimalWarp {
+                return Err(Error::Unsupported {
+                    field: "objective",
+                    reason: "minimal_warp holds one speed per segment and cannot respect a wheel acceleration limit; use time_optimal",
+                });
+            }
+            warnings.push("this baseline holds one speed per segment: its speed jumps at the nodes, so the acceleration limit is not respected".to_string());
+        }
+        if self.limits.wheel_accel.is_none()
+            && (self.settings.boundary.start_speed.is_some()
+                || self.settings.boundary.end_speed.is_some())
+        {
+            warnings.push("boundary speeds are ignored without an acceleration limit: the speed may jump at the ends".to_string());
+        }
+        let um = self.limits.wheel_speed * (1.0 - self.limits.margin);
+        let am = self
+            .limits
+            .wheel_accel
+            .map(|a| a * (1.0 - self.limits.margin));
+        let mut accel_scale = vec![1.0; self.sigma.len() - 1];
+        let mut rounds = 0;
+        loop {
+            rounds += 1;
+            let (law, info) =
+                self.solve_once(&objective, desired.as_deref(), um, am, &accel_scale)?;
+            let per_segment = self.dense_extremes(&law);
+            let max_u = per_segment.iter().map(|e| e.0).fold(0.0, f64::max);
+            let max_a = per_segment.iter().map(|e| e.1).fold(0.0, f64::max);
+            let speed_excess = (max_u / self.limits.wheel_speed - 1.0).max(0.0);
+            let accel_excess = self.limits.wheel_accel.map(|a| (max_a / a - 1.0).max(0.0));
+            let over = speed_excess > 0.0 || accel_excess.is_some_and(|e| e > 0.0);
+            if self.settings.strict
+                && over
+                && kind == ObjectiveKind::TimeOptimal
+                && rounds < MAX_ROUNDS
+            {
+                // Tighten the acceleration limit where the resampling exceeds it, and solve again.
+                if let Some(a) = self.limits.wheel_accel {
+                    for (scale, e) in accel_scale.iter_mut().zip(&per_segment) {
+                        let excess = e.1 / a - 1.0;
+                        if excess > 0.0 {
+                            *scale /= (1.0 + excess) * (1.0 + 1e-6);
+                        }
+                    }
+                }
+                continue;
+            }
+            if self.settings.strict && over {
+                warnings.push(format!(
+                    "strict: after {rounds} solves the dense resampling still exceeds the limits (speed by {speed_excess:.3e}, acceleration by {:.3e})",
+                    accel_excess.unwrap_or(0.0)
+                ));
+            }
+            let schedule_deviation = desired.as_ref().map(|t| deviation(law.node_times(), t));
+            let report = Report {
+                duration: law.duration(),
+                max_wheel_speed: max_u,
+                max_wheel_accel: self.limits.wheel_accel.map(|_| max_a),
+                speed_excess,
+                accel_excess,
+                schedule_deviation,
+                solver: info,
+                rounds,
+                total_seconds: self.setup_seconds + start.elapsed().as_secs_f64(),
+                warnings,
+            };
+            return Ok(Refined {
+                objective: kind,
+                timing: Shared::new(law),
+                report,
+                path_s: self.nodes.iter().map(|n| n.s).collect(),
+            });
+        }
+    }
+
+    /// Desired node times: the desired law's time at each node's path arc length.
+    fn desired_times(&self, desired: &dyn TimingLaw) -> Result<Vec<f64>> {
+        let t: Vec<f64> = self.nodes.iter().map(|n| desired.time_at(n.s)).collect();
+        if t.iter().any(|x| !x.is_finite()) {
+            return Err(Error::NotFinite {
+                field: "desired timing",
+                value: f64::NAN,
+            });
+        }
+        Ok(t)
+    }
+
+    /// Node stages with the speed bound for the limit `um` and the local acceleration scales.
+    fn stages(&self, um: f64, accel_scale: &[f64]) -> Vec<Stage> {
+        self.nodes
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Stage {
+                b_max: s.b_max * um * um,
+                accel_scale: accel_scale.get(i).copied().unwrap_or(1.0),
+                ..*s
+            })
+            .collect()
+    }
+
+    /// The smallest admissible speed on each segment, over its dense samples and both ends.
+    fn segment_vmax(&self, um: f64) -> Vec<f64> {
+        (0..self.sigma.len() - 1)
+            .map(|i| {
+                self.segment(i)
+                    .map(|s| s.v_max() * um)
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect()
+    }
+
+    fn solve_once(
+        &self,
+        objective: &Objective<'_>,
+        desired: Option<&[f64]>,
+        um: f64,
+        am: Option<f64>,
+        accel_scale: &[f64],
+    ) -> Result<(RefinedTiming, SolverInfo)> {
+        let exact = |t: Instant| SolverInfo {
+            status: SolveStatus::Exact,
+            iterations: 0,
+            seconds: t.elapsed().as_secs_f64(),
+        };
+        let t0 = Instant::now();
+        let sigma = self.sigma.clone();
+        match (objective, desired) {
+            (Objective::TimeOptimal, _) if am.is_none() => {
+                // Speed limits only: the speed may jump, so each segment runs at its bound.
+                let v = self.segment_vmax(um);
+                Ok((RefinedTiming::new(sigma, v.clone(), v), exact(t0)))
+            }
+            (Objective::TimeOptimal, _) => {
+                let stages = self.stages(um, accel_scale);
+                let sq = |v: Option<f64>| v.map(|x| x * x);
+                let start = sq(self.settings.boundary.start_speed).or(Some(0.0));
+                let end = sq(self.settings.boundary.end_speed).or(Some(0.0));
+                if let Some(b0) = start {
+                    if b0 > stages[0].b_max {
+                        return Err(Error::Infeasible {
+                            sigma: 0.0,
+                            s: stages[0].s,
+                            reason: "the start speed is above the wheel-speed limit",
+                        });
+                    }
+                }
+                let (b, info) = match self.settings.solver {
+                    TimeOptimalSolver::Reachability => (
+                        reachability::solve(&stages, &sigma, am, start, end)?,
+                        exact(t0),
+                    ),
+                    TimeOptimalSolver::Socp => {
+                        convex::time_optimal_socp(&stages, &sigma, am, start, end)?
+                    }
+                };
+                Ok((RefinedTiming::from_squared_speeds(sigma, &b), info))
+            }
+            (Objective::MinimalWarp(_), Some(t)) => {
+                let vmax = self.segment_vmax(um);
+                let min_dt: Vec<f64> = (0..vmax.len())
+                    .map(|i| (sigma[i + 1] - sigma[i]) / vmax[i])
+                    .collect();
+                let (tau, info) = convex::minimal_warp_qp(t, &min_dt, self.settings.smoothness)?;
+                Ok((RefinedTiming::from_node_times(sigma, &tau), info))
+            }
+            (Objective::OnlineGamma(_), Some(t)) => {
+                let vmax = self.segment_vmax(um);
+                let mut tau = vec![0.0; sigma.len()];
+                for i in 0..vmax.len() {
+                    let d = sigma[i + 1] - sigma[i];
+                    tau[i + 1] = tau[i] + (t[i + 1] - t[i]).max(d / vmax[i]);
+                }
+                Ok((RefinedTiming::from_node_times(sigma, &tau), exact(t0)))
+            }
+            (Objective::GlobalRescale(_, bound), Some(t)) => {
+                let set = ReachableSet::new(*self.geometry.robot(), um)?;
+                let limit = set.bound((*bound).into());
+                let peak = (0..sigma.len() - 1)
+                    .map(|i| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]))
+                    .fold(0.0, f64::max);
+                let k = limit / positive("desired peak speed", peak)?;
+                let tau: Vec<f64> = t.iter().map(|x| x / k).collect();
+                Ok((RefinedTiming::from_node_times(sigma, &tau), exact(t0)))
+            }
+            _ => Err(Error::Unsupported {
+                field: "objective",
+                reason: "needs a desired timing law",
+            }),
+        }
+    }
+
+    /// Largest wheel speed and acceleration over the dense samples of each segment.
+    fn dense_extremes(&self, law: &RefinedTiming) -> Vec<(f64, f64)> {
+        (0..law.segments())
+            .map(|i| {
+                let mut e = (0.0f64, 0.0f64);
+                for st in self.segment(i) {
+                    let (b, a) = law.on_segment(i, st.sigma);
+                    let (u, du) = st.wheel_extremes(b, a);
+                    e = (e.0.max(u), e.1.max(du));
+                }
+                e
+            })
+            .collect()
+    }
+}
+
+fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {
+    if nodes.len() < 2 {
+        return Err(Error::TooFewPoints {
+            field: "grid",
+            required: 2,
+            got: nodes.len(),
+        });
+    }
+    for &x in nodes {
+        finite("grid", x)?;
+    }
+    let tol = 1e-9 * (1.0 + travel);
+    if nodes[0].abs() > tol {
+        return Err(Error::OutOfRange {
+            field: "grid",
+            range: "{0} at the first node",
+            value: nodes[0],
+            note: "",
+        });
+    }
+    let last = nodes[nodes.len() - 1];
+    if (last - travel).abs() > tol {
+        return Err(Error::OutOfRange {
+            field: "grid",
+            range: "the geometry's travel at the last node",
+            value: last,
+            note: " (see ClosedLoopGeometry::travel)",
+        });
+    }
+    for i in 1..nodes.len() {
+        if !(nodes[i] > nodes[i - 1]) {
+            return Err(Error::NotIncreasing {
+                field: "grid",
+                index: i,
+                previous: nodes[i - 1],
+                value: nodes[i],
+            });
+        }
+    }
+    let mut out = nodes.to_vec();
+    out[0] = 0.0;
+    let n = out.len() - 1;
+    out[n] = travel;
+    Ok(out)
+}
+
+fn deviation(tau: &[f64], t: &[f64]) -> ScheduleDeviation {
+    let mut sum = 0.0;
+    let mut max: f64 = 0.0;
+    for (a, b) in tau.iter().zip(t) {
+        sum += (a - b) * (a - b);
+        max = max.max((a - b).abs());
+    }
+    ScheduleDeviation {
+        rms: (sum / tau.len() as f64).sqrt(),
+        max,
+    }
+}

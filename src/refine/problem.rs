@@ -1,0 +1,83 @@
+//! The discretised refinement problem: per node, the wheel path and the speed bound.
+
+use crate::geometry::{ClosedLoopGeometry, GeometrySample};
+
+/// One grid node: where it is, and the rows of its wheel constraints.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Stage {
+    pub sigma: f64,
+    /// Path arc length of the projection (for error messages and schedules).
+    pub s: f64,
+    /// $\bar b = (U_m / \max_k |q'_k|)^2$.
+    pub b_max: f64,
+    /// Row coefficients $a_k$ of $|a_k u + c_k x| \le A$: per wheel and commanded direction,
+    /// at the node itself and, for a segment's stage, at its middle and its end.
+    pub a: [f64; MAX_ROWS],
+    /// Row coefficients $c_k$.
+    pub c: [f64; MAX_ROWS],
+    pub rows: usize,
+    /// Factor on the acceleration limit of this stage (below 1 where `strict` tightened it).
+    pub accel_scale: f64,
+}
+
+/// Rows of a stage: 2 wheels x 2 directions x 3 points of the segment.
+pub(crate) const MAX_ROWS: usize = 12;
+
+impl Stage {
+    pub(crate) fn at(geometry: &ClosedLoopGeometry, sample: &GeometrySample, um: f64) -> Stage {
+        let wp = geometry.wheel_path(sample);
+        let mut st = Stage {
+            sigma: sample.sigma,
+            s: sample.s,
+            b_max: 0.0,
+            a: [0.0; MAX_ROWS],
+            c: [0.0; MAX_ROWS],
+            rows: 0,
+            accel_scale: 1.0,
+        };
+        for k in 0..wp.count {
+            for (a, c) in [
+                (wp.first[k].left, wp.second[k].left),
+                (wp.first[k].right, wp.second[k].right),
+            ] {
+                st.a[st.rows] = a;
+                st.c[st.rows] = c;
+                st.rows += 1;
+            }
+        }
+        let rate = wp.max_rate();
+        st.b_max = (um / rate).powi(2);
+        st
+    }
+
+    /// Adds the rows of `other`, a point at fraction `f` of a segment of length `delta`
+    /// from this stage: there $b = x + 2\Delta f u$, so $a u + c b = (a + 2\Delta f c) u + c x$.
+    pub(crate) fn add_segment_point(&mut self, other: &Stage, f: f64, delta: f64) {
+        for k in 0..other.rows.min(4) {
+            if self.rows < MAX_ROWS {
+                self.a[self.rows] = other.a[k] + 2.0 * delta * f * other.c[k];
+                self.c[self.rows] = other.c[k];
+                self.rows += 1;
+            }
+        }
+    }
+
+    /// Largest wheel speed and wheel acceleration at squared speed `b` and path
+    /// acceleration `acc`.
+    pub(crate) fn wheel_extremes(&self, b: f64, acc: f64) -> (f64, f64) {
+        let v = b.max(0.0).sqrt();
+        let mut speed: f64 = 0.0;
+        let mut accel: f64 = 0.0;
+        // Only the node's own rows (the first four at most) describe this point.
+        for k in 0..self.rows.min(4) {
+            speed = speed.max((self.a[k] * v).abs());
+            accel = accel.max((self.a[k] * acc + self.c[k] * b).abs());
+        }
+        (speed, accel)
+    }
+
+    /// The largest admissible speed $\sqrt{\bar b}$.
+    pub(crate) fn v_max(&self) -> f64 {
+        self.b_max.sqrt()
+    }
+}

@@ -1,0 +1,167 @@
+//! The O(N) time-optimal pass: controllable sets backwards, then the greedy forward pass
+//! (the reachability analysis of TOPP-RA, Pham and Pham 2018).
+//!
+//! Stage $i$ has the state $x_i = b_i = \dot\sigma_i^2$ and the control $u_i = \ddot\sigma$ on
+//! segment $i$, with $x_{i+1} = x_i + 2\Delta_i u_i$. Its constraints are linear in $(u, x)$:
+//! $0 \le x \le \bar b_i$ (wheel speeds) and $|a_k u + c_k x| \le A$ for each wheel and
+//! commanded direction $k$ (wheel accelerations, $a = q'$, $c = q''$). Substituting
+//! $y = x_{i+1}$, each constraint bounds $y$ between affine functions of $x$, so the set of
+//! $x$ from which $y$ can land in the next controllable set is an interval, found exactly
+//! from the pairwise comparisons of the lower and upper bounds.
+
+use super::problem::{Stage, MAX_ROWS};
+use crate::error::{Error, Result};
+
+/// An affine function $\alpha x + \beta$.
+#[derive(Debug, Clone, Copy)]
+struct Affine {
+    slope: f64,
+    offset: f64,
+}
+
+impl Affine {
+    fn at(&self, x: f64) -> f64 {
+        self.slope * x + self.offset
+    }
+}
+
+/// Bounds on $y = x_{i+1}$ as functions of $x = x_i$, and the bounds on $x$ alone.
+struct StageBounds {
+    lower: [Affine; MAX_ROWS + 1],
+    upper: [Affine; MAX_ROWS + 1],
+    count: usize,
+    x_max: f64,
+}
+
+fn stage_bounds(stage: &Stage, delta: f64, accel: Option<f64>, next: (f64, f64)) -> StageBounds {
+    let mut b = StageBounds {
+        lower: [Affine {
+            slope: 0.0,
+            offset: next.0,
+        }; MAX_ROWS + 1],
+        upper: [Affine {
+            slope: 0.0,
+            offset: next.1,
+        }; MAX_ROWS + 1],
+        count: 1,
+        x_max: stage.b_max,
+    };
+    if let Some(am) = accel {
+        let am = am * stage.accel_scale;
+        for k in 0..stage.rows {
+            let (a, c) = (stage.a[k], stage.c[k]);
+            if a.abs() <= 1e-12 * (c.abs() * delta).max(1e-300) {
+                // No lever on u: the row bounds x alone.
+                if c != 0.0 {
+                    b.x_max = b.x_max.min(am / c.abs());
+                }
+                continue;
+            }
+            let slope = 1.0 - 2.0 * delta * c / a;
+            let half = 2.0 * delta * am / a.abs();
+            b.lower[b.count] = Affine {
+                slope,
+                offset: -half,
+            };
+            b.upper[b.count] = Affine {
+                slope,
+                offset: half,
+            };
+            b.count += 1;
+        }
+    }
+    b
+}
+
+/// The interval of x in [0, x_max] where every lower bound stays below every upper bound.
+fn feasible_x(b: &StageBounds) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (0.0f64, b.x_max);
+    for l in &b.lower[..b.count] {
+        for u in &b.upper[..b.count] {
+            // l(x) <= u(x)  <=>  (l.slope - u.slope) x <= u.offset - l.offset
+            let coef = l.slope - u.slope;
+            let rhs = u.offset - l.offset;
+            if coef > 0.0 {
+                hi = hi.min(rhs / coef);
+            } else if coef < 0.0 {
+                lo = lo.max(rhs / coef);
+            } else if rhs < 0.0 {
+                return None;
+            }
+        }
+    }
+    let tol = 1e-12 * (1.0 + hi.abs());
+    if lo <= hi + tol {
+        Some((lo, hi.max(lo)))
+    } else {
+        None
+    }
+}
+
+/// Squared speeds at the nodes of the time-optimal law.
+///
+/// `start` and `end` fix $b_0$ and $b_N$ when given; otherwise the end is free.
+pub(crate) fn solve(
+    stages: &[Stage],
+    sigma: &[f64],
+    accel: Option<f64>,
+    start: Option<f64>,
+    end: Option<f64>,
+) -> Result<Vec<f64>> {
+    let n = stages.len() - 1;
+    let mut sets = vec![(0.0, 0.0); n + 1];
+    let last = &stages[n];
+    sets[n] = match end {
+        Some(b) if b <= last.b_max * (1.0 + 1e-12) => (b, b),
+        Some(_) => {
+            return Err(infeasible(
+                last,
+                "the end speed is above the wheel-speed limit",
+            ))
+        }
+        None => (0.0, last.b_max),
+    };
+    for i in (0..n).rev() {
+        let b = stage_bounds(&stages[i], sigma[i + 1] - sigma[i], accel, sets[i + 1]);
+        sets[i] = feasible_x(&b).ok_or_else(|| {
+            infeasible(
+                &stages[i],
+                "no admissible speed here leads to the required end speed",
+            )
+        })?;
+    }
+    let mut x = vec![0.0; n + 1];
+    x[0] = match start {
+        Some(b) if b <= sets[0].1 * (1.0 + 1e-9) + 1e-15 => b.min(sets[0].1),
+        Some(_) if start.is_some_and(|b| b > stages[0].b_max) => {
+            return Err(infeasible(
+                &stages[0],
+                "the start speed is above the wheel-speed limit",
+            ))
+        }
+        Some(_) => {
+            return Err(infeasible(
+                &stages[0],
+                "the start speed is too high to meet the limits further on",
+            ))
+        }
+        None => sets[0].1,
+    };
+    for i in 0..n {
+        let b = stage_bounds(&stages[i], sigma[i + 1] - sigma[i], accel, sets[i + 1]);
+        let y = b.upper[..b.count]
+            .iter()
+            .map(|u| u.at(x[i]))
+            .fold(f64::INFINITY, f64::min);
+        x[i + 1] = y.clamp(sets[i + 1].0, sets[i + 1].1);
+    }
+    Ok(x)
+}
+
+fn infeasible(stage: &Stage, reason: &'static str) -> Error {
+    Error::Infeasible {
+        sigma: stage.sigma,
+        s: stage.s,
+        reason,
+    }
+}
