@@ -139,6 +139,7 @@ pub struct ClosedLoopGeometry {
     steering: SteeringSettings,
     nodes: Vec<Node>,
     corners: Vec<f64>,
+    breaks: Vec<f64>,
 }
 
 struct Integrator<'a> {
@@ -208,7 +209,13 @@ impl Integrator<'_> {
         let pr = self.project(y[0], y[1]);
         let th = unwrap_near(self.direction(&pr, frozen), prev_theta);
         let rel = th - pr.tangent_angle;
-        let ds = rel.cos() / (1.0 - pr.curvature * pr.offset);
+        // Beyond an end the projection stays clamped there.
+        let clamped = pr.s <= 0.0 || pr.s >= self.path.length();
+        let ds = if clamped {
+            0.0
+        } else {
+            rel.cos() / (1.0 - pr.curvature * pr.offset)
+        };
         let dg = rel.sin();
         let inside = match (self.steering.switching, frozen) {
             (Switching::BoundaryLayer(eps), None) => pr.offset.abs() < eps,
@@ -313,6 +320,7 @@ impl ClosedLoopGeometry {
                 .unwrap_or(f64::INFINITY)
         };
         let mut corner_sigmas = vec![];
+        let mut breaks = vec![];
         let mut it = Integrator {
             path: path.as_ref(),
             steering: &steering,
@@ -347,7 +355,7 @@ impl ClosedLoopGeometry {
         // Free motion (boundary layer, or the sign law's reaching phase).
         while !sliding {
             if node.v[3] >= len {
-                return Ok(Self::finish(robot, steering, nodes, corner_sigmas));
+                return Ok(Self::finish(robot, steering, nodes, corner_sigmas, breaks));
             }
             if sigma > budget {
                 return Err(Error::EndNotReached {
@@ -389,6 +397,7 @@ impl ClosedLoopGeometry {
                     // each interpolating interval must see only its own side's.
                     sliding = true;
                     nodes.push(nn);
+                    breaks.push(sigma + hn);
                     nn = it.slide_node(sigma + hn, nn.v[3], next[2], nn.v[5]);
                 } else {
                     // At the layer's edge the derivative of theta_c jumps: the interval before
@@ -396,6 +405,7 @@ impl ClosedLoopGeometry {
                     let mut before = nn;
                     before.d[5] = it.direction_rate(&nn, rg == 0.0);
                     nodes.push(before);
+                    breaks.push(sigma + hn);
                 }
             }
             sigma += hn;
@@ -438,7 +448,7 @@ impl ClosedLoopGeometry {
             node = it.slide_node(sigma, z[0].min(len), z[1], node.v[5]);
             nodes.push(node);
         }
-        Ok(Self::finish(robot, steering, nodes, corner_sigmas))
+        Ok(Self::finish(robot, steering, nodes, corner_sigmas, breaks))
     }
 
     fn finish(
@@ -446,13 +456,22 @@ impl ClosedLoopGeometry {
         steering: SteeringSettings,
         nodes: Vec<Node>,
         corners: Vec<f64>,
+        breaks: Vec<f64>,
     ) -> Self {
         ClosedLoopGeometry {
             robot,
             steering,
             nodes,
             corners,
+            breaks,
         }
+    }
+
+    /// Travelled distances where the wheel path's derivative $q''$ jumps: the edges of the
+    /// boundary layer and the start of the sign law's sliding. A time-warp grid puts nodes
+    /// there.
+    pub fn breaks(&self) -> &[f64] {
+        &self.breaks
     }
 
     /// Travelled distances at which the robot passes a corner of the path (where the

@@ -65,8 +65,10 @@ pub struct Record {
 /// Why a simulation stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StopReason {
-    /// Every robot's projection reached the end of its path (or its speed law ran out at
-    /// zero speed, as a law that ends at rest does within rounding of the end).
+    /// Every robot's projection reached the end of its path, or its speed law ran out (see
+    /// [`crate::SpeedLaw::is_over`]): a refined law ends where the closed-loop geometry
+    /// predicts the end, which a sampled controller reaches to within a fraction of a
+    /// millimetre.
     Arrived,
     /// The time limit came first.
     TimeLimit,
@@ -184,7 +186,7 @@ where
             }
             let cmd = followers[i].command(t, &poses[i], settings.period);
             let len = followers[i].path().length();
-            let stopped = cmd.speed <= 1e-9 && followers[i].law_is_over(t, &cmd, settings.period);
+            let stopped = followers[i].law_is_over(t, &cmd, settings.period);
             if cmd.s >= len - settings.end_tolerance || stopped {
                 logs[i].arrival = Some(t);
                 continue;

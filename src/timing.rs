@@ -649,25 +649,34 @@ impl SpeedLaw {
     /// The commanded speed at time `t`, projection arc length `s` and travelled distance
     /// `sigma`, for a command held over the next `dt`.
     ///
-    /// By [`SpeedSource::Travel`] the speed is the law's at the middle of the hold, half a
-    /// period after the time at which the law reaches `sigma`: the odometer then follows the
-    /// law to second order in `dt`, and a law that starts at rest still gets the robot moving.
+    /// By [`SpeedSource::Travel`] the speed is the law's at `sigma`, which a refined law keeps
+    /// admissible there; where that is zero (a law that starts at rest, or stops at a corner)
+    /// it is the law's speed half a period later in time, which gets the robot moving.
     pub fn speed(&self, t: f64, s: f64, sigma: f64, dt: f64) -> f64 {
         match self.source {
             SpeedSource::Time => self.timing.speed(t),
             SpeedSource::PathArcLength => self.timing.speed_at(s),
-            SpeedSource::Travel => self.timing.speed(self.timing.time_at(sigma) + 0.5 * dt),
+            SpeedSource::Travel => {
+                let v = self.timing.speed_at(sigma);
+                if v > 0.0 {
+                    v
+                } else {
+                    self.timing.speed(self.timing.time_at(sigma) + 0.5 * dt)
+                }
+            }
         }
     }
 
-    /// Whether the law has run out for a command held over `dt` (so a zero speed means the
-    /// motion is over).
+    /// Whether the law has run out for a command held over `dt`: it has nothing more to
+    /// give, so the motion it commands is over. A law by time or by path arc length is over
+    /// when it has ended at rest (one that ends moving keeps its final speed); a law by
+    /// distance travelled is over when less than half a period of it remains.
     pub fn is_over(&self, t: f64, s: f64, sigma: f64, dt: f64) -> bool {
         let end = self.timing.total_arc_length();
+        let at_rest = self.timing.speed(self.timing.duration()) == 0.0;
         match self.source {
-            SpeedSource::Time => t >= self.timing.duration(),
-            SpeedSource::PathArcLength => s >= end - 1e-9 * (1.0 + end),
-            // The mid-hold lookup of `speed` reaches past the law's end within half a period.
+            SpeedSource::Time => t >= self.timing.duration() && at_rest,
+            SpeedSource::PathArcLength => s >= end - 1e-9 * (1.0 + end) && at_rest,
             SpeedSource::Travel => self.timing.time_at(sigma) + 0.5 * dt >= self.timing.duration(),
         }
     }

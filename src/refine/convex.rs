@@ -60,8 +60,12 @@ fn run(
     let n = q.len();
     let m = a.rhs.len();
     let amat = CscMatrix::new_from_triplets(m, n, a.rows, a.cols, a.vals);
+    // Tighter than Clarabel's defaults: the SOCP is the reference for the exact pass.
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
         .build()
         .map_err(|_| Error::Solver {
             problem,

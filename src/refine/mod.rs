@@ -36,6 +36,30 @@
 //! per segment), not only at the nodes. With `strict`, limits are tightened and the problem
 //! solved again until that resampling shows no excess at all.
 //!
+//! # Closed-loop guarantee
+//! Fed to the [`crate::PathFollower`] by distance travelled ([`Refined::speed_law`]), a refined
+//! law needs no online scaling: $\gamma = 1$ at every tick. What this rests on, and what is
+//! tested:
+//! 1. the geometry is timing-independent, so the law's wheel speeds are the controller's;
+//! 2. the grid has nodes at every corner (where the law stops if the acceleration is limited)
+//!    and every break of the geometry (layer edges, the start of sliding), and the node
+//!    bounds are the least over the dense samples of the adjacent segments;
+//! 3. just before the sign law starts sliding both chattering directions are constrained,
+//!    since a sampled controller may start chattering a little early;
+//! 4. the margin covers the zero-order hold: the sampled sign law's chattering drifts the
+//!    heading from the sliding average by a term that grows faster than
+//!    $v\,\delta t/(L\sin\phi)$. The property test holds $\gamma = 1$ for random robots and
+//!    paths at $v\,\delta t \le 5\cdot10^{-4} L\sin\phi$; the Section V robot at 1 kHz
+//!    ($v\,\delta t \approx 0.012\,L\sin\phi$) holds it too. Faster holds call for a larger margin
+//!    or the boundary layer.
+//!
+//! # Optimality of the reachability pass
+//! The greedy forward pass is exact when the largest next state grows with the current one.
+//! Where a wheel reverses during a heading transient ($|q'| \to 0$ for one wheel) that can
+//! fail, and the pass may give up a little time at one node that the SOCP trades against the
+//! next: it stays feasible, and within $10^{-5}$ of the SOCP's duration in the tests (within
+//! $10^{-6}$ from a steady start).
+//!
 //! # References
 //! D. Verscheure, B. Demeulenaere, J. Swevers, J. De Schutter, M. Diehl, "Time-optimal path
 //! tracking for robots: a convex optimization approach", IEEE TAC 54(10), 2009.
@@ -58,6 +82,7 @@ use crate::compatibility::SufficientBound;
 use crate::error::{finite, positive, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::ReachableSet;
+use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
 use problem::Stage;
 
@@ -392,9 +417,9 @@ impl<'g> Refiner<'g> {
             }
             Grid::Nodes(nodes) => check_nodes(nodes, travel)?,
         };
-        // Corners are always nodes: the direction jumps there.
+        // Corners and breaks are always nodes: the wheel path or its derivative jumps there.
         let gap = 1e-9 * (1.0 + travel);
-        for &c in geometry.corners() {
+        for &c in geometry.corners().iter().chain(geometry.breaks()) {
             let k = sigma.partition_point(|&x| x < c);
             let near = |j: usize| sigma.get(j).is_some_and(|&x| (x - c).abs() <= gap);
             if !(near(k) || (k > 0 && near(k - 1))) && c > 0.0 && c < travel {
@@ -403,16 +428,32 @@ impl<'g> Refiner<'g> {
         }
         let m = settings.oversample;
         let n = sigma.len() - 1;
+        // A sampled controller starts chattering when its own G first changes sign, which
+        // may come a little before the geometry's switch: just before the switch both
+        // directions are constrained already.
+        let guard = 2.0 * travel / n as f64;
+        let chatter_from = match geometry.steering().switching {
+            Switching::Sign => geometry.breaks().first().map(|b| b - guard),
+            Switching::BoundaryLayer(_) => None,
+        };
+        let eta = geometry.steering().eta;
+        let stage = |x: f64| {
+            let mut smp = geometry.sample(x);
+            if chatter_from.is_some_and(|c| x >= c) && !smp.sliding {
+                smp.direction += eta * smp.offset.signum();
+                smp.sliding = true;
+            }
+            Stage::at(geometry, &smp, 1.0)
+        };
         let mut dense = Vec::with_capacity(n * m);
         let mut ends = Vec::with_capacity(n);
         for i in 0..n {
             for j in 0..m {
                 let x = sigma[i] + (sigma[i + 1] - sigma[i]) * j as f64 / m as f64;
-                dense.push(Stage::at(geometry, &geometry.sample(x), 1.0));
+                dense.push(stage(x));
             }
             // The end of a segment as seen from inside it (the left limit at a corner).
-            let end = sigma[i + 1] - 1e-9 * (sigma[i + 1] - sigma[i]);
-            let mut st = Stage::at(geometry, &geometry.sample(end), 1.0);
+            let mut st = stage(sigma[i + 1] - 1e-9 * (sigma[i + 1] - sigma[i]));
             st.sigma = sigma[i + 1];
             ends.push(st);
         }
@@ -577,9 +618,13 @@ impl<'g> Refiner<'g> {
         }
     }
 
-    /// Desired node times: the desired law's time at each node's path arc length.
+    /// Desired node times: the desired law's time at each node's path arc length (never
+    /// decreasing, should the projection step back by rounding).
     fn desired_times(&self, desired: &dyn TimingLaw) -> Result<Vec<f64>> {
-        let t: Vec<f64> = self.nodes.iter().map(|n| desired.time_at(n.s)).collect();
+        let mut t: Vec<f64> = self.nodes.iter().map(|n| desired.time_at(n.s)).collect();
+        for i in 1..t.len() {
+            t[i] = t[i].max(t[i - 1]);
+        }
         if t.iter().any(|x| !x.is_finite()) {
             return Err(Error::NotFinite {
                 field: "desired timing",
@@ -679,11 +724,19 @@ impl<'g> Refiner<'g> {
             (Objective::GlobalRescale(_, bound), Some(t)) => {
                 let set = ReachableSet::new(*self.geometry.robot(), um)?;
                 let limit = set.bound((*bound).into());
+                // Segments the desired law crosses in no time (the robot reaching the path's
+                // start from behind it) have no desired speed and do not count.
                 let peak = (0..sigma.len() - 1)
+                    .filter(|&i| t[i + 1] > t[i])
                     .map(|i| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]))
                     .fold(0.0, f64::max);
                 let k = limit / positive("desired peak speed", peak)?;
-                let tau: Vec<f64> = t.iter().map(|x| x / k).collect();
+                // Where the desired law stands still the robot moves at the bound.
+                let mut tau = vec![0.0; t.len()];
+                for i in 0..t.len() - 1 {
+                    let d = sigma[i + 1] - sigma[i];
+                    tau[i + 1] = tau[i] + ((t[i + 1] - t[i]) / k).max(d / limit);
+                }
                 Ok((RefinedTiming::from_node_times(sigma, &tau), exact(t0)))
             }
             _ => Err(Error::Unsupported {

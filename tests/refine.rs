@@ -1,0 +1,447 @@
+//! Time-warp refinement: optimality, the two time-optimal solvers against each other, the
+//! dense-resampling guarantees and the closed-loop guarantee.
+
+mod common;
+
+use std::sync::Arc;
+
+use common::{practical_robot, smooth_points};
+use diffdrive_refine::*;
+use nalgebra::Vector2;
+use proptest::prelude::*;
+
+fn spline(pts: &[[f64; 2]]) -> Arc<dyn Path> {
+    Arc::new(Spline::new(pts).expect("distinct points"))
+}
+
+fn geometry(
+    robot: Robot,
+    path: Arc<dyn Path>,
+    start: Pose,
+    switching: Switching,
+) -> ClosedLoopGeometry {
+    let steering = SteeringSettings {
+        eta: 0.3,
+        switching,
+    };
+    ClosedLoopGeometry::compute(robot, path, start, steering, GeometryOptions::default())
+        .expect("reaches the end")
+}
+
+fn test_paths() -> Vec<(Arc<dyn Path>, Pose)> {
+    vec![
+        (
+            Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(3.0, 0.0)).expect("valid"))
+                as Arc<dyn Path>,
+            Pose::new(0.0, 0.1, 2.0).expect("valid"),
+        ),
+        (
+            spline(&[[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.4]]),
+            Pose::new(0.0, -0.05, 0.0).expect("valid"),
+        ),
+        (
+            Arc::new(CircularArc::new(Vector2::new(0.0, 0.0), 0.8, 0.0, 3.0).expect("valid")),
+            Pose::new(0.8, 0.0, std::f64::consts::PI).expect("valid"),
+        ),
+    ]
+}
+
+fn settings(n: usize) -> RefineSettings {
+    RefineSettings {
+        grid: Grid::Uniform(n),
+        ..RefineSettings::default()
+    }
+}
+
+#[test]
+fn velocity_only_duration_is_the_integral_of_ds_over_vmax() {
+    let robot = Robot::table_i();
+    for (path, start) in test_paths() {
+        let geo = geometry(robot, path, start, Switching::BoundaryLayer(0.01));
+        let limits = Limits::new(10.0);
+        // Reference: the integral by a fine midpoint rule, independent of the refiner's grid.
+        let um = 10.0 * (1.0 - limits.margin);
+        let m = 400_000;
+        let h = geo.travel() / m as f64;
+        let integral: f64 = (0..m)
+            .map(|k| {
+                let smp = geo.sample((k as f64 + 0.5) * h);
+                h * geo.wheel_path(&smp).max_rate() / um
+            })
+            .sum();
+        let mut errors = vec![];
+        for n in [1000, 4000] {
+            let r = Refiner::new(&geo, limits, settings(n))
+                .expect("valid")
+                .solve(Objective::TimeOptimal)
+                .expect("feasible");
+            errors.push((r.report.duration - integral) / integral);
+        }
+        // Never faster than the limits allow, and converging with the grid.
+        assert!(errors.iter().all(|&e| e >= -1e-9), "{errors:?}");
+        assert!(errors[1] < 2e-3 && errors[1] < errors[0], "{errors:?}");
+    }
+}
+
+/// The test paths again, each started on the path in the steady heading (tangent + pi).
+fn steady_starts() -> Vec<(Arc<dyn Path>, Pose)> {
+    test_paths()
+        .into_iter()
+        .map(|(path, _)| {
+            let f = path.frame(0.0);
+            let start = Pose::new(f.point.x, f.point.y, f.tangent_angle + std::f64::consts::PI)
+                .expect("finite");
+            (path, start)
+        })
+        .collect()
+}
+
+fn reach_and_socp(geo: &ClosedLoopGeometry) -> (Refined, Refined) {
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let reach = Refiner::new(geo, limits, settings(1000))
+        .expect("valid")
+        .solve(Objective::TimeOptimal)
+        .expect("feasible");
+    let socp_settings = RefineSettings {
+        solver: TimeOptimalSolver::Socp,
+        ..settings(1000)
+    };
+    let socp = Refiner::new(geo, limits, socp_settings)
+        .expect("valid")
+        .solve(Objective::TimeOptimal)
+        .expect("feasible");
+    assert!(matches!(
+        socp.report.solver.status,
+        SolveStatus::Solved | SolveStatus::AlmostSolved
+    ));
+    assert_eq!(reach.report.solver.status, SolveStatus::Exact);
+    (reach, socp)
+}
+
+#[test]
+fn reachability_pass_agrees_with_the_socp() {
+    let robot = Robot::table_i();
+    for switching in [Switching::Sign, Switching::BoundaryLayer(0.01)] {
+        for (path, start) in steady_starts() {
+            let (reach, socp) = reach_and_socp(&geometry(robot, path, start, switching));
+            let rel = (reach.report.duration - socp.report.duration).abs() / socp.report.duration;
+            assert!(
+                rel < 1e-6,
+                "{switching:?}: reach {} vs socp {} ({rel:e})",
+                reach.report.duration,
+                socp.report.duration
+            );
+        }
+    }
+}
+
+#[test]
+fn reachability_pass_is_near_optimal_through_heading_transients() {
+    // Where a wheel reverses during a transient, the greedy forward pass can trade time at
+    // one node for time at the next less well than the SOCP: feasible, within 1e-5.
+    let robot = Robot::table_i();
+    for switching in [Switching::Sign, Switching::BoundaryLayer(0.01)] {
+        for (path, start) in test_paths() {
+            let (reach, socp) = reach_and_socp(&geometry(robot, path, start, switching));
+            let gap = (reach.report.duration - socp.report.duration) / socp.report.duration;
+            assert!(gap > -1e-8 && gap < 1e-5, "{switching:?}: gap {gap:e}");
+        }
+    }
+}
+
+#[test]
+fn every_constraint_holds_on_the_output() {
+    let robot = Robot::table_i();
+    for (path, start) in test_paths() {
+        let geo = geometry(robot, path, start, Switching::BoundaryLayer(0.01));
+        let limits = Limits::new(12.0).with_accel(30.0);
+        let r = Refiner::new(&geo, limits, settings(1000))
+            .expect("valid")
+            .solve(Objective::TimeOptimal)
+            .expect("feasible");
+        let law = &r.timing;
+        let v = law.node_speeds();
+        assert_eq!(v[0], 0.0, "starts at rest");
+        assert!(v[v.len() - 1] < 1e-12, "ends at rest");
+        // Independent check on a grid 20 times finer than the nodes, from the geometry.
+        let k = 20_000;
+        let mut worst = (0.0f64, 0.0f64);
+        for j in 0..k {
+            let sigma = geo.travel() * (j as f64 + 0.5) / k as f64;
+            let t = law.time_at(sigma);
+            let speed = law.speed(t);
+            let acc = (law.speed(t + 1e-7) - law.speed((t - 1e-7).max(0.0)))
+                / (t + 1e-7 - (t - 1e-7).max(0.0));
+            let wp = geo.wheel_path(&geo.sample(sigma));
+            for d in 0..wp.count {
+                for (q1, q2) in [
+                    (wp.first[d].left, wp.second[d].left),
+                    (wp.first[d].right, wp.second[d].right),
+                ] {
+                    worst.0 = worst.0.max((q1 * speed).abs());
+                    worst.1 = worst.1.max((q1 * acc + q2 * speed * speed).abs());
+                }
+            }
+        }
+        assert!(worst.0 <= 12.0, "wheel speed {}", worst.0);
+        assert!(worst.1 <= 30.0 * 1.001, "wheel acceleration {}", worst.1);
+        assert!(r.report.max_wheel_speed <= 12.0 && r.report.speed_excess == 0.0);
+    }
+}
+
+#[test]
+fn optimality_under_speed_limits() {
+    let robot = Robot::table_i();
+    for (path, start) in test_paths() {
+        let geo = geometry(robot, path.clone(), start, Switching::Sign);
+        let r = Refiner::new(&geo, Limits::new(10.0), settings(1000)).expect("valid");
+        let desired = ConstantSpeed::new(0.35, path.length()).expect("valid");
+        let d: &dyn TimingLaw = &desired;
+        let fastest = r.solve(Objective::TimeOptimal).expect("feasible");
+        let warp = r.solve(Objective::MinimalWarp(d)).expect("feasible");
+        let online = r.solve(Objective::OnlineGamma(d)).expect("feasible");
+        let paper = r
+            .solve(Objective::GlobalRescale(d, SufficientBound::TheoremII))
+            .expect("feasible");
+        let tight = r
+            .solve(Objective::GlobalRescale(d, SufficientBound::TightDisc))
+            .expect("feasible");
+        for other in [&warp, &online, &paper, &tight] {
+            assert!(
+                fastest.report.duration <= other.report.duration * (1.0 + 1e-12),
+                "{:?}",
+                other.objective
+            );
+            assert!(
+                other.report.max_wheel_speed <= 10.0,
+                "{:?}",
+                other.objective
+            );
+        }
+        let dev = |x: &Refined| x.report.schedule_deviation.expect("has a schedule").rms;
+        assert!(
+            dev(&warp) <= dev(&online) * (1.0 + 1e-9) + 1e-9,
+            "{} vs {}",
+            dev(&warp),
+            dev(&online)
+        );
+        assert!(dev(&warp) <= dev(&paper) * (1.0 + 1e-9) + 1e-9);
+        assert!(dev(&warp) <= dev(&tight) * (1.0 + 1e-9) + 1e-9);
+        assert!(tight.report.duration <= paper.report.duration);
+    }
+}
+
+#[test]
+fn minimal_warp_keeps_an_admissible_schedule() {
+    let robot = Robot::table_i();
+    // Started on the path, so that the desired schedule can be met from the first moment.
+    for (path, start) in steady_starts() {
+        let geo = geometry(robot, path.clone(), start, Switching::BoundaryLayer(0.01));
+        let r = Refiner::new(&geo, Limits::new(20.0), settings(1000)).expect("valid");
+        // Slow enough to be admissible everywhere (well inside the tight disc).
+        let desired = ConstantSpeed::new(0.1, path.length()).expect("valid");
+        let warp = r.solve(Objective::MinimalWarp(&desired)).expect("feasible");
+        let dev = warp.report.schedule_deviation.expect("schedule");
+        assert!(dev.max < 1e-6, "{dev:?}");
+        // Too fast a schedule: never faster than the limits.
+        let fast = ConstantSpeed::new(1.0, path.length()).expect("valid");
+        let warp = r.solve(Objective::MinimalWarp(&fast)).expect("feasible");
+        assert!(warp.report.max_wheel_speed <= 20.0 * (1.0 - DEFAULT_MARGIN) * (1.0 + 1e-9));
+    }
+}
+
+#[test]
+fn dense_excess_is_tiny_and_zero_with_strict() {
+    let robot = Robot::table_i();
+    for switching in [Switching::Sign, Switching::BoundaryLayer(0.01)] {
+        for (path, start) in test_paths() {
+            let geo = geometry(robot, path, start, switching);
+            let limits = Limits::new(10.0).with_accel(40.0);
+            let plain = Refiner::new(&geo, limits, settings(1000))
+                .expect("valid")
+                .solve(Objective::TimeOptimal)
+                .expect("feasible");
+            assert!(
+                plain.report.speed_excess < 1e-6,
+                "{}",
+                plain.report.speed_excess
+            );
+            assert!(
+                plain.report.accel_excess.is_some_and(|e| e < 1e-6),
+                "{:?}",
+                plain.report.accel_excess
+            );
+            let strict = RefineSettings {
+                strict: true,
+                ..settings(1000)
+            };
+            let s = Refiner::new(&geo, limits, strict)
+                .expect("valid")
+                .solve(Objective::TimeOptimal)
+                .expect("feasible");
+            assert_eq!(s.report.speed_excess, 0.0);
+            assert_eq!(s.report.accel_excess, Some(0.0));
+        }
+    }
+}
+
+#[test]
+fn infeasible_and_unsupported_requests_are_errors() {
+    let robot = Robot::table_i();
+    let (path, start) = test_paths().remove(0);
+    let geo = geometry(robot, path.clone(), start, Switching::Sign);
+    let too_fast = RefineSettings {
+        boundary: Boundary {
+            start_speed: Some(5.0),
+            end_speed: None,
+        },
+        ..settings(200)
+    };
+    let err = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), too_fast)
+        .expect("valid")
+        .solve(Objective::TimeOptimal)
+        .expect_err("start speed above the limit");
+    assert!(
+        matches!(err, Error::Infeasible { sigma, .. } if sigma == 0.0),
+        "{err}"
+    );
+    let end_fast = RefineSettings {
+        boundary: Boundary {
+            start_speed: None,
+            end_speed: Some(5.0),
+        },
+        ..settings(200)
+    };
+    let err = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), end_fast)
+        .expect("valid")
+        .solve(Objective::TimeOptimal)
+        .expect_err("end speed above the limit");
+    assert!(matches!(err, Error::Infeasible { .. }), "{err}");
+    let desired = ConstantSpeed::new(0.3, path.length()).expect("valid");
+    let err = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), settings(200))
+        .expect("valid")
+        .solve(Objective::MinimalWarp(&desired))
+        .expect_err("acceleration limit");
+    assert!(matches!(err, Error::Unsupported { .. }));
+    assert!(Refiner::new(&geo, Limits::new(-1.0), settings(200)).is_err());
+    assert!(Refiner::new(
+        &geo,
+        Limits {
+            margin: 1.0,
+            ..Limits::new(1.0)
+        },
+        settings(200)
+    )
+    .is_err());
+    assert!(Refiner::new(&geo, Limits::new(1.0), settings(0)).is_err());
+    let bad_nodes = RefineSettings {
+        grid: Grid::Nodes(vec![0.0, 1.0, 0.5, geo.travel()]),
+        ..settings(1)
+    };
+    assert!(Refiner::new(&geo, Limits::new(1.0), bad_nodes).is_err());
+}
+
+fn max_unscaled(log: &SimLog) -> (f64, f64) {
+    let g = log
+        .records
+        .iter()
+        .map(|r| r.command.gamma)
+        .fold(1.0, f64::min);
+    let u = log
+        .records
+        .iter()
+        .map(|r| r.command.unscaled.max_abs())
+        .fold(0.0, f64::max);
+    (g, u)
+}
+
+#[test]
+fn section_v_at_um10_needs_no_online_gamma() {
+    let robot = Robot::table_i();
+    let plans = two_rotation_plans(
+        section_v_start(),
+        Vector2::new(-7.4, 2.9),
+        Vector2::new(1.0, -2.0),
+        Vector2::new(-3.5, 3.0),
+    )
+    .expect("circles meet");
+    let paths = plan_paths(&plans[1]).expect("valid");
+    let laws = plans[1].speed_laws(0.35).expect("valid");
+    let starts = [
+        Pose::new(2.0, 1.0, 0.0).expect("valid"),
+        Pose::new(3.0, 1.0, std::f64::consts::FRAC_PI_2).expect("valid"),
+    ];
+    let steering = SteeringSettings::default();
+    for i in 0..2 {
+        // The paper's law needs gamma...
+        let law = SpeedLaw::new(Arc::new(laws[i].clone()), SpeedSource::PathArcLength);
+        let mut f =
+            PathFollower::new(robot, paths[i].clone(), steering, law, Some(10.0)).expect("valid");
+        let (log, _) = simulate(&mut f, starts[i], &SimSettings::default()).expect("valid");
+        let (gamma, _) = max_unscaled(&log);
+        // ...the refined one does not, with and without an acceleration limit.
+        let geo = ClosedLoopGeometry::compute(
+            robot,
+            paths[i].clone(),
+            starts[i],
+            steering,
+            GeometryOptions::default(),
+        )
+        .expect("reaches the end");
+        for limits in [Limits::new(10.0), Limits::new(10.0).with_accel(40.0)] {
+            let refined = Refiner::new(&geo, limits, RefineSettings::default())
+                .expect("valid")
+                .solve(Objective::TimeOptimal)
+                .expect("feasible");
+            let mut f = PathFollower::new(
+                robot,
+                paths[i].clone(),
+                steering,
+                refined.speed_law(),
+                Some(10.0),
+            )
+            .expect("valid");
+            let (log, reason) =
+                simulate(&mut f, starts[i], &SimSettings::default()).expect("valid");
+            assert_eq!(reason, StopReason::Arrived);
+            let (g, u) = max_unscaled(&log);
+            assert!(
+                gamma < 0.9 && g == 1.0,
+                "robot {i}: online gamma {gamma}, refined gamma {g} (max |u_a| {u})"
+            );
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    #[test]
+    fn refined_law_drives_the_controller_without_gamma(
+        robot in practical_robot(), pts in smooth_points(3..5), heading in -3.2f64..3.2,
+        offset in -0.1f64..0.1, um in 5.0f64..30.0, accel in prop::option::of(20.0f64..200.0),
+        layer in any::<bool>(),
+    ) {
+        let path = spline(&pts);
+        let f0 = path.frame(0.0);
+        let p0 = f0.point + f0.normal() * offset;
+        let start = Pose::new(p0.x, p0.y, heading).expect("finite");
+        let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
+        let geo = geometry(robot, path.clone(), start, switching);
+        let limits = Limits { wheel_accel: accel, ..Limits::new(um) };
+        let refined = Refiner::new(&geo, limits, RefineSettings::default()).expect("valid")
+            .solve(Objective::TimeOptimal).expect("feasible");
+        // The hold must be short against the heading's relaxation length L sin(phi): the sign
+        // law's sampled chattering drifts the heading from the geometry's sliding average by
+        // a term that grows faster than v dt / (L sin phi). At 5e-4 of it the default margin holds.
+        let peak = refined.timing.max_speed().speed;
+        let period = (5e-4 * robot.axle_offset() / peak).min(1e-3);
+        let settings = SimSettings { period, max_time: 10.0 * refined.report.duration + 1.0, ..SimSettings::default() };
+        let steering = SteeringSettings { eta: 0.3, switching };
+        let mut f = PathFollower::new(robot, path, steering, refined.speed_law(), Some(um)).expect("valid");
+        let (log, reason) = simulate(&mut f, start, &settings).expect("valid");
+        prop_assert_eq!(reason, StopReason::Arrived);
+        let (g, u) = max_unscaled(&log);
+        prop_assert!(g == 1.0, "gamma {g}: max |u_a| = {u} > {um}");
+    }
+}
