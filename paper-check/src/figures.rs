@@ -78,12 +78,16 @@ fn chart(
     }
     for (i, (name, pts)) in series.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
-        ch.draw_series(LineSeries::new(
+        let drawn = ch.draw_series(LineSeries::new(
             pts.iter().copied(),
             ShapeStyle::from(&c).stroke_width(1),
-        ))?
-        .label(name.as_str())
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+        ))?;
+        // Unnamed series (the repeated rod positions) stay out of the legend.
+        if !name.is_empty() {
+            drawn
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+        }
     }
     ch.configure_series_labels()
         .background_style(WHITE.mix(0.8))

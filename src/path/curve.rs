@@ -9,7 +9,7 @@ use std::sync::Arc as Shared;
 
 use nalgebra::Vector2;
 
-use super::{Frame, Path};
+use super::{Frame, Path, Projection};
 use crate::error::{finite, Error, Result};
 
 /// Position and first two derivatives of a curve at one parameter value.
@@ -197,6 +197,59 @@ fn subdivide<F: Fn(f64) -> f64>(
     subdivide(f, m, b, right, budget, u, s);
 }
 
+impl<C: Curve> ArcLength<C> {
+    /// Warm-started projection: Newton's method on $g(u) = (c(u) - p)\cdot c'(u)$ in the
+    /// curve's own parameter, which needs no arc-length inversion per step. `None` when it
+    /// does not settle on a local minimum of the distance near the hint.
+    fn project_newton(&self, p: Vector2<f64>, hint: f64) -> Option<Projection> {
+        let len = self.length();
+        let h = hint.clamp(0.0, len);
+        let (lo, hi) = self.curve.domain();
+        let mut u = self.u_of_s(h);
+        let start = self.curve.eval(u);
+        let window = 2.0 * (start.p - p).norm() + 0.01 * len.min(10.0);
+        let mut converged = false;
+        for _ in 0..12 {
+            let c = self.curve.eval(u);
+            let e = c.p - p;
+            let g = e.dot(&c.d1);
+            let dg = c.d1.norm_squared() + e.dot(&c.d2);
+            if !(dg > 0.0) {
+                return None;
+            }
+            let next = (u - g / dg).clamp(lo, hi);
+            let step = (next - u).abs();
+            u = next;
+            if step <= 1e-14 * (1.0 + u.abs()) || ((u == lo || u == hi) && step == 0.0) {
+                converged = true;
+                break;
+            }
+        }
+        if !converged {
+            return None;
+        }
+        // At the ends the arc length is exact, not a quadrature that rounds below it.
+        let s = if u >= hi {
+            len
+        } else if u <= lo {
+            0.0
+        } else {
+            self.s_of_u(u).clamp(0.0, len)
+        };
+        if (s - h).abs() > window {
+            return None;
+        }
+        let f = self.frame_at_u(u);
+        Some(Projection {
+            s,
+            offset: (p - f.point).dot(&f.normal()),
+            tangent_angle: f.tangent_angle,
+            curvature: f.curvature,
+            point: f.point,
+        })
+    }
+}
+
 impl<C: Curve> Path for ArcLength<C> {
     fn length(&self) -> f64 {
         self.s[self.s.len() - 1]
@@ -204,6 +257,15 @@ impl<C: Curve> Path for ArcLength<C> {
 
     fn frame(&self, s: f64) -> Frame {
         self.frame_at_u(self.u_of_s(s))
+    }
+
+    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
+        match hint.filter(|h| h.is_finite()) {
+            Some(h) => self
+                .project_newton(p, h)
+                .unwrap_or_else(|| super::project_sampled(self, p, Some(h))),
+            None => super::project_sampled(self, p, None),
+        }
     }
 }
 
@@ -380,6 +442,9 @@ impl Path for Parametric {
     fn frame(&self, s: f64) -> Frame {
         self.inner.frame(s)
     }
+    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
+        self.inner.project(p, hint)
+    }
 }
 
 /// The graph $y = h(x)$ over $[x_0, x_1]$: the setting of eq. (16), travelled towards
@@ -436,5 +501,8 @@ impl Path for GraphPath {
     }
     fn frame(&self, s: f64) -> Frame {
         self.inner.frame(s)
+    }
+    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
+        self.inner.project(p, hint)
     }
 }

@@ -7,7 +7,7 @@
 use nalgebra::Vector2;
 
 use super::curve::{ArcLength, Curve, CurvePoint};
-use super::{Frame, Path};
+use super::{Frame, Path, Projection};
 use crate::error::{finite, Error, Result};
 
 #[derive(Debug, Clone)]
@@ -185,5 +185,8 @@ impl Path for Spline {
     }
     fn frame(&self, s: f64) -> Frame {
         self.inner.frame(s)
+    }
+    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
+        self.inner.project(p, hint)
     }
 }

@@ -1,0 +1,111 @@
+//! Time-warp refinement: the time-optimal law end to end (heading profile, wheel path,
+//! both passes, dense report) for N = 100 ... 100000, the same without the heading profile,
+//! and the minimal-warp QP at N = 1000.
+
+use std::hint::black_box;
+use std::sync::Arc;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use diffdrive_refine::{
+    ClosedLoopGeometry, ConstantSpeed, GeometryOptions, Grid, Limits, Objective, Path, Pose,
+    RefineSettings, Refiner, Robot, Spline, SteeringSettings, Switching,
+};
+
+fn setup() -> (Robot, Arc<dyn Path>, Pose, SteeringSettings) {
+    // A 3.4 m S-curve, started on the path in the steady heading.
+    let path: Arc<dyn Path> = Arc::new(
+        Spline::new(&[[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.4]]).expect("distinct points"),
+    );
+    let f = path.frame(0.0);
+    let start = Pose {
+        x: f.point.x,
+        y: f.point.y,
+        heading: f.tangent_angle + std::f64::consts::PI,
+    };
+    let steering = SteeringSettings {
+        eta: 0.3,
+        switching: Switching::BoundaryLayer(0.01),
+    };
+    (Robot::table_i(), path, start, steering)
+}
+
+fn refine(c: &mut Criterion) {
+    let (robot, path, start, steering) = setup();
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let geo = ClosedLoopGeometry::compute(
+        robot,
+        path.clone(),
+        start,
+        steering,
+        GeometryOptions::default(),
+    )
+    .expect("reaches the end");
+    let mut group = c.benchmark_group("time_optimal");
+    group.sample_size(10);
+    for n in [100usize, 1000, 10_000, 100_000] {
+        let settings = RefineSettings {
+            grid: Grid::Uniform(n),
+            ..RefineSettings::default()
+        };
+        group.bench_with_input(BenchmarkId::new("end_to_end", n), &n, |b, _| {
+            b.iter(|| {
+                let geo = ClosedLoopGeometry::compute(
+                    robot,
+                    path.clone(),
+                    start,
+                    steering,
+                    GeometryOptions::default(),
+                )
+                .expect("reaches the end");
+                Refiner::new(&geo, limits, settings.clone())
+                    .expect("valid")
+                    .solve(Objective::TimeOptimal)
+                    .expect("feasible")
+                    .report
+                    .duration
+            })
+        });
+        group.bench_with_input(BenchmarkId::new("given_geometry", n), &n, |b, _| {
+            b.iter(|| {
+                Refiner::new(black_box(&geo), limits, settings.clone())
+                    .expect("valid")
+                    .solve(Objective::TimeOptimal)
+                    .expect("feasible")
+                    .report
+                    .duration
+            })
+        });
+    }
+    group.bench_function("heading_profile_only", |b| {
+        b.iter(|| {
+            ClosedLoopGeometry::compute(
+                robot,
+                path.clone(),
+                start,
+                steering,
+                GeometryOptions::default(),
+            )
+            .expect("reaches the end")
+            .travel()
+        })
+    });
+    group.finish();
+
+    let refiner = Refiner::new(&geo, Limits::new(10.0), RefineSettings::default()).expect("valid");
+    let desired = ConstantSpeed::new(0.33, path.length()).expect("valid");
+    let mut group = c.benchmark_group("minimal_warp");
+    group.sample_size(20);
+    group.bench_function("qp_n1000_speed_limits", |b| {
+        b.iter(|| {
+            refiner
+                .solve(Objective::MinimalWarp(black_box(&desired)))
+                .expect("feasible")
+                .report
+                .duration
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, refine);
+criterion_main!(benches);

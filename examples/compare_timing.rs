@@ -1,0 +1,222 @@
+//! Timing strategies compared: the desired timing, global rescaling (eq. 15, paper's and
+//! tight bound), the online gamma of eq. (18), the minimal warp and the time-optimal law, on
+//! the Section V path of the faster robot at Um = 10 and on a figure-eight. Prints duration,
+//! largest wheel speed and acceleration, and schedule deviation; draws speed against arc
+//! length for all of them into `target/compare_timing/`.
+//!
+//! `cargo run --release --example compare_timing`
+
+use std::error::Error;
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::sync::Arc;
+
+use diffdrive_refine::{
+    plan_paths, section_v_start, two_rotation_plans, ClosedLoopGeometry, ConstantSpeed,
+    GeometryOptions, Limits, Objective, Parametric, Path, Pose, ReachableSet, RefineSettings,
+    Refined, Refiner, Robot, SpeedLaw, SpeedSource, SteeringSettings, SufficientBound, Switching,
+    TimingLaw,
+};
+use nalgebra::Vector2;
+use plotters::prelude::*;
+
+const UM: f64 = 10.0;
+const AM: f64 = 40.0;
+
+struct Scenario {
+    name: &'static str,
+    steering: SteeringSettings,
+    path: Arc<dyn Path>,
+    start: Pose,
+    desired: Arc<dyn TimingLaw>,
+}
+
+fn scenarios() -> Result<Vec<Scenario>, Box<dyn Error>> {
+    let plans = two_rotation_plans(
+        section_v_start(),
+        Vector2::new(-7.4, 2.9),
+        Vector2::new(1.0, -2.0),
+        Vector2::new(-3.5, 3.0),
+    )?;
+    // The plan paper-check uses (smaller total rotation); robot 2 is the faster one.
+    let plan = plans[1];
+    let paths = plan_paths(&plan)?;
+    let laws = plan.speed_laws(0.35)?;
+    // Figure-eight (lemniscate of Gerono), 3 m across, started on the path driving backwards.
+    let eight = Parametric::new(
+        |t: f64| 1.5 * t.sin(),
+        |t: f64| 1.5 * t.sin() * t.cos(),
+        0.0,
+        2.0 * PI,
+    )?;
+    let f0 = eight.frame(0.0);
+    let eight_len = eight.length();
+    Ok(vec![
+        Scenario {
+            name: "section_v_robot2",
+            // The paper's sign law.
+            steering: SteeringSettings::default(),
+            path: paths[1].clone(),
+            start: Pose::new(3.0, 1.0, FRAC_PI_2)?,
+            desired: Arc::new(laws[1].clone()),
+        },
+        Scenario {
+            name: "figure_eight",
+            // A boundary layer, and a desired speed the robot can hold where it drives straight
+            // but not through the turns: where the warp has room to catch up.
+            steering: SteeringSettings {
+                eta: 0.3,
+                switching: Switching::BoundaryLayer(0.01),
+            },
+            path: Arc::new(eight),
+            start: Pose::new(f0.point.x, f0.point.y, f0.tangent_angle + PI)?,
+            desired: Arc::new(ConstantSpeed::new(0.335, eight_len)?),
+        },
+    ])
+}
+
+fn main() -> Result<(), Box<dyn Error>> {
+    let robot = Robot::table_i();
+    let out = std::path::Path::new("target/compare_timing");
+    std::fs::create_dir_all(out)?;
+    for sc in scenarios()? {
+        let geo = ClosedLoopGeometry::compute(
+            robot,
+            sc.path.clone(),
+            sc.start,
+            sc.steering,
+            GeometryOptions::default(),
+        )?;
+        let speed_only = Refiner::new(&geo, Limits::new(UM), RefineSettings::default())?;
+        let strict = RefineSettings {
+            strict: true,
+            ..RefineSettings::default()
+        };
+        let with_accel = Refiner::new(&geo, Limits::new(UM).with_accel(AM), strict)?;
+        let d = sc.desired.as_ref();
+        let runs: Vec<(&str, Refined)> = vec![
+            (
+                "global rescale (paper)",
+                speed_only.solve(Objective::GlobalRescale(d, SufficientBound::TheoremII))?,
+            ),
+            (
+                "global rescale (tight)",
+                speed_only.solve(Objective::GlobalRescale(d, SufficientBound::TightDisc))?,
+            ),
+            ("online gamma", speed_only.solve(Objective::OnlineGamma(d))?),
+            ("minimal warp", speed_only.solve(Objective::MinimalWarp(d))?),
+            ("time optimal", speed_only.solve(Objective::TimeOptimal)?),
+            (
+                "time optimal, Am = 40 (strict)",
+                with_accel.solve(Objective::TimeOptimal)?,
+            ),
+        ];
+        // The desired law itself, by path arc length as eq. (18) runs it, checked on the loop.
+        let desired_law = SpeedLaw::new(sc.desired.clone(), SpeedSource::PathArcLength);
+        let verdict = geo.check(&desired_law, &ReachableSet::new(robot, UM)?);
+        println!(
+            "\n{} ({:.2} m of path, {:.2} m travelled), Um = {UM}",
+            sc.name,
+            sc.path.length(),
+            geo.travel()
+        );
+        println!(
+            "{:<32} {:>10} {:>12} {:>12} {:>12}",
+            "timing", "duration s", "max |u|", "max |du/dt|", "sched. rms s"
+        );
+        println!(
+            "{:<32} {:>10.3} {:>12.3} {:>12} {:>12}",
+            "desired",
+            sc.desired.duration(),
+            verdict.max_wheel_speed,
+            "-",
+            "0"
+        );
+        for (name, r) in &runs {
+            let acc = r
+                .report
+                .max_wheel_accel
+                .map_or("-".to_string(), |a| format!("{a:.3}"));
+            let dev = r
+                .report
+                .schedule_deviation
+                .map_or("-".to_string(), |d| format!("{:.3}", d.rms));
+            println!(
+                "{:<32} {:>10.3} {:>12.3} {:>12} {:>12}",
+                name, r.report.duration, r.report.max_wheel_speed, acc, dev
+            );
+        }
+        plot(
+            &out.join(format!("{}.svg", sc.name)),
+            sc.name,
+            sc.desired.as_ref(),
+            sc.path.length(),
+            &runs,
+        )?;
+    }
+    println!("\nfigures: {}", out.display());
+    Ok(())
+}
+
+fn plot(
+    file: &std::path::Path,
+    title: &str,
+    desired: &dyn TimingLaw,
+    len: f64,
+    runs: &[(&str, Refined)],
+) -> Result<(), Box<dyn Error>> {
+    let root = SVGBackend::new(file, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let vmax = runs
+        .iter()
+        .map(|(_, r)| r.timing.max_speed().speed)
+        .fold(desired.max_speed().speed, f64::max);
+    let mut ch = ChartBuilder::on(&root)
+        .caption(
+            format!("{title}: CoM speed along the path, Um = {UM}"),
+            ("sans-serif", 22),
+        )
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..len, 0.0..vmax * 1.1)?;
+    ch.configure_mesh()
+        .x_desc("path arc length s (m)")
+        .y_desc("speed (m/s)")
+        .draw()?;
+    let colors = [
+        BLACK,
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+    ];
+    let desired_pts: Vec<(f64, f64)> = (0..=1000)
+        .map(|k| {
+            let s = len * k as f64 / 1000.0;
+            (s, desired.speed_at(s))
+        })
+        .collect();
+    ch.draw_series(LineSeries::new(desired_pts, colors[0].stroke_width(2)))?
+        .label("desired")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    for (i, (name, r)) in runs.iter().enumerate() {
+        let c = colors[(i + 1) % colors.len()];
+        let pts: Vec<(f64, f64)> = r
+            .path_arc_lengths()
+            .iter()
+            .copied()
+            .zip(r.timing.node_speeds())
+            .collect();
+        ch.draw_series(LineSeries::new(pts, c.stroke_width(1)))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+    }
+    ch.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
