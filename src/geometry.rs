@@ -566,21 +566,33 @@ impl ClosedLoopGeometry {
     /// $q'' = M^{-1}(\theta_c' - \beta')(-\sin(\theta_c-\beta), \cos(\theta_c-\beta))$.
     pub fn wheel_path(&self, sample: &GeometrySample) -> WheelPath {
         let eta = self.steering.eta;
-        let dirs: [f64; 2] = if sample.sliding {
-            [sample.direction + eta, sample.direction - eta]
-        } else {
-            [sample.direction, sample.direction]
-        };
         let count = if sample.sliding { 2 } else { 1 };
         let rate = sample.direction_rate - sample.heading_rate;
+        let r = self.robot.wheel_radius();
+        let k = self.robot.lateral_cost();
         let mut first = [WheelSpeeds::default(); 2];
         let mut second = [WheelSpeeds::default(); 2];
-        for k in 0..2 {
-            let (s, c) = dirs[k].sin_cos();
-            first[k] = self.robot.wheel_speeds(sample.heading, Vector2::new(c, s));
-            second[k] = self
-                .robot
-                .wheel_speeds(sample.heading, Vector2::new(-s, c) * rate);
+        for j in 0..count {
+            let dir = if sample.sliding {
+                sample.direction + if j == 0 { eta } else { -eta }
+            } else {
+                sample.direction
+            };
+            // Body-frame components of the unit direction and of its sigma-derivative:
+            // (cos psi, sin psi) and rate (-sin psi, cos psi), psi = theta_c - beta; then M^-1.
+            let (s, c) = (dir - sample.heading).sin_cos();
+            first[j] = WheelSpeeds {
+                left: (c + s * k) / r,
+                right: (c - s * k) / r,
+            };
+            second[j] = WheelSpeeds {
+                left: rate * (-s + c * k) / r,
+                right: rate * (-s - c * k) / r,
+            };
+        }
+        if count == 1 {
+            first[1] = first[0];
+            second[1] = second[0];
         }
         WheelPath {
             first,

@@ -206,6 +206,11 @@ pub struct RefineSettings {
     pub solver: TimeOptimalSolver,
     /// Weight of the warp-rate smoothness term of the minimal-warp objective. Default 0.
     pub smoothness: f64,
+    /// Constrain the segments between the nodes too: node speed bounds from the dense samples
+    /// of the adjacent segments, accelerations also at each segment's middle and end. Default
+    /// on. Off, the constraints act at the nodes only (plain collocation, as toppra does):
+    /// slightly faster laws whose dense report may then show an excess.
+    pub between_nodes: bool,
 }
 
 impl Default for RefineSettings {
@@ -217,6 +222,7 @@ impl Default for RefineSettings {
             oversample: 10,
             solver: TimeOptimalSolver::Reachability,
             smoothness: 0.0,
+            between_nodes: true,
         }
     }
 }
@@ -484,13 +490,15 @@ impl<'g> Refiner<'g> {
             } else {
                 refiner.ends[n - 1]
             };
-            st.b_max = seg_bmin[i.min(n - 1)].min(seg_bmin[i.saturating_sub(1)]);
+            if refiner.settings.between_nodes {
+                st.b_max = seg_bmin[i.min(n - 1)].min(seg_bmin[i.saturating_sub(1)]);
+            }
             let at_corner = corners.iter().any(|&c| (c - refiner.sigma[i]).abs() <= gap);
             if at_corner && refiner.limits.wheel_accel.is_some() {
                 // Only a stop turns the velocity through a corner at bounded acceleration.
                 st.b_max = 0.0;
             }
-            if i < n {
+            if i < n && refiner.settings.between_nodes {
                 // The acceleration of segment i acts over all of it: constrain it at the
                 // middle and at the end as well as at the node.
                 let delta = refiner.sigma[i + 1] - refiner.sigma[i];

@@ -1,0 +1,108 @@
+#!/usr/bin/env python3
+"""Runs our time-optimal solver and toppra 0.6.10 on the same problems, in one go.
+
+    pip install toppra==0.6.10
+    python3 benches/toppra_compare.py            # N = 1000 and 10000
+
+For each N the Rust example `topp_problem` writes the grid, the wheel path q'(sigma),
+q''(sigma) at the nodes and the tightened limits, with its own duration and median solve
+time. toppra then solves the same problem: a 2-dof path (the two wheel angles) whose
+derivatives at the grid points are exactly ours, joint velocity and acceleration limits
+equal to ours, collocation at the same grid. Its time covers building the constraints and
+the solve (median of repeated runs). Not run in CI.
+"""
+import json
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+import toppra as ta
+import toppra.algorithm as algo
+import toppra.constraint as constraint
+
+ta.setup_logging("WARNING")
+
+
+class TabulatedPath(ta.interpolator.AbstractGeometricPath):
+    """Wheel path with exact first and second derivatives at the grid points (linear in between)."""
+
+    def __init__(self, sigma, qp, qpp):
+        self.s = np.asarray(sigma)
+        self.qp = np.asarray(qp)
+        self.qpp = np.asarray(qpp)
+        ds = np.diff(self.s)[:, None]
+        self.q = np.vstack([np.zeros(2), np.cumsum(0.5 * (self.qp[1:] + self.qp[:-1]) * ds, axis=0)])
+
+    def __call__(self, ss, order=0):
+        table = (self.q, self.qp, self.qpp)[order]
+        ss = np.atleast_1d(ss)
+        out = np.stack([np.interp(ss, self.s, table[:, j]) for j in range(2)], axis=1)
+        return out if out.shape[0] > 1 else out[0]
+
+    @property
+    def dof(self):
+        return 2
+
+    @property
+    def path_interval(self):
+        return np.array([self.s[0], self.s[-1]])
+
+
+def ours(n):
+    out = subprocess.run(
+        ["cargo", "run", "--release", "--quiet", "--example", "topp_problem", "--", str(n)],
+        check=True, capture_output=True, text=True,
+    )
+    return json.loads(out.stdout)
+
+
+def toppra_solve(p):
+    path = TabulatedPath(p["sigma"], p["qp"], p["qpp"])
+    um, am = p["wheel_speed"], p["wheel_accel"]
+    grid = np.asarray(p["sigma"])
+
+    def solve():
+        pc_vel = constraint.JointVelocityConstraint(np.array([[-um, um], [-um, um]]))
+        pc_acc = constraint.JointAccelerationConstraint(
+            np.array([[-am, am], [-am, am]]),
+            discretization_scheme=constraint.DiscretizationType.Collocation,
+        )
+        inst = algo.TOPPRA([pc_vel, pc_acc], path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
+        sd_start, sd_end = 0.0, 0.0
+        sdd, sd, _, _ = inst.compute_parameterization(sd_start, sd_end, return_data=True)
+        return sd
+
+    times, sd = [], None
+    for _ in range(5):
+        t0 = time.perf_counter()
+        sd = solve()
+        times.append(time.perf_counter() - t0)
+    if sd is None:
+        raise RuntimeError("toppra found no parameterization")
+    ds = np.diff(grid)
+    duration = float(np.sum(2.0 * ds / (sd[1:] + sd[:-1])))
+    return duration, statistics.median(times)
+
+
+def main():
+    sizes = [int(a) for a in sys.argv[1:]] or [1000, 10000]
+    print("same problem (constraints at the nodes, as toppra's collocation):")
+    print(f"{'N':>7} {'ours s':>12} {'toppra s':>12} {'duration ratio':>15} {'our solve':>11} {'toppra solve':>13} {'speed-up':>9}")
+    rows = []
+    for n in sizes:
+        p = ours(n)
+        d_t, t_t = toppra_solve(p)
+        rows.append((n, p, d_t, t_t))
+        d_o, t_o = p["ours"]["duration"], p["ours"]["solve_seconds_median"]
+        print(f"{n:>7} {d_o:>12.6f} {d_t:>12.6f} {d_o / d_t:>15.8f} {t_o * 1e3:>9.3f}ms {t_t * 1e3:>11.3f}ms {t_t / t_o:>8.1f}x")
+    print("ours with the default guard between nodes (no excess on the dense resampling):")
+    for n, p, d_t, t_t in rows:
+        g = p["ours_between_nodes"]
+        print(f"{n:>7} {g['duration']:>12.6f} {d_t:>12.6f} {g['duration'] / d_t:>15.8f} {g['solve_seconds_median'] * 1e3:>9.3f}ms {t_t * 1e3:>11.3f}ms {t_t / g['solve_seconds_median']:>8.1f}x"
+              f"   dense max |du/dt| {g['max_wheel_accel_dense']:.4f} (nodes only: {p['ours']['max_wheel_accel_dense']:.4f})")
+
+
+if __name__ == "__main__":
+    main()
