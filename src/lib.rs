@@ -21,6 +21,7 @@ mod controller;
 mod error;
 mod geometry;
 mod path;
+mod problem;
 mod reachable;
 mod refine;
 mod rescale;
@@ -43,6 +44,7 @@ pub use path::{
     wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, Parametric, Path, Projection,
     Spline,
 };
+pub use problem::{ObjectiveName, Problem, ProblemError};
 pub use reachable::{ReachableSet, SpeedBound};
 pub use refine::{
     Boundary, Grid, Limits, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming,

@@ -51,6 +51,75 @@ impl RefinedTiming {
         RefinedTiming::new(sigma, v.clone(), v)
     }
 
+    /// A law from its nodes, node times and the speed leaving each node (the last entry: the
+    /// speed arriving at the end), as [`RefinedTiming::nodes`], [`RefinedTiming::node_times`]
+    /// and [`RefinedTiming::node_speeds`] give them: a stored law read back.
+    ///
+    /// # Errors
+    /// [`crate::Error::TooFewPoints`], [`crate::Error::LengthMismatch`],
+    /// [`crate::Error::NotFinite`], [`crate::Error::NotIncreasing`] for nodes or times that
+    /// do not increase, and [`crate::Error::OutOfRange`] when the speeds and times disagree
+    /// (a segment would need a negative end speed).
+    pub fn from_nodes(sigma: Vec<f64>, times: &[f64], speeds: &[f64]) -> crate::Result<Self> {
+        use crate::error::{finite, Error};
+        if sigma.len() < 2 {
+            return Err(Error::TooFewPoints {
+                field: "sigma",
+                required: 2,
+                got: sigma.len(),
+            });
+        }
+        for (field, v) in [("t", times), ("speed", speeds)] {
+            if v.len() != sigma.len() {
+                return Err(Error::LengthMismatch {
+                    field,
+                    expected: sigma.len(),
+                    got: v.len(),
+                });
+            }
+        }
+        for i in 0..sigma.len() {
+            finite("sigma", sigma[i])?;
+            finite("t", times[i])?;
+            finite("speed", speeds[i])?;
+            if i > 0 && !(sigma[i] > sigma[i - 1]) {
+                return Err(Error::NotIncreasing {
+                    field: "sigma",
+                    index: i,
+                    previous: sigma[i - 1],
+                    value: sigma[i],
+                });
+            }
+            if i > 0 && !(times[i] > times[i - 1]) {
+                return Err(Error::NotIncreasing {
+                    field: "t",
+                    index: i,
+                    previous: times[i - 1],
+                    value: times[i],
+                });
+            }
+        }
+        let n = sigma.len() - 1;
+        let mut v_start = Vec::with_capacity(n);
+        let mut v_end = Vec::with_capacity(n);
+        for i in 0..n {
+            let (d, dt) = (sigma[i + 1] - sigma[i], times[i + 1] - times[i]);
+            let v0 = speeds[i].max(0.0);
+            let v1 = 2.0 * d / dt - v0;
+            if v1 < -1e-9 * (1.0 + v0) {
+                return Err(Error::OutOfRange {
+                    field: "speed",
+                    range: "speeds consistent with the node times",
+                    value: speeds[i],
+                    note: " (the segment would have to end at a negative speed)",
+                });
+            }
+            v_start.push(v0);
+            v_end.push(v1.max(0.0));
+        }
+        Ok(RefinedTiming::new(sigma, v_start, v_end))
+    }
+
     /// The grid $\sigma_i$.
     pub fn nodes(&self) -> &[f64] {
         &self.sigma
