@@ -282,6 +282,9 @@ fn sign(x: f64) -> f64 {
     }
 }
 
+/// Most integration steps a geometry may need (for the path and the initial distance).
+const MAX_STEPS: f64 = 4.0e6;
+
 /// Bisection iterations that cut a step at an event (2^-50 of a step).
 const EVENT_BISECTIONS: usize = 50;
 
@@ -330,6 +333,13 @@ impl ClosedLoopGeometry {
         let p0 = path.project(start.position(), None);
         it.hint = p0.s;
         let budget = options.max_travel_factor * (len + (start.position() - p0.point).norm());
+        let needed = (len + (start.position() - p0.point).norm()) / h;
+        if !(needed <= MAX_STEPS) {
+            return Err(Error::Unsupported {
+                field: "path",
+                reason: "needs more than 4 million integration steps at this robot's scale (L sin(phi) is tiny against the path)",
+            });
+        }
         let sign_law = matches!(steering.switching, Switching::Sign);
 
         let mut sigma = 0.0;
@@ -357,7 +367,7 @@ impl ClosedLoopGeometry {
             if node.v[3] >= len {
                 return Ok(Self::finish(robot, steering, nodes, corner_sigmas, breaks));
             }
-            if sigma > budget {
+            if sigma > budget || nodes.len() as f64 > 2.0 * MAX_STEPS {
                 return Err(Error::EndNotReached {
                     travelled: sigma,
                     s: node.v[3],
@@ -419,7 +429,7 @@ impl ClosedLoopGeometry {
         let ce = steering.eta.cos();
         let mut z = [node.v[3], node.v[2]];
         while z[0] < len {
-            if sigma > budget {
+            if sigma > budget || nodes.len() as f64 > 2.0 * MAX_STEPS {
                 return Err(Error::EndNotReached {
                     travelled: sigma,
                     s: z[0],

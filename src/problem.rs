@@ -263,6 +263,9 @@ impl Problem {
     /// A [`ProblemError`] naming the field: unknown fields, wrong types, missing fields,
     /// numbers that are not finite, and every check of the library's constructors.
     pub fn from_json(text: &str) -> Result<Self, ProblemError> {
+        if !text.trim_start().starts_with('{') {
+            return Err(ProblemError::new("(file)", "expected a JSON object"));
+        }
         let de = &mut serde_json::Deserializer::from_str(text);
         let file: File = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();

@@ -467,9 +467,11 @@ mod plots {
             .zip(r.timing.node_times())
             .zip(&speeds)
         {
+            // Per wheel, the larger of the two chattering directions (with its sign).
             let wp = geo.wheel_path(&geo.sample(sigma));
-            ul.push((t, v * wp.first[0].left));
-            ur.push((t, v * wp.first[0].right));
+            let pick = |a: f64, b: f64| if a.abs() >= b.abs() { a } else { b };
+            ul.push((t, v * pick(wp.first[0].left, wp.first[1].left)));
+            ur.push((t, v * pick(wp.first[0].right, wp.first[1].right)));
         }
         let um = p.limits.wheel_speed;
         two_panels(

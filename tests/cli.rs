@@ -1,0 +1,461 @@
+//! The command-line tool as a user runs it: shipped examples, malformed files, and a
+//! fuzz-style property test of parse + refine.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use diffdrive_refine::{
+    ClosedLoopGeometry, GeometryOptions, Grid, Objective, Problem, RefineSettings, Refiner,
+};
+use proptest::prelude::*;
+use serde_json::{json, Value};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_diffdrive-refine"))
+}
+
+fn examples() -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> =
+        std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data"))
+            .expect("examples/data exists")
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .collect();
+    files.sort();
+    files
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ddr-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir.join(name)
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+#[test]
+fn shipped_examples_refine_check_and_simulate() {
+    let files = examples();
+    assert!(files.len() >= 4, "{files:?}");
+    for file in files {
+        let f = file.to_str().expect("utf-8 path");
+        let problem: Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).expect("readable")).expect("json");
+        let um = problem["limits"]["wheel_speed"].as_f64().expect("limit");
+        let am = problem["limits"]["wheel_accel"].as_f64();
+
+        let out = run(&["check", f]);
+        assert!(
+            out.status.success(),
+            "{f}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: Value = serde_json::from_slice(&out.stdout).expect("check prints JSON");
+        assert!(
+            v["heading_aware"]["max_wheel_speed"].as_f64().is_some(),
+            "{f}"
+        );
+
+        let refined = tmp(&format!(
+            "{}.refined.json",
+            file.file_stem().and_then(|s| s.to_str()).unwrap_or("x")
+        ));
+        let csv = refined.with_extension("csv");
+        let svg = refined.with_extension("svg");
+        let out = run(&[
+            "refine",
+            f,
+            "-o",
+            refined.to_str().expect("utf-8"),
+            "--csv",
+            csv.to_str().expect("utf-8"),
+            "--plot",
+            svg.to_str().expect("utf-8"),
+        ]);
+        assert!(
+            out.status.success(),
+            "{f}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: Value = serde_json::from_str(&std::fs::read_to_string(&refined).expect("written"))
+            .expect("json");
+        for key in [
+            "status",
+            "objective",
+            "duration",
+            "s",
+            "t",
+            "speed",
+            "max_wheel_speed",
+            "max_wheel_accel",
+            "solve_seconds",
+            "warnings",
+        ] {
+            assert!(r.get(key).is_some(), "{f}: {key} missing");
+        }
+        let n = r["s"].as_array().expect("s").len();
+        assert!(
+            n >= 2
+                && r["t"].as_array().expect("t").len() == n
+                && r["speed"].as_array().expect("speed").len() == n
+        );
+        assert!(r["max_wheel_speed"].as_f64().expect("number") <= um, "{f}");
+        match am {
+            Some(am) => assert!(r["max_wheel_accel"].as_f64().expect("number") <= am, "{f}"),
+            None => assert!(r["max_wheel_accel"].is_null(), "{f}"),
+        }
+        assert!(std::fs::read_to_string(&csv)
+            .expect("csv")
+            .starts_with("s,sigma,t,speed\n"));
+        assert!(std::fs::read_to_string(&svg)
+            .expect("svg")
+            .starts_with("<svg"));
+
+        let log = refined.with_extension("log.csv");
+        let out = run(&[
+            "simulate",
+            f,
+            "--timing",
+            refined.to_str().expect("utf-8"),
+            "-o",
+            log.to_str().expect("utf-8"),
+        ]);
+        assert!(
+            out.status.success(),
+            "{f}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = std::fs::read_to_string(&log).expect("log written");
+        let mut lines = text.lines();
+        assert_eq!(
+            lines.next(),
+            Some("time,X,Y,beta,uL,uR,gamma,lateral_error,s")
+        );
+        for line in lines {
+            let cols: Vec<f64> = line
+                .split(',')
+                .map(|c| c.parse().expect("number"))
+                .collect();
+            assert_eq!(cols.len(), 9);
+            assert!(
+                cols[4].abs() <= um * (1.0 + 1e-12) && cols[5].abs() <= um * (1.0 + 1e-12),
+                "{f}: {line}"
+            );
+        }
+    }
+}
+
+fn valid() -> Value {
+    json!({
+        "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+        "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+        "start": {"heading": 0.0, "position": [0.0, 0.05]},
+        "controller": {"eta": 0.3, "switching": "sign"},
+        "path": {"points": [[0.0, 0.0], [0.5, 0.2], [1.0, 0.0], [1.5, -0.1]]},
+        "timing": {"speed": 0.35},
+        "objective": "time_optimal",
+        "grid": 200
+    })
+}
+
+fn set(v: &mut Value, path: &[&str], new: Value) {
+    let mut cur = v;
+    for (i, key) in path.iter().enumerate() {
+        if i + 1 == path.len() {
+            cur[*key] = new;
+            return;
+        }
+        cur = &mut cur[*key];
+    }
+}
+
+/// Runs `refine` on `text` and checks the failure contract: status 2, one line naming
+/// `field`, no panic, no output file.
+fn assert_rejected(name: &str, text: &str, field: &str) {
+    let file = tmp(&format!("bad-{name}.json"));
+    std::fs::write(&file, text).expect("write");
+    let out_file = tmp(&format!("bad-{name}.out.json"));
+    let out = run(&[
+        "refine",
+        file.to_str().expect("utf-8"),
+        "-o",
+        out_file.to_str().expect("utf-8"),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{name}: {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{name}: {stderr}");
+    assert!(
+        stderr.contains(field),
+        "{name}: expected {field} in: {stderr}"
+    );
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("RUST_BACKTRACE"),
+        "{name}: {stderr}"
+    );
+    assert!(!out_file.exists(), "{name}: left an output file");
+}
+
+#[test]
+fn malformed_files_are_rejected_with_the_field_named() {
+    let with = |path: &[&str], new: Value| {
+        let mut v = valid();
+        set(&mut v, path, new);
+        v.to_string()
+    };
+    let mut missing = valid();
+    missing["robot"]
+        .as_object_mut()
+        .expect("object")
+        .remove("phi");
+    let mut unknown = valid();
+    unknown["robot"]["colour"] = json!("red");
+    let nan = valid().to_string().replace("0.63", "NaN");
+    let inf = valid().to_string().replace("0.0346", "1e999");
+    let cases: Vec<(&str, String, &str)> = vec![
+        ("unknown_field", unknown.to_string(), "robot"),
+        (
+            "wrong_type",
+            with(&["limits", "wheel_speed"], json!("fast")),
+            "limits.wheel_speed",
+        ),
+        ("missing_field", missing.to_string(), "robot"),
+        ("nan", nan, "robot.phi"),
+        ("infinite", inf, "robot.wheel_radius"),
+        (
+            "negative_length",
+            with(&["robot", "com_distance"], json!(-0.05)),
+            "robot.com_distance",
+        ),
+        (
+            "zero_radius",
+            with(&["robot", "wheel_radius"], json!(0.0)),
+            "robot.wheel_radius",
+        ),
+        (
+            "zero_limit",
+            with(&["limits", "wheel_speed"], json!(0.0)),
+            "limits.wheel_speed",
+        ),
+        (
+            "negative_accel",
+            with(&["limits", "wheel_accel"], json!(-1.0)),
+            "limits.wheel_accel",
+        ),
+        (
+            "phi_range",
+            with(&["robot", "phi"], json!(1.7)),
+            "robot.phi",
+        ),
+        (
+            "one_point",
+            with(&["path"], json!({"points": [[0.0, 0.0]]})),
+            "path.points",
+        ),
+        (
+            "repeated_points",
+            with(
+                &["path"],
+                json!({"points": [[0.0, 0.0], [1.0, 0.0], [1.0, 0.0]]}),
+            ),
+            "path.points",
+        ),
+        (
+            "zero_length_line",
+            with(
+                &["path"],
+                json!({"line": {"start": [1.0, 1.0], "end": [1.0, 1.0]}}),
+            ),
+            "path.line",
+        ),
+        (
+            "negative_arc_radius",
+            with(
+                &["path"],
+                json!({"arc": {"centre": [0.0, 0.0], "radius": -1.0, "start_angle": 0.0, "sweep": 1.0}}),
+            ),
+            "path.arc.radius",
+        ),
+        (
+            "times_not_increasing",
+            with(&["timing"], json!({"times": [0.0, 1.0, 1.0, 2.0]})),
+            "timing.times",
+        ),
+        (
+            "times_count",
+            with(&["timing"], json!({"times": [0.0, 1.0]})),
+            "timing.times",
+        ),
+        (
+            "zero_speed",
+            with(&["timing"], json!({"speed": 0.0})),
+            "timing.speed",
+        ),
+        (
+            "bad_switching",
+            with(&["controller", "switching"], json!({"boundary_layer": 0.0})),
+            "controller.switching",
+        ),
+        (
+            "bad_eta",
+            with(&["controller", "eta"], json!(2.0)),
+            "controller.eta",
+        ),
+        (
+            "bad_objective",
+            with(&["objective"], json!("fastest")),
+            "objective",
+        ),
+        (
+            "composite_gap",
+            with(
+                &["path"],
+                json!({"composite": [
+            {"line": {"start": [0.0, 0.0], "end": [1.0, 0.0]}},
+            {"line": {"start": [1.5, 0.0], "end": [2.0, 0.0]}}]}),
+            ),
+            "path.composite[1]",
+        ),
+        (
+            "margin",
+            with(&["limits", "margin"], json!(1.5)),
+            "limits.margin",
+        ),
+        (
+            "infeasible_start_speed",
+            with(&["boundary"], json!({"start_speed": 5.0})),
+            "infeasible at travelled distance 0",
+        ),
+        ("not_json", "{\"robot\": ".to_string(), "robot: EOF"),
+        ("not_an_object", "[1, 2]".to_string(), "(file)"),
+    ];
+    for (name, text, field) in &cases {
+        assert_rejected(name, text, field);
+    }
+}
+
+#[test]
+fn help_and_version() {
+    let out = run(&["--version"]);
+    assert!(
+        out.status.success()
+            && String::from_utf8_lossy(&out.stdout).contains(env!("CARGO_PKG_VERSION"))
+    );
+    for sub in ["check", "refine", "simulate"] {
+        let out = run(&[sub, "--help"]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success() && text.contains("Example"),
+            "{sub}: {text}"
+        );
+    }
+}
+
+/// Arbitrary JSON values, a few levels deep.
+fn any_json() -> impl Strategy<Value = Value> {
+    let leaf = prop_oneof![
+        Just(Value::Null),
+        any::<bool>().prop_map(Value::Bool),
+        common::nasty()
+            .prop_map(|x| serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)),
+        any::<i64>().prop_map(|x| json!(x)),
+        "[a-z_]{0,12}".prop_map(Value::String),
+    ];
+    leaf.prop_recursive(4, 48, 6, |inner| {
+        prop_oneof![
+            prop::collection::vec(inner.clone(), 0..6).prop_map(Value::Array),
+            prop::collection::vec(("[a-z_]{1,12}", inner), 0..6)
+                .prop_map(|kv| Value::Object(kv.into_iter().collect())),
+        ]
+    })
+}
+
+/// Every place in a JSON value, as a list of keys and indices.
+fn places(v: &Value, here: Vec<String>, out: &mut Vec<Vec<String>>) {
+    out.push(here.clone());
+    match v {
+        Value::Object(m) => {
+            for (k, x) in m {
+                let mut p = here.clone();
+                p.push(k.clone());
+                places(x, p, out);
+            }
+        }
+        Value::Array(a) => {
+            for (i, x) in a.iter().enumerate() {
+                let mut p = here.clone();
+                p.push(i.to_string());
+                places(x, p, out);
+            }
+        }
+        _ => {}
+    }
+}
+
+fn replace_at(v: &mut Value, place: &[String], new: Value) {
+    let mut cur = v;
+    for key in place {
+        cur = match cur {
+            Value::Object(m) => match m.get_mut(key) {
+                Some(x) => x,
+                None => return,
+            },
+            Value::Array(a) => match key.parse::<usize>().ok().and_then(|i| a.get_mut(i)) {
+                Some(x) => x,
+                None => return,
+            },
+            _ => return,
+        };
+    }
+    *cur = new;
+}
+
+/// Parse and, when it parses, refine on a small grid: must return, never panic.
+fn parse_and_refine(text: &str) {
+    if let Ok(p) = Problem::from_json(text) {
+        if let Ok(geo) = ClosedLoopGeometry::compute(
+            p.robot,
+            p.path.clone(),
+            p.start,
+            p.steering,
+            GeometryOptions::default(),
+        ) {
+            let settings = RefineSettings {
+                grid: Grid::Uniform(p.grid.min(50)),
+                boundary: p.boundary,
+                ..RefineSettings::default()
+            };
+            if let Ok(r) = Refiner::new(&geo, p.limits, settings) {
+                let _ = r.solve(Objective::TimeOptimal);
+                let _ = r.solve(Objective::MinimalWarp(p.desired.as_ref()));
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    #[test]
+    fn arbitrary_json_never_panics(v in any_json()) {
+        let _ = Problem::from_json(&v.to_string());
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    #[test]
+    fn mutated_problems_never_panic(pick in any::<prop::sample::Index>(), new in any_json()) {
+        let mut v = valid();
+        // Keep the robot drivable in reasonable time: a faster path through the pipeline.
+        let mut all = vec![];
+        places(&v, vec![], &mut all);
+        let place = pick.get(&all).clone();
+        replace_at(&mut v, &place, new);
+        parse_and_refine(&v.to_string());
+    }
+}
