@@ -297,7 +297,7 @@ fn band(switching: Switching, v: f64) -> f64 {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(48))]
+    #![proptest_config(ProptestConfig::with_cases(128))]
 
     #[test]
     fn commands_stay_admissible_and_the_path_is_tracked(

@@ -414,7 +414,7 @@ fn section_v_at_um10_needs_no_online_gamma() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(24))]
+    #![proptest_config(ProptestConfig::with_cases(64))]
 
     #[test]
     fn refined_law_drives_the_controller_without_gamma(
