@@ -524,6 +524,26 @@ impl ClosedLoopGeometry {
             .partition_point(|n| n.sigma <= sigma)
             .saturating_sub(1)
             .min(self.nodes.len().saturating_sub(2));
+        self.sample_in(k, sigma)
+    }
+
+    /// As [`sample`](Self::sample), walking from the interval `cursor` (updated), which makes
+    /// a sweep through increasing `sigma` cost O(1) per sample.
+    pub fn sample_near(&self, sigma: f64, cursor: &mut usize) -> GeometrySample {
+        let sigma = sigma.clamp(0.0, self.travel());
+        let last = self.nodes.len().saturating_sub(2);
+        let mut k = (*cursor).min(last);
+        while k > 0 && self.nodes[k].sigma > sigma {
+            k -= 1;
+        }
+        while k < last && self.nodes[k + 1].sigma <= sigma {
+            k += 1;
+        }
+        *cursor = k;
+        self.sample_in(k, sigma)
+    }
+
+    fn sample_in(&self, k: usize, sigma: f64) -> GeometrySample {
         let a = &self.nodes[k];
         let b = self.nodes.get(k + 1).unwrap_or(a);
         let h = b.sigma - a.sigma;

@@ -672,11 +672,12 @@ impl SpeedLaw {
     /// when it has ended at rest (one that ends moving keeps its final speed); a law by
     /// distance travelled is over when less than half a period of it remains.
     pub fn is_over(&self, t: f64, s: f64, sigma: f64, dt: f64) -> bool {
-        let end = self.timing.total_arc_length();
-        let at_rest = self.timing.speed(self.timing.duration()) == 0.0;
+        // The cheap test first: this runs every control tick.
+        let at_rest = || self.timing.speed(self.timing.duration()) == 0.0;
+        let end = || self.timing.total_arc_length();
         match self.source {
-            SpeedSource::Time => t >= self.timing.duration() && at_rest,
-            SpeedSource::PathArcLength => s >= end - 1e-9 * (1.0 + end) && at_rest,
+            SpeedSource::Time => t >= self.timing.duration() && at_rest(),
+            SpeedSource::PathArcLength => s >= end() - 1e-9 * (1.0 + end()) && at_rest(),
             SpeedSource::Travel => self.timing.time_at(sigma) + 0.5 * dt >= self.timing.duration(),
         }
     }

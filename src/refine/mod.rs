@@ -84,7 +84,7 @@ use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
-use problem::Stage;
+use problem::{Point, Stage};
 
 /// Default safety margin on the limits: 0.5 %.
 pub const DEFAULT_MARGIN: f64 = 0.005;
@@ -360,10 +360,10 @@ pub struct Refiner<'g> {
     sigma: Vec<f64>,
     /// Node stages at unit speed limit (b_max for Um = 1).
     nodes: Vec<Stage>,
-    /// Dense stages: `oversample` per segment from its start.
-    dense: Vec<Stage>,
+    /// Dense samples: `oversample` per segment from its start.
+    dense: Vec<Point>,
     /// Each segment's end, approached from inside the segment.
-    ends: Vec<Stage>,
+    ends: Vec<Point>,
     setup_seconds: f64,
 }
 
@@ -443,13 +443,14 @@ impl<'g> Refiner<'g> {
             Switching::BoundaryLayer(_) => None,
         };
         let eta = geometry.steering().eta;
-        let stage = |x: f64| {
-            let mut smp = geometry.sample(x);
+        let mut cursor = 0;
+        let mut stage = |x: f64| {
+            let mut smp = geometry.sample_near(x, &mut cursor);
             if chatter_from.is_some_and(|c| x >= c) && !smp.sliding {
                 smp.direction += eta * smp.offset.signum();
                 smp.sliding = true;
             }
-            Stage::at(geometry, &smp, 1.0)
+            Point::at(geometry, &smp, 1.0)
         };
         let mut dense = Vec::with_capacity(n * m);
         let mut ends = Vec::with_capacity(n);
@@ -486,9 +487,9 @@ impl<'g> Refiner<'g> {
         let corners: Vec<f64> = geometry.corners().to_vec();
         for i in 0..=n {
             let mut st = if i < n {
-                refiner.dense[i * m]
+                refiner.dense[i * m].widen()
             } else {
-                refiner.ends[n - 1]
+                refiner.ends[n - 1].widen()
             };
             if refiner.settings.between_nodes {
                 st.b_max = seg_bmin[i.min(n - 1)].min(seg_bmin[i.saturating_sub(1)]);
@@ -512,7 +513,7 @@ impl<'g> Refiner<'g> {
     }
 
     /// The dense samples of segment `i`, from its start to its (left) end.
-    fn segment(&self, i: usize) -> impl Iterator<Item = &Stage> {
+    fn segment(&self, i: usize) -> impl Iterator<Item = &Point> {
         let m = self.settings.oversample;
         self.dense[i * m..(i + 1) * m]
             .iter()

@@ -4,7 +4,7 @@ use crate::geometry::{ClosedLoopGeometry, GeometrySample};
 
 /// One grid node: where it is, and the rows of its wheel constraints.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Stage {
+pub(crate) struct Stage<const R: usize = MAX_ROWS> {
     pub sigma: f64,
     /// Path arc length of the projection (for error messages and schedules).
     pub s: f64,
@@ -12,9 +12,9 @@ pub(crate) struct Stage {
     pub b_max: f64,
     /// Row coefficients $a_k$ of $|a_k u + c_k x| \le A$: per wheel and commanded direction,
     /// at the node itself and, for a segment's stage, at its middle and its end.
-    pub a: [f64; MAX_ROWS],
+    pub a: [f64; R],
     /// Row coefficients $c_k$.
-    pub c: [f64; MAX_ROWS],
+    pub c: [f64; R],
     pub rows: usize,
     /// Factor on the acceleration limit of this stage (below 1 where `strict` tightened it).
     pub accel_scale: f64,
@@ -23,15 +23,19 @@ pub(crate) struct Stage {
 /// Rows of a stage: 2 wheels x 2 directions x 3 points of the segment.
 pub(crate) const MAX_ROWS: usize = 12;
 
-impl Stage {
-    pub(crate) fn at(geometry: &ClosedLoopGeometry, sample: &GeometrySample, um: f64) -> Stage {
+/// A dense sample: only its own rows (2 wheels x 2 directions), so that ten per segment stay
+/// small in memory.
+pub(crate) type Point = Stage<4>;
+
+impl<const R: usize> Stage<R> {
+    pub(crate) fn at(geometry: &ClosedLoopGeometry, sample: &GeometrySample, um: f64) -> Self {
         let wp = geometry.wheel_path(sample);
         let mut st = Stage {
             sigma: sample.sigma,
             s: sample.s,
             b_max: 0.0,
-            a: [0.0; MAX_ROWS],
-            c: [0.0; MAX_ROWS],
+            a: [0.0; R],
+            c: [0.0; R],
             rows: 0,
             accel_scale: 1.0,
         };
@@ -52,9 +56,9 @@ impl Stage {
 
     /// Adds the rows of `other`, a point at fraction `f` of a segment of length `delta`
     /// from this stage: there $b = x + 2\Delta f u$, so $a u + c b = (a + 2\Delta f c) u + c x$.
-    pub(crate) fn add_segment_point(&mut self, other: &Stage, f: f64, delta: f64) {
-        for k in 0..other.rows.min(4) {
-            if self.rows < MAX_ROWS {
+    pub(crate) fn add_segment_point(&mut self, other: &Point, f: f64, delta: f64) {
+        for k in 0..other.rows {
+            if self.rows < R {
                 self.a[self.rows] = other.a[k] + 2.0 * delta * f * other.c[k];
                 self.c[self.rows] = other.c[k];
                 self.rows += 1;
@@ -74,6 +78,22 @@ impl Stage {
             accel = accel.max((self.a[k] * acc + self.c[k] * b).abs());
         }
         (speed, accel)
+    }
+
+    /// The node stage of a dense sample: its own rows, room for the segment's.
+    pub(crate) fn widen(&self) -> Stage {
+        let mut st = Stage {
+            sigma: self.sigma,
+            s: self.s,
+            b_max: self.b_max,
+            a: [0.0; MAX_ROWS],
+            c: [0.0; MAX_ROWS],
+            rows: self.rows,
+            accel_scale: self.accel_scale,
+        };
+        st.a[..self.rows].copy_from_slice(&self.a[..self.rows]);
+        st.c[..self.rows].copy_from_slice(&self.c[..self.rows]);
+        st
     }
 
     /// The largest admissible speed $\sqrt{\bar b}$.
