@@ -436,15 +436,7 @@ impl Parametric {
 }
 
 impl Path for Parametric {
-    fn length(&self) -> f64 {
-        self.inner.length()
-    }
-    fn frame(&self, s: f64) -> Frame {
-        self.inner.frame(s)
-    }
-    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
-        self.inner.project(p, hint)
-    }
+    super::forward_path!(field inner);
 }
 
 /// The graph $y = h(x)$ over $[x_0, x_1]$: the setting of eq. (16), travelled towards
@@ -496,13 +488,5 @@ impl GraphPath {
 }
 
 impl Path for GraphPath {
-    fn length(&self) -> f64 {
-        self.inner.length()
-    }
-    fn frame(&self, s: f64) -> Frame {
-        self.inner.frame(s)
-    }
-    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
-        self.inner.project(p, hint)
-    }
+    super::forward_path!(field inner);
 }

@@ -120,52 +120,47 @@ pub trait Path: Send + Sync + std::fmt::Debug {
     }
 }
 
+/// Implements every method of [`Path`] by forwarding: `forward_path!(deref)` through a
+/// pointer, `forward_path!(field inner)` to a field.
+macro_rules! forward_path {
+    (deref) => {
+        $crate::path::forward_path!(@methods self, (**self));
+    };
+    (field $f:ident) => {
+        $crate::path::forward_path!(@methods self, (self.$f));
+    };
+    (@methods $s:ident, $target:tt) => {
+        fn length(&$s) -> f64 {
+            $target.length()
+        }
+        fn frame(&$s, s: f64) -> Frame {
+            $target.frame(s)
+        }
+        fn point(&$s, s: f64) -> Vector2<f64> {
+            $target.point(s)
+        }
+        fn tangent_angle(&$s, s: f64) -> f64 {
+            $target.tangent_angle(s)
+        }
+        fn curvature(&$s, s: f64) -> f64 {
+            $target.curvature(s)
+        }
+        fn project(&$s, p: Vector2<f64>, hint: Option<f64>) -> Projection {
+            $target.project(p, hint)
+        }
+        fn corners(&$s) -> Vec<f64> {
+            $target.corners()
+        }
+    };
+}
+pub(crate) use forward_path;
+
 impl<P: Path + ?Sized> Path for Box<P> {
-    fn length(&self) -> f64 {
-        (**self).length()
-    }
-    fn frame(&self, s: f64) -> Frame {
-        (**self).frame(s)
-    }
-    fn point(&self, s: f64) -> Vector2<f64> {
-        (**self).point(s)
-    }
-    fn tangent_angle(&self, s: f64) -> f64 {
-        (**self).tangent_angle(s)
-    }
-    fn curvature(&self, s: f64) -> f64 {
-        (**self).curvature(s)
-    }
-    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
-        (**self).project(p, hint)
-    }
-    fn corners(&self) -> Vec<f64> {
-        (**self).corners()
-    }
+    forward_path!(deref);
 }
 
 impl<P: Path + ?Sized> Path for std::sync::Arc<P> {
-    fn length(&self) -> f64 {
-        (**self).length()
-    }
-    fn frame(&self, s: f64) -> Frame {
-        (**self).frame(s)
-    }
-    fn point(&self, s: f64) -> Vector2<f64> {
-        (**self).point(s)
-    }
-    fn tangent_angle(&self, s: f64) -> f64 {
-        (**self).tangent_angle(s)
-    }
-    fn curvature(&self, s: f64) -> f64 {
-        (**self).curvature(s)
-    }
-    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
-        (**self).project(p, hint)
-    }
-    fn corners(&self) -> Vec<f64> {
-        (**self).corners()
-    }
+    forward_path!(deref);
 }
 
 /// The projection record at arc length `s`.

@@ -180,13 +180,5 @@ impl Spline {
 }
 
 impl Path for Spline {
-    fn length(&self) -> f64 {
-        self.inner.length()
-    }
-    fn frame(&self, s: f64) -> Frame {
-        self.inner.frame(s)
-    }
-    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
-        self.inner.project(p, hint)
-    }
+    super::forward_path!(field inner);
 }
