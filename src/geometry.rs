@@ -586,6 +586,38 @@ impl ClosedLoopGeometry {
         }
     }
 
+    /// The travelled distance at which the projection first reaches path arc length `s`,
+    /// with $d\sigma/ds$ there, or `None` outside $[0, \ell]$ or where the projection stands
+    /// still. The inverse of [`GeometrySample::s`] along the loop, by bisection on the
+    /// interpolant.
+    pub fn travel_at(&self, s: f64) -> Option<(f64, f64)> {
+        let last = self.nodes.last()?;
+        if !(s >= 0.0 && s <= last.v[3]) {
+            return None;
+        }
+        let k = self.nodes.partition_point(|n| n.v[3] < s);
+        let (mut lo, mut hi) = match k {
+            0 => {
+                let rate = self.nodes[0].d[3];
+                return (rate > 0.0).then(|| (0.0, 1.0 / rate));
+            }
+            _ => (
+                self.nodes[k - 1].sigma,
+                self.nodes[k.min(self.nodes.len() - 1)].sigma,
+            ),
+        };
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if self.sample(mid).s < s {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let smp = self.sample(hi);
+        (smp.s_rate > 0.0).then(|| (hi, 1.0 / smp.s_rate))
+    }
+
     /// Samples at each of `sigmas`.
     pub fn resample(&self, sigmas: &[f64]) -> Vec<GeometrySample> {
         sigmas.iter().map(|&s| self.sample(s)).collect()

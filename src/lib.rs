@@ -47,8 +47,9 @@ pub use path::{
 pub use problem::{ObjectiveName, Problem, ProblemError};
 pub use reachable::{ReachableSet, SpeedBound};
 pub use refine::{
-    Boundary, Grid, Limits, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming,
-    Refiner, Report, ScheduleDeviation, SolveStatus, SolverInfo, TimeOptimalSolver, DEFAULT_MARGIN,
+    shared_time_optimal, Boundary, Grid, Limits, Objective, ObjectiveKind, RefineSettings, Refined,
+    RefinedTiming, Refiner, Report, ScheduleDeviation, SharedMember, SharedRefined, SolveStatus,
+    SolverInfo, TimeOptimalSolver, DEFAULT_MARGIN,
 };
 pub use rescale::{rescale_to_bound, ScaledTiming};
 pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};

@@ -445,3 +445,86 @@ proptest! {
         prop_assert!(g == 1.0, "gamma {g}: max |u_a| = {u} > {um}");
     }
 }
+
+#[test]
+fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
+    let robot = Robot::table_i();
+    let plans = two_rotation_plans(
+        section_v_start(),
+        Vector2::new(-7.4, 2.9),
+        Vector2::new(1.0, -2.0),
+        Vector2::new(-3.5, 3.0),
+    )
+    .expect("circles meet");
+    let plan = plans[1];
+    let paths = plan_paths(&plan).expect("valid");
+    let radii = plan.radii();
+    let (a1, a2) = (plan.rotations[0].angle.abs(), plan.rotations[1].angle.abs());
+    let starts = [
+        Pose::new(2.0, 1.0, 0.0).expect("valid"),
+        Pose::new(3.0, 1.0, std::f64::consts::FRAC_PI_2).expect("valid"),
+    ];
+    let steering = SteeringSettings::default();
+    let geos: Vec<ClosedLoopGeometry> = (0..2)
+        .map(|i| {
+            ClosedLoopGeometry::compute(
+                robot,
+                paths[i].clone(),
+                starts[i],
+                steering,
+                GeometryOptions::default(),
+            )
+            .expect("reaches")
+        })
+        .collect();
+    // The common parameter: the angle turned so far, about the first pole and then the second.
+    let members: Vec<SharedMember> = (0..2)
+        .map(|i| SharedMember {
+            geometry: &geos[i],
+            path_arc_length: Box::new(move |p: f64| {
+                if p <= a1 {
+                    (radii[0][i] * p, radii[0][i])
+                } else {
+                    (radii[0][i] * a1 + radii[1][i] * (p - a1), radii[1][i])
+                }
+            }),
+        })
+        .collect();
+    let shared = shared_time_optimal(&members, a1 + a2, 2000, Limits::new(10.0)).expect("feasible");
+    assert!(shared.max_wheel_speed <= 10.0, "{}", shared.max_wheel_speed);
+    let mut followers: Vec<PathFollower> = (0..2)
+        .map(|i| {
+            let law = SpeedLaw::new(shared.members[i].clone(), SpeedSource::Travel);
+            PathFollower::new(robot, paths[i].clone(), steering, law, Some(10.0)).expect("valid")
+        })
+        .collect();
+    let (logs, reason) = simulate_fleet(
+        &mut followers,
+        &starts,
+        &SimSettings::default(),
+        |_: &mut [Command]| {},
+    )
+    .expect("valid");
+    assert_eq!(reason, StopReason::Arrived);
+    let n = logs[0].records.len().min(logs[1].records.len());
+    let rod = (0..n)
+        .map(|k| {
+            rod_length_error(
+                logs[0].records[k].pose.position(),
+                logs[1].records[k].pose.position(),
+                1.0,
+            )
+        })
+        .fold(0.0, f64::max);
+    let gamma = logs
+        .iter()
+        .flat_map(|l| &l.records)
+        .map(|r| r.command.gamma)
+        .fold(1.0, f64::min);
+    eprintln!(
+        "shared: duration {} rod {rod} gamma {gamma}",
+        shared.duration
+    );
+    assert!(gamma == 1.0, "gamma {gamma}");
+    assert!(rod < 5e-3, "rod error {rod}");
+}

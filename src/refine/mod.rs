@@ -69,6 +69,7 @@
 mod convex;
 mod problem;
 mod reachability;
+mod shared;
 mod timing;
 
 use std::sync::Arc as Shared;
@@ -76,6 +77,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+pub use shared::{shared_time_optimal, SharedMember, SharedRefined};
 pub use timing::RefinedTiming;
 
 use crate::compatibility::SufficientBound;

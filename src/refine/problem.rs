@@ -20,8 +20,8 @@ pub(crate) struct Stage<const R: usize = MAX_ROWS> {
     pub accel_scale: f64,
 }
 
-/// Rows of a stage: 2 wheels x 2 directions x 3 points of the segment.
-pub(crate) const MAX_ROWS: usize = 12;
+/// Rows of a stage: 2 wheels x 2 directions x 3 points of the segment, for up to two robots.
+pub(crate) const MAX_ROWS: usize = 24;
 
 /// A dense sample: only its own rows (2 wheels x 2 directions), so that ten per segment stay
 /// small in memory.
@@ -56,7 +56,12 @@ impl<const R: usize> Stage<R> {
 
     /// Adds the rows of `other`, a point at fraction `f` of a segment of length `delta`
     /// from this stage: there $b = x + 2\Delta f u$, so $a u + c b = (a + 2\Delta f c) u + c x$.
-    pub(crate) fn add_segment_point(&mut self, other: &Point, f: f64, delta: f64) {
+    pub(crate) fn add_segment_point<const Q: usize>(
+        &mut self,
+        other: &Stage<Q>,
+        f: f64,
+        delta: f64,
+    ) {
         for k in 0..other.rows {
             if self.rows < R {
                 self.a[self.rows] = other.a[k] + 2.0 * delta * f * other.c[k];
@@ -72,8 +77,9 @@ impl<const R: usize> Stage<R> {
         let v = b.max(0.0).sqrt();
         let mut speed: f64 = 0.0;
         let mut accel: f64 = 0.0;
-        // Only the node's own rows (the first four at most) describe this point.
-        for k in 0..self.rows.min(4) {
+        // Called on points, whose rows are all their own (a node stage also holds its
+        // segment's).
+        for k in 0..self.rows {
             speed = speed.max((self.a[k] * v).abs());
             accel = accel.max((self.a[k] * acc + self.c[k] * b).abs());
         }

@@ -1,0 +1,192 @@
+//! One timing law for several robots: the shared warp.
+//!
+//! Robots that must move in step (two robots carrying a rod) have paths parameterised by one
+//! common parameter $p$ (for the carrying plans, the rotation angle about the current pole):
+//! robot $j$ is at path arc length $s_j(p)$, hence at travelled distance
+//! $\sigma_j(p) = \sigma_j(s_j(p))$ of its own closed loop. One law $p(t)$ drives them all, and
+//! with $b = \dot p^2$, $a = \ddot p$ robot $j$'s wheels see
+//! $$u = q_j'(\sigma_j)\,\sigma_j'\,\dot p, \qquad
+//! \dot u = q_j'\sigma_j'\,\ddot p + \big(q_j''\sigma_j'^2 + q_j'\sigma_j''\big)\dot p^2,$$
+//! linear in $(a, b)$ as for one robot, so the same reachability pass solves it with every
+//! robot's rows at every node. $\sigma_j'$ is exact ($d\sigma/ds$ of the loop times
+//! $ds_j/dp$); $\sigma_j''$ is a central difference at a step far below the grid's.
+
+use std::sync::Arc as Shared;
+
+use super::problem::{Stage, MAX_ROWS};
+use super::{reachability, Limits, RefinedTiming};
+use crate::error::{positive, Error, Result};
+use crate::geometry::ClosedLoopGeometry;
+use crate::timing::TimingLaw;
+
+/// One robot of a shared warp.
+pub struct SharedMember<'g> {
+    /// Its closed loop.
+    pub geometry: &'g ClosedLoopGeometry,
+    /// Its path arc length $s_j(p)$ and $ds_j/dp$ at the common parameter $p$, increasing.
+    pub path_arc_length: Box<dyn Fn(f64) -> (f64, f64) + 'g>,
+}
+
+impl std::fmt::Debug for SharedMember<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SharedMember")
+            .field("travel", &self.geometry.travel())
+            .finish_non_exhaustive()
+    }
+}
+
+/// The shared law and what each robot follows.
+#[derive(Debug, Clone)]
+pub struct SharedRefined {
+    /// The law of the common parameter, $p(t)$.
+    pub parameter: Shared<RefinedTiming>,
+    /// Each robot's law by its own travelled distance, with the same node times.
+    pub members: Vec<Shared<RefinedTiming>>,
+    /// Duration (s).
+    pub duration: f64,
+    /// Largest wheel speed of any robot on the dense resampling.
+    pub max_wheel_speed: f64,
+    /// Largest wheel acceleration, when limited.
+    pub max_wheel_accel: Option<f64>,
+}
+
+/// Points per segment in the dense check.
+const DENSE: usize = 10;
+
+/// The rows of every member at parameter `p`, and each member's travelled distance and rate.
+fn rows_at(
+    members: &[SharedMember<'_>],
+    p: f64,
+    h: f64,
+    um: f64,
+) -> Result<(Stage, Vec<(f64, f64)>)> {
+    let mut st = Stage {
+        sigma: p,
+        s: p,
+        b_max: f64::INFINITY,
+        a: [0.0; MAX_ROWS],
+        c: [0.0; MAX_ROWS],
+        rows: 0,
+        accel_scale: 1.0,
+    };
+    let mut at = vec![];
+    for (j, m) in members.iter().enumerate() {
+        let travel = |p: f64| -> Result<(f64, f64)> {
+            let (s, ds) = (m.path_arc_length)(p);
+            let (sigma, dsig) = m.geometry.travel_at(s).ok_or(Error::Infeasible {
+                sigma: p,
+                s,
+                reason: "a member's projection does not move there (it starts off its path's start, or stands still)",
+            })?;
+            Ok((sigma, dsig * ds))
+        };
+        let (sigma, d1) = travel(p)?;
+        let d2 = (travel(p + h).map(|x| x.1).unwrap_or(d1)
+            - travel((p - h).max(0.0)).map(|x| x.1).unwrap_or(d1))
+            / (2.0 * h);
+        let wp = m.geometry.wheel_path(&m.geometry.sample(sigma));
+        for k in 0..wp.count {
+            for (q1, q2) in [
+                (wp.first[k].left, wp.second[k].left),
+                (wp.first[k].right, wp.second[k].right),
+            ] {
+                if st.rows + 1 < MAX_ROWS {
+                    st.a[st.rows] = q1 * d1;
+                    st.c[st.rows] = q2 * d1 * d1 + q1 * d2;
+                    st.rows += 1;
+                }
+                st.b_max = st.b_max.min((um / (q1 * d1).abs()).powi(2));
+            }
+        }
+        let _ = j;
+        at.push((sigma, d1));
+    }
+    Ok((st, at))
+}
+
+/// The time-optimal shared law over $p \in [0, p_{end}]$ on `n` uniform segments, rest to rest
+/// with an acceleration limit, free ends without.
+///
+/// # Errors
+/// Invalid limits, fewer than two members, a parameter map that leaves a member's path, and
+/// [`Error::Infeasible`] as for one robot.
+pub fn shared_time_optimal(
+    members: &[SharedMember<'_>],
+    p_end: f64,
+    n: usize,
+    limits: Limits,
+) -> Result<SharedRefined> {
+    limits.validate()?;
+    positive("p_end", p_end)?;
+    if members.len() < 2 || n < 1 {
+        return Err(Error::TooFewPoints {
+            field: "members",
+            required: 2,
+            got: members.len(),
+        });
+    }
+    let um = limits.wheel_speed * (1.0 - limits.margin);
+    let am = limits.wheel_accel.map(|a| a * (1.0 - limits.margin));
+    let h = 1e-7 * p_end;
+    let grid: Vec<f64> = (0..=n).map(|i| p_end * i as f64 / n as f64).collect();
+    let mut stages = Vec::with_capacity(n + 1);
+    let mut travels = Vec::with_capacity(n + 1);
+    for &p in &grid {
+        let (st, at) = rows_at(members, p.min(p_end), h, um)?;
+        stages.push(st);
+        travels.push(at);
+    }
+    // Dense samples: the node bound is the least over the adjacent segments.
+    let mut dense = Vec::with_capacity(n * DENSE + 1);
+    for i in 0..n {
+        for k in 0..DENSE {
+            let p = grid[i] + (grid[i + 1] - grid[i]) * k as f64 / DENSE as f64;
+            dense.push(rows_at(members, p, h, um)?.0);
+        }
+    }
+    dense.push(stages[n]);
+    let seg_min: Vec<f64> = (0..n)
+        .map(|i| {
+            dense[i * DENSE..=(i + 1) * DENSE]
+                .iter()
+                .map(|s| s.b_max)
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    for i in 0..=n {
+        stages[i].b_max = seg_min[i.min(n - 1)].min(seg_min[i.saturating_sub(1)]);
+    }
+    let b = match am {
+        Some(_) => reachability::solve(&stages, &grid, am, Some(0.0), Some(0.0))?,
+        None => stages.iter().map(|s| s.b_max).collect(),
+    };
+    let law = RefinedTiming::from_squared_speeds(grid.clone(), &b);
+    let mut max_u: f64 = 0.0;
+    let mut max_a: f64 = 0.0;
+    for i in 0..n {
+        for st in &dense[i * DENSE..=(i + 1) * DENSE] {
+            let (bb, a) = law.on_segment(i, st.sigma.min(grid[i + 1]));
+            let (u, du) = st.wheel_extremes(bb, a);
+            max_u = max_u.max(u);
+            max_a = max_a.max(du);
+        }
+    }
+    // Each member's law: the same node times, its own distances and speeds.
+    let times = law.node_times().to_vec();
+    let pdot = law.node_speeds();
+    let mut out = vec![];
+    for j in 0..members.len() {
+        let sigma: Vec<f64> = travels.iter().map(|t| t[j].0).collect();
+        let speeds: Vec<f64> = travels.iter().zip(&pdot).map(|(t, v)| t[j].1 * v).collect();
+        out.push(Shared::new(RefinedTiming::from_nodes(
+            sigma, &times, &speeds,
+        )?));
+    }
+    Ok(SharedRefined {
+        duration: law.duration(),
+        parameter: Shared::new(law),
+        members: out,
+        max_wheel_speed: max_u,
+        max_wheel_accel: limits.wheel_accel.map(|_| max_a),
+    })
+}
