@@ -374,6 +374,32 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
         0.0,
     );
     t.add("sec5_um10_chattering_boundary_layer", "beyond the paper: the boundary layer removes chattering at Um = 10: sum |delta u| against 1 % of the sign law's", None, r10b.chattering, AtMost, 0.01 * r10s.chattering);
+    let rw = scenario::run_shared_warp(&plan, 10.0)?;
+    t.add("sec5_um10_shared_warp_min_gamma", "beyond the paper: one refined law shared by both robots (time-optimal in the rotation angle) needs no online scaling at Um = 10: smallest gamma", None, rw.min_gamma, Near(1.0), 0.0);
+    t.add(
+        "sec5_um10_shared_warp_max_wheel_speed",
+        "beyond the paper: shared warp at Um = 10: largest wheel speed over the simulation",
+        Some(10.0),
+        rw.max_wheel_speed,
+        AtMost,
+        10.0,
+    );
+    t.add(
+        "sec5_um10_shared_warp_rod_error",
+        "beyond the paper: shared warp at Um = 10 keeps the rod: largest error (m)",
+        None,
+        rw.max_rod_error,
+        AtMost,
+        1e-3,
+    );
+    t.add(
+        "sec5_um10_shared_warp_duration",
+        "beyond the paper: shared warp at Um = 10, duration (s): within 2 % of the online shared gamma (it keeps the 0.5 % margin)",
+        None,
+        rw.duration,
+        AtMost,
+        r10s.duration * 1.02,
+    );
 
     figures::write_all(&args.out, &at20, &r20, &r10s)?;
     Ok(t)

@@ -84,6 +84,11 @@ pub fn run(plan: &TwoRotationPlan, um: f64, switching: Switching, shared: bool) 
                 shared_gamma(c)
             }
         })?;
+    Ok(measure(logs, reason))
+}
+
+/// The measurements of a run.
+fn measure(logs: Vec<SimLog>, reason: StopReason) -> Run {
     let all = || logs.iter().flat_map(|l| l.records.iter());
     let max_wheel_speed = all().map(|r| r.command.u.max_abs()).fold(0.0, f64::max);
     let min_gamma = all().map(|r| r.command.gamma).fold(1.0, f64::min);
@@ -115,7 +120,7 @@ pub fn run(plan: &TwoRotationPlan, um: f64, switching: Switching, shared: bool) 
         .filter(|r| r.t >= 5.0)
         .map(|r| r.command.offset.abs())
         .fold(0.0, f64::max);
-    Ok(Run {
+    Run {
         max_wheel_speed,
         min_gamma,
         max_rod_error,
@@ -125,5 +130,71 @@ pub fn run(plan: &TwoRotationPlan, um: f64, switching: Switching, shared: bool) 
         tracking_error,
         arrived: reason == StopReason::Arrived,
         logs,
-    })
+    }
+}
+
+/// Section V with one refined law shared by both robots (beyond the paper): the common
+/// parameter is the angle turned about the current pole.
+pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64) -> Result<Run> {
+    use diffdrive_refine::{
+        shared_time_optimal, ClosedLoopGeometry, GeometryOptions, Limits, SharedMember,
+    };
+    let robot = Robot::table_i();
+    let paths = plan_paths(plan)?;
+    let radii = plan.radii();
+    let (a1, a2) = (plan.rotations[0].angle.abs(), plan.rotations[1].angle.abs());
+    let start = section_v_start();
+    let starts = [
+        Pose::new(start.first.x, start.first.y, 0.0)?,
+        Pose::new(start.second.x, start.second.y, std::f64::consts::FRAC_PI_2)?,
+    ];
+    let steering = SteeringSettings {
+        eta: ETA,
+        switching: Switching::Sign,
+    };
+    let geos = [
+        ClosedLoopGeometry::compute(
+            robot,
+            paths[0].clone(),
+            starts[0],
+            steering,
+            GeometryOptions::default(),
+        )?,
+        ClosedLoopGeometry::compute(
+            robot,
+            paths[1].clone(),
+            starts[1],
+            steering,
+            GeometryOptions::default(),
+        )?,
+    ];
+    let member = |i: usize| SharedMember {
+        geometry: &geos[i],
+        path_arc_length: Box::new(move |p: f64| {
+            if p <= a1 {
+                (radii[0][i] * p, radii[0][i])
+            } else {
+                (radii[0][i] * a1 + radii[1][i] * (p - a1), radii[1][i])
+            }
+        }),
+    };
+    let shared = shared_time_optimal(&[member(0), member(1)], a1 + a2, 2000, Limits::new(um))?;
+    let mut followers = vec![];
+    for i in 0..2 {
+        let law = SpeedLaw::new(shared.members[i].clone(), SpeedSource::Travel);
+        followers.push(PathFollower::new(
+            robot,
+            paths[i].clone(),
+            steering,
+            law,
+            Some(um),
+        )?);
+    }
+    let settings = SimSettings {
+        period: PERIOD,
+        ..SimSettings::default()
+    };
+    let (logs, reason) =
+        simulate_fleet(&mut followers, &starts, &settings, |_: &mut [Command]| {})?;
+    Ok(measure(logs, reason))
 }
