@@ -180,11 +180,11 @@ pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64) -> Result<Run> {
     };
     let shared = shared_time_optimal(&[member(0), member(1)], a1 + a2, 2000, Limits::new(um))?;
     let mut followers = vec![];
-    for i in 0..2 {
-        let law = SpeedLaw::new(shared.members[i].clone(), SpeedSource::Travel);
+    for (path, member) in paths.iter().zip(&shared.members) {
+        let law = SpeedLaw::new(member.clone(), SpeedSource::Travel);
         followers.push(PathFollower::new(
             robot,
-            paths[i].clone(),
+            path.clone(),
             steering,
             law,
             Some(um),
