@@ -70,7 +70,7 @@ fn rows_at(
         accel_scale: 1.0,
     };
     let mut at = vec![];
-    for (j, m) in members.iter().enumerate() {
+    for m in members {
         let travel = |p: f64| -> Result<(f64, f64)> {
             let (s, ds) = (m.path_arc_length)(p);
             let (sigma, dsig) = m.geometry.travel_at(s).ok_or(Error::Infeasible {
@@ -90,15 +90,13 @@ fn rows_at(
                 (wp.first[k].left, wp.second[k].left),
                 (wp.first[k].right, wp.second[k].right),
             ] {
-                if st.rows + 1 < MAX_ROWS {
-                    st.a[st.rows] = q1 * d1;
-                    st.c[st.rows] = q2 * d1 * d1 + q1 * d2;
-                    st.rows += 1;
-                }
+                // `shared_time_optimal` admits only as many members as the rows hold.
+                st.a[st.rows] = q1 * d1;
+                st.c[st.rows] = q2 * d1 * d1 + q1 * d2;
+                st.rows += 1;
                 st.b_max = st.b_max.min((um / (q1 * d1).abs()).powi(2));
             }
         }
-        let _ = j;
         at.push((sigma, d1));
     }
     Ok((st, at))
@@ -108,7 +106,8 @@ fn rows_at(
 /// with an acceleration limit, free ends without.
 ///
 /// # Errors
-/// Invalid limits, fewer than two members, a parameter map that leaves a member's path, and
+/// Invalid limits, fewer than two or more than six members, a parameter map that leaves a
+/// member's path, an acceleration limit on paths with corners ([`Error::Unsupported`]), and
 /// [`Error::Infeasible`] as for one robot.
 pub fn shared_time_optimal(
     members: &[SharedMember<'_>],
