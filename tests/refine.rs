@@ -493,7 +493,11 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     // The carrying paths turn at the switch: with an acceleration limit that is refused, not ignored.
     let with_accel =
         shared_time_optimal(&members, a1 + a2, 100, Limits::new(10.0).with_accel(40.0));
-    assert!(matches!(with_accel, Err(Error::Unsupported { .. })));
+    assert!(
+        matches!(with_accel, Err(Error::Unsupported { .. })),
+        "{:?}",
+        with_accel.map(|s| s.duration)
+    );
     let shared = shared_time_optimal(&members, a1 + a2, 2000, Limits::new(10.0)).expect("feasible");
     assert!(shared.max_wheel_speed <= 10.0, "{}", shared.max_wheel_speed);
     let mut followers: Vec<PathFollower> = (0..2)

@@ -124,6 +124,19 @@ pub fn shared_time_optimal(
             got: members.len(),
         });
     }
+    if members.len() > MAX_ROWS / 4 {
+        return Err(Error::Unsupported {
+            field: "members",
+            reason: "at most six robots share one warp (four constraint rows each)",
+        });
+    }
+    if limits.wheel_accel.is_some() && members.iter().any(|m| !m.geometry.corners().is_empty()) {
+        // A corner needs a stop at a node placed on it; the shared grid does not place one yet.
+        return Err(Error::Unsupported {
+            field: "limits.wheel_accel",
+            reason: "a shared warp with an acceleration limit on paths with corners is not supported yet",
+        });
+    }
     let um = limits.wheel_speed * (1.0 - limits.margin);
     let am = limits.wheel_accel.map(|a| a * (1.0 - limits.margin));
     let h = 1e-7 * p_end;
