@@ -195,6 +195,25 @@ impl TwoRotationPlan {
         out
     }
 
+    /// The total angle turned, $|\varphi_1| + |\varphi_2|$: the range of the plan's common
+    /// parameter.
+    pub fn total_angle(&self) -> f64 {
+        self.rotations[0].angle.abs() + self.rotations[1].angle.abs()
+    }
+
+    /// Robot `i`'s path arc length after turning the angle `p` (about the first pole, then the
+    /// second), and its derivative: the common parameter of a shared warp
+    /// ([`crate::shared_time_optimal`]).
+    pub fn arc_length_at_angle(&self, i: usize, p: f64) -> (f64, f64) {
+        let radii = self.radii();
+        let a1 = self.rotations[0].angle.abs();
+        if p <= a1 {
+            (radii[0][i] * p, radii[0][i])
+        } else {
+            (radii[0][i] * a1 + radii[1][i] * (p - a1), radii[1][i])
+        }
+    }
+
     /// Piecewise-constant speed laws that keep the rod rigid: in each rotation both robots turn
     /// at the same angular rate, the one farther from the pole at `max_speed` (the ratio of
     /// eq. 28 for a pure rotation).

@@ -458,8 +458,6 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     .expect("circles meet");
     let plan = plans[1];
     let paths = plan_paths(&plan).expect("valid");
-    let radii = plan.radii();
-    let (a1, a2) = (plan.rotations[0].angle.abs(), plan.rotations[1].angle.abs());
     let starts = [
         Pose::new(2.0, 1.0, 0.0).expect("valid"),
         Pose::new(3.0, 1.0, std::f64::consts::FRAC_PI_2).expect("valid"),
@@ -481,24 +479,23 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     let members: Vec<SharedMember> = (0..2)
         .map(|i| SharedMember {
             geometry: &geos[i],
-            path_arc_length: Box::new(move |p: f64| {
-                if p <= a1 {
-                    (radii[0][i] * p, radii[0][i])
-                } else {
-                    (radii[0][i] * a1 + radii[1][i] * (p - a1), radii[1][i])
-                }
-            }),
+            path_arc_length: Box::new(move |p: f64| plan.arc_length_at_angle(i, p)),
         })
         .collect();
     // The carrying paths turn at the switch: with an acceleration limit that is refused, not ignored.
-    let with_accel =
-        shared_time_optimal(&members, a1 + a2, 100, Limits::new(10.0).with_accel(40.0));
+    let with_accel = shared_time_optimal(
+        &members,
+        plan.total_angle(),
+        100,
+        Limits::new(10.0).with_accel(40.0),
+    );
     assert!(
         matches!(with_accel, Err(Error::Unsupported { .. })),
         "{:?}",
         with_accel.map(|s| s.duration)
     );
-    let shared = shared_time_optimal(&members, a1 + a2, 2000, Limits::new(10.0)).expect("feasible");
+    let shared = shared_time_optimal(&members, plan.total_angle(), 2000, Limits::new(10.0))
+        .expect("feasible");
     assert!(shared.max_wheel_speed <= 10.0, "{}", shared.max_wheel_speed);
     let mut followers: Vec<PathFollower> = (0..2)
         .map(|i| {

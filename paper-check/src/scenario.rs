@@ -141,8 +141,6 @@ pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64) -> Result<Run> {
     };
     let robot = Robot::table_i();
     let paths = plan_paths(plan)?;
-    let radii = plan.radii();
-    let (a1, a2) = (plan.rotations[0].angle.abs(), plan.rotations[1].angle.abs());
     let start = section_v_start();
     let starts = [
         Pose::new(start.first.x, start.first.y, 0.0)?,
@@ -168,17 +166,17 @@ pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64) -> Result<Run> {
             GeometryOptions::default(),
         )?,
     ];
+    let plan = *plan;
     let member = |i: usize| SharedMember {
         geometry: &geos[i],
-        path_arc_length: Box::new(move |p: f64| {
-            if p <= a1 {
-                (radii[0][i] * p, radii[0][i])
-            } else {
-                (radii[0][i] * a1 + radii[1][i] * (p - a1), radii[1][i])
-            }
-        }),
+        path_arc_length: Box::new(move |p: f64| plan.arc_length_at_angle(i, p)),
     };
-    let shared = shared_time_optimal(&[member(0), member(1)], a1 + a2, 2000, Limits::new(um))?;
+    let shared = shared_time_optimal(
+        &[member(0), member(1)],
+        plan.total_angle(),
+        2000,
+        Limits::new(um),
+    )?;
     let mut followers = vec![];
     for (path, member) in paths.iter().zip(&shared.members) {
         let law = SpeedLaw::new(member.clone(), SpeedSource::Travel);
