@@ -5,21 +5,13 @@ use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use diffdrive_refine::{
-    plan_paths, section_v_start, shared_gamma, simulate_fleet, two_rotation_plans, Command,
-    PathFollower, Pose, Robot, SimSettings, SpeedLaw, SpeedSource, SteeringSettings,
+    plan_paths, section_v_plan, shared_gamma, simulate_fleet, Command, PathFollower, Pose, Robot,
+    SimSettings, SpeedLaw, SpeedSource, SteeringSettings,
 };
-use nalgebra::Vector2;
 
 fn followers(um: f64) -> (Vec<PathFollower>, [Pose; 2]) {
-    let plans = two_rotation_plans(
-        section_v_start(),
-        Vector2::new(-7.4, 2.9),
-        Vector2::new(1.0, -2.0),
-        Vector2::new(-3.5, 3.0),
-    )
-    .expect("the circles meet");
     // The plan paper-check uses: the smaller total rotation.
-    let plan = plans[1];
+    let plan = section_v_plan().expect("the circles meet");
     let paths = plan_paths(&plan).expect("valid plan");
     let laws = plan.speed_laws(0.35).expect("valid speed");
     let f = (0..2)

@@ -7,8 +7,8 @@ use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use diffdrive_refine::{
-    ClosedLoopGeometry, ConstantSpeed, GeometryOptions, Grid, Limits, Objective, Path, Pose,
-    RefineSettings, Refiner, Robot, Spline, SteeringSettings, Switching,
+    ClosedLoopGeometry, ConstantSpeed, Grid, Limits, Objective, Path, Pose, RefineSettings,
+    Refiner, Robot, Spline, SteeringSettings, Switching,
 };
 
 fn setup() -> (Robot, Arc<dyn Path>, Pose, SteeringSettings) {
@@ -32,14 +32,8 @@ fn setup() -> (Robot, Arc<dyn Path>, Pose, SteeringSettings) {
 fn refine(c: &mut Criterion) {
     let (robot, path, start, steering) = setup();
     let limits = Limits::new(10.0).with_accel(40.0);
-    let geo = ClosedLoopGeometry::compute(
-        robot,
-        path.clone(),
-        start,
-        steering,
-        GeometryOptions::default(),
-    )
-    .expect("reaches the end");
+    let geo =
+        ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches the end");
     let mut group = c.benchmark_group("time_optimal");
     group.sample_size(10);
     for n in [100usize, 1000, 10_000, 100_000] {
@@ -49,14 +43,8 @@ fn refine(c: &mut Criterion) {
         };
         group.bench_with_input(BenchmarkId::new("end_to_end", n), &n, |b, _| {
             b.iter(|| {
-                let geo = ClosedLoopGeometry::compute(
-                    robot,
-                    path.clone(),
-                    start,
-                    steering,
-                    GeometryOptions::default(),
-                )
-                .expect("reaches the end");
+                let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering)
+                    .expect("reaches the end");
                 Refiner::new(&geo, limits, settings.clone())
                     .expect("valid")
                     .solve(Objective::TimeOptimal)
@@ -78,15 +66,9 @@ fn refine(c: &mut Criterion) {
     }
     group.bench_function("heading_profile_only", |b| {
         b.iter(|| {
-            ClosedLoopGeometry::compute(
-                robot,
-                path.clone(),
-                start,
-                steering,
-                GeometryOptions::default(),
-            )
-            .expect("reaches the end")
-            .travel()
+            ClosedLoopGeometry::new(robot, path.clone(), start, steering)
+                .expect("reaches the end")
+                .travel()
         })
     });
     group.finish();

@@ -11,12 +11,10 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use std::sync::Arc;
 
 use diffdrive_refine::{
-    plan_paths, section_v_start, two_rotation_plans, ClosedLoopGeometry, ConstantSpeed,
-    GeometryOptions, Limits, Objective, Parametric, Path, Pose, ReachableSet, RefineSettings,
-    Refined, Refiner, Robot, SpeedLaw, SpeedSource, SteeringSettings, SufficientBound, Switching,
-    TimingLaw,
+    plan_paths, section_v_plan, ClosedLoopGeometry, ConstantSpeed, Limits, Objective, Parametric,
+    Path, Pose, ReachableSet, RefineSettings, Refined, Refiner, Robot, SpeedLaw, SpeedSource,
+    SteeringSettings, SufficientBound, Switching, TimingLaw,
 };
-use nalgebra::Vector2;
 use plotters::prelude::*;
 
 const UM: f64 = 10.0;
@@ -31,14 +29,8 @@ struct Scenario {
 }
 
 fn scenarios() -> Result<Vec<Scenario>, Box<dyn Error>> {
-    let plans = two_rotation_plans(
-        section_v_start(),
-        Vector2::new(-7.4, 2.9),
-        Vector2::new(1.0, -2.0),
-        Vector2::new(-3.5, 3.0),
-    )?;
     // The plan paper-check uses (smaller total rotation); robot 2 is the faster one.
-    let plan = plans[1];
+    let plan = section_v_plan()?;
     let paths = plan_paths(&plan)?;
     let laws = plan.speed_laws(0.35)?;
     // Figure-eight (lemniscate of Gerono), 3 m across, started on the path driving backwards.
@@ -79,13 +71,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let out = std::path::Path::new("target/compare_timing");
     std::fs::create_dir_all(out)?;
     for sc in scenarios()? {
-        let geo = ClosedLoopGeometry::compute(
-            robot,
-            sc.path.clone(),
-            sc.start,
-            sc.steering,
-            GeometryOptions::default(),
-        )?;
+        let geo = ClosedLoopGeometry::new(robot, sc.path.clone(), sc.start, sc.steering)?;
         let speed_only = Refiner::new(&geo, Limits::new(UM), RefineSettings::default())?;
         let strict = RefineSettings {
             strict: true,

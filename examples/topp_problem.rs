@@ -10,8 +10,8 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use diffdrive_refine::{
-    ClosedLoopGeometry, GeometryOptions, Grid, Limits, Objective, Path, Pose, RefineSettings,
-    Refiner, Robot, Spline, SteeringSettings, Switching, TimingLaw,
+    ClosedLoopGeometry, Grid, Limits, Objective, Path, Pose, RefineSettings, Refiner, Robot,
+    Spline, SteeringSettings, Switching, TimingLaw,
 };
 
 fn main() -> Result<(), Box<dyn Error>> {
@@ -34,8 +34,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         switching: Switching::BoundaryLayer(0.01),
     };
     let robot = Robot::table_i();
-    let geo =
-        ClosedLoopGeometry::compute(robot, path, start, steering, GeometryOptions::default())?;
+    let geo = ClosedLoopGeometry::new(robot, path, start, steering)?;
     let limits = Limits::new(10.0).with_accel(40.0);
     let timed = |between_nodes: bool| -> Result<(diffdrive_refine::Refined, f64), Box<dyn Error>> {
         let settings = RefineSettings {

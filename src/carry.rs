@@ -306,6 +306,38 @@ pub fn section_v_start() -> RodPose {
     }
 }
 
+/// Where Section V takes the rod centre, $C_f$.
+pub const SECTION_V_END_CENTRE: [f64; 2] = [-7.4, 2.9];
+/// The two poles of Section V, $P_{12}$ and $P_{23}$.
+pub const SECTION_V_POLES: [[f64; 2]; 2] = [[1.0, -2.0], [-3.5, 3.0]];
+
+/// Both two-rotation plans of Section V (the two switch points).
+///
+/// # Errors
+/// None in practice: the scenario's circles meet.
+pub fn section_v_plans() -> Result<[TwoRotationPlan; 2]> {
+    let v = |p: [f64; 2]| Vector2::new(p[0], p[1]);
+    two_rotation_plans(
+        section_v_start(),
+        v(SECTION_V_END_CENTRE),
+        v(SECTION_V_POLES[0]),
+        v(SECTION_V_POLES[1]),
+    )
+}
+
+/// The Section V plan this library uses: of the two, the one with the smaller total rotation.
+///
+/// # Errors
+/// As [`section_v_plans`].
+pub fn section_v_plan() -> Result<TwoRotationPlan> {
+    let [a, b] = section_v_plans()?;
+    Ok(if a.total_angle() <= b.total_angle() {
+        a
+    } else {
+        b
+    })
+}
+
 /// Shares the robot paths of a plan as trait objects.
 ///
 /// # Errors

@@ -125,8 +125,7 @@ struct Node {
 /// use nalgebra::Vector2;
 /// let path = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?);
 /// let start = Pose::new(0.0, 0.1, 0.0)?;
-/// let geo = ClosedLoopGeometry::compute(Robot::table_i(), path, start,
-///                                       SteeringSettings::default(), GeometryOptions::default())?;
+/// let geo = ClosedLoopGeometry::new(Robot::table_i(), path, start, SteeringSettings::default())?;
 /// // The robot ends on the path, driving backwards (heading = tangent + pi).
 /// let end = geo.sample(geo.travel());
 /// assert!(end.offset.abs() < 1e-9);
@@ -172,10 +171,11 @@ impl Integrator<'_> {
         [th.cos(), th.sin(), -(th - y[2]).sin() * self.relax]
     }
 
-    fn free_step(&mut self, y: [f64; 3], h: f64, frozen: Option<f64>) -> [f64; 3] {
+    /// One RK4 step of length `h` from `y`, whose right-hand side `k1` the caller has: every
+    /// trial step of an event search starts from the same state.
+    fn free_step(&mut self, y: [f64; 3], k1: [f64; 3], h: f64, frozen: Option<f64>) -> [f64; 3] {
         let add =
             |a: [f64; 3], k: [f64; 3], c: f64| [a[0] + c * k[0], a[1] + c * k[1], a[2] + c * k[2]];
-        let k1 = self.free_rhs(y, frozen);
         let k2 = self.free_rhs(add(y, k1, 0.5 * h), frozen);
         let k3 = self.free_rhs(add(y, k2, 0.5 * h), frozen);
         let k4 = self.free_rhs(add(y, k3, h), frozen);
@@ -289,6 +289,19 @@ const MAX_STEPS: f64 = 4.0e6;
 const EVENT_BISECTIONS: usize = 50;
 
 impl ClosedLoopGeometry {
+    /// [`compute`](Self::compute) with the default [`GeometryOptions`].
+    ///
+    /// # Errors
+    /// As [`compute`](Self::compute).
+    pub fn new(
+        robot: Robot,
+        path: Shared<dyn Path>,
+        start: Pose,
+        steering: SteeringSettings,
+    ) -> Result<Self> {
+        Self::compute(robot, path, start, steering, GeometryOptions::default())
+    }
+
     /// Integrates the closed loop from `start` until the projection reaches the end of `path`.
     ///
     /// # Errors
@@ -377,7 +390,8 @@ impl ClosedLoopGeometry {
             let rg = region(node.v[4]);
             let corner = corner_after(node.v[3]);
             let event = |n: &Node| region(n.v[4]) != rg || n.v[3] >= len.min(corner);
-            let mut next = it.free_step(y, h, frozen(sg));
+            let k1 = it.free_rhs(y, frozen(sg));
+            let mut next = it.free_step(y, k1, h, frozen(sg));
             let mut hn = h;
             let mut nn = it.free_node(sigma + hn, next, frozen(sg), node.v[5]);
             if event(&nn) {
@@ -385,7 +399,7 @@ impl ClosedLoopGeometry {
                 let (mut lo, mut hi) = (0.0, 1.0);
                 for _ in 0..EVENT_BISECTIONS {
                     let mid = 0.5 * (lo + hi);
-                    let yy = it.free_step(y, h * mid, frozen(sg));
+                    let yy = it.free_step(y, k1, h * mid, frozen(sg));
                     if event(&it.free_node(sigma + h * mid, yy, frozen(sg), node.v[5])) {
                         hi = mid;
                     } else {
@@ -393,13 +407,13 @@ impl ClosedLoopGeometry {
                     }
                 }
                 hn = h * hi;
-                next = it.free_step(y, hn, frozen(sg));
+                next = it.free_step(y, k1, hn, frozen(sg));
                 nn = it.free_node(sigma + hn, next, frozen(sg), node.v[5]);
                 if nn.v[3] >= len {
                     nn.v[3] = len;
                 } else if nn.v[3] >= corner {
                     // The direction jumps at a corner: one node just before it, one after.
-                    let ylo = it.free_step(y, h * lo, frozen(sg));
+                    let ylo = it.free_step(y, k1, h * lo, frozen(sg));
                     nodes.push(it.free_node(sigma + h * lo, ylo, frozen(sg), node.v[5]));
                     corner_sigmas.push(sigma + hn);
                 } else if sign_law {

@@ -6,9 +6,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use diffdrive_refine::{
-    ClosedLoopGeometry, GeometryOptions, Grid, Objective, Problem, RefineSettings, Refiner,
-};
+use diffdrive_refine::{ClosedLoopGeometry, Grid, Objective, Problem, RefineSettings, Refiner};
 use proptest::prelude::*;
 use serde_json::{json, Value};
 
@@ -416,13 +414,7 @@ fn replace_at(v: &mut Value, place: &[String], new: Value) {
 /// Parse and, when it parses, refine on a small grid: must return, never panic.
 fn parse_and_refine(text: &str) {
     if let Ok(p) = Problem::from_json(text) {
-        if let Ok(geo) = ClosedLoopGeometry::compute(
-            p.robot,
-            p.path.clone(),
-            p.start,
-            p.steering,
-            GeometryOptions::default(),
-        ) {
+        if let Ok(geo) = ClosedLoopGeometry::new(p.robot, p.path.clone(), p.start, p.steering) {
             let settings = RefineSettings {
                 grid: Grid::Uniform(p.grid.min(50)),
                 boundary: p.boundary,

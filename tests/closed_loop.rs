@@ -130,14 +130,8 @@ fn heading_profile_is_the_same_slow_or_fast() {
         switching: Switching::BoundaryLayer(0.02),
     };
     let start = Pose::new(0.0, 0.1, 1.0).expect("valid");
-    let geo = ClosedLoopGeometry::compute(
-        robot,
-        path.clone(),
-        start,
-        steering,
-        GeometryOptions::default(),
-    )
-    .expect("reaches the end");
+    let geo =
+        ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches the end");
     let mut gaps = vec![];
     for v in [0.05, 0.4] {
         let law = constant(v, 10.0, SpeedSource::Travel);
@@ -165,14 +159,8 @@ fn heading_aware_check_predicts_the_simulated_peak() {
         switching: Switching::BoundaryLayer(0.01),
     };
     let start = Pose::new(0.0, 0.2, 0.5).expect("valid");
-    let geo = ClosedLoopGeometry::compute(
-        robot,
-        path.clone(),
-        start,
-        steering,
-        GeometryOptions::default(),
-    )
-    .expect("reaches the end");
+    let geo =
+        ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches the end");
     let law = constant(0.3, 3.0, SpeedSource::Travel);
     let set = ReachableSet::new(robot, 20.0).expect("valid");
     let verdict = geo.check(&law, &set);
@@ -195,14 +183,8 @@ fn heading_aware_check_predicts_the_simulated_peak() {
 fn sign_law_slides_and_chatters() {
     let robot = Robot::table_i();
     let start = Pose::new(0.0, 0.05, 0.0).expect("valid");
-    let geo = ClosedLoopGeometry::compute(
-        robot,
-        line(2.0),
-        start,
-        SteeringSettings::default(),
-        GeometryOptions::default(),
-    )
-    .expect("reaches");
+    let geo = ClosedLoopGeometry::new(robot, line(2.0), start, SteeringSettings::default())
+        .expect("reaches");
     let end = geo.sample(geo.travel());
     assert!(end.sliding && end.offset == 0.0);
     // Reaching takes G0 / sin(eta) of travel; sliding progresses at cos(eta).
@@ -226,12 +208,11 @@ fn wheel_path_derivative_matches_finite_differences() {
         eta: 0.3,
         switching: Switching::BoundaryLayer(0.05),
     };
-    let geo = ClosedLoopGeometry::compute(
+    let geo = ClosedLoopGeometry::new(
         robot,
         path,
         Pose::new(0.0, 0.1, 2.5).expect("valid"),
         steering,
-        GeometryOptions::default(),
     )
     .expect("reaches");
     let h = 1e-5;

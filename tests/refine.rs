@@ -24,8 +24,7 @@ fn geometry(
         eta: 0.3,
         switching,
     };
-    ClosedLoopGeometry::compute(robot, path, start, steering, GeometryOptions::default())
-        .expect("reaches the end")
+    ClosedLoopGeometry::new(robot, path, start, steering).expect("reaches the end")
 }
 
 fn test_paths() -> Vec<(Arc<dyn Path>, Pose)> {
@@ -358,15 +357,9 @@ fn max_unscaled(log: &SimLog) -> (f64, f64) {
 #[test]
 fn section_v_at_um10_needs_no_online_gamma() {
     let robot = Robot::table_i();
-    let plans = two_rotation_plans(
-        section_v_start(),
-        Vector2::new(-7.4, 2.9),
-        Vector2::new(1.0, -2.0),
-        Vector2::new(-3.5, 3.0),
-    )
-    .expect("circles meet");
-    let paths = plan_paths(&plans[1]).expect("valid");
-    let laws = plans[1].speed_laws(0.35).expect("valid");
+    let plan = section_v_plan().expect("circles meet");
+    let paths = plan_paths(&plan).expect("valid");
+    let laws = plan.speed_laws(0.35).expect("valid");
     let starts = [
         Pose::new(2.0, 1.0, 0.0).expect("valid"),
         Pose::new(3.0, 1.0, std::f64::consts::FRAC_PI_2).expect("valid"),
@@ -380,14 +373,8 @@ fn section_v_at_um10_needs_no_online_gamma() {
         let (log, _) = simulate(&mut f, starts[i], &SimSettings::default()).expect("valid");
         let (gamma, _) = max_unscaled(&log);
         // ...the refined one does not, with and without an acceleration limit.
-        let geo = ClosedLoopGeometry::compute(
-            robot,
-            paths[i].clone(),
-            starts[i],
-            steering,
-            GeometryOptions::default(),
-        )
-        .expect("reaches the end");
+        let geo = ClosedLoopGeometry::new(robot, paths[i].clone(), starts[i], steering)
+            .expect("reaches the end");
         for limits in [Limits::new(10.0), Limits::new(10.0).with_accel(40.0)] {
             let refined = Refiner::new(&geo, limits, RefineSettings::default())
                 .expect("valid")
@@ -449,14 +436,7 @@ proptest! {
 #[test]
 fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     let robot = Robot::table_i();
-    let plans = two_rotation_plans(
-        section_v_start(),
-        Vector2::new(-7.4, 2.9),
-        Vector2::new(1.0, -2.0),
-        Vector2::new(-3.5, 3.0),
-    )
-    .expect("circles meet");
-    let plan = plans[1];
+    let plan = section_v_plan().expect("circles meet");
     let paths = plan_paths(&plan).expect("valid");
     let starts = [
         Pose::new(2.0, 1.0, 0.0).expect("valid"),
@@ -465,14 +445,7 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     let steering = SteeringSettings::default();
     let geos: Vec<ClosedLoopGeometry> = (0..2)
         .map(|i| {
-            ClosedLoopGeometry::compute(
-                robot,
-                paths[i].clone(),
-                starts[i],
-                steering,
-                GeometryOptions::default(),
-            )
-            .expect("reaches")
+            ClosedLoopGeometry::new(robot, paths[i].clone(), starts[i], steering).expect("reaches")
         })
         .collect();
     // The common parameter: the angle turned so far, about the first pole and then the second.

@@ -21,7 +21,8 @@ use diffdrive_refine::{
 };
 use serde::Serialize;
 
-use scenario::{plans, run, v, END_CENTRE, EPS, ETA, PERIOD, SPEED};
+use diffdrive_refine::SECTION_V_END_CENTRE;
+use scenario::{plans, run, v, EPS, ETA, PERIOD, SPEED};
 
 /// Reproduce and check the claims of the paper.
 #[derive(Parser, Debug)]
@@ -227,14 +228,14 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
     let centre_path = Spline::new(&[
         [plan.rods[0].centre().x, plan.rods[0].centre().y],
         [plan.rods[1].centre().x, plan.rods[1].centre().y],
-        END_CENTRE,
+        SECTION_V_END_CENTRE,
     ])?;
     let traj = Trajectory::constant_speed(Arc::new(centre_path), SPEED)?;
     let k = b1.min(at10.bound(SpeedBound::TheoremII)) / SPEED;
-    let printed_end = v(END_CENTRE) * k;
-    t.add("eq15_printed_moves_the_path", "eq. (15) as printed (positions times k = Um sigma_min / V_d at Um = 10) moves the rod centre's end point by (m)", None, (printed_end - v(END_CENTRE)).norm(), AtLeast, 1e-3);
+    let printed_end = v(SECTION_V_END_CENTRE) * k;
+    t.add("eq15_printed_moves_the_path", "eq. (15) as printed (positions times k = Um sigma_min / V_d at Um = 10) moves the rod centre's end point by (m)", None, (printed_end - v(SECTION_V_END_CENTRE)).norm(), AtLeast, 1e-3);
     let scaled = rescale_to_bound(&traj, &at10, SufficientBound::TheoremII)?;
-    let end_gap = (scaled.position(scaled.timing().duration()) - v(END_CENTRE)).norm();
+    let end_gap = (scaled.position(scaled.timing().duration()) - v(SECTION_V_END_CENTRE)).norm();
     t.add(
         "eq15_time_scaling_end_point",
         "eq. (15) as a time scaling keeps the path: end-point error (m)",
@@ -259,7 +260,7 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
         let sp = p.switch_point();
         t.add(if i == 0 { "sec5_switch_point_a_residual" } else { "sec5_switch_point_b_residual" },
               format!("switch point {} ({:.4}, {:.4}), rotations {:.4} and {:.4} rad{}: end-centre error (m)", i + 1, sp.x, sp.y, p.rotations[0].angle, p.rotations[1].angle, if i == used { ", used (smaller total rotation)" } else { "" }),
-              None, (p.rods[2].centre() - v(END_CENTRE)).norm(), AtMost, 1e-12);
+              None, (p.rods[2].centre() - v(SECTION_V_END_CENTRE)).norm(), AtMost, 1e-12);
     }
     let r20 = run(&plan, 20.0, sw, false)?;
     let r10 = run(&plan, 10.0, sw, false)?;

@@ -3,16 +3,13 @@
 use std::sync::Arc;
 
 use diffdrive_refine::{
-    plan_paths, rod_length_error, section_v_start, shared_gamma, simulate_fleet,
-    two_rotation_plans, Command, PathFollower, Pose, Result, Robot, SimLog, SimSettings, SpeedLaw,
-    SpeedSource, SteeringSettings, StopReason, Switching, TwoRotationPlan,
+    plan_paths, rod_length_error, section_v_plan, section_v_plans, section_v_start, shared_gamma,
+    simulate_fleet, Command, PathFollower, Pose, Result, Robot, SimLog, SimSettings, SpeedLaw,
+    SpeedSource, SteeringSettings, StopReason, Switching, TwoRotationPlan, SECTION_V_END_CENTRE,
 };
 use nalgebra::Vector2;
 
-/// Target centre, poles and speed of Section V.
-pub const END_CENTRE: [f64; 2] = [-7.4, 2.9];
-pub const POLE_1: [f64; 2] = [1.0, -2.0];
-pub const POLE_2: [f64; 2] = [-3.5, 3.0];
+/// Speed, controller and control period of the Section V runs.
 pub const SPEED: f64 = 0.35;
 pub const ETA: f64 = 0.3;
 pub const EPS: f64 = 0.01;
@@ -22,16 +19,12 @@ pub fn v(p: [f64; 2]) -> Vector2<f64> {
     Vector2::new(p[0], p[1])
 }
 
-/// Both switch-point solutions, and the index of the one used: the smaller total rotation.
+/// Both switch-point solutions, and the index of the one used (the library's
+/// `section_v_plan`: the smaller total rotation).
 pub fn plans() -> Result<([TwoRotationPlan; 2], usize)> {
-    let plans = two_rotation_plans(section_v_start(), v(END_CENTRE), v(POLE_1), v(POLE_2))?;
-    let total = |p: &TwoRotationPlan| p.rotations[0].angle.abs() + p.rotations[1].angle.abs();
-    let used = if total(&plans[0]) <= total(&plans[1]) {
-        0
-    } else {
-        1
-    };
-    Ok((plans, used))
+    let plans = section_v_plans()?;
+    let used = section_v_plan()?;
+    Ok((plans, if plans[0] == used { 0 } else { 1 }))
 }
 
 /// One run of the scenario.
@@ -124,7 +117,7 @@ fn measure(logs: Vec<SimLog>, reason: StopReason) -> Run {
         max_wheel_speed,
         min_gamma,
         max_rod_error,
-        centre_error: (centre - v(END_CENTRE)).norm(),
+        centre_error: (centre - v(SECTION_V_END_CENTRE)).norm(),
         duration,
         chattering,
         tracking_error,
@@ -136,9 +129,7 @@ fn measure(logs: Vec<SimLog>, reason: StopReason) -> Run {
 /// Section V with one refined law shared by both robots (beyond the paper): the common
 /// parameter is the angle turned about the current pole.
 pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64) -> Result<Run> {
-    use diffdrive_refine::{
-        shared_time_optimal, ClosedLoopGeometry, GeometryOptions, Limits, SharedMember,
-    };
+    use diffdrive_refine::{shared_time_optimal, ClosedLoopGeometry, Limits, SharedMember};
     let robot = Robot::table_i();
     let paths = plan_paths(plan)?;
     let start = section_v_start();
@@ -151,20 +142,8 @@ pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64) -> Result<Run> {
         switching: Switching::Sign,
     };
     let geos = [
-        ClosedLoopGeometry::compute(
-            robot,
-            paths[0].clone(),
-            starts[0],
-            steering,
-            GeometryOptions::default(),
-        )?,
-        ClosedLoopGeometry::compute(
-            robot,
-            paths[1].clone(),
-            starts[1],
-            steering,
-            GeometryOptions::default(),
-        )?,
+        ClosedLoopGeometry::new(robot, paths[0].clone(), starts[0], steering)?,
+        ClosedLoopGeometry::new(robot, paths[1].clone(), starts[1], steering)?,
     ];
     let plan = *plan;
     let member = |i: usize| SharedMember {

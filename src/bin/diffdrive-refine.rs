@@ -11,10 +11,10 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand};
 use diffdrive_refine::{
-    check_compatibility, simulate, ClosedLoopGeometry, GeometryOptions, Grid, Objective,
-    ObjectiveName, PathFollower, Problem, ReachableSet, RefineSettings, Refined, RefinedTiming,
-    Refiner, SimLog, SimSettings, SpeedBound, SpeedLaw, SpeedSource, SufficientBound, TimingLaw,
-    Trajectory, Verdict,
+    check_compatibility, simulate, ClosedLoopGeometry, Grid, Objective, ObjectiveName,
+    PathFollower, Problem, ReachableSet, RefineSettings, Refined, RefinedTiming, Refiner, SimLog,
+    SimSettings, SpeedBound, SpeedLaw, SpeedSource, SufficientBound, TimingLaw, Trajectory,
+    Verdict,
 };
 use serde_json::{json, Value};
 
@@ -103,14 +103,7 @@ fn read_problem(file: &FsPath) -> Res<Problem> {
 }
 
 fn geometry(p: &Problem) -> Res<ClosedLoopGeometry> {
-    ClosedLoopGeometry::compute(
-        p.robot,
-        p.path.clone(),
-        p.start,
-        p.steering,
-        GeometryOptions::default(),
-    )
-    .map_err(|e| e.to_string())
+    ClosedLoopGeometry::new(p.robot, p.path.clone(), p.start, p.steering).map_err(|e| e.to_string())
 }
 
 /// Outputs are written only when the command has succeeded, each through a temporary file

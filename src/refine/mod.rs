@@ -346,8 +346,8 @@ impl Refined {
 /// use diffdrive_refine::*;
 /// use nalgebra::Vector2;
 /// let path: Arc<dyn Path> = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?);
-/// let geo = ClosedLoopGeometry::compute(Robot::table_i(), path, Pose::new(0.0, 0.05, 3.0)?,
-///                                       SteeringSettings::default(), GeometryOptions::default())?;
+/// let geo = ClosedLoopGeometry::new(Robot::table_i(), path, Pose::new(0.0, 0.05, 3.0)?,
+///                                   SteeringSettings::default())?;
 /// let refiner = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), RefineSettings::default())?;
 /// let fastest = refiner.solve(Objective::TimeOptimal)?;
 /// assert!(fastest.report.max_wheel_speed <= 10.0);
@@ -452,7 +452,7 @@ impl<'g> Refiner<'g> {
                 smp.direction += eta * smp.offset.signum();
                 smp.sliding = true;
             }
-            Point::at(geometry, &smp, 1.0)
+            Point::at(geometry, &smp)
         };
         let mut dense = Vec::with_capacity(n * m);
         let mut ends = Vec::with_capacity(n);

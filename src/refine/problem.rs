@@ -28,7 +28,9 @@ pub(crate) const MAX_ROWS: usize = 24;
 pub(crate) type Point = Stage<4>;
 
 impl<const R: usize> Stage<R> {
-    pub(crate) fn at(geometry: &ClosedLoopGeometry, sample: &GeometrySample, um: f64) -> Self {
+    /// The rows at a sample, with the speed bound for a unit limit ($U_m = 1$): solvers scale
+    /// it by $U_m^2$.
+    pub(crate) fn at(geometry: &ClosedLoopGeometry, sample: &GeometrySample) -> Self {
         let wp = geometry.wheel_path(sample);
         let mut st = Stage {
             sigma: sample.sigma,
@@ -50,7 +52,7 @@ impl<const R: usize> Stage<R> {
             }
         }
         let rate = wp.max_rate();
-        st.b_max = (um / rate).powi(2);
+        st.b_max = (1.0 / rate).powi(2);
         st
     }
 
