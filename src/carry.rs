@@ -144,6 +144,17 @@ pub fn rod_length_error(x1: Vector2<f64>, x2: Vector2<f64>, length: f64) -> f64 
     ((x1 - x2).norm() - length).abs()
 }
 
+/// The largest rod-length error over two robots' simulation logs, tick by tick (while both
+/// are still moving).
+pub fn max_rod_error(first: &crate::SimLog, second: &crate::SimLog, length: f64) -> f64 {
+    first
+        .records
+        .iter()
+        .zip(&second.records)
+        .map(|(a, b)| rod_length_error(a.pose.position(), b.pose.position(), length))
+        .fold(0.0, f64::max)
+}
+
 /// A plan of two rotations, about `rotations[0].pole` then `rotations[1].pole`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TwoRotationPlan {

@@ -31,9 +31,9 @@ mod steering;
 mod timing;
 
 pub use carry::{
-    plan_paths, pole, rod_length_error, rotate_about, section_v_plan, section_v_plans,
-    section_v_start, two_rotation_plans, velocity_ratio, PoleRotation, RodPose, TwoRotationPlan,
-    SECTION_V_END_CENTRE, SECTION_V_POLES,
+    max_rod_error, plan_paths, pole, rod_length_error, rotate_about, section_v_plan,
+    section_v_plans, section_v_start, two_rotation_plans, velocity_ratio, PoleRotation, RodPose,
+    TwoRotationPlan, SECTION_V_END_CENTRE, SECTION_V_POLES,
 };
 pub use compatibility::{check_compatibility, SufficientBound, Verdict};
 pub use controller::{Command, PathFollower};

@@ -484,16 +484,7 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     )
     .expect("valid");
     assert_eq!(reason, StopReason::Arrived);
-    let n = logs[0].records.len().min(logs[1].records.len());
-    let rod = (0..n)
-        .map(|k| {
-            rod_length_error(
-                logs[0].records[k].pose.position(),
-                logs[1].records[k].pose.position(),
-                1.0,
-            )
-        })
-        .fold(0.0, f64::max);
+    let rod = max_rod_error(&logs[0], &logs[1], 1.0);
     let gamma = logs
         .iter()
         .flat_map(|l| &l.records)

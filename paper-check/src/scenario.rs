@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use diffdrive_refine::{
-    plan_paths, rod_length_error, section_v_plan, section_v_plans, section_v_start, shared_gamma,
+    max_rod_error, plan_paths, section_v_plan, section_v_plans, section_v_start, shared_gamma,
     simulate_fleet, Command, PathFollower, Pose, Result, Robot, SimLog, SimSettings, SpeedLaw,
     SpeedSource, SteeringSettings, StopReason, Switching, TwoRotationPlan, SECTION_V_END_CENTRE,
 };
@@ -85,16 +85,7 @@ fn measure(logs: Vec<SimLog>, reason: StopReason) -> Run {
     let all = || logs.iter().flat_map(|l| l.records.iter());
     let max_wheel_speed = all().map(|r| r.command.u.max_abs()).fold(0.0, f64::max);
     let min_gamma = all().map(|r| r.command.gamma).fold(1.0, f64::min);
-    let n = logs[0].records.len().min(logs[1].records.len());
-    let max_rod_error = (0..n)
-        .map(|k| {
-            rod_length_error(
-                logs[0].records[k].pose.position(),
-                logs[1].records[k].pose.position(),
-                1.0,
-            )
-        })
-        .fold(0.0, f64::max);
+    let max_rod_error = max_rod_error(&logs[0], &logs[1], 1.0);
     let centre = 0.5 * (logs[0].final_pose.position() + logs[1].final_pose.position());
     let duration = logs.iter().filter_map(|l| l.arrival).fold(0.0, f64::max);
     let chattering = logs
