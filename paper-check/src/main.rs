@@ -17,7 +17,7 @@ use std::sync::Arc;
 use clap::Parser;
 use diffdrive_refine::{
     rescale_to_bound, ReachableSet, Robot, SpeedBound, Spline, SufficientBound, Switching,
-    Trajectory,
+    TimingLaw, Trajectory,
 };
 use serde::Serialize;
 
@@ -346,34 +346,14 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
     );
     t.add("sec5_um10_rod_error_per_robot_gamma", "beyond the paper: gamma per robot (the paper's) lets the rod length drift: largest error (m)", None, r10.max_rod_error, AtLeast, 1e-2);
     t.add("sec5_um10_rod_error_shared_gamma", "beyond the paper: the smallest gamma shared by both robots keeps the rod: largest error (m)", None, r10s.max_rod_error, AtMost, 1e-3);
-    t.add(
-        "sec5_um20_duration_sign",
-        "Um = 20 duration, sign law (s)",
-        None,
-        r20.duration,
-        AtLeast,
-        0.0,
-    );
+    let nominal = plan.speed_laws(SPEED)?[0].duration();
+    t.add("sec5_um20_duration_sign", format!("Um = 20, sign law: duration (s), at least the speed law's nominal {nominal:.3} s (sliding progresses at cos(eta) v)"), None, r20.duration, AtLeast, nominal);
     t.add("sec5_um10_duration_sign", "Um = 10 takes longer than Um = 20 (shared gamma, sign law): duration (s) against the Um = 20 duration", None, r10s.duration, AtLeast, r20.duration);
     t.add("sec5_um10_duration_boundary_layer", format!("beyond the paper: at Um = 10 the boundary layer (eps = {EPS} m) is faster than the sign law: duration (s) against the sign law's"), None, r10b.duration, AtMost, r10s.duration);
     t.add("sec5_um20_duration_boundary_layer", "beyond the paper: at Um = 20 the boundary layer is faster than the sign law (chattering costs cos(eta)): duration (s)", None, r20b.duration, AtMost, r20.duration);
-    t.add(
-        "sec5_um20_chattering_sign",
-        "Um = 20 chattering, sign law: sum of |delta u| over both robots (rad/s)",
-        None,
-        r20.chattering,
-        AtLeast,
-        0.0,
-    );
+    t.add("sec5_um20_chattering_sign", "Um = 20, sign law: sum of |delta u| over both robots, as a fraction of the steady-sliding theory sum 4 gamma v sin(eta) / (r tan(phi)) per tick", None, r20.chattering / r20.chattering_theory, Near(1.0), 0.1);
     t.add("sec5_um20_chattering_boundary_layer", "beyond the paper: the boundary layer removes chattering at Um = 20: sum |delta u| against 1 % of the sign law's", None, r20b.chattering, AtMost, 0.01 * r20.chattering);
-    t.add(
-        "sec5_um10_chattering_sign",
-        "Um = 10 chattering, sign law, shared gamma (rad/s)",
-        None,
-        r10s.chattering,
-        AtLeast,
-        0.0,
-    );
+    t.add("sec5_um10_chattering_sign", "Um = 10, sign law, shared gamma: sum of |delta u| as a fraction of the steady-sliding theory", None, r10s.chattering / r10s.chattering_theory, Near(1.0), 0.1);
     t.add("sec5_um10_chattering_boundary_layer", "beyond the paper: the boundary layer removes chattering at Um = 10: sum |delta u| against 1 % of the sign law's", None, r10b.chattering, AtMost, 0.01 * r10s.chattering);
     let rw = scenario::run_shared_warp(&plan, 10.0)?;
     t.add("sec5_um10_shared_warp_min_gamma", "beyond the paper: one refined law shared by both robots (time-optimal in the rotation angle) needs no online scaling at Um = 10: smallest gamma", None, rw.min_gamma, Near(1.0), 0.0);

@@ -39,6 +39,9 @@ pub struct Run {
     pub duration: f64,
     /// Sum over both robots of |u(k+1) - u(k)| (both wheels): the chattering.
     pub chattering: f64,
+    /// The chattering a sign law sliding at the steady heading would make: the sum over ticks
+    /// of 4 gamma v sin(eta) / (r tan(phi)).
+    pub chattering_theory: f64,
     /// Largest |G| after the first 5 s.
     pub tracking_error: f64,
 }
@@ -100,6 +103,20 @@ fn measure(logs: Vec<SimLog>, reason: StopReason) -> Run {
                 .sum::<f64>()
         })
         .sum();
+    // Sliding with the sign law, the direction flips between theta_t +- eta every tick at the
+    // steady heading theta_t + pi: each wheel jumps by 2 v sin(eta) / (r tan(phi)).
+    let robot = Robot::table_i();
+    let jump = 4.0 * ETA.sin() / (robot.wheel_radius() * robot.phi().tan());
+    let chattering_theory = logs
+        .iter()
+        .map(|l| {
+            l.records
+                .iter()
+                .skip(1)
+                .map(|r| jump * r.command.gamma * r.command.speed)
+                .sum::<f64>()
+        })
+        .sum();
     let tracking_error = all()
         .filter(|r| r.t >= 5.0)
         .map(|r| r.command.offset.abs())
@@ -111,6 +128,7 @@ fn measure(logs: Vec<SimLog>, reason: StopReason) -> Run {
         centre_error: (centre - v(SECTION_V_END_CENTRE)).norm(),
         duration,
         chattering,
+        chattering_theory,
         tracking_error,
         arrived: reason == StopReason::Arrived,
         logs,
