@@ -113,7 +113,6 @@ fn reach_and_socp(geo: &ClosedLoopGeometry) -> (Refined, Refined) {
         socp.report.solver.status,
         SolveStatus::Solved | SolveStatus::AlmostSolved
     ));
-    assert_eq!(reach.report.solver.status, SolveStatus::Exact);
     (reach, socp)
 }
 
@@ -123,6 +122,8 @@ fn reachability_pass_agrees_with_the_socp() {
     for switching in [Switching::Sign, Switching::BoundaryLayer(0.01)] {
         for (path, start) in steady_starts() {
             let (reach, socp) = reach_and_socp(&geometry(robot, path, start, switching));
+            // From a steady start no wheel nearly stops: the pass certifies itself.
+            assert_eq!(reach.report.solver.status, SolveStatus::Exact);
             let rel = (reach.report.duration - socp.report.duration).abs() / socp.report.duration;
             assert!(
                 rel < 1e-6,
@@ -135,17 +136,30 @@ fn reachability_pass_agrees_with_the_socp() {
 }
 
 #[test]
-fn reachability_pass_is_near_optimal_through_heading_transients() {
-    // Where a wheel reverses during a transient, the greedy forward pass can trade time at
-    // one node for time at the next less well than the SOCP: feasible, within 1e-5.
+fn reachability_pass_is_optimal_or_hands_over_through_heading_transients() {
+    // Where a wheel nearly stops in a transient, a decreasing bound can decide the greedy
+    // choice; the pass then cannot certify it and the SOCP solves the problem instead.
     let robot = Robot::table_i();
+    let (mut certified, mut handed_over) = (0, 0);
     for switching in [Switching::Sign, Switching::BoundaryLayer(0.01)] {
         for (path, start) in test_paths() {
             let (reach, socp) = reach_and_socp(&geometry(robot, path, start, switching));
             let gap = (reach.report.duration - socp.report.duration) / socp.report.duration;
-            assert!(gap > -1e-8 && gap < 1e-5, "{switching:?}: gap {gap:e}");
+            assert!(gap.abs() < 1e-6, "{switching:?}: gap {gap:e}");
+            if reach.report.solver.status == SolveStatus::Exact {
+                certified += 1;
+                assert!(reach.report.warnings.is_empty());
+            } else {
+                handed_over += 1;
+                assert!(reach.report.warnings[0].contains("not certified optimal"));
+            }
         }
     }
+    // Both branches are exercised by these starts.
+    assert!(
+        certified > 0 && handed_over > 0,
+        "{certified} / {handed_over}"
+    );
 }
 
 #[test]

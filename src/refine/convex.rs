@@ -169,7 +169,18 @@ pub(crate) fn time_optimal_socp(
     cones.extend((0..2 * n + 1).map(|_| SupportedConeT::SecondOrderConeT(3)));
     let p = CscMatrix::zeros((nvar, nvar));
     let (x, info) = run("time-optimal SOCP", p, q, a, cones)?;
-    Ok((x[ib..ib + n + 1].iter().map(|v| v.max(0.0)).collect(), info))
+    // The interior point meets the bounds to its tolerance only: fixed ends and speed bounds
+    // are restored exactly (a law that should end at rest does).
+    let mut b: Vec<f64> = (0..=n)
+        .map(|i| x[ib + i].clamp(0.0, stages[i].b_max))
+        .collect();
+    if let Some(b0) = start {
+        b[0] = b0;
+    }
+    if let Some(bn) = end {
+        b[n] = bn;
+    }
+    Ok((b, info))
 }
 
 /// Node times of the minimal-warp law: closest to `desired` (node times of the desired

@@ -54,11 +54,12 @@
 //!    or the boundary layer.
 //!
 //! # Optimality of the reachability pass
-//! The greedy forward pass is exact when the largest next state grows with the current one.
-//! Where a wheel reverses during a heading transient ($|q'| \to 0$ for one wheel) that can
-//! fail, and the pass may give up a little time at one node that the SOCP trades against the
-//! next: it stays feasible, and within $10^{-5}$ of the SOCP's duration in the tests (within
-//! $10^{-6}$ from a steady start).
+//! The greedy forward pass is exactly optimal when every bound that decides its choice rises
+//! with the current state (the greedy sequence then dominates every feasible one; proof in
+//! the reachability module). Where a wheel nearly stops in a heading transient a falling
+//! bound can decide it; the pass detects this and hands the problem to the SOCP, with a
+//! warning in the report, instead of returning a law that is feasible but not the optimum.
+//! From a steady start on the path no wheel stops and the pass certifies itself.
 //!
 //! # References
 //! D. Verscheure, B. Demeulenaere, J. Swevers, J. De Schutter, M. Diehl, "Time-optimal path
@@ -577,8 +578,15 @@ impl<'g> Refiner<'g> {
         let mut rounds = 0;
         loop {
             rounds += 1;
-            let (law, info) =
-                self.solve_once(&objective, desired.as_deref(), um, am, &accel_scale)?;
+            let mut notes = vec![];
+            let (law, info) = self.solve_once(
+                &objective,
+                desired.as_deref(),
+                um,
+                am,
+                &accel_scale,
+                &mut notes,
+            )?;
             let per_segment = self.dense_extremes(&law);
             let max_u = per_segment.iter().map(|e| e.0).fold(0.0, f64::max);
             let max_a = per_segment.iter().map(|e| e.1).fold(0.0, f64::max);
@@ -607,6 +615,7 @@ impl<'g> Refiner<'g> {
                     accel_excess.unwrap_or(0.0)
                 ));
             }
+            warnings.extend(notes);
             let schedule_deviation = desired.as_ref().map(|t| deviation(law.node_times(), t));
             let report = Report {
                 duration: law.duration(),
@@ -676,6 +685,7 @@ impl<'g> Refiner<'g> {
         um: f64,
         am: Option<f64>,
         accel_scale: &[f64],
+        notes: &mut Vec<String>,
     ) -> Result<(RefinedTiming, SolverInfo)> {
         let exact = |t: Instant| SolverInfo {
             status: SolveStatus::Exact,
@@ -704,15 +714,14 @@ impl<'g> Refiner<'g> {
                         });
                     }
                 }
-                let (b, info) = match self.settings.solver {
-                    TimeOptimalSolver::Reachability => (
-                        reachability::solve(&stages, &sigma, am, start, end)?,
-                        exact(t0),
-                    ),
-                    TimeOptimalSolver::Socp => {
-                        convex::time_optimal_socp(&stages, &sigma, am, start, end)?
-                    }
-                };
+                let (b, info) = time_optimal(
+                    &stages,
+                    &sigma,
+                    am,
+                    (start, end),
+                    self.settings.solver,
+                    notes,
+                )?;
                 Ok((RefinedTiming::from_squared_speeds(sigma, &b), info))
             }
             (Objective::MinimalWarp(_), Some(t)) => {
@@ -771,6 +780,36 @@ impl<'g> Refiner<'g> {
             })
             .collect()
     }
+}
+
+/// Squared node speeds of the time-optimal law by `solver`. The reachability pass hands over
+/// to the SOCP where it cannot certify its greedy choice (see the reachability module), and
+/// says so in `notes`.
+pub(super) fn time_optimal(
+    stages: &[Stage],
+    sigma: &[f64],
+    am: Option<f64>,
+    (start, end): (Option<f64>, Option<f64>),
+    solver: TimeOptimalSolver,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<f64>, SolverInfo)> {
+    if solver == TimeOptimalSolver::Reachability {
+        let t0 = Instant::now();
+        let pass = reachability::solve(stages, sigma, am, start, end)?;
+        let Some(i) = pass.uncertified else {
+            let info = SolverInfo {
+                status: SolveStatus::Exact,
+                iterations: 0,
+                seconds: t0.elapsed().as_secs_f64(),
+            };
+            return Ok((pass.b, info));
+        };
+        notes.push(format!(
+            "the reachability pass is not certified optimal from node {i} (distance {:.6}, a wheel nearly stops there): the SOCP solved the problem instead",
+            stages[i].sigma
+        ));
+    }
+    convex::time_optimal_socp(stages, sigma, am, start, end)
 }
 
 fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {

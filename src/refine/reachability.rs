@@ -8,6 +8,19 @@
 //! $y = x_{i+1}$, each constraint bounds $y$ between affine functions of $x$, so the set of
 //! $x$ from which $y$ can land in the next controllable set is an interval, found exactly
 //! from the pairwise comparisons of the lower and upper bounds.
+//!
+//! # When the greedy pass is optimal
+//! Write each upper bound as $y \le \alpha_k x + \beta_k$. If every bound that decides the
+//! forward pass's choice has $\alpha_k \ge 0$, the greedy sequence $x^g$ dominates every
+//! feasible sequence $x^*$: by induction, $x^g_i \ge x^*_i$ gives
+//! $x^g_{i+1} = \alpha_k x^g_i + \beta_k \ge \alpha_k x^*_i + \beta_k \ge x^*_{i+1}$ (or
+//! $x^g_{i+1}$ is the top of the controllable set, which bounds $x^*_{i+1}$ too). The
+//! duration $\sum 2\Delta_i/(\sqrt{x_i} + \sqrt{x_{i+1}})$ falls in every $x_i$, so $x^g$ is
+//! optimal, exactly. A bound with $\alpha_k = 1 - 2\Delta c_k/a_k < 0$ appears where a wheel
+//! nearly stops ($|q'_k| < 2\Delta|q''_k|$, a wheel reversing in a heading transient): there a
+//! faster node can force a slower next one, and the optimum may trade the two. The pass
+//! reports the first stage where such a bound decides the choice, and the caller hands the
+//! problem to the SOCP rather than return a law that is not the optimum.
 
 use super::problem::{Stage, MAX_ROWS};
 use crate::error::{Error, Result};
@@ -98,6 +111,15 @@ fn feasible_x(b: &StageBounds) -> Option<(f64, f64)> {
     }
 }
 
+/// The forward pass's result.
+pub(crate) struct Pass {
+    /// Squared speeds at the nodes.
+    pub b: Vec<f64>,
+    /// The first stage where a decreasing bound decided the choice: the greedy sequence is
+    /// then feasible but not certified optimal.
+    pub uncertified: Option<usize>,
+}
+
 /// Squared speeds at the nodes of the time-optimal law.
 ///
 /// `start` and `end` fix $b_0$ and $b_N$ when given; otherwise the end is free.
@@ -107,7 +129,7 @@ pub(crate) fn solve(
     accel: Option<f64>,
     start: Option<f64>,
     end: Option<f64>,
-) -> Result<Vec<f64>> {
+) -> Result<Pass> {
     let n = stages.len() - 1;
     let mut sets = vec![(0.0, 0.0); n + 1];
     let last = &stages[n];
@@ -147,15 +169,24 @@ pub(crate) fn solve(
         }
         None => sets[0].1,
     };
+    let mut uncertified = None;
     for i in 0..n {
         let b = stage_bounds(&stages[i], sigma[i + 1] - sigma[i], accel, sets[i + 1]);
-        let y = b.upper[..b.count]
-            .iter()
-            .map(|u| u.at(x[i]))
-            .fold(f64::INFINITY, f64::min);
-        x[i + 1] = y.clamp(sets[i + 1].0, sets[i + 1].1);
+        let (mut rising, mut falling) = (f64::INFINITY, f64::INFINITY);
+        for u in &b.upper[..b.count] {
+            if u.slope >= 0.0 {
+                rising = rising.min(u.at(x[i]));
+            } else {
+                falling = falling.min(u.at(x[i]));
+            }
+        }
+        // Ties with a rising bound keep the dominance argument; rounding is not a decision.
+        if uncertified.is_none() && falling < rising - 1e-12 * rising.abs() {
+            uncertified = Some(i);
+        }
+        x[i + 1] = rising.min(falling).clamp(sets[i + 1].0, sets[i + 1].1);
     }
-    Ok(x)
+    Ok(Pass { b: x, uncertified })
 }
 
 fn infeasible(stage: &Stage, reason: &'static str) -> Error {

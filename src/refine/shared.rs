@@ -14,7 +14,7 @@
 use std::sync::Arc as Shared;
 
 use super::problem::{Stage, MAX_ROWS};
-use super::{reachability, Limits, RefinedTiming};
+use super::{time_optimal, Limits, RefinedTiming, TimeOptimalSolver};
 use crate::error::{positive, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
 use crate::timing::TimingLaw;
@@ -48,6 +48,8 @@ pub struct SharedRefined {
     pub max_wheel_speed: f64,
     /// Largest wheel acceleration, when limited.
     pub max_wheel_accel: Option<f64>,
+    /// Things the user should know (as [`super::Report::warnings`]).
+    pub warnings: Vec<String>,
 }
 
 /// Points per segment in the dense check.
@@ -168,8 +170,13 @@ pub fn shared_time_optimal(
     for i in 0..=n {
         stages[i].b_max = seg_min[i.min(n - 1)].min(seg_min[i.saturating_sub(1)]);
     }
+    let mut warnings = vec![];
     let b = match am {
-        Some(_) => reachability::solve(&stages, &grid, am, Some(0.0), Some(0.0))?,
+        Some(_) => {
+            let ends = (Some(0.0), Some(0.0));
+            let solver = TimeOptimalSolver::Reachability;
+            time_optimal(&stages, &grid, am, ends, solver, &mut warnings)?.0
+        }
         None => stages.iter().map(|s| s.b_max).collect(),
     };
     let law = RefinedTiming::from_squared_speeds(grid.clone(), &b);
@@ -200,5 +207,6 @@ pub fn shared_time_optimal(
         members: out,
         max_wheel_speed: max_u,
         max_wheel_accel: limits.wheel_accel.map(|_| max_a),
+        warnings,
     })
 }
