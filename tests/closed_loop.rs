@@ -293,10 +293,11 @@ proptest! {
         let set = ReachableSet::new(robot, um).expect("valid");
         let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
         let steering = SteeringSettings { eta, switching };
-        let settings = SimSettings { max_time: 120.0, ..SimSettings::default() };
-
         // Below the tight disc: no scaling needed, ever.
         let slow = set.bound(SpeedBound::TightDisc) * speed_frac.min(1.0) * 0.999;
+        // Time for the whole path at the slower of the two laws, with room for the approach.
+        let max_time = 60.0 + 3.0 * path.length() / slow;
+        let settings = SimSettings { max_time, ..SimSettings::default() };
         let law = constant(slow, path.length(), SpeedSource::PathArcLength);
         let mut f = PathFollower::new(robot, path.clone(), steering, law, None).expect("valid");
         let (log, _) = simulate(&mut f, start, &settings).expect("valid");

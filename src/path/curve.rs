@@ -118,19 +118,34 @@ impl<C: Curve> ArcLength<C> {
         self.s[k] + gauss(&speed, self.u[k], u)
     }
 
-    /// Parameter at arc length `s` (clamped to the length).
-    pub(crate) fn u_of_s(&self, s: f64) -> f64 {
+    /// The panel of arc length `s` (clamped to the length) and the parameter there by linear
+    /// interpolation in the panel.
+    fn panel_guess(&self, s: f64) -> (usize, f64) {
         let len = self.s[self.s.len() - 1];
         let s = s.clamp(0.0, len);
         let k = panel(&self.s, s);
         let (ua, ub) = (self.u[k], self.u[k + 1]);
         let (sa, sb) = (self.s[k], self.s[k + 1]);
-        let speed = |w: f64| self.curve.eval(w).d1.norm();
-        let mut u = if sb > sa {
+        let u = if sb > sa {
             ua + (ub - ua) * (s - sa) / (sb - sa)
         } else {
             ua
         };
+        (k, u)
+    }
+
+    /// An approximate parameter at arc length `s`: exact at the panel boundaries.
+    fn u_guess(&self, s: f64) -> f64 {
+        self.panel_guess(s).1
+    }
+
+    /// Parameter at arc length `s` (clamped to the length).
+    pub(crate) fn u_of_s(&self, s: f64) -> f64 {
+        let s = s.clamp(0.0, self.s[self.s.len() - 1]);
+        let (k, mut u) = self.panel_guess(s);
+        let (ua, ub) = (self.u[k], self.u[k + 1]);
+        let sa = self.s[k];
+        let speed = |w: f64| self.curve.eval(w).d1.norm();
         for _ in 0..8 {
             let err = sa + gauss(&speed, ua, u) - s;
             let v = speed(u);
@@ -205,7 +220,9 @@ impl<C: Curve> ArcLength<C> {
         let len = self.length();
         let h = hint.clamp(0.0, len);
         let (lo, hi) = self.curve.domain();
-        let mut u = self.u_of_s(h);
+        // Newton needs a start near the answer, not the exact parameter of the hint: linear
+        // interpolation in the hint's panel spares the arc-length inversion.
+        let mut u = self.u_guess(h);
         let start = self.curve.eval(u);
         let window = 2.0 * (start.p - p).norm() + 0.01 * len.min(10.0);
         let mut converged = false;
