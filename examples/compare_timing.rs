@@ -92,6 +92,10 @@ fn main() -> Result<(), Box<dyn Error>> {
             ("minimal warp", speed_only.solve(Objective::MinimalWarp(d))?),
             ("time optimal", speed_only.solve(Objective::TimeOptimal)?),
             (
+                "minimal warp, Am = 40 (strict)",
+                with_accel.solve(Objective::MinimalWarp(d))?,
+            ),
+            (
                 "time optimal, Am = 40 (strict)",
                 with_accel.solve(Objective::TimeOptimal)?,
             ),
@@ -177,6 +181,7 @@ fn plot(
         RGBColor(214, 39, 40),
         RGBColor(148, 103, 189),
         RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
     ];
     let desired_pts: Vec<(f64, f64)> = (0..=1000)
         .map(|k| {

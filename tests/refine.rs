@@ -263,6 +263,69 @@ fn minimal_warp_keeps_an_admissible_schedule() {
     }
 }
 
+/// The minimal-warp objective: the sum of squared node-time differences.
+fn deviation_of(times: &[f64], desired: &[f64]) -> f64 {
+    times
+        .iter()
+        .zip(desired)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum()
+}
+
+#[test]
+fn minimal_warp_under_an_acceleration_limit() {
+    let robot = Robot::table_i();
+    let limits = Limits::new(10.0).with_accel(40.0);
+    for (path, start) in steady_starts() {
+        let geo = geometry(robot, path.clone(), start, Switching::BoundaryLayer(0.01));
+        let r = Refiner::new(&geo, limits, settings(1000)).expect("valid");
+        let fastest = r.solve(Objective::TimeOptimal).expect("feasible");
+        for speed in [0.15, 0.25, 0.4] {
+            let desired = ConstantSpeed::new(speed, path.length()).expect("valid");
+            let warp = r.solve(Objective::MinimalWarp(&desired)).expect("feasible");
+            // Within the limits on the dense resampling, at rest at both ends.
+            assert!(warp.report.speed_excess < 1e-6 && warp.report.accel_excess < Some(1e-6));
+            let v = warp.timing.node_speeds();
+            assert!(v[0] == 0.0 && v[v.len() - 1] == 0.0);
+            // Never worse than any uniformly slowed fastest law (all admissible: speeds and
+            // accelerations scale by k and k^2), nor than the fastest law itself.
+            let t: Vec<f64> = fastest
+                .path_arc_lengths()
+                .iter()
+                .map(|&s| desired.time_at(s))
+                .collect();
+            let ours = deviation_of(warp.timing.node_times(), &t);
+            let tau = fastest.timing.node_times();
+            let best_slowed = (1..=400)
+                .map(|j| {
+                    let k = j as f64 / 400.0;
+                    let slowed: Vec<f64> = tau.iter().map(|x| x / k).collect();
+                    deviation_of(&slowed, &t)
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                ours <= best_slowed * (1.0 + 1e-9),
+                "{ours} vs {best_slowed}"
+            );
+            let rms = warp.report.schedule_deviation.expect("schedule").rms;
+            assert!((rms * rms * t.len() as f64 - ours).abs() <= 1e-9 * (1.0 + ours));
+        }
+        // An admissible desired schedule (the fastest law slowed by 0.8, by path arc length)
+        // comes back unchanged.
+        let s = fastest.path_arc_lengths().to_vec();
+        let times: Vec<f64> = fastest
+            .timing
+            .node_times()
+            .iter()
+            .map(|x| x / 0.8)
+            .collect();
+        let desired = SampledTiming::new(times, s).expect("increasing");
+        let warp = r.solve(Objective::MinimalWarp(&desired)).expect("feasible");
+        let dev = warp.report.schedule_deviation.expect("schedule");
+        assert!(dev.max < 1e-6, "{dev:?}");
+    }
+}
+
 #[test]
 fn dense_excess_is_tiny_and_zero_with_strict() {
     let robot = Robot::table_i();
@@ -330,12 +393,6 @@ fn infeasible_and_unsupported_requests_are_errors() {
         .solve(Objective::TimeOptimal)
         .expect_err("end speed above the limit");
     assert!(matches!(err, Error::Infeasible { .. }), "{err}");
-    let desired = ConstantSpeed::new(0.3, path.length()).expect("valid");
-    let err = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), settings(200))
-        .expect("valid")
-        .solve(Objective::MinimalWarp(&desired))
-        .expect_err("acceleration limit");
-    assert!(matches!(err, Error::Unsupported { .. }));
     assert!(Refiner::new(&geo, Limits::new(-1.0), settings(200)).is_err());
     assert!(Refiner::new(
         &geo,

@@ -14,6 +14,24 @@
 //! \quad\text{s.t.}\quad \tau_{i+1} - \tau_i \ge \Delta_i / \bar v_i,$$
 //! with $\bar v_i$ the smallest admissible speed on segment $i$ (dense resampling), so a
 //! constant speed per segment respects the wheel limit everywhere on it.
+//!
+//! **Minimal warp under an acceleration limit: a short sequence of QPs.** The constraints are
+//! linear in the squared node speeds $b$ (as in the time-optimal SOCP), but the node times
+//! $\tau_k(b) = \sum_{i<k} h_i(b_i, b_{i+1})$, $h_i = 2\Delta_i/(\sqrt{b_i} + \sqrt{b_{i+1}})$,
+//! are convex *functions* of $b$, so $\sum_k (\tau_k(b) - t_k)^2$ is not convex (it is where the
+//! law is behind the schedule, not where it is ahead). Gauss-Newton with a line search
+//! solves it: each round linearises the $h_i$ at the current $b$ (the node times become
+//! linear, through auxiliary variables $L_{k+1} = L_k + \hat h_k(b)$ that keep the QP sparse),
+//! adds a light Levenberg damping $10^{-3}\sum_i w_i (b_i - \bar b_i)^2$ ($w_i$ the squared
+//! sensitivity of the times to $b_i$), and solves the QP under the exact constraints. The
+//! admissible set is convex, so every point between the current law and the QP's answer is
+//! admissible: the step is halved until the true objective falls, and the rounds stop when
+//! one lowers it by less than $10^{-6}$ relative. Every iterate meets every constraint and
+//! the objective falls monotonically; the result is a stationary point (the problem is not
+//! convex), which the tests compare with the best uniformly slowed time-optimal law. The
+//! start is the desired speeds clipped to the time-optimal law. A convex-concave procedure
+//! (majorising the part ahead of the schedule by the tangent of $\tau_k$, an SOCP per round)
+//! reached the same objective but needed over 40 rounds where Gauss-Newton needs about 6.
 
 use std::time::Instant;
 
@@ -22,7 +40,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::problem::Stage;
+use super::problem::{Ends, Stage};
 use super::{SolveStatus, SolverInfo};
 use crate::error::{Error, Result};
 
@@ -235,4 +253,204 @@ pub(crate) fn minimal_warp_qp(
         tau[i + 1] = tau[i + 1].max(tau[i] + min_dt[i]);
     }
     Ok((tau, info))
+}
+
+/// Most QPs of the minimal warp under an acceleration limit.
+const MAX_WARP_ROUNDS: usize = 40;
+
+/// Relative decrease of the objective below which the sequence stops.
+const WARP_DECREASE: f64 = 1e-6;
+
+/// Levenberg damping of the Gauss-Newton steps, relative to each node's sensitivity.
+const GN_DAMPING: f64 = 1e-3;
+
+/// The minimal-warp objective of squared node speeds `b`: node times against `desired`, and
+/// the smoothness term on segment durations.
+fn warp_objective(b: &[f64], sigma: &[f64], desired: &[f64], smoothness: f64) -> f64 {
+    let mut tau = 0.0;
+    let mut f = 0.0;
+    for i in 0..b.len() - 1 {
+        let h = segment_time(b[i], b[i + 1], sigma[i + 1] - sigma[i]);
+        tau += h;
+        let rate = h - (desired[i + 1] - desired[i]);
+        f += (tau - desired[i + 1]).powi(2) + smoothness * rate * rate;
+    }
+    f
+}
+
+/// Duration of a segment of length `delta` at constant path acceleration between squared
+/// speeds `x` and `y`.
+fn segment_time(x: f64, y: f64, delta: f64) -> f64 {
+    2.0 * delta / (x.max(0.0).sqrt() + y.max(0.0).sqrt())
+}
+
+/// Squared node speeds of the minimal-warp law under an acceleration limit: the Gauss-Newton
+/// sequence of the module docs from `initial` (positive where the speed may be).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn minimal_warp_accel(
+    stages: &[Stage],
+    sigma: &[f64],
+    accel: f64,
+    (start, end): Ends,
+    desired: &[f64],
+    smoothness: f64,
+    initial: &[f64],
+) -> Result<(Vec<f64>, SolverInfo)> {
+    let clock = Instant::now();
+    let mut b = initial.to_vec();
+    let mut best = warp_objective(&b, sigma, desired, smoothness);
+    let mut iterations = 0;
+    let mut status = SolveStatus::Solved;
+    for _ in 0..MAX_WARP_ROUNDS {
+        let ends = (start, end);
+        let (cand, info) = gn_round(stages, sigma, accel, ends, desired, smoothness, &b)?;
+        iterations += info.iterations;
+        // The constraint set is convex: every point between two admissible laws is one.
+        let mut step = 1.0;
+        let mut next = cand.clone();
+        let mut f = warp_objective(&next, sigma, desired, smoothness);
+        while !(f < best) && step > 1.0 / 64.0 {
+            step *= 0.5;
+            next = b
+                .iter()
+                .zip(&cand)
+                .map(|(x, y)| x + step * (y - x))
+                .collect();
+            f = warp_objective(&next, sigma, desired, smoothness);
+        }
+        if !(f < best) {
+            break;
+        }
+        if info.status == SolveStatus::AlmostSolved {
+            status = SolveStatus::AlmostSolved;
+        }
+        let decrease = best - f;
+        b = next;
+        best = f;
+        if decrease <= WARP_DECREASE * f {
+            break;
+        }
+    }
+    Ok((
+        b,
+        SolverInfo {
+            status,
+            iterations,
+            seconds: clock.elapsed().as_secs_f64(),
+        },
+    ))
+}
+
+/// One Gauss-Newton QP: the node times and segment durations linearised at `bar`, under the
+/// exact (linear) constraints, with a light damping. Its variables are the step
+/// $\delta = b - \bar b$ and the deviations $E_k = L_k - t_k$ themselves, so that the solver's
+/// tolerances act on the quantities that are small at the answer.
+fn gn_round(
+    stages: &[Stage],
+    sigma: &[f64],
+    accel: f64,
+    (start, end): Ends,
+    desired: &[f64],
+    smoothness: f64,
+    bar: &[f64],
+) -> Result<(Vec<f64>, SolverInfo)> {
+    let n = stages.len() - 1;
+    let smooth = smoothness > 0.0;
+    let (ib, ie, ir) = (0, n + 1, 2 * n + 2);
+    let nvar = if smooth { 3 * n + 2 } else { 2 * n + 2 };
+    let floor = 1e-12 * bar.iter().copied().fold(0.0, f64::max).max(1e-300);
+    let fixed = |i: usize| {
+        stages[i].b_max <= 0.0 || (i == 0 && start.is_some()) || (i == n && end.is_some())
+    };
+    let mut zero = Builder::default();
+    zero.row(&[(ie, 1.0)], -desired[0]);
+    let mut weight = vec![0.0; n + 1];
+    for i in 0..n {
+        let delta = sigma[i + 1] - sigma[i];
+        let (x, y) = (bar[i].max(floor), bar[i + 1].max(floor));
+        let (rx, ry) = (x.sqrt(), y.sqrt());
+        let h = 2.0 * delta / (rx + ry);
+        // dh/dx = -delta / (sqrt(x) (sqrt(x) + sqrt(y))^2), and the same in y.
+        let gx = if fixed(i) {
+            0.0
+        } else {
+            -delta / (rx * (rx + ry).powi(2))
+        };
+        let gy = if fixed(i + 1) {
+            0.0
+        } else {
+            -delta / (ry * (rx + ry).powi(2))
+        };
+        weight[i] += gx * gx;
+        weight[i + 1] += gy * gy;
+        let excess = h - (desired[i + 1] - desired[i]);
+        zero.row(
+            &[
+                (ie + i + 1, 1.0),
+                (ie + i, -1.0),
+                (ib + i, -gx),
+                (ib + i + 1, -gy),
+            ],
+            excess,
+        );
+        if smooth {
+            zero.row(&[(ir + i, 1.0), (ib + i, -gx), (ib + i + 1, -gy)], excess);
+        }
+    }
+    if let Some(b0) = start {
+        zero.row(&[(ib, 1.0)], b0 - bar[0]);
+    }
+    if let Some(bn) = end {
+        zero.row(&[(ib + n, 1.0)], bn - bar[n]);
+    }
+    let nzero = zero.rhs.len();
+    let mut a = zero;
+    for (i, st) in stages.iter().enumerate() {
+        a.row(&[(ib + i, 1.0)], st.b_max - bar[i]);
+        a.row(&[(ib + i, -1.0)], bar[i]);
+        if i < n {
+            let am = accel * st.accel_scale;
+            let delta = sigma[i + 1] - sigma[i];
+            for k in 0..st.rows {
+                // a_i = (b_{i+1} - b_i) / (2 delta); the row on b = bar + step.
+                let (ak, ck) = (st.a[k] / (2.0 * delta), st.c[k]);
+                let now = ak * bar[i + 1] + (ck - ak) * bar[i];
+                a.row(&[(ib + i + 1, ak), (ib + i, ck - ak)], am - now);
+                a.row(&[(ib + i + 1, -ak), (ib + i, ak - ck)], am + now);
+            }
+        }
+    }
+    let nnon = a.rhs.len() - nzero;
+    let cones = vec![
+        SupportedConeT::ZeroConeT(nzero),
+        SupportedConeT::NonnegativeConeT(nnon),
+    ];
+    // sum E^2 + smoothness sum r^2 + damping sum w step^2, w the squared sensitivity of the
+    // times to each b (the scale of its step).
+    let mut diag = vec![];
+    for (i, w) in weight.iter().enumerate() {
+        diag.push((ib + i, 2.0 * GN_DAMPING * w));
+    }
+    for i in 0..=n {
+        diag.push((ie + i, 2.0));
+    }
+    if smooth {
+        for i in 0..n {
+            diag.push((ir + i, 2.0 * smoothness));
+        }
+    }
+    let (pi, pv): (Vec<usize>, Vec<f64>) = diag.into_iter().unzip();
+    let p = CscMatrix::new_from_triplets(nvar, nvar, pi.clone(), pi, pv);
+    let q = vec![0.0; nvar];
+    let (x, info) = run("minimal-warp QP (Gauss-Newton)", p, q, a, cones)?;
+    let mut b: Vec<f64> = (0..=n)
+        .map(|i| (bar[i] + x[ib + i]).clamp(0.0, stages[i].b_max))
+        .collect();
+    if let Some(b0) = start {
+        b[0] = b0;
+    }
+    if let Some(bn) = end {
+        b[n] = bn;
+    }
+    Ok((b, info))
 }

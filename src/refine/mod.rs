@@ -23,8 +23,11 @@
 //!    schedule $t_i$ (least squares, optional smoothness weight on the warp rate), subject to
 //!    $\tau_{i+1} - \tau_i \ge \Delta_i/\bar v_i$; a QP on Clarabel. It slows down only where
 //!    the limits force it and catches up where there is slack, which the online $\gamma$ of
-//!    eq. (18) cannot. The law holds one speed per segment, so it jumps at nodes: it is
-//!    offered for speed limits only (an acceleration limit is rejected, not ignored).
+//!    eq. (18) cannot. With speed limits only the law holds one speed per segment. With an
+//!    acceleration limit the node times are convex functions of the squared speeds, not
+//!    variables, and the least-squares objective is not convex: a short sequence of SOCPs
+//!    (convex-concave procedure, each lowering the objective; see the convex module) solves
+//!    it, with rest (or the given boundary speeds) at the ends as for the fastest law.
 //! 3. **GlobalRescale**: eq. (15) as a time scaling of the desired law, with the paper's or the
 //!    tight bound; **OnlineGamma**: $v = \min(v_d, v_{\max})$, what eq. (18) does online. Both
 //!    are baselines in the same output type.
@@ -87,7 +90,7 @@ use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
-use problem::{Point, Stage};
+use problem::{Ends, Point, Stage};
 
 /// Default safety margin on the limits: 0.5 %.
 pub const DEFAULT_MARGIN: f64 = 0.005;
@@ -538,7 +541,7 @@ impl<'g> Refiner<'g> {
     /// # Errors
     /// [`Error::Infeasible`] (naming the distance and path arc length where it binds) when no
     /// law meets the limits and boundary speeds; [`Error::Solver`] when Clarabel stops without
-    /// a solution; [`Error::Unsupported`] for the minimal warp with an acceleration limit.
+    /// a solution.
     pub fn solve(&self, objective: Objective<'_>) -> Result<Refined> {
         let start = Instant::now();
         let kind = match objective {
@@ -554,13 +557,11 @@ impl<'g> Refiner<'g> {
             | Objective::OnlineGamma(d) => Some(self.desired_times(d)?),
         };
         let mut warnings = vec![];
-        if kind != ObjectiveKind::TimeOptimal && self.limits.wheel_accel.is_some() {
-            if kind == ObjectiveKind::MinimalWarp {
-                return Err(Error::Unsupported {
-                    field: "objective",
-                    reason: "minimal_warp holds one speed per segment and cannot respect a wheel acceleration limit; use time_optimal",
-                });
-            }
+        let accel_aware = matches!(
+            kind,
+            ObjectiveKind::TimeOptimal | ObjectiveKind::MinimalWarp
+        );
+        if !accel_aware && self.limits.wheel_accel.is_some() {
             warnings.push("this baseline holds one speed per segment: its speed jumps at the nodes, so the acceleration limit is not respected".to_string());
         }
         if self.limits.wheel_accel.is_none()
@@ -595,7 +596,7 @@ impl<'g> Refiner<'g> {
             let over = speed_excess > 0.0 || accel_excess.is_some_and(|e| e > 0.0);
             if self.settings.strict
                 && over
-                && kind == ObjectiveKind::TimeOptimal
+                && (kind == ObjectiveKind::TimeOptimal || (accel_aware && am.is_some()))
                 && rounds < MAX_ROUNDS
             {
                 // Tighten the acceleration limit where the resampling exceeds it, and solve again.
@@ -667,6 +668,23 @@ impl<'g> Refiner<'g> {
             .collect()
     }
 
+    /// The node stages for the limit `um` and the squared boundary speeds (rest by default)
+    /// of a problem with an acceleration limit.
+    fn accel_problem(&self, um: f64, accel_scale: &[f64]) -> Result<(Vec<Stage>, Ends)> {
+        let stages = self.stages(um, accel_scale);
+        let sq = |v: Option<f64>| v.map(|x| x * x);
+        let start = sq(self.settings.boundary.start_speed).or(Some(0.0));
+        let end = sq(self.settings.boundary.end_speed).or(Some(0.0));
+        if start.is_some_and(|b0| b0 > stages[0].b_max) {
+            return Err(Error::Infeasible {
+                sigma: 0.0,
+                s: stages[0].s,
+                reason: "the start speed is above the wheel-speed limit",
+            });
+        }
+        Ok((stages, (start, end)))
+    }
+
     /// The smallest admissible speed on each segment, over its dense samples and both ends.
     fn segment_vmax(&self, um: f64) -> Vec<f64> {
         (0..self.sigma.len() - 1)
@@ -701,27 +719,33 @@ impl<'g> Refiner<'g> {
                 Ok((RefinedTiming::new(sigma, v.clone(), v), exact(t0)))
             }
             (Objective::TimeOptimal, _) => {
-                let stages = self.stages(um, accel_scale);
-                let sq = |v: Option<f64>| v.map(|x| x * x);
-                let start = sq(self.settings.boundary.start_speed).or(Some(0.0));
-                let end = sq(self.settings.boundary.end_speed).or(Some(0.0));
-                if let Some(b0) = start {
-                    if b0 > stages[0].b_max {
-                        return Err(Error::Infeasible {
-                            sigma: 0.0,
-                            s: stages[0].s,
-                            reason: "the start speed is above the wheel-speed limit",
-                        });
-                    }
-                }
-                let (b, info) = time_optimal(
-                    &stages,
-                    &sigma,
-                    am,
-                    (start, end),
-                    self.settings.solver,
-                    notes,
-                )?;
+                let (stages, ends) = self.accel_problem(um, accel_scale)?;
+                let (b, info) =
+                    time_optimal(&stages, &sigma, am, ends, self.settings.solver, notes)?;
+                Ok((RefinedTiming::from_squared_speeds(sigma, &b), info))
+            }
+            (Objective::MinimalWarp(_), Some(t)) if am.is_some() => {
+                let (stages, ends) = self.accel_problem(um, accel_scale)?;
+                let fastest =
+                    time_optimal(&stages, &sigma, am, ends, self.settings.solver, notes)?.0;
+                // Start from the desired speeds, clipped to the fastest law (which bounds every
+                // admissible one when the pass is exact).
+                let seg_speed = |i: usize| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]);
+                let n = sigma.len() - 1;
+                let initial: Vec<f64> = (0..=n)
+                    .map(|i| {
+                        let v = match i {
+                            0 => seg_speed(0),
+                            _ if i == n => seg_speed(n - 1),
+                            _ => 0.5 * (seg_speed(i - 1) + seg_speed(i)),
+                        };
+                        (v * v).min(fastest[i])
+                    })
+                    .collect();
+                let accel = am.unwrap_or(f64::INFINITY);
+                let smooth = self.settings.smoothness;
+                let (b, info) =
+                    convex::minimal_warp_accel(&stages, &sigma, accel, ends, t, smooth, &initial)?;
                 Ok((RefinedTiming::from_squared_speeds(sigma, &b), info))
             }
             (Objective::MinimalWarp(_), Some(t)) => {
@@ -789,7 +813,7 @@ pub(super) fn time_optimal(
     stages: &[Stage],
     sigma: &[f64],
     am: Option<f64>,
-    (start, end): (Option<f64>, Option<f64>),
+    (start, end): Ends,
     solver: TimeOptimalSolver,
     notes: &mut Vec<String>,
 ) -> Result<(Vec<f64>, SolverInfo)> {

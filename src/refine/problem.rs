@@ -20,6 +20,9 @@ pub(crate) struct Stage<const R: usize = MAX_ROWS> {
     pub accel_scale: f64,
 }
 
+/// Squared boundary speeds $(b_0, b_N)$ where fixed.
+pub(crate) type Ends = (Option<f64>, Option<f64>);
+
 /// Rows of a stage: 2 wheels x 2 directions x 3 points of the segment, for up to two robots.
 pub(crate) const MAX_ROWS: usize = 24;
 
