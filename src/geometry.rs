@@ -13,8 +13,13 @@
 //! (\cos\theta_c, \sin\theta_c)$, whatever $\dot\sigma$ turns out to be.
 //!
 //! # Integration
-//! 1. Classical RK4 with a step of at most $0.05\,L\sin\phi$ (and $0.05\,\varepsilon/\eta$ for a
-//!    boundary layer), far inside RK4's stability region for the heading's relaxation rate.
+//! 1. Classical RK4 with step-size control: the embedded third-order solution
+//!    $y + h(k_1/6 + k_2/3 + k_3/3 + k_5/6)$, $k_5 = f(y_{n+1})$, differs from RK4's by
+//!    $h(k_4 - k_5)/6$, an error estimate that costs nothing (the right-hand side at the new node
+//!    is needed there anyway and is the next step's $k_1$). Steps are at most half the
+//!    relaxation length ($0.5\,L\sin\phi$, and $0.5\,\varepsilon/\eta$ in a boundary layer),
+//!    inside RK4's stability region; they are short through transients and long where the
+//!    heading has settled.
 //! 2. With the sign law, the reaching phase keeps $\operatorname{sgn}(G)$ fixed; the step that
 //!    crosses $G = 0$ is cut at the crossing (bisection on the step length). From there the
 //!    robot slides along the path: the Filippov average of the two directions
@@ -41,9 +46,12 @@ use crate::timing::SpeedLaw;
 /// Options of the geometry integration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GeometryOptions {
-    /// Largest internal step (m of travel); `None` picks $0.05\,L\sin\phi$ (and
-    /// $0.05\,\varepsilon/\eta$ for a boundary layer).
+    /// Largest internal step (m of travel); `None` picks $0.5\,L\sin\phi$ (and
+    /// $0.5\,\varepsilon/\eta$ for a boundary layer).
     pub max_step: Option<f64>,
+    /// Local error allowed per step (m, rad), estimated by the embedded third-order formula.
+    /// Default $10^{-8}$.
+    pub tolerance: f64,
     /// Give up when the robot has travelled this many times the path length plus its initial
     /// distance from the path without reaching the end. Default 20.
     pub max_travel_factor: f64,
@@ -53,6 +61,7 @@ impl Default for GeometryOptions {
     fn default() -> Self {
         GeometryOptions {
             max_step: None,
+            tolerance: 1e-8,
             max_travel_factor: 20.0,
         }
     }
@@ -173,7 +182,14 @@ impl Integrator<'_> {
 
     /// One RK4 step of length `h` from `y`, whose right-hand side `k1` the caller has: every
     /// trial step of an event search starts from the same state.
-    fn free_step(&mut self, y: [f64; 3], k1: [f64; 3], h: f64, frozen: Option<f64>) -> [f64; 3] {
+    /// Also returns the last stage `k4`, for the error estimate.
+    fn free_step(
+        &mut self,
+        y: [f64; 3],
+        k1: [f64; 3],
+        h: f64,
+        frozen: Option<f64>,
+    ) -> ([f64; 3], [f64; 3]) {
         let add =
             |a: [f64; 3], k: [f64; 3], c: f64| [a[0] + c * k[0], a[1] + c * k[1], a[2] + c * k[2]];
         let k2 = self.free_rhs(add(y, k1, 0.5 * h), frozen);
@@ -183,7 +199,7 @@ impl Integrator<'_> {
         for i in 0..3 {
             out[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
-        out
+        (out, k4)
     }
 
     /// Sliding right-hand side: (ds, dbeta).
@@ -193,15 +209,16 @@ impl Integrator<'_> {
         [ce, -ce * (th - beta).sin() * self.relax]
     }
 
-    fn slide_step(&self, y: [f64; 2], h: f64) -> [f64; 2] {
-        let k1 = self.slide_rhs(y[0], y[1]);
+    /// One RK4 step from `y` with right-hand side `k1` there; also returns `k4`.
+    fn slide_step(&self, y: [f64; 2], k1: [f64; 2], h: f64) -> ([f64; 2], [f64; 2]) {
         let k2 = self.slide_rhs(y[0] + 0.5 * h * k1[0], y[1] + 0.5 * h * k1[1]);
         let k3 = self.slide_rhs(y[0] + 0.5 * h * k2[0], y[1] + 0.5 * h * k2[1]);
         let k4 = self.slide_rhs(y[0] + h * k3[0], y[1] + h * k3[1]);
-        [
+        let out = [
             y[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
             y[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-        ]
+        ];
+        (out, k4)
     }
 
     /// A node in free motion, with analytic sigma-derivatives.
@@ -256,12 +273,12 @@ impl Integrator<'_> {
         let f = self.path.frame(s);
         let th = unwrap_near(f.tangent_angle, prev_theta);
         let ce = self.steering.eta.cos();
-        let r = self.slide_rhs(s, beta);
+        let rate = -ce * (f.tangent_angle - beta).sin() * self.relax;
         let t = f.tangent();
         Node {
             sigma,
             v: [f.point.x, f.point.y, beta, s, 0.0, th],
-            d: [ce * t.x, ce * t.y, r[1], ce, 0.0, f.curvature * ce],
+            d: [ce * t.x, ce * t.y, rate, ce, 0.0, f.curvature * ce],
             sliding: true,
         }
     }
@@ -281,6 +298,10 @@ fn sign(x: f64) -> f64 {
         0.0
     }
 }
+
+/// Largest step, in relaxation lengths: keeps RK4 well inside its stability region and the
+/// cubic Hermite resampling between nodes accurate.
+const MAX_STEP_FACTOR: f64 = 0.5;
 
 /// Most integration steps a geometry may need (for the path and the initial distance).
 const MAX_STEPS: f64 = 4.0e6;
@@ -318,13 +339,17 @@ impl ClosedLoopGeometry {
         steering.validate()?;
         Pose::new(start.x, start.y, start.heading)?;
         positive("max_travel_factor", options.max_travel_factor)?;
-        let mut h = 0.05 * robot.axle_offset();
+        let tol = positive("tolerance", options.tolerance)?;
+        // The relaxation length: L sin(phi), and eps / eta inside a boundary layer.
+        let mut scale = robot.axle_offset();
         if let Switching::BoundaryLayer(eps) = steering.switching {
-            h = h.min(0.05 * eps / steering.eta);
+            scale = scale.min(eps / steering.eta);
         }
+        let mut h_max = MAX_STEP_FACTOR * scale;
         if let Some(m) = options.max_step {
-            h = h.min(positive("max_step", m)?);
+            h_max = h_max.min(positive("max_step", m)?);
         }
+        let h_start = h_max.min(0.05 * scale);
         let len = path.length();
         let corners = path.corners();
         // The first corner strictly ahead of arc length s.
@@ -346,7 +371,8 @@ impl ClosedLoopGeometry {
         let p0 = path.project(start.position(), None);
         it.hint = p0.s;
         let budget = options.max_travel_factor * (len + (start.position() - p0.point).norm());
-        let needed = (len + (start.position() - p0.point).norm()) / h;
+        let needed = (len + (start.position() - p0.point).norm()) / h_max;
+        let h_min = 1e-9 * scale;
         if !(needed <= MAX_STEPS) {
             return Err(Error::Unsupported {
                 field: "path",
@@ -374,6 +400,26 @@ impl ClosedLoopGeometry {
             node = it.slide_node(0.0, p0.s, start.heading, first_theta);
         }
         nodes.push(node);
+        // The step controller: RK4 with the embedded third-order estimate h/6 |k4 - k5|, k5
+        // the right-hand side at the new node (needed there anyway, and the next step's k1).
+        let mut h = h_start;
+        let shrink = |err: f64| (0.9 * (tol / err).powf(0.25)).clamp(0.1, 0.9);
+        let grow = |err: f64| {
+            if err > 0.0 {
+                (0.9 * (tol / err).powf(0.25)).clamp(0.2, 4.0)
+            } else {
+                4.0
+            }
+        };
+        let gap = |k4: &[f64], k5: &[f64], h: f64| {
+            h / 6.0
+                * k4.iter()
+                    .zip(k5)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max)
+        };
+        let mut k1 = it.free_rhs(y, frozen(sg));
+        let mut k1_sign = sg;
 
         // Free motion (boundary layer, or the sign law's reaching phase).
         while !sliding {
@@ -387,34 +433,52 @@ impl ClosedLoopGeometry {
                     length: len,
                 });
             }
+            if k1_sign != sg {
+                k1 = it.free_rhs(y, frozen(sg));
+                k1_sign = sg;
+            }
             let rg = region(node.v[4]);
             let corner = corner_after(node.v[3]);
             let event = |n: &Node| region(n.v[4]) != rg || n.v[3] >= len.min(corner);
-            let k1 = it.free_rhs(y, frozen(sg));
-            let mut next = it.free_step(y, k1, h, frozen(sg));
-            let mut hn = h;
-            let mut nn = it.free_node(sigma + hn, next, frozen(sg), node.v[5]);
-            if event(&nn) {
-                // Cut the step at the first event: a region change, a corner or s = L.
-                let (mut lo, mut hi) = (0.0, 1.0);
-                for _ in 0..EVENT_BISECTIONS {
-                    let mid = 0.5 * (lo + hi);
-                    let yy = it.free_step(y, k1, h * mid, frozen(sg));
-                    if event(&it.free_node(sigma + h * mid, yy, frozen(sg), node.v[5])) {
-                        hi = mid;
-                    } else {
-                        lo = mid;
+            let (next, mut nn, hn, cut) = loop {
+                let (yy, k4) = it.free_step(y, k1, h, frozen(sg));
+                let cand = it.free_node(sigma + h, yy, frozen(sg), node.v[5]);
+                if event(&cand) {
+                    // Cut the step at the first event: a region change, a corner or s = L.
+                    let (mut lo, mut hi) = (0.0, 1.0);
+                    for _ in 0..EVENT_BISECTIONS {
+                        let mid = 0.5 * (lo + hi);
+                        let (ym, _) = it.free_step(y, k1, h * mid, frozen(sg));
+                        if event(&it.free_node(sigma + h * mid, ym, frozen(sg), node.v[5])) {
+                            hi = mid;
+                        } else {
+                            lo = mid;
+                        }
                     }
+                    let hc = h * hi;
+                    let (yc, k4c) = it.free_step(y, k1, hc, frozen(sg));
+                    let cc = it.free_node(sigma + hc, yc, frozen(sg), node.v[5]);
+                    if gap(&k4c, &cc.d[..3], hc) > tol && hc > h_min {
+                        h = 0.5 * hc;
+                        continue;
+                    }
+                    break (yc, cc, hc, Some(h * lo));
                 }
-                hn = h * hi;
-                next = it.free_step(y, k1, hn, frozen(sg));
-                nn = it.free_node(sigma + hn, next, frozen(sg), node.v[5]);
+                let err = gap(&k4, &cand.d[..3], h);
+                if err <= tol || h <= h_min {
+                    let taken = h;
+                    h = (h * grow(err)).min(h_max);
+                    break (yy, cand, taken, None);
+                }
+                h = (h * shrink(err)).max(h_min);
+            };
+            if let Some(before) = cut {
                 if nn.v[3] >= len {
                     nn.v[3] = len;
                 } else if nn.v[3] >= corner {
                     // The direction jumps at a corner: one node just before it, one after.
-                    let ylo = it.free_step(y, k1, h * lo, frozen(sg));
-                    nodes.push(it.free_node(sigma + h * lo, ylo, frozen(sg), node.v[5]));
+                    let (ylo, _) = it.free_step(y, k1, before, frozen(sg));
+                    nodes.push(it.free_node(sigma + before, ylo, frozen(sg), node.v[5]));
                     corner_sigmas.push(sigma + hn);
                 } else if sign_law {
                     // Two nodes at the switch, one per side: the derivatives jump there, and
@@ -436,12 +500,14 @@ impl ClosedLoopGeometry {
             y = next;
             node = nn;
             nodes.push(node);
+            k1 = [node.d[0], node.d[1], node.d[2]];
             sg = sign(node.v[4]);
         }
 
         // Sliding along the path (sign law only).
         let ce = steering.eta.cos();
         let mut z = [node.v[3], node.v[2]];
+        let mut kz = [node.d[3], node.d[2]];
         while z[0] < len {
             if sigma > budget || nodes.len() as f64 > 2.0 * MAX_STEPS {
                 return Err(Error::EndNotReached {
@@ -451,8 +517,21 @@ impl ClosedLoopGeometry {
                 });
             }
             let corner = corner_after(z[0]);
-            let hn = h.min((len.min(corner) - z[0]) / ce);
-            z = it.slide_step(z, hn);
+            let room = (len.min(corner) - z[0]) / ce;
+            let (zn, hn) = loop {
+                let hn = h.min(room);
+                let (zz, k4) = it.slide_step(z, kz, hn);
+                let k5 = it.slide_rhs(zz[0].min(len), zz[1]);
+                let err = gap(&k4, &k5, hn);
+                if err <= tol || hn <= h_min {
+                    if hn == h {
+                        h = (h * grow(err)).min(h_max);
+                    }
+                    break (zz, hn);
+                }
+                h = (hn * shrink(err)).max(h_min);
+            };
+            z = zn;
             sigma += hn;
             if len - z[0] < 1e-12 * (1.0 + len) {
                 z[0] = len;
@@ -467,10 +546,12 @@ impl ClosedLoopGeometry {
                 z[0] = corner;
                 node = it.slide_node(sigma, corner, z[1], before.v[5]);
                 nodes.push(node);
+                kz = [node.d[3], node.d[2]];
                 continue;
             }
             node = it.slide_node(sigma, z[0].min(len), z[1], node.v[5]);
             nodes.push(node);
+            kz = [node.d[3], node.d[2]];
         }
         Ok(Self::finish(robot, steering, nodes, corner_sigmas, breaks))
     }

@@ -105,6 +105,51 @@ fn geometry_converges_as_the_step_halves() {
     }
 }
 
+#[test]
+fn adaptive_steps_match_a_fine_fixed_step() {
+    let robot = Robot::table_i();
+    let path: Arc<dyn Path> =
+        Arc::new(Spline::new(&[[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.4]]).expect("valid"));
+    // A transient start: the heading turns by about 3 rad before it settles.
+    let start = Pose::new(0.0, -0.05, 0.0).expect("valid");
+    for switching in [Switching::Sign, Switching::BoundaryLayer(0.01)] {
+        let steering = SteeringSettings {
+            eta: 0.3,
+            switching,
+        };
+        let adaptive =
+            ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+        // Fixed steps of 0.2 mm, a local error far below the default tolerance.
+        let fixed = GeometryOptions {
+            max_step: Some(2e-4),
+            tolerance: 1e-15,
+            ..GeometryOptions::default()
+        };
+        let reference =
+            ClosedLoopGeometry::compute(robot, path.clone(), start, steering, fixed).expect("ok");
+        let mut worst: f64 = 0.0;
+        for k in 0..=20_000 {
+            let sigma = adaptive.travel().min(reference.travel()) * k as f64 / 20_000.0;
+            worst =
+                worst.max((adaptive.sample(sigma).heading - reference.sample(sigma).heading).abs());
+        }
+        assert!(worst < 1e-6, "{switching:?}: {worst} rad");
+        assert!((adaptive.travel() - reference.travel()).abs() < 1e-8);
+        assert!(
+            adaptive.node_count() * 10 < reference.node_count(),
+            "{} vs {}",
+            adaptive.node_count(),
+            reference.node_count()
+        );
+    }
+    let bad = GeometryOptions {
+        tolerance: 0.0,
+        ..GeometryOptions::default()
+    };
+    let steering = SteeringSettings::default();
+    assert!(ClosedLoopGeometry::compute(robot, path, start, steering, bad).is_err());
+}
+
 /// Largest gap between the simulated heading and the geometry's at the same odometer reading.
 fn max_heading_gap(geo: &ClosedLoopGeometry, log: &SimLog, period: f64) -> f64 {
     let mut travel = 0.0;

@@ -30,21 +30,11 @@ pub(crate) trait Curve: Send + Sync + std::fmt::Debug {
     fn breaks(&self) -> Vec<f64>;
 }
 
-// Gauss-Legendre nodes and weights on [-1, 1], 10 points.
-const GL_X: [f64; 5] = [
-    0.148_874_338_981_631_2,
-    0.433_395_394_129_247_2,
-    0.679_409_568_299_024_4,
-    0.865_063_366_688_984_5,
-    0.973_906_528_517_171_7,
-];
-const GL_W: [f64; 5] = [
-    0.295_524_224_714_752_9,
-    0.269_266_719_309_996_4,
-    0.219_086_362_515_982,
-    0.149_451_349_150_580_6,
-    0.066_671_344_308_688_1,
-];
+// Gauss-Legendre nodes and weights on [-1, 1], 4 points (exact for degree 7). A low order
+// with more panels makes every later arc-length evaluation (one per projection) cheap: the
+// panels are refined until this rule meets the tolerance on each of them.
+const GL_X: [f64; 2] = [0.339_981_043_584_856_3, 0.861_136_311_594_052_6];
+const GL_W: [f64; 2] = [0.652_145_154_862_546_1, 0.347_854_845_137_453_9];
 
 fn gauss<F: Fn(f64) -> f64>(f: &F, a: f64, b: f64) -> f64 {
     let m = 0.5 * (a + b);
