@@ -526,45 +526,52 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
             path_arc_length: Box::new(move |p: f64| plan.arc_length_at_angle(i, p)),
         })
         .collect();
-    // The carrying paths turn at the switch: with an acceleration limit that is refused, not ignored.
-    let with_accel = shared_time_optimal(
-        &members,
-        plan.total_angle(),
-        100,
-        Limits::new(10.0).with_accel(40.0),
-    );
-    assert!(
-        matches!(with_accel, Err(Error::Unsupported { .. })),
-        "{:?}",
-        with_accel.map(|s| s.duration)
-    );
-    let shared = shared_time_optimal(&members, plan.total_angle(), 2000, Limits::new(10.0))
+    let speed_only = shared_time_optimal(&members, plan.total_angle(), 2000, Limits::new(10.0))
         .expect("feasible");
-    assert!(shared.max_wheel_speed <= 10.0, "{}", shared.max_wheel_speed);
-    let mut followers: Vec<PathFollower> = (0..2)
-        .map(|i| {
-            let law = SpeedLaw::new(shared.members[i].clone(), SpeedSource::Travel);
-            PathFollower::new(robot, paths[i].clone(), steering, law, Some(10.0)).expect("valid")
-        })
-        .collect();
-    let (logs, reason) = simulate_fleet(
-        &mut followers,
-        &starts,
-        &SimSettings::default(),
-        |_: &mut [Command]| {},
-    )
-    .expect("valid");
-    assert_eq!(reason, StopReason::Arrived);
-    let rod = max_rod_error(&logs[0], &logs[1], 1.0);
-    let gamma = logs
-        .iter()
-        .flat_map(|l| &l.records)
-        .map(|r| r.command.gamma)
-        .fold(1.0, f64::min);
-    eprintln!(
-        "shared: duration {} rod {rod} gamma {gamma}",
-        shared.duration
+    assert!(
+        speed_only.max_wheel_speed <= 10.0,
+        "{}",
+        speed_only.max_wheel_speed
     );
-    assert!(gamma == 1.0, "gamma {gamma}");
-    assert!(rod < 5e-3, "rod error {rod}");
+    // The carrying paths turn at the switch: with an acceleration limit the law stops there.
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let with_accel = shared_time_optimal(&members, plan.total_angle(), 2000, limits).expect("ok");
+    let v = with_accel.parameter.node_speeds();
+    let stops = v[1..v.len() - 1].iter().filter(|&&x| x == 0.0).count();
+    assert_eq!(stops, 1, "one stop, at the switch");
+    assert!(with_accel.duration > speed_only.duration);
+    let accel = with_accel.max_wheel_accel.expect("limited");
+    assert!(
+        with_accel.max_wheel_speed <= 10.0 && accel <= 40.0 * 1.001,
+        "{accel}"
+    );
+    for shared in [&speed_only, &with_accel] {
+        let mut followers: Vec<PathFollower> = (0..2)
+            .map(|i| {
+                let law = SpeedLaw::new(shared.members[i].clone(), SpeedSource::Travel);
+                PathFollower::new(robot, paths[i].clone(), steering, law, Some(10.0))
+                    .expect("valid")
+            })
+            .collect();
+        let (logs, reason) = simulate_fleet(
+            &mut followers,
+            &starts,
+            &SimSettings::default(),
+            |_: &mut [Command]| {},
+        )
+        .expect("valid");
+        assert_eq!(reason, StopReason::Arrived);
+        let rod = max_rod_error(&logs[0], &logs[1], 1.0);
+        let gamma = logs
+            .iter()
+            .flat_map(|l| &l.records)
+            .map(|r| r.command.gamma)
+            .fold(1.0, f64::min);
+        eprintln!(
+            "shared: duration {} rod {rod} gamma {gamma}",
+            shared.duration
+        );
+        assert!(gamma == 1.0, "gamma {gamma}");
+        assert!(rod < 5e-3, "rod error {rod}");
+    }
 }

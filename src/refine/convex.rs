@@ -128,14 +128,23 @@ fn run(
 }
 
 /// Squared node speeds of the time-optimal law, by the Verscheure SOCP.
-pub(crate) fn time_optimal_socp(
-    stages: &[Stage],
+pub(crate) fn time_optimal_socp<const R: usize>(
+    stages: &[Stage<R>],
     sigma: &[f64],
     accel: Option<f64>,
     start: Option<f64>,
     end: Option<f64>,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     let n = stages.len() - 1;
+    // Solved in b / scale, so that the squared speeds are of order one whatever the units of
+    // the parameter (a shared warp's rad^2/s^2 are small): the cones and the objective keep
+    // their form, the speed and acceleration bounds divide by the scale.
+    let scale = stages
+        .iter()
+        .map(|st| st.b_max)
+        .filter(|b| b.is_finite())
+        .fold(0.0, f64::max);
+    let scale = if scale > 0.0 { scale } else { 1.0 };
     let (ib, ia, ic, id) = (0, n + 1, 2 * n + 1, 3 * n + 2);
     let nvar = 4 * n + 2;
     let mut q = vec![0.0; nvar];
@@ -149,18 +158,26 @@ pub(crate) fn time_optimal_socp(
         );
     }
     if let Some(b0) = start {
-        zero.row(&[(ib, 1.0)], b0);
+        zero.row(&[(ib, 1.0)], b0 / scale);
     }
     if let Some(bn) = end {
-        zero.row(&[(ib + n, 1.0)], bn);
+        zero.row(&[(ib + n, 1.0)], bn / scale);
+    }
+    // A forced stop (a corner) is an equality: as two inequalities 0 <= b <= 0 it would leave
+    // the interior-point method no interior.
+    let stop = |i: usize| stages[i].b_max <= 0.0;
+    for i in (0..=n).filter(|&i| stop(i)) {
+        zero.row(&[(ib + i, 1.0)], 0.0);
     }
     let nzero = zero.rhs.len();
     let mut a = zero;
     for (i, st) in stages.iter().enumerate() {
-        a.row(&[(ib + i, 1.0)], st.b_max);
-        a.row(&[(ib + i, -1.0)], 0.0);
+        if !stop(i) {
+            a.row(&[(ib + i, 1.0)], st.b_max / scale);
+            a.row(&[(ib + i, -1.0)], 0.0);
+        }
         if let (Some(am), true) = (accel, i < n) {
-            let am = am * st.accel_scale;
+            let am = am * st.accel_scale / scale;
             for k in 0..st.rows {
                 a.row(&[(ia + i, st.a[k]), (ib + i, st.c[k])], am);
                 a.row(&[(ia + i, -st.a[k]), (ib + i, -st.c[k])], am);
@@ -190,7 +207,7 @@ pub(crate) fn time_optimal_socp(
     // The interior point meets the bounds to its tolerance only: fixed ends and speed bounds
     // are restored exactly (a law that should end at rest does).
     let mut b: Vec<f64> = (0..=n)
-        .map(|i| x[ib + i].clamp(0.0, stages[i].b_max))
+        .map(|i| (x[ib + i] * scale).clamp(0.0, stages[i].b_max))
         .collect();
     if let Some(b0) = start {
         b[0] = b0;
@@ -287,8 +304,8 @@ fn segment_time(x: f64, y: f64, delta: f64) -> f64 {
 /// Squared node speeds of the minimal-warp law under an acceleration limit: the Gauss-Newton
 /// sequence of the module docs from `initial` (positive where the speed may be).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn minimal_warp_accel(
-    stages: &[Stage],
+pub(crate) fn minimal_warp_accel<const R: usize>(
+    stages: &[Stage<R>],
     sigma: &[f64],
     accel: f64,
     (start, end): Ends,
@@ -345,8 +362,8 @@ pub(crate) fn minimal_warp_accel(
 /// exact (linear) constraints, with a light damping. Its variables are the step
 /// $\delta = b - \bar b$ and the deviations $E_k = L_k - t_k$ themselves, so that the solver's
 /// tolerances act on the quantities that are small at the answer.
-fn gn_round(
-    stages: &[Stage],
+fn gn_round<const R: usize>(
+    stages: &[Stage<R>],
     sigma: &[f64],
     accel: f64,
     (start, end): Ends,

@@ -809,8 +809,8 @@ impl<'g> Refiner<'g> {
 /// Squared node speeds of the time-optimal law by `solver`. The reachability pass hands over
 /// to the SOCP where it cannot certify its greedy choice (see the reachability module), and
 /// says so in `notes`.
-pub(super) fn time_optimal(
-    stages: &[Stage],
+pub(super) fn time_optimal<const R: usize>(
+    stages: &[Stage<R>],
     sigma: &[f64],
     am: Option<f64>,
     (start, end): Ends,

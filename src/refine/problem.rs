@@ -4,7 +4,7 @@ use crate::geometry::{ClosedLoopGeometry, GeometrySample};
 
 /// One grid node: where it is, and the rows of its wheel constraints.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Stage<const R: usize = MAX_ROWS> {
+pub(crate) struct Stage<const R: usize = NODE_ROWS> {
     pub sigma: f64,
     /// Path arc length of the projection (for error messages and schedules).
     pub s: f64,
@@ -23,8 +23,11 @@ pub(crate) struct Stage<const R: usize = MAX_ROWS> {
 /// Squared boundary speeds $(b_0, b_N)$ where fixed.
 pub(crate) type Ends = (Option<f64>, Option<f64>);
 
-/// Rows of a stage: 2 wheels x 2 directions x 3 points of the segment, for up to two robots.
-pub(crate) const MAX_ROWS: usize = 24;
+/// Rows of a node stage of one robot: 2 wheels x 2 directions x 3 points of the segment.
+pub(crate) const NODE_ROWS: usize = 12;
+
+/// Rows of a shared-warp stage: the same for up to six robots.
+pub(crate) const SHARED_ROWS: usize = 6 * NODE_ROWS;
 
 /// A dense sample: only its own rows (2 wheels x 2 directions), so that ten per segment stay
 /// small in memory.
@@ -67,6 +70,8 @@ impl<const R: usize> Stage<R> {
         f: f64,
         delta: f64,
     ) {
+        // Callers size R for every row they add (NODE_ROWS, SHARED_ROWS).
+        debug_assert!(self.rows + other.rows <= R);
         for k in 0..other.rows {
             if self.rows < R {
                 self.a[self.rows] = other.a[k] + 2.0 * delta * f * other.c[k];
@@ -92,13 +97,13 @@ impl<const R: usize> Stage<R> {
     }
 
     /// The node stage of a dense sample: its own rows, room for the segment's.
-    pub(crate) fn widen(&self) -> Stage {
+    pub(crate) fn widen<const Q: usize>(&self) -> Stage<Q> {
         let mut st = Stage {
             sigma: self.sigma,
             s: self.s,
             b_max: self.b_max,
-            a: [0.0; MAX_ROWS],
-            c: [0.0; MAX_ROWS],
+            a: [0.0; Q],
+            c: [0.0; Q],
             rows: self.rows,
             accel_scale: self.accel_scale,
         };

@@ -22,41 +22,38 @@
 //! reports the first stage where such a bound decides the choice, and the caller hands the
 //! problem to the SOCP rather than return a law that is not the optimum.
 
-use super::problem::{Stage, MAX_ROWS};
+use super::problem::Stage;
 use crate::error::{Error, Result};
 
-/// An affine function $\alpha x + \beta$.
-#[derive(Debug, Clone, Copy)]
-struct Affine {
-    slope: f64,
-    offset: f64,
-}
-
-impl Affine {
-    fn at(&self, x: f64) -> f64 {
-        self.slope * x + self.offset
-    }
-}
-
-/// Bounds on $y = x_{i+1}$ as functions of $x = x_i$, and the bounds on $x$ alone.
-struct StageBounds {
-    lower: [Affine; MAX_ROWS + 1],
-    upper: [Affine; MAX_ROWS + 1],
+/// Bounds on $y = x_{i+1}$ as functions of $x = x_i$: the next controllable set
+/// $[\ell, h]$, and per row $|y - \alpha_k x| \le \beta_k$; and the bound on $x$ alone.
+struct StageBounds<const R: usize> {
+    next: (f64, f64),
+    slope: [f64; R],
+    half: [f64; R],
     count: usize,
     x_max: f64,
 }
 
-fn stage_bounds(stage: &Stage, delta: f64, accel: Option<f64>, next: (f64, f64)) -> StageBounds {
+impl<const R: usize> StageBounds<R> {
+    /// The upper bounds on y at x: the next set's top and every row's (slope, value).
+    fn uppers(&self, x: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+        std::iter::once((0.0, self.next.1))
+            .chain((0..self.count).map(move |k| (self.slope[k], self.slope[k] * x + self.half[k])))
+    }
+}
+
+fn stage_bounds<const R: usize>(
+    stage: &Stage<R>,
+    delta: f64,
+    accel: Option<f64>,
+    next: (f64, f64),
+) -> StageBounds<R> {
     let mut b = StageBounds {
-        lower: [Affine {
-            slope: 0.0,
-            offset: next.0,
-        }; MAX_ROWS + 1],
-        upper: [Affine {
-            slope: 0.0,
-            offset: next.1,
-        }; MAX_ROWS + 1],
-        count: 1,
+        next,
+        slope: [0.0; R],
+        half: [0.0; R],
+        count: 0,
         x_max: stage.b_max,
     };
     if let Some(am) = accel {
@@ -70,41 +67,44 @@ fn stage_bounds(stage: &Stage, delta: f64, accel: Option<f64>, next: (f64, f64))
                 }
                 continue;
             }
-            let slope = 1.0 - 2.0 * delta * c / a;
-            let half = 2.0 * delta * am / a.abs();
-            b.lower[b.count] = Affine {
-                slope,
-                offset: -half,
-            };
-            b.upper[b.count] = Affine {
-                slope,
-                offset: half,
-            };
+            b.slope[b.count] = 1.0 - 2.0 * delta * c / a;
+            b.half[b.count] = 2.0 * delta * am / a.abs();
             b.count += 1;
         }
     }
     b
 }
 
-/// The interval of x in [0, x_max] where every lower bound stays below every upper bound.
-fn feasible_x(b: &StageBounds) -> Option<(f64, f64)> {
+/// The interval of x in [0, x_max] where every lower bound on y stays below every upper one.
+fn feasible_x<const R: usize>(b: &StageBounds<R>) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (0.0f64, b.x_max);
-    for l in &b.lower[..b.count] {
-        for u in &b.upper[..b.count] {
-            // l(x) <= u(x)  <=>  (l.slope - u.slope) x <= u.offset - l.offset
-            let coef = l.slope - u.slope;
-            let rhs = u.offset - l.offset;
-            if coef > 0.0 {
-                hi = hi.min(rhs / coef);
-            } else if coef < 0.0 {
-                lo = lo.max(rhs / coef);
-            } else if rhs < 0.0 {
-                return None;
+    let mut empty = false;
+    // Intersects [lo, hi] with {x : coef x <= rhs}.
+    let mut cut = |coef: f64, rhs: f64| {
+        if coef > 0.0 {
+            hi = hi.min(rhs / coef);
+        } else if coef < 0.0 {
+            lo = lo.max(rhs / coef);
+        } else if rhs < 0.0 {
+            empty = true;
+        }
+    };
+    let (l, h) = b.next;
+    cut(0.0, h - l);
+    for k in 0..b.count {
+        let (sk, hk) = (b.slope[k], b.half[k]);
+        // Row k's lower bound under the next set's top, and its upper bound over its bottom.
+        cut(sk, h + hk);
+        cut(-sk, hk - l);
+        for j in 0..b.count {
+            if j != k {
+                // Row j's lower bound under row k's upper one.
+                cut(b.slope[j] - sk, b.half[j] + hk);
             }
         }
     }
     let tol = 1e-12 * (1.0 + hi.abs());
-    if lo <= hi + tol {
+    if !empty && lo <= hi + tol {
         Some((lo, hi.max(lo)))
     } else {
         None
@@ -123,8 +123,8 @@ pub(crate) struct Pass {
 /// Squared speeds at the nodes of the time-optimal law.
 ///
 /// `start` and `end` fix $b_0$ and $b_N$ when given; otherwise the end is free.
-pub(crate) fn solve(
-    stages: &[Stage],
+pub(crate) fn solve<const R: usize>(
+    stages: &[Stage<R>],
     sigma: &[f64],
     accel: Option<f64>,
     start: Option<f64>,
@@ -173,11 +173,11 @@ pub(crate) fn solve(
     for i in 0..n {
         let b = stage_bounds(&stages[i], sigma[i + 1] - sigma[i], accel, sets[i + 1]);
         let (mut rising, mut falling) = (f64::INFINITY, f64::INFINITY);
-        for u in &b.upper[..b.count] {
-            if u.slope >= 0.0 {
-                rising = rising.min(u.at(x[i]));
+        for (slope, y) in b.uppers(x[i]) {
+            if slope >= 0.0 {
+                rising = rising.min(y);
             } else {
-                falling = falling.min(u.at(x[i]));
+                falling = falling.min(y);
             }
         }
         // Ties with a rising bound keep the dominance argument; rounding is not a decision.
@@ -189,7 +189,7 @@ pub(crate) fn solve(
     Ok(Pass { b: x, uncertified })
 }
 
-fn infeasible(stage: &Stage, reason: &'static str) -> Error {
+fn infeasible<const R: usize>(stage: &Stage<R>, reason: &'static str) -> Error {
     Error::Infeasible {
         sigma: stage.sigma,
         s: stage.s,

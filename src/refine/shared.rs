@@ -10,10 +10,16 @@
 //! linear in $(a, b)$ as for one robot, so the same reachability pass solves it with every
 //! robot's rows at every node. $\sigma_j'$ is exact ($d\sigma/ds$ of the loop times
 //! $ds_j/dp$); $\sigma_j''$ is a central difference at a step far below the grid's.
+//!
+//! The grid is uniform in $p$ plus a node wherever a member passes a corner of its path or a
+//! break of its closed loop (where $q''$ jumps); with an acceleration limit the law stops at
+//! the corners, as for one robot. As for one robot, each segment's acceleration is
+//! constrained at its start, middle and end, and the report measures the dense resampling,
+//! ten points per segment and each segment's end.
 
 use std::sync::Arc as Shared;
 
-use super::problem::{Stage, MAX_ROWS};
+use super::problem::{Stage, NODE_ROWS, SHARED_ROWS};
 use super::{time_optimal, Limits, RefinedTiming, TimeOptimalSolver};
 use crate::error::{positive, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
@@ -55,23 +61,31 @@ pub struct SharedRefined {
 /// Points per segment in the dense check.
 const DENSE: usize = 10;
 
-/// The rows of every member at parameter `p`, and each member's travelled distance and rate.
+/// The rows of every member at parameter `p` in the grid segment `window`, and each member's
+/// travelled distance and rate. The difference for $\sigma_j''$ stays inside the window: at a
+/// corner $ds_j/dp$ jumps, and a stencil across it would see the jump.
 fn rows_at(
     members: &[SharedMember<'_>],
     p: f64,
+    window: (f64, f64),
     h: f64,
     um: f64,
-) -> Result<(Stage, Vec<(f64, f64)>)> {
+) -> Result<(Stage<SHARED_ROWS>, Vec<(f64, f64)>)> {
     let mut st = Stage {
         sigma: p,
         s: p,
         b_max: f64::INFINITY,
-        a: [0.0; MAX_ROWS],
-        c: [0.0; MAX_ROWS],
+        a: [0.0; SHARED_ROWS],
+        c: [0.0; SHARED_ROWS],
         rows: 0,
         accel_scale: 1.0,
     };
     let mut at = vec![];
+    // Strictly inside the segment: at a corner the parameter maps jump, and each segment
+    // must see its own side (the node's rows are the right limit, the end's the left one).
+    let inset = 1e-9 * (window.1 - window.0);
+    let window = (window.0 + inset, window.1 - inset);
+    let p = p.clamp(window.0, window.1);
     for m in members {
         let travel = |p: f64| -> Result<(f64, f64)> {
             let (s, ds) = (m.path_arc_length)(p);
@@ -83,9 +97,13 @@ fn rows_at(
             Ok((sigma, dsig * ds))
         };
         let (sigma, d1) = travel(p)?;
-        let d2 = (travel(p + h).map(|x| x.1).unwrap_or(d1)
-            - travel((p - h).max(0.0)).map(|x| x.1).unwrap_or(d1))
-            / (2.0 * h);
+        let (lo, hi) = ((p - h).max(window.0), (p + h).min(window.1));
+        let d2 = if hi > lo {
+            (travel(hi).map(|x| x.1).unwrap_or(d1) - travel(lo).map(|x| x.1).unwrap_or(d1))
+                / (hi - lo)
+        } else {
+            0.0
+        };
         let wp = m.geometry.wheel_path(&m.geometry.sample(sigma));
         for k in 0..wp.count {
             for (q1, q2) in [
@@ -104,13 +122,52 @@ fn rows_at(
     Ok((st, at))
 }
 
+/// The common parameter at which `member` reaches path arc length `s` (bisection: the map is
+/// increasing).
+fn parameter_at(member: &SharedMember<'_>, s: f64, p_end: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, p_end);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if (member.path_arc_length)(mid).0 < s {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
+}
+
+/// The grid in the common parameter: `n` uniform segments, plus a node wherever a member
+/// passes a corner or a break of its closed loop (flagged when it is a corner).
+fn shared_grid(members: &[SharedMember<'_>], p_end: f64, n: usize) -> (Vec<f64>, Vec<bool>) {
+    let mut grid: Vec<f64> = (0..=n).map(|i| p_end * i as f64 / n as f64).collect();
+    let mut corner = vec![false; n + 1];
+    let gap = 1e-9 * p_end;
+    for m in members {
+        let geo = m.geometry;
+        let events = geo.corners().iter().map(|&c| (c, true));
+        for (sigma, is_corner) in events.chain(geo.breaks().iter().map(|&b| (b, false))) {
+            let p = parameter_at(m, geo.sample(sigma).s, p_end);
+            let k = grid.partition_point(|&x| x < p);
+            let near = |j: usize| grid.get(j).is_some_and(|&x| (x - p).abs() <= gap);
+            if near(k) || (k > 0 && near(k - 1)) {
+                let j = if near(k) { k } else { k - 1 };
+                corner[j] |= is_corner;
+            } else if p > 0.0 && p < p_end {
+                grid.insert(k, p);
+                corner.insert(k, is_corner);
+            }
+        }
+    }
+    (grid, corner)
+}
+
 /// The time-optimal shared law over $p \in [0, p_{end}]$ on `n` uniform segments, rest to rest
 /// with an acceleration limit, free ends without.
 ///
 /// # Errors
 /// Invalid limits, fewer than two or more than six members, a parameter map that leaves a
-/// member's path, an acceleration limit on paths with corners ([`Error::Unsupported`]), and
-/// [`Error::Infeasible`] as for one robot.
+/// member's path, and [`Error::Infeasible`] as for one robot.
 pub fn shared_time_optimal(
     members: &[SharedMember<'_>],
     p_end: f64,
@@ -126,42 +183,43 @@ pub fn shared_time_optimal(
             got: members.len(),
         });
     }
-    if members.len() > MAX_ROWS / 4 {
+    if members.len() > SHARED_ROWS / NODE_ROWS {
         return Err(Error::Unsupported {
             field: "members",
             reason: "at most six robots share one warp (four constraint rows each)",
         });
     }
-    if limits.wheel_accel.is_some() && members.iter().any(|m| !m.geometry.corners().is_empty()) {
-        // A corner needs a stop at a node placed on it; the shared grid does not place one yet.
-        return Err(Error::Unsupported {
-            field: "limits.wheel_accel",
-            reason: "a shared warp with an acceleration limit on paths with corners is not supported yet",
-        });
-    }
     let um = limits.wheel_speed * (1.0 - limits.margin);
     let am = limits.wheel_accel.map(|a| a * (1.0 - limits.margin));
     let h = 1e-7 * p_end;
-    let grid: Vec<f64> = (0..=n).map(|i| p_end * i as f64 / n as f64).collect();
+    let (grid, corner) = shared_grid(members, p_end, n);
+    let n = grid.len() - 1;
     let mut stages = Vec::with_capacity(n + 1);
     let mut travels = Vec::with_capacity(n + 1);
-    for &p in &grid {
-        let (st, at) = rows_at(members, p.min(p_end), h, um)?;
+    for (i, &p) in grid.iter().enumerate() {
+        let window = (grid[i.min(n - 1)], grid[(i + 1).min(n)]);
+        let (st, at) = rows_at(members, p.min(p_end), window, h, um)?;
         stages.push(st);
         travels.push(at);
     }
-    // Dense samples: the node bound is the least over the adjacent segments.
-    let mut dense = Vec::with_capacity(n * DENSE + 1);
+    // Dense samples per segment, its end approached from inside (the left limit at a corner):
+    // the node bound is the least over the adjacent segments.
+    let mut dense = Vec::with_capacity(n * (DENSE + 1));
     for i in 0..n {
+        let delta = grid[i + 1] - grid[i];
+        let window = (grid[i], grid[i + 1]);
         for k in 0..DENSE {
-            let p = grid[i] + (grid[i + 1] - grid[i]) * k as f64 / DENSE as f64;
-            dense.push(rows_at(members, p, h, um)?.0);
+            let p = grid[i] + delta * k as f64 / DENSE as f64;
+            dense.push(rows_at(members, p, window, h, um)?.0);
         }
+        let mut end = rows_at(members, grid[i + 1], window, h, um)?.0;
+        end.sigma = grid[i + 1];
+        dense.push(end);
     }
-    dense.push(stages[n]);
+    let segment = |i: usize| &dense[i * (DENSE + 1)..(i + 1) * (DENSE + 1)];
     let seg_min: Vec<f64> = (0..n)
         .map(|i| {
-            dense[i * DENSE..=(i + 1) * DENSE]
+            segment(i)
                 .iter()
                 .map(|s| s.b_max)
                 .fold(f64::INFINITY, f64::min)
@@ -169,6 +227,16 @@ pub fn shared_time_optimal(
         .collect();
     for i in 0..=n {
         stages[i].b_max = seg_min[i.min(n - 1)].min(seg_min[i.saturating_sub(1)]);
+        if corner[i] && am.is_some() {
+            // Only a stop turns the velocity through a corner at bounded acceleration.
+            stages[i].b_max = 0.0;
+        }
+        if i < n {
+            // The acceleration of segment i acts over all of it: its middle and end too.
+            let delta = grid[i + 1] - grid[i];
+            stages[i].add_segment_point(&segment(i)[DENSE / 2], 0.5, delta);
+            stages[i].add_segment_point(&segment(i)[DENSE], 1.0, delta);
+        }
     }
     let mut warnings = vec![];
     let b = match am {
@@ -183,7 +251,7 @@ pub fn shared_time_optimal(
     let mut max_u: f64 = 0.0;
     let mut max_a: f64 = 0.0;
     for i in 0..n {
-        for st in &dense[i * DENSE..=(i + 1) * DENSE] {
+        for st in segment(i) {
             let (bb, a) = law.on_segment(i, st.sigma.min(grid[i + 1]));
             let (u, du) = st.wheel_extremes(bb, a);
             max_u = max_u.max(u);
