@@ -355,7 +355,7 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
     t.add("sec5_um20_chattering_boundary_layer", "beyond the paper: the boundary layer removes chattering at Um = 20: sum |delta u| against 1 % of the sign law's", None, r20b.chattering, AtMost, 0.01 * r20.chattering);
     t.add("sec5_um10_chattering_sign", "Um = 10, sign law, shared gamma: sum of |delta u| as a fraction of the steady-sliding theory", None, r10s.chattering / r10s.chattering_theory, Near(1.0), 0.1);
     t.add("sec5_um10_chattering_boundary_layer", "beyond the paper: the boundary layer removes chattering at Um = 10: sum |delta u| against 1 % of the sign law's", None, r10b.chattering, AtMost, 0.01 * r10s.chattering);
-    let rw = scenario::run_shared_warp(&plan, 10.0)?;
+    let rw = scenario::run_shared_warp(&plan, 10.0, None)?;
     t.add("sec5_um10_shared_warp_min_gamma", "beyond the paper: one refined law shared by both robots (time-optimal in the rotation angle) needs no online scaling at Um = 10: smallest gamma", None, rw.min_gamma, Near(1.0), 0.0);
     t.add(
         "sec5_um10_shared_warp_max_wheel_speed",
@@ -381,6 +381,17 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
         AtMost,
         r10s.duration * 1.02,
     );
+    let ra = scenario::run_shared_warp(&plan, 10.0, Some(40.0))?;
+    t.add("sec5_um10_shared_warp_am40_min_gamma", "beyond the paper: the shared warp with wheel accelerations limited to 40 rad/s^2 (a stop at the switch) needs no online scaling either: smallest gamma", None, ra.min_gamma, Near(1.0), 0.0);
+    t.add(
+        "sec5_um10_shared_warp_am40_rod_error",
+        "beyond the paper: shared warp at Um = 10, Am = 40 keeps the rod: largest error (m)",
+        None,
+        ra.max_rod_error,
+        AtMost,
+        1e-3,
+    );
+    t.add("sec5_um10_shared_warp_am40_duration", "beyond the paper: shared warp at Um = 10, Am = 40, duration (s): the acceleration limit and the stop cost time against the speed-limited warp", None, ra.duration, AtLeast, rw.duration);
 
     figures::write_all(&args.out, &at20, &r20, &r10s)?;
     Ok(t)

@@ -136,8 +136,9 @@ fn measure(logs: Vec<SimLog>, reason: StopReason) -> Run {
 }
 
 /// Section V with one refined law shared by both robots (beyond the paper): the common
-/// parameter is the angle turned about the current pole.
-pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64) -> Result<Run> {
+/// parameter is the angle turned about the current pole; `am` limits the wheel accelerations
+/// too (the law then stops at the switch, where the paths turn).
+pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64, am: Option<f64>) -> Result<Run> {
     use diffdrive_refine::{shared_time_optimal, ClosedLoopGeometry, Limits, SharedMember};
     let robot = Robot::table_i();
     let paths = plan_paths(plan)?;
@@ -159,12 +160,11 @@ pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64) -> Result<Run> {
         geometry: &geos[i],
         path_arc_length: Box::new(move |p: f64| plan.arc_length_at_angle(i, p)),
     };
-    let shared = shared_time_optimal(
-        &[member(0), member(1)],
-        plan.total_angle(),
-        2000,
-        Limits::new(um),
-    )?;
+    let limits = Limits {
+        wheel_accel: am,
+        ..Limits::new(um)
+    };
+    let shared = shared_time_optimal(&[member(0), member(1)], plan.total_angle(), 2000, limits)?;
     let mut followers = vec![];
     for (path, member) in paths.iter().zip(&shared.members) {
         let law = SpeedLaw::new(member.clone(), SpeedSource::Travel);
