@@ -1,6 +1,7 @@
 //! Time-warp refinement: the time-optimal law end to end (heading profile, wheel path,
 //! both passes, dense report) for N = 100 ... 100000, the same without the heading profile,
-//! and the minimal-warp QP at N = 1000.
+//! and the minimal warp at N = 1000 (one QP with speed limits; the Gauss-Newton sequence
+//! with an acceleration limit too).
 
 use std::hint::black_box;
 use std::sync::Arc;
@@ -80,6 +81,21 @@ fn refine(c: &mut Criterion) {
     group.bench_function("qp_n1000_speed_limits", |b| {
         b.iter(|| {
             refiner
+                .solve(Objective::MinimalWarp(black_box(&desired)))
+                .expect("feasible")
+                .report
+                .duration
+        })
+    });
+    let with_accel = Refiner::new(
+        &geo,
+        Limits::new(10.0).with_accel(40.0),
+        RefineSettings::default(),
+    )
+    .expect("valid");
+    group.bench_function("gauss_newton_n1000_speed_and_accel_limits", |b| {
+        b.iter(|| {
+            with_accel
                 .solve(Objective::MinimalWarp(black_box(&desired)))
                 .expect("feasible")
                 .report

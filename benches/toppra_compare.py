@@ -88,20 +88,29 @@ def toppra_solve(p):
 
 def main():
     sizes = [int(a) for a in sys.argv[1:]] or [1000, 10000]
-    print("same problem (constraints at the nodes, as toppra's collocation):")
-    print(f"{'N':>7} {'ours s':>12} {'toppra s':>12} {'duration ratio':>15} {'our solve':>11} {'toppra solve':>13} {'speed-up':>9}")
+    print("same problem (constraints at the nodes, as toppra's collocation); our times: everything")
+    print("from the wheel path on (Refiner::new + solve) / the solve given the problem (both passes")
+    print("and the 10x dense report) / the two passes alone; toppra's: constraints built from the")
+    print("tabulated wheel path and its solve")
+    print(f"{'N':>7} {'ours s':>12} {'toppra s':>12} {'duration ratio':>15} {'toppra':>10}"
+          f" {'ours all':>10} {'x':>6} {'given':>10} {'x':>6} {'passes':>10} {'x':>6}")
     rows = []
+
+    def line(n, o, d_t, t_t):
+        ts = [o["solve_seconds_median"], o["given_problem_seconds_median"], o["passes_seconds_median"]]
+        cols = " ".join(f"{t * 1e3:>8.3f}ms {t_t / t:>5.1f}x" for t in ts)
+        return f"{n:>7} {o['duration']:>12.6f} {d_t:>12.6f} {o['duration'] / d_t:>15.8f} {t_t * 1e3:>8.3f}ms {cols}"
+
     for n in sizes:
         p = ours(n)
         d_t, t_t = toppra_solve(p)
         rows.append((n, p, d_t, t_t))
-        d_o, t_o = p["ours"]["duration"], p["ours"]["solve_seconds_median"]
-        print(f"{n:>7} {d_o:>12.6f} {d_t:>12.6f} {d_o / d_t:>15.8f} {t_o * 1e3:>9.3f}ms {t_t * 1e3:>11.3f}ms {t_t / t_o:>8.1f}x")
+        print(line(n, p["ours"], d_t, t_t))
     print("ours with the default guard between nodes (no excess on the dense resampling):")
     for n, p, d_t, t_t in rows:
         g = p["ours_between_nodes"]
-        print(f"{n:>7} {g['duration']:>12.6f} {d_t:>12.6f} {g['duration'] / d_t:>15.8f} {g['solve_seconds_median'] * 1e3:>9.3f}ms {t_t * 1e3:>11.3f}ms {t_t / g['solve_seconds_median']:>8.1f}x"
-              f"   dense max |du/dt| {g['max_wheel_accel_dense']:.4f} (nodes only: {p['ours']['max_wheel_accel_dense']:.4f})")
+        print(line(n, g, d_t, t_t) + f"   dense max |du/dt| {g['max_wheel_accel_dense']:.4f}"
+              f" (nodes only: {p['ours']['max_wheel_accel_dense']:.4f})")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 //! Writes one time-optimal problem as JSON for `benches/toppra_compare.py`: the grid, the
 //! wheel path q'(sigma) and q''(sigma) at the nodes and the tightened limits, with our own
-//! duration and solve time (median of repeated solves given the geometry), so that toppra can
-//! solve the same problem in the same run.
+//! duration and solve times (medians of repeated solves given the geometry: everything from
+//! the wheel path on, the solve given the discretised problem, and the passes alone), so that
+//! toppra can solve the same problem in the same run.
 //!
 //! `cargo run --release --example topp_problem -- N`
 
@@ -36,26 +37,37 @@ fn main() -> Result<(), Box<dyn Error>> {
     let robot = Robot::table_i();
     let geo = ClosedLoopGeometry::new(robot, path, start, steering)?;
     let limits = Limits::new(10.0).with_accel(40.0);
-    let timed = |between_nodes: bool| -> Result<(diffdrive_refine::Refined, f64), Box<dyn Error>> {
+    // Medians of: everything from the geometry (Refiner::new + solve), the solve given the
+    // discretised problem (both passes + dense report), and the passes alone.
+    type Timed = (diffdrive_refine::Refined, [f64; 3]);
+    let median = |mut t: Vec<f64>| {
+        t.sort_by(f64::total_cmp);
+        t[t.len() / 2]
+    };
+    let timed = |between_nodes: bool| -> Result<Timed, Box<dyn Error>> {
         let settings = RefineSettings {
             grid: Grid::Uniform(n),
             between_nodes,
             ..RefineSettings::default()
         };
-        let mut times = vec![];
+        let (mut all, mut solve, mut pass) = (vec![], vec![], vec![]);
         let mut refined = None;
         for _ in 0..15 {
             let t0 = Instant::now();
-            let r = Refiner::new(&geo, limits, settings.clone())?.solve(Objective::TimeOptimal)?;
-            times.push(t0.elapsed().as_secs_f64());
+            let refiner = Refiner::new(&geo, limits, settings.clone())?;
+            let t1 = Instant::now();
+            let r = refiner.solve(Objective::TimeOptimal)?;
+            all.push(t0.elapsed().as_secs_f64());
+            solve.push(t1.elapsed().as_secs_f64());
+            pass.push(r.report.solver.seconds);
             refined = Some(r);
         }
-        times.sort_by(f64::total_cmp);
-        Ok((refined.ok_or("no solve ran")?, times[times.len() / 2]))
+        let refined = refined.ok_or("no solve ran")?;
+        Ok((refined, [median(all), median(solve), median(pass)]))
     };
     // Collocation at the nodes only: the discretisation toppra solves.
-    let (refined, median) = timed(false)?;
-    let (guarded, guarded_median) = timed(true)?;
+    let (refined, times) = timed(false)?;
+    let (guarded, guarded_times) = timed(true)?;
     let sigma = refined.timing.nodes().to_vec();
     let (mut qp, mut qpp) = (vec![], vec![]);
     for &s in &sigma {
@@ -72,13 +84,17 @@ fn main() -> Result<(), Box<dyn Error>> {
         "wheel_accel": limits.wheel_accel.map(|a| a * (1.0 - limits.margin)),
         "ours": {
             "duration": refined.timing.duration(),
-            "solve_seconds_median": median,
+            "solve_seconds_median": times[0],
+            "given_problem_seconds_median": times[1],
+            "passes_seconds_median": times[2],
             "max_wheel_accel_dense": refined.report.max_wheel_accel,
-            "what_is_timed": "Refiner::new (dense wheel path) + reachability passes + dense report, given the heading profile",
+            "what_is_timed": "solve_seconds: Refiner::new (wheel path at the nodes and 10x dense) + both passes + dense report, given the heading profile; given_problem_seconds: Refiner::solve alone; passes_seconds: the reachability passes alone",
         },
         "ours_between_nodes": {
             "duration": guarded.timing.duration(),
-            "solve_seconds_median": guarded_median,
+            "solve_seconds_median": guarded_times[0],
+            "given_problem_seconds_median": guarded_times[1],
+            "passes_seconds_median": guarded_times[2],
             "max_wheel_accel_dense": guarded.report.max_wheel_accel,
         },
     });

@@ -287,6 +287,8 @@ fn minimal_warp_under_an_acceleration_limit() {
             assert!(warp.report.speed_excess < 1e-6 && warp.report.accel_excess < Some(1e-6));
             let v = warp.timing.node_speeds();
             assert!(v[0] == 0.0 && v[v.len() - 1] == 0.0);
+            // Never faster than the fastest law under the same limits.
+            assert!(fastest.report.duration <= warp.report.duration * (1.0 + 1e-9));
             // Never worse than any uniformly slowed fastest law (all admissible: speeds and
             // accelerations scale by k and k^2), nor than the fastest law itself.
             let t: Vec<f64> = fastest
@@ -443,13 +445,21 @@ fn section_v_at_um10_needs_no_online_gamma() {
             PathFollower::new(robot, paths[i].clone(), steering, law, Some(10.0)).expect("valid");
         let (log, _) = simulate(&mut f, starts[i], &SimSettings::default()).expect("valid");
         let (gamma, _) = max_unscaled(&log);
-        // ...the refined one does not, with and without an acceleration limit.
+        // ...the refined ones do not, fastest or closest to the paper's schedule, with and
+        // without an acceleration limit.
         let geo = ClosedLoopGeometry::new(robot, paths[i].clone(), starts[i], steering)
             .expect("reaches the end");
-        for limits in [Limits::new(10.0), Limits::new(10.0).with_accel(40.0)] {
+        let desired: &dyn TimingLaw = &laws[i];
+        let limit_sets = [Limits::new(10.0), Limits::new(10.0).with_accel(40.0)];
+        for (limits, objective) in limit_sets.into_iter().flat_map(|l| {
+            [
+                (l, Objective::TimeOptimal),
+                (l, Objective::MinimalWarp(desired)),
+            ]
+        }) {
             let refined = Refiner::new(&geo, limits, RefineSettings::default())
                 .expect("valid")
-                .solve(Objective::TimeOptimal)
+                .solve(objective)
                 .expect("feasible");
             let mut f = PathFollower::new(
                 robot,

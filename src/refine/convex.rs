@@ -127,6 +127,28 @@ fn run(
     ))
 }
 
+/// An interior point's squared speeds `b` with the bounds it meets only to the solver's
+/// tolerance restored exactly: 0 <= b <= b_max, and the fixed ends (a law that should end at
+/// rest does).
+fn restore<const R: usize>(
+    b: impl Iterator<Item = f64>,
+    stages: &[Stage<R>],
+    (start, end): Ends,
+) -> Vec<f64> {
+    let mut b: Vec<f64> = b
+        .zip(stages)
+        .map(|(x, st)| x.clamp(0.0, st.b_max))
+        .collect();
+    let n = b.len() - 1;
+    if let Some(b0) = start {
+        b[0] = b0;
+    }
+    if let Some(bn) = end {
+        b[n] = bn;
+    }
+    b
+}
+
 /// Squared node speeds of the time-optimal law, by the Verscheure SOCP.
 pub(crate) fn time_optimal_socp<const R: usize>(
     stages: &[Stage<R>],
@@ -204,18 +226,8 @@ pub(crate) fn time_optimal_socp<const R: usize>(
     cones.extend((0..2 * n + 1).map(|_| SupportedConeT::SecondOrderConeT(3)));
     let p = CscMatrix::zeros((nvar, nvar));
     let (x, info) = run("time-optimal SOCP", p, q, a, cones)?;
-    // The interior point meets the bounds to its tolerance only: fixed ends and speed bounds
-    // are restored exactly (a law that should end at rest does).
-    let mut b: Vec<f64> = (0..=n)
-        .map(|i| (x[ib + i] * scale).clamp(0.0, stages[i].b_max))
-        .collect();
-    if let Some(b0) = start {
-        b[0] = b0;
-    }
-    if let Some(bn) = end {
-        b[n] = bn;
-    }
-    Ok((b, info))
+    let b = (0..=n).map(|i| x[ib + i] * scale);
+    Ok((restore(b, stages, (start, end)), info))
 }
 
 /// Node times of the minimal-warp law: closest to `desired` (node times of the desired
@@ -460,14 +472,6 @@ fn gn_round<const R: usize>(
     let p = CscMatrix::new_from_triplets(nvar, nvar, pi.clone(), pi, pv);
     let q = vec![0.0; nvar];
     let (x, info) = run("minimal-warp QP (Gauss-Newton)", p, q, a, cones)?;
-    let mut b: Vec<f64> = (0..=n)
-        .map(|i| (bar[i] + x[ib + i]).clamp(0.0, stages[i].b_max))
-        .collect();
-    if let Some(b0) = start {
-        b[0] = b0;
-    }
-    if let Some(bn) = end {
-        b[n] = bn;
-    }
-    Ok((b, info))
+    let b = (0..=n).map(|i| bar[i] + x[ib + i]);
+    Ok((restore(b, stages, (start, end)), info))
 }
