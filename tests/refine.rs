@@ -488,7 +488,7 @@ proptest! {
     fn refined_law_drives_the_controller_without_gamma(
         robot in practical_robot(), pts in smooth_points(3..5), heading in -3.2f64..3.2,
         offset in -0.1f64..0.1, um in 5.0f64..30.0, accel in prop::option::of(20.0f64..200.0),
-        layer in any::<bool>(),
+        layer in any::<bool>(), warp in any::<bool>(), pace in 0.3f64..1.5,
     ) {
         let path = spline(&pts);
         let f0 = path.frame(0.0);
@@ -497,8 +497,17 @@ proptest! {
         let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
         let geo = geometry(robot, path.clone(), start, switching);
         let limits = Limits { wheel_accel: accel, ..Limits::new(um) };
-        let refined = Refiner::new(&geo, limits, RefineSettings::default()).expect("valid")
-            .solve(Objective::TimeOptimal).expect("feasible");
+        let refiner = Refiner::new(&geo, limits, RefineSettings::default()).expect("valid");
+        let fastest = refiner.solve(Objective::TimeOptimal).expect("feasible");
+        // Half the cases follow the minimal warp of a constant-speed schedule instead, from
+        // well inside the limits to beyond them (pace against the fastest law's mean speed).
+        let refined = if warp {
+            let mean = geo.travel() / fastest.report.duration;
+            let desired = ConstantSpeed::new(pace * mean, path.length()).expect("valid");
+            refiner.solve(Objective::MinimalWarp(&desired)).expect("feasible")
+        } else {
+            fastest
+        };
         // The hold must be short against the heading's relaxation length L sin(phi): the sign
         // law's sampled chattering drifts the heading from the geometry's sliding average by
         // a term that grows faster than v dt / (L sin phi). At 5e-4 of it the default margin holds.
