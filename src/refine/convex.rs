@@ -26,10 +26,12 @@
 //! sensitivity of the times to $b_i$), and solves the QP under the exact constraints. The
 //! admissible set is convex, so every point between the current law and the QP's answer is
 //! admissible: the step is halved until the true objective falls, and the rounds stop when
-//! one lowers it by less than $10^{-6}$ relative. Every iterate meets every constraint and
-//! the objective falls monotonically; the result is a stationary point (the problem is not
-//! convex), which the tests compare with the best uniformly slowed time-optimal law. The
-//! start is the desired speeds clipped to the time-optimal law. A convex-concave procedure
+//! one lowers it by less than $10^{-6}$ relative. The first linearisation point is the
+//! desired speeds clipped to the time-optimal law (not necessarily admissible: a constant
+//! speed can break an acceleration row); from the first QP's answer on every iterate meets
+//! every constraint and the objective falls monotonically. The result is a stationary point
+//! (the problem is not convex), which the tests compare with the best uniformly slowed
+//! time-optimal law. A convex-concave procedure
 //! (majorising the part ahead of the schedule by the tangent of $\tau_k$, an SOCP per round)
 //! reached the same objective but needed over 40 rounds where Gauss-Newton needs about 6.
 
@@ -326,12 +328,15 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
     initial: &[f64],
 ) -> Result<(Vec<f64>, SolverInfo)> {
     let clock = Instant::now();
-    let mut b = initial.to_vec();
+    let ends = (start, end);
+    // The start need not be admissible (desired speeds clipped to the fastest law may break an
+    // acceleration row): it is only the first linearisation point. The first QP's answer is
+    // admissible, and from it every step stays so.
+    let (mut b, info) = gn_round(stages, sigma, accel, ends, desired, smoothness, initial)?;
     let mut best = warp_objective(&b, sigma, desired, smoothness);
-    let mut iterations = 0;
-    let mut status = SolveStatus::Solved;
-    for _ in 0..MAX_WARP_ROUNDS {
-        let ends = (start, end);
+    let mut iterations = info.iterations;
+    let mut status = info.status;
+    for _ in 1..MAX_WARP_ROUNDS {
         let (cand, info) = gn_round(stages, sigma, accel, ends, desired, smoothness, &b)?;
         iterations += info.iterations;
         // The constraint set is convex: every point between two admissible laws is one.
