@@ -213,11 +213,13 @@ impl<C: Curve> ArcLength<C> {
         // Newton needs a start near the answer, not the exact parameter of the hint: linear
         // interpolation in the hint's panel spares the arc-length inversion.
         let mut u = self.u_guess(h);
-        let start = self.curve.eval(u);
-        let window = 2.0 * (start.p - p).norm() + 0.01 * len.min(10.0);
+        let mut c = self.curve.eval(u);
+        let window = 2.0 * (c.p - p).norm() + 0.01 * len.min(10.0);
         let mut converged = false;
-        for _ in 0..12 {
-            let c = self.curve.eval(u);
+        for iteration in 0..12 {
+            if iteration > 0 {
+                c = self.curve.eval(u);
+            }
             let e = c.p - p;
             let g = e.dot(&c.d1);
             let dg = c.d1.norm_squared() + e.dot(&c.d2);
