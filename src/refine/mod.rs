@@ -25,9 +25,10 @@
 //!    the limits force it and catches up where there is slack, which the online $\gamma$ of
 //!    eq. (18) cannot. With speed limits only the law holds one speed per segment. With an
 //!    acceleration limit the node times are convex functions of the squared speeds, not
-//!    variables, and the least-squares objective is not convex: a short sequence of SOCPs
-//!    (convex-concave procedure, each lowering the objective; see the convex module) solves
-//!    it, with rest (or the given boundary speeds) at the ends as for the fastest law.
+//!    variables, and the least-squares objective is not convex: a short Gauss-Newton
+//!    sequence of QPs with a line search (each round lowering the objective, every law
+//!    admissible; see the convex module) solves it, with rest (or the given boundary speeds)
+//!    at the ends as for the fastest law.
 //! 3. **GlobalRescale**: eq. (15) as a time scaling of the desired law, with the paper's or the
 //!    tight bound; **OnlineGamma**: $v = \min(v_d, v_{\max})$, what eq. (18) does online. Both
 //!    are baselines in the same output type.
