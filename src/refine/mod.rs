@@ -182,7 +182,9 @@ pub enum Grid {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TimeOptimalSolver {
-    /// The O(N) reachability pass (default).
+    /// The O(N) reachability pass (default). Where it cannot certify its greedy choice
+    /// optimal (a wheel nearly stopping in a heading transient) it hands the problem to the
+    /// SOCP and says so in [`Report::warnings`]; the status is then the SOCP's.
     #[default]
     Reachability,
     /// The Verscheure SOCP on Clarabel: the independent reference.
