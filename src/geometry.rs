@@ -148,6 +148,8 @@ pub struct ClosedLoopGeometry {
     nodes: Vec<Node>,
     corners: Vec<f64>,
     breaks: Vec<f64>,
+    /// sin and cos of eta, for the two chattering directions of every sample.
+    eta_sin_cos: (f64, f64),
 }
 
 struct Integrator<'a> {
@@ -226,13 +228,17 @@ impl Integrator<'_> {
         let pr = self.project(y[0], y[1]);
         let th = unwrap_near(self.direction(&pr, frozen), prev_theta);
         let rel = th - pr.tangent_angle;
-        // Beyond an end the projection stays clamped there.
-        let clamped = pr.s <= 0.0 || pr.s >= self.path.length();
-        let ds = if clamped {
-            0.0
-        } else {
-            rel.cos() / (1.0 - pr.curvature * pr.offset)
-        };
+        // Beyond an end the projection stays clamped there; on the end's normal line it moves
+        // with the robot when the robot moves inwards (a start exactly on the path's start).
+        let rate = rel.cos() / (1.0 - pr.curvature * pr.offset);
+        let along = (Vector2::new(y[0], y[1]) - pr.point).dot(&Vector2::new(
+            pr.tangent_angle.cos(),
+            pr.tangent_angle.sin(),
+        ));
+        let pinned =
+            |outwards: f64| along * outwards > 0.0 || (along == 0.0 && rate * outwards > 0.0);
+        let clamped = (pr.s <= 0.0 && pinned(-1.0)) || (pr.s >= self.path.length() && pinned(1.0));
+        let ds = if clamped { 0.0 } else { rate };
         let dg = rel.sin();
         let inside = match (self.steering.switching, frozen) {
             (Switching::BoundaryLayer(eps), None) => pr.offset.abs() < eps,
@@ -569,6 +575,7 @@ impl ClosedLoopGeometry {
             nodes,
             corners,
             breaks,
+            eta_sin_cos: steering.eta.sin_cos(),
         }
     }
 
@@ -722,22 +729,24 @@ impl ClosedLoopGeometry {
     /// $q' = M^{-1}(\cos(\theta_c-\beta), \sin(\theta_c-\beta))$ and
     /// $q'' = M^{-1}(\theta_c' - \beta')(-\sin(\theta_c-\beta), \cos(\theta_c-\beta))$.
     pub fn wheel_path(&self, sample: &GeometrySample) -> WheelPath {
-        let eta = self.steering.eta;
         let count = if sample.sliding { 2 } else { 1 };
         let rate = sample.direction_rate - sample.heading_rate;
         let r = self.robot.wheel_radius();
         let k = self.robot.lateral_cost();
         let mut first = [WheelSpeeds::default(); 2];
         let mut second = [WheelSpeeds::default(); 2];
+        let (s0, c0) = (sample.direction - sample.heading).sin_cos();
         for j in 0..count {
-            let dir = if sample.sliding {
-                sample.direction + if j == 0 { eta } else { -eta }
-            } else {
-                sample.direction
-            };
             // Body-frame components of the unit direction and of its sigma-derivative:
             // (cos psi, sin psi) and rate (-sin psi, cos psi), psi = theta_c - beta; then M^-1.
-            let (s, c) = (dir - sample.heading).sin_cos();
+            // While sliding the two directions are psi +- eta: rotations of psi's.
+            let (s, c) = if sample.sliding {
+                let (se, ce) = self.eta_sin_cos;
+                let se = if j == 0 { se } else { -se };
+                (s0 * ce + c0 * se, c0 * ce - s0 * se)
+            } else {
+                (s0, c0)
+            };
             first[j] = WheelSpeeds {
                 left: (c + s * k) / r,
                 right: (c - s * k) / r,

@@ -49,8 +49,8 @@ pub use problem::{ObjectiveName, Problem, ProblemError};
 pub use reachable::{ReachableSet, SpeedBound};
 pub use refine::{
     shared_time_optimal, Boundary, Grid, Limits, Objective, ObjectiveKind, RefineSettings, Refined,
-    RefinedTiming, Refiner, Report, ScheduleDeviation, SharedMember, SharedRefined, SolveStatus,
-    SolverInfo, TimeOptimalSolver, DEFAULT_MARGIN,
+    RefinedTiming, Refiner, Report, ScheduleDeviation, SharedMember, SharedRefined, SharedSettings,
+    SolveStatus, SolverInfo, TimeOptimalSolver, DEFAULT_MARGIN,
 };
 pub use rescale::{rescale_to_bound, ScaledTiming};
 pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};

@@ -150,6 +150,27 @@ fn adaptive_steps_match_a_fine_fixed_step() {
     assert!(ClosedLoopGeometry::compute(robot, path, start, steering, bad).is_err());
 }
 
+#[test]
+fn projection_rate_at_the_path_start() {
+    // Started exactly on the start of a line, heading back along it (the steady heading), the
+    // projection moves with the robot at once; started behind the start it waits until the
+    // robot reaches the start's normal line.
+    let robot = Robot::table_i();
+    let path = line(2.0);
+    let steering = SteeringSettings {
+        eta: 0.3,
+        switching: Switching::BoundaryLayer(0.01),
+    };
+    let on = Pose::new(0.0, 0.0, std::f64::consts::PI).expect("valid");
+    let geo = ClosedLoopGeometry::new(robot, path.clone(), on, steering).expect("reaches");
+    assert!((geo.sample(0.0).s_rate - 1.0).abs() < 1e-12);
+    let behind = Pose::new(-0.1, 0.0, std::f64::consts::PI).expect("valid");
+    let geo = ClosedLoopGeometry::new(robot, path, behind, steering).expect("reaches");
+    assert_eq!(geo.sample(0.0).s_rate, 0.0);
+    assert!((geo.sample(0.05).s - 0.0).abs() < 1e-12);
+    assert!(geo.sample(0.15).s > 0.0);
+}
+
 /// Largest gap between the simulated heading and the geometry's at the same odometer reading.
 fn max_heading_gap(geo: &ClosedLoopGeometry, log: &SimLog, period: f64) -> f64 {
     let mut travel = 0.0;

@@ -545,8 +545,12 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
             path_arc_length: Box::new(move |p: f64| plan.arc_length_at_angle(i, p)),
         })
         .collect();
-    let speed_only = shared_time_optimal(&members, plan.total_angle(), 2000, Limits::new(10.0))
-        .expect("feasible");
+    let fine = SharedSettings {
+        segments: 2000,
+        ..SharedSettings::default()
+    };
+    let speed_only =
+        shared_time_optimal(&members, plan.total_angle(), Limits::new(10.0), fine).expect("ok");
     assert!(
         speed_only.max_wheel_speed <= 10.0,
         "{}",
@@ -554,7 +558,7 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     );
     // The carrying paths turn at the switch: with an acceleration limit the law stops there.
     let limits = Limits::new(10.0).with_accel(40.0);
-    let with_accel = shared_time_optimal(&members, plan.total_angle(), 2000, limits).expect("ok");
+    let with_accel = shared_time_optimal(&members, plan.total_angle(), limits, fine).expect("ok");
     let v = with_accel.parameter.node_speeds();
     let stops = v[1..v.len() - 1].iter().filter(|&&x| x == 0.0).count();
     assert_eq!(stops, 1, "one stop, at the switch");
@@ -563,6 +567,43 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     assert!(
         with_accel.max_wheel_speed <= 10.0 && accel <= 40.0 * 1.001,
         "{accel}"
+    );
+    // On a coarse grid the heading transient at the start varies within a segment: the dense
+    // resampling shows an excess, reported; strict removes it.
+    let coarse = SharedSettings {
+        segments: 500,
+        ..SharedSettings::default()
+    };
+    let plain = shared_time_optimal(&members, plan.total_angle(), limits, coarse).expect("ok");
+    assert!(plain.max_wheel_accel.is_some_and(|a| a > 40.0));
+    assert!(plain.warnings.iter().any(|w| w.contains("exceeds")));
+    let strict = SharedSettings {
+        strict: true,
+        ..coarse
+    };
+    let tight = shared_time_optimal(&members, plan.total_angle(), limits, strict).expect("ok");
+    assert!(tight.max_wheel_accel.is_some_and(|a| a <= 40.0) && tight.rounds > 1);
+    assert!(tight.duration >= plain.duration);
+    // With a boundary layer robot 2 reaches the switch inside the turn, off its path: its
+    // projection jumps there, which one law of the angle cannot express. An error says so.
+    let layer = SteeringSettings {
+        eta: 0.3,
+        switching: Switching::BoundaryLayer(0.01),
+    };
+    let layer_geos: Vec<ClosedLoopGeometry> = (0..2)
+        .map(|i| ClosedLoopGeometry::new(robot, paths[i].clone(), starts[i], layer).expect("ok"))
+        .collect();
+    let layer_members: Vec<SharedMember> = (0..2)
+        .map(|i| SharedMember {
+            geometry: &layer_geos[i],
+            path_arc_length: Box::new(move |p: f64| plan.arc_length_at_angle(i, p)),
+        })
+        .collect();
+    let err = shared_time_optimal(&layer_members, plan.total_angle(), limits, fine)
+        .expect_err("the projection jumps at the switch");
+    assert!(
+        matches!(err, Error::Infeasible { reason, .. } if reason.contains("does not advance smoothly")),
+        "{err}"
     );
     for shared in [&speed_only, &with_accel] {
         let mut followers: Vec<PathFollower> = (0..2)

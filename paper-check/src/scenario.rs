@@ -139,7 +139,9 @@ fn measure(logs: Vec<SimLog>, reason: StopReason) -> Run {
 /// parameter is the angle turned about the current pole; `am` limits the wheel accelerations
 /// too (the law then stops at the switch, where the paths turn).
 pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64, am: Option<f64>) -> Result<Run> {
-    use diffdrive_refine::{shared_time_optimal, ClosedLoopGeometry, Limits, SharedMember};
+    use diffdrive_refine::{
+        shared_time_optimal, ClosedLoopGeometry, Limits, SharedMember, SharedSettings,
+    };
     let robot = Robot::table_i();
     let paths = plan_paths(plan)?;
     let start = section_v_start();
@@ -164,7 +166,16 @@ pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64, am: Option<f64>) -> Resu
         wheel_accel: am,
         ..Limits::new(um)
     };
-    let shared = shared_time_optimal(&[member(0), member(1)], plan.total_angle(), 2000, limits)?;
+    let settings = SharedSettings {
+        segments: 2000,
+        ..SharedSettings::default()
+    };
+    let shared = shared_time_optimal(
+        &[member(0), member(1)],
+        plan.total_angle(),
+        limits,
+        settings,
+    )?;
     let mut followers = vec![];
     for (path, member) in paths.iter().zip(&shared.members) {
         let law = SpeedLaw::new(member.clone(), SpeedSource::Travel);

@@ -203,8 +203,12 @@ pub(crate) fn time_optimal_socp<const R: usize>(
         if let (Some(am), true) = (accel, i < n) {
             let am = am * st.accel_scale / scale;
             for k in 0..st.rows {
-                a.row(&[(ia + i, st.a[k]), (ib + i, st.c[k])], am);
-                a.row(&[(ia + i, -st.a[k]), (ib + i, -st.c[k])], am);
+                // Each row divided by its largest coefficient: the rows of one stage can differ
+                // by orders of magnitude (a wheel nearly stopping has a tiny q').
+                let w = st.a[k].abs().max(st.c[k].abs()).max(f64::MIN_POSITIVE);
+                let (ak, ck) = (st.a[k] / w, st.c[k] / w);
+                a.row(&[(ia + i, ak), (ib + i, ck)], am / w);
+                a.row(&[(ia + i, -ak), (ib + i, -ck)], am / w);
             }
         }
     }

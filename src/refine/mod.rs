@@ -82,7 +82,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-pub use shared::{shared_time_optimal, SharedMember, SharedRefined};
+pub use shared::{shared_time_optimal, SharedMember, SharedRefined, SharedSettings};
 pub use timing::RefinedTiming;
 
 use crate::compatibility::SufficientBound;

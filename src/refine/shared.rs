@@ -56,10 +56,42 @@ pub struct SharedRefined {
     pub max_wheel_accel: Option<f64>,
     /// Things the user should know (as [`super::Report::warnings`]).
     pub warnings: Vec<String>,
+    /// Solves run (more than one only with `strict`).
+    pub rounds: usize,
 }
 
 /// Points per segment in the dense check.
 const DENSE: usize = 10;
+
+/// Most solves `strict` runs.
+const MAX_STRICT_ROUNDS: usize = 30;
+
+/// Settings of the shared warp.
+///
+/// # Examples
+/// ```
+/// use diffdrive_refine::SharedSettings;
+/// let s = SharedSettings::default();
+/// assert_eq!((s.segments, s.strict), (1000, false));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SharedSettings {
+    /// Uniform segments of the common parameter (nodes at corners and breaks are added).
+    /// Default 1000.
+    pub segments: usize,
+    /// Tighten the acceleration limit where the dense resampling exceeds it and solve again,
+    /// until it does not. Default off (an excess is then reported in the warnings).
+    pub strict: bool,
+}
+
+impl Default for SharedSettings {
+    fn default() -> Self {
+        SharedSettings {
+            segments: 1000,
+            strict: false,
+        }
+    }
+}
 
 /// The rows of every member at parameter `p` in the grid segment `window`, and each member's
 /// travelled distance and rate. The difference for $\sigma_j''$ stays inside the window: at a
@@ -122,6 +154,33 @@ fn rows_at(
     Ok((st, at))
 }
 
+/// Each member's travelled distance must be a smooth function of the common parameter: on
+/// every segment its increment must agree with the trapezoid of its rate. Where a robot is
+/// off its path its projection can stand still (at the start, while it turns towards the
+/// path; outside a corner) or jump (inside a corner) while the robot moves, which no law of
+/// the common parameter can express.
+fn check_smooth(
+    members: &[SharedMember<'_>],
+    travels: &[Vec<(f64, f64)>],
+    grid: &[f64],
+) -> Result<()> {
+    for (i, w) in travels.windows(2).enumerate() {
+        let delta = grid[i + 1] - grid[i];
+        for ((a, b), m) in w[0].iter().zip(&w[1]).zip(members) {
+            let step = b.0 - a.0;
+            let trapezoid = 0.5 * (a.1 + b.1) * delta;
+            if (step - trapezoid).abs() > 0.5 * trapezoid.abs() + 1e-9 * (1.0 + b.0) {
+                return Err(Error::Infeasible {
+                    sigma: a.0,
+                    s: (m.path_arc_length)(grid[i]).0,
+                    reason: "a member's closed loop does not advance smoothly with the common parameter here: its projection stands still or jumps while the robot moves off its path (turning towards it at the start, or around a corner); start the robots on their paths, and use the sign law, which slides through corners on the path",
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The common parameter at which `member` reaches path arc length `s` (bisection: the map is
 /// increasing).
 fn parameter_at(member: &SharedMember<'_>, s: f64, p_end: f64) -> f64 {
@@ -162,20 +221,23 @@ fn shared_grid(members: &[SharedMember<'_>], p_end: f64, n: usize) -> (Vec<f64>,
     (grid, corner)
 }
 
-/// The time-optimal shared law over $p \in [0, p_{end}]$ on `n` uniform segments, rest to rest
-/// with an acceleration limit, free ends without.
+/// The time-optimal shared law over $p \in [0, p_{end}]$, rest to rest with an acceleration
+/// limit, free ends without.
 ///
 /// # Errors
 /// Invalid limits, fewer than two or more than six members, a parameter map that leaves a
-/// member's path, and [`Error::Infeasible`] as for one robot.
+/// member's path, a member whose closed loop does not advance smoothly with the parameter
+/// (its projection standing still or jumping while the robot moves off the path: at the
+/// start, or at a corner with a boundary layer), and [`Error::Infeasible`] as for one robot.
 pub fn shared_time_optimal(
     members: &[SharedMember<'_>],
     p_end: f64,
-    n: usize,
     limits: Limits,
+    settings: SharedSettings,
 ) -> Result<SharedRefined> {
     limits.validate()?;
     positive("p_end", p_end)?;
+    let n = settings.segments;
     if members.len() < 2 || n < 1 {
         return Err(Error::TooFewPoints {
             field: "members",
@@ -202,6 +264,7 @@ pub fn shared_time_optimal(
         stages.push(st);
         travels.push(at);
     }
+    check_smooth(members, &travels, &grid)?;
     // Dense samples per segment, its end approached from inside (the left limit at a corner):
     // the node bound is the least over the adjacent segments.
     let mut dense = Vec::with_capacity(n * (DENSE + 1));
@@ -238,26 +301,64 @@ pub fn shared_time_optimal(
             stages[i].add_segment_point(&segment(i)[DENSE], 1.0, delta);
         }
     }
-    let mut warnings = vec![];
-    let b = match am {
-        Some(_) => {
-            let ends = (Some(0.0), Some(0.0));
-            let solver = TimeOptimalSolver::Reachability;
-            time_optimal(&stages, &grid, am, ends, solver, &mut warnings)?.0
+    let mut rounds = 0;
+    let (law, max_u, max_a, warnings) = loop {
+        rounds += 1;
+        let mut warnings = vec![];
+        let b = match am {
+            Some(_) => {
+                let ends = (Some(0.0), Some(0.0));
+                let solver = TimeOptimalSolver::Reachability;
+                time_optimal(&stages, &grid, am, ends, solver, &mut warnings)?.0
+            }
+            None => stages.iter().map(|s| s.b_max).collect(),
+        };
+        let law = RefinedTiming::from_squared_speeds(grid.clone(), &b);
+        if !law.duration().is_finite() {
+            let i = (0..n)
+                .find(|&i| b[i] <= 0.0 && b[i + 1] <= 0.0)
+                .unwrap_or(0);
+            return Err(Error::Infeasible {
+                sigma: grid[i],
+                s: grid[i],
+                reason: "the shared law must stand still here: a member's loop does not advance with the common parameter (its projection waits at a corner while it turns off the path); the sign law slides through corners",
+            });
         }
-        None => stages.iter().map(|s| s.b_max).collect(),
+        // Largest wheel speed and acceleration of each segment on the dense resampling.
+        let extremes: Vec<(f64, f64)> = (0..n)
+            .map(|i| {
+                segment(i).iter().fold((0.0f64, 0.0f64), |e, st| {
+                    let (bb, a) = law.on_segment(i, st.sigma.min(grid[i + 1]));
+                    let (u, du) = st.wheel_extremes(bb, a);
+                    (e.0.max(u), e.1.max(du))
+                })
+            })
+            .collect();
+        let max_u = extremes.iter().map(|e| e.0).fold(0.0, f64::max);
+        let max_a = extremes.iter().map(|e| e.1).fold(0.0, f64::max);
+        let Some(limit) = limits.wheel_accel.filter(|&a| max_a > a) else {
+            break (law, max_u, max_a, warnings);
+        };
+        if settings.strict && rounds < MAX_STRICT_ROUNDS {
+            // Tighten the acceleration limit where the resampling exceeds it, and solve again.
+            for (st, e) in stages.iter_mut().zip(&extremes) {
+                if e.1 > limit {
+                    st.accel_scale /= (e.1 / limit) * (1.0 + 1e-6);
+                }
+            }
+            continue;
+        }
+        warnings.push(format!(
+            "the dense resampling exceeds the acceleration limit by {:.3e} relative{}",
+            max_a / limit - 1.0,
+            if settings.strict {
+                format!(" after {rounds} strict solves")
+            } else {
+                " (set strict, or refine the grid)".to_string()
+            }
+        ));
+        break (law, max_u, max_a, warnings);
     };
-    let law = RefinedTiming::from_squared_speeds(grid.clone(), &b);
-    let mut max_u: f64 = 0.0;
-    let mut max_a: f64 = 0.0;
-    for i in 0..n {
-        for st in segment(i) {
-            let (bb, a) = law.on_segment(i, st.sigma.min(grid[i + 1]));
-            let (u, du) = st.wheel_extremes(bb, a);
-            max_u = max_u.max(u);
-            max_a = max_a.max(du);
-        }
-    }
     // Each member's law: the same node times, its own distances and speeds.
     let times = law.node_times().to_vec();
     let pdot = law.node_speeds();
@@ -276,5 +377,6 @@ pub fn shared_time_optimal(
         max_wheel_speed: max_u,
         max_wheel_accel: limits.wheel_accel.map(|_| max_a),
         warnings,
+        rounds,
     })
 }
