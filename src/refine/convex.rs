@@ -129,6 +129,21 @@ fn run(
     ))
 }
 
+/// The squared speeds fixed in advance: the given ends, and a stop where the bound is zero
+/// (a corner). Solvers make them equalities: as bounds that they meet with equality they
+/// would leave an interior-point method no interior.
+fn fixed_speeds<const R: usize>(stages: &[Stage<R>], (start, end): Ends) -> Vec<Option<f64>> {
+    let n = stages.len() - 1;
+    (0..=n)
+        .map(|i| match i {
+            _ if stages[i].b_max <= 0.0 => Some(0.0),
+            0 if start.is_some() => start,
+            _ if i == n => end,
+            _ => None,
+        })
+        .collect()
+}
+
 /// An interior point's squared speeds `b` with the bounds it meets only to the solver's
 /// tolerance restored exactly: 0 <= b <= b_max, and the fixed ends (a law that should end at
 /// rest does).
@@ -181,22 +196,22 @@ pub(crate) fn time_optimal_socp<const R: usize>(
             0.0,
         );
     }
-    if let Some(b0) = start {
-        zero.row(&[(ib, 1.0)], b0 / scale);
-    }
-    if let Some(bn) = end {
-        zero.row(&[(ib + n, 1.0)], bn / scale);
-    }
-    // A forced stop (a corner) is an equality: as two inequalities 0 <= b <= 0 it would leave
-    // the interior-point method no interior.
-    let stop = |i: usize| stages[i].b_max <= 0.0;
-    for i in (0..=n).filter(|&i| stop(i)) {
-        zero.row(&[(ib + i, 1.0)], 0.0);
+    // A fixed rest also fixes c = 0, without its cone.
+    let fixed = fixed_speeds(stages, (start, end));
+    let fixed = |i: usize| fixed[i];
+    let at_rest = |i: usize| fixed(i) == Some(0.0);
+    for i in 0..=n {
+        if let Some(v) = fixed(i) {
+            zero.row(&[(ib + i, 1.0)], v / scale);
+        }
+        if at_rest(i) {
+            zero.row(&[(ic + i, 1.0)], 0.0);
+        }
     }
     let nzero = zero.rhs.len();
     let mut a = zero;
     for (i, st) in stages.iter().enumerate() {
-        if !stop(i) {
+        if fixed(i).is_none() {
             a.row(&[(ib + i, 1.0)], st.b_max / scale);
             a.row(&[(ib + i, -1.0)], 0.0);
         }
@@ -213,11 +228,13 @@ pub(crate) fn time_optimal_socp<const R: usize>(
         }
     }
     let nnon = a.rhs.len() - nzero;
-    for i in 0..=n {
+    let mut ncones = 0;
+    for i in (0..=n).filter(|&i| !at_rest(i)) {
         // (b + 1, 2c, b - 1) in the cone: c^2 <= b.
         a.row(&[(ib + i, -1.0)], 1.0);
         a.row(&[(ic + i, -2.0)], 0.0);
         a.row(&[(ib + i, -1.0)], -1.0);
+        ncones += 1;
     }
     for i in 0..n {
         // (c + c' + d, 2, c + c' - d) in the cone: d (c + c') >= 1.
@@ -229,7 +246,7 @@ pub(crate) fn time_optimal_socp<const R: usize>(
         SupportedConeT::ZeroConeT(nzero),
         SupportedConeT::NonnegativeConeT(nnon),
     ];
-    cones.extend((0..2 * n + 1).map(|_| SupportedConeT::SecondOrderConeT(3)));
+    cones.extend((0..ncones + n).map(|_| SupportedConeT::SecondOrderConeT(3)));
     let p = CscMatrix::zeros((nvar, nvar));
     let (x, info) = run("time-optimal SOCP", p, q, a, cones)?;
     let b = (0..=n).map(|i| x[ib + i] * scale);
@@ -329,19 +346,32 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
     (start, end): Ends,
     desired: &[f64],
     smoothness: f64,
-    initial: &[f64],
+    (initial, fastest): (&[f64], &[f64]),
+    notes: &mut Vec<String>,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     let clock = Instant::now();
     let ends = (start, end);
+    let round = |bar: &[f64]| gn_round(stages, sigma, accel, ends, desired, smoothness, bar);
     // The start need not be admissible (desired speeds clipped to the fastest law may break an
     // acceleration row): it is only the first linearisation point. The first QP's answer is
-    // admissible, and from it every step stays so.
-    let (mut b, info) = gn_round(stages, sigma, accel, ends, desired, smoothness, initial)?;
+    // admissible, and from it every step stays so. Should that QP fail, the fastest law (an
+    // admissible point) is the linearisation point instead.
+    let (mut b, info) = round(initial).or_else(|_| round(fastest))?;
     let mut best = warp_objective(&b, sigma, desired, smoothness);
     let mut iterations = info.iterations;
     let mut status = info.status;
     for _ in 1..MAX_WARP_ROUNDS {
-        let (cand, info) = gn_round(stages, sigma, accel, ends, desired, smoothness, &b)?;
+        let (cand, info) = match round(&b) {
+            Ok(r) => r,
+            Err(e) => {
+                // The current law is admissible and better than every earlier one: keep it.
+                notes.push(format!(
+                    "minimal warp: a Gauss-Newton QP failed ({e}); the law is the last admissible iterate"
+                ));
+                status = SolveStatus::AlmostSolved;
+                break;
+            }
+        };
         iterations += info.iterations;
         // The constraint set is convex: every point between two admissible laws is one.
         let mut step = 1.0;
@@ -397,9 +427,8 @@ fn gn_round<const R: usize>(
     let (ib, ie, ir) = (0, n + 1, 2 * n + 2);
     let nvar = if smooth { 3 * n + 2 } else { 2 * n + 2 };
     let floor = 1e-12 * bar.iter().copied().fold(0.0, f64::max).max(1e-300);
-    let fixed = |i: usize| {
-        stages[i].b_max <= 0.0 || (i == 0 && start.is_some()) || (i == n && end.is_some())
-    };
+    let values = fixed_speeds(stages, (start, end));
+    let fixed = |i: usize| values[i].is_some();
     let mut zero = Builder::default();
     zero.row(&[(ie, 1.0)], -desired[0]);
     let mut weight = vec![0.0; n + 1];
@@ -435,23 +464,27 @@ fn gn_round<const R: usize>(
             zero.row(&[(ir + i, 1.0), (ib + i, -gx), (ib + i + 1, -gy)], excess);
         }
     }
-    if let Some(b0) = start {
-        zero.row(&[(ib, 1.0)], b0 - bar[0]);
-    }
-    if let Some(bn) = end {
-        zero.row(&[(ib + n, 1.0)], bn - bar[n]);
+    for (i, v) in values.iter().enumerate() {
+        if let Some(v) = v {
+            zero.row(&[(ib + i, 1.0)], v - bar[i]);
+        }
     }
     let nzero = zero.rhs.len();
     let mut a = zero;
     for (i, st) in stages.iter().enumerate() {
-        a.row(&[(ib + i, 1.0)], st.b_max - bar[i]);
-        a.row(&[(ib + i, -1.0)], bar[i]);
+        if !fixed(i) {
+            a.row(&[(ib + i, 1.0)], st.b_max - bar[i]);
+            a.row(&[(ib + i, -1.0)], bar[i]);
+        }
         if i < n {
             let am = accel * st.accel_scale;
             let delta = sigma[i + 1] - sigma[i];
             for k in 0..st.rows {
                 // a_i = (b_{i+1} - b_i) / (2 delta); the row on b = bar + step.
+                // Divided by its largest coefficient, as in the SOCP.
                 let (ak, ck) = (st.a[k] / (2.0 * delta), st.c[k]);
+                let w = ak.abs().max((ck - ak).abs()).max(f64::MIN_POSITIVE);
+                let (ak, ck, am) = (ak / w, ck / w, am / w);
                 let now = ak * bar[i + 1] + (ck - ak) * bar[i];
                 a.row(&[(ib + i + 1, ak), (ib + i, ck - ak)], am - now);
                 a.row(&[(ib + i + 1, -ak), (ib + i, ak - ck)], am + now);

@@ -747,8 +747,10 @@ impl<'g> Refiner<'g> {
                     .collect();
                 let accel = am.unwrap_or(f64::INFINITY);
                 let smooth = self.settings.smoothness;
-                let (b, info) =
-                    convex::minimal_warp_accel(&stages, &sigma, accel, ends, t, smooth, &initial)?;
+                let points = (&initial[..], &fastest[..]);
+                let (b, info) = convex::minimal_warp_accel(
+                    &stages, &sigma, accel, ends, t, smooth, points, notes,
+                )?;
                 Ok((RefinedTiming::from_squared_speeds(sigma, &b), info))
             }
             (Objective::MinimalWarp(_), Some(t)) => {
