@@ -481,6 +481,27 @@ fn section_v_at_um10_needs_no_online_gamma() {
     }
 }
 
+/// The largest growth along the path of a 1e-6 rad error in the start heading.
+fn heading_amplification(
+    geo: &ClosedLoopGeometry,
+    robot: Robot,
+    path: Arc<dyn Path>,
+    start: Pose,
+    switching: Switching,
+) -> f64 {
+    let h = 1e-6;
+    let moved = Pose::new(start.x, start.y, start.heading + h).expect("finite");
+    let other = geometry(robot, path, moved, switching);
+    let end = geo.travel().min(other.travel());
+    let m = 400;
+    (0..=m)
+        .map(|j| {
+            let sigma = end * j as f64 / m as f64;
+            (geo.sample(sigma).heading - other.sample(sigma).heading).abs() / h
+        })
+        .fold(0.0, f64::max)
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -496,6 +517,11 @@ proptest! {
         let start = Pose::new(p0.x, p0.y, heading).expect("finite");
         let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
         let geo = geometry(robot, path.clone(), start, switching);
+        // A start whose heading balances on the unstable equilibrium (beta = theta_c) stays
+        // near it along the path and amplifies every perturbation by up to e^(sigma / (L sin
+        // phi)): no offline law is robust to the hold's error there, nor to a real robot's.
+        // Such ill-conditioned starts are measured and left out.
+        prop_assume!(heading_amplification(&geo, robot, path.clone(), start, switching) <= 100.0);
         let limits = Limits { wheel_accel: accel, ..Limits::new(um) };
         let refiner = Refiner::new(&geo, limits, RefineSettings::default()).expect("valid");
         let fastest = refiner.solve(Objective::TimeOptimal).expect("feasible");

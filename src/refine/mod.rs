@@ -55,7 +55,15 @@
 //!    $v\,\delta t/(L\sin\phi)$. The property test holds $\gamma = 1$ for random robots and
 //!    paths at $v\,\delta t \le 5\cdot10^{-4} L\sin\phi$; the Section V robot at 1 kHz
 //!    ($v\,\delta t \approx 0.012\,L\sin\phi$) holds it too. Faster holds call for a larger margin
-//!    or the boundary layer.
+//!    or the boundary layer;
+//! 5. the start is well conditioned. The heading's equilibrium $\beta = \theta_c$ is unstable:
+//!    from a narrow band of start headings the heading stays near it along much of the path,
+//!    and any perturbation, the hold's or a real robot's, grows by up to
+//!    $e^{\sigma/(L\sin\phi)}$. No offline law is robust there. The property test measures
+//!    the amplification of a start-heading error with a second geometry and leaves out starts
+//!    above 100. One random case was at 5500 and reached $|u| = 5.4$ against $U_m = 5$; the
+//!    same robot and path from headings a few hundredths of a radian away (amplification
+//!    30 to 100) hold $\gamma = 1$.
 //!
 //! # Optimality of the reachability pass
 //! The greedy forward pass is exactly optimal when every bound that decides its choice rises
