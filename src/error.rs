@@ -153,6 +153,16 @@ pub enum Error {
         /// Iterations run.
         iterations: u32,
     },
+    /// `strict` could not remove the excess on the dense resampling within its solves.
+    #[error("strict: after {rounds} solves the dense resampling still exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); refine the grid")]
+    StrictNotMet {
+        /// Solves run.
+        rounds: usize,
+        /// Relative excess of the largest wheel speed.
+        speed_excess: f64,
+        /// Relative excess of the largest wheel acceleration.
+        accel_excess: f64,
+    },
     /// A combination of options that is not supported.
     #[error("{field}: {reason}")]
     Unsupported {

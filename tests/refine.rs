@@ -333,7 +333,7 @@ fn dense_excess_is_tiny_and_zero_with_strict() {
     let robot = Robot::table_i();
     for switching in [Switching::Sign, Switching::BoundaryLayer(0.01)] {
         for (path, start) in test_paths() {
-            let geo = geometry(robot, path, start, switching);
+            let geo = geometry(robot, path.clone(), start, switching);
             let limits = Limits::new(10.0).with_accel(40.0);
             let plain = Refiner::new(&geo, limits, settings(1000))
                 .expect("valid")
@@ -353,12 +353,27 @@ fn dense_excess_is_tiny_and_zero_with_strict() {
                 strict: true,
                 ..settings(1000)
             };
-            let s = Refiner::new(&geo, limits, strict)
+            let s = Refiner::new(&geo, limits, strict.clone())
                 .expect("valid")
                 .solve(Objective::TimeOptimal)
                 .expect("feasible");
             assert_eq!(s.report.speed_excess, 0.0);
             assert_eq!(s.report.accel_excess, Some(0.0));
+            // A baseline's speed jumps at the nodes: strict cannot tighten it, and says so.
+            let desired = ConstantSpeed::new(0.3, path.length()).expect("valid");
+            let b = Refiner::new(&geo, limits, strict)
+                .expect("valid")
+                .solve(Objective::OnlineGamma(&desired))
+                .expect("feasible");
+            assert!(b.report.accel_excess.is_some_and(|e| e > 0.0));
+            assert!(
+                b.report
+                    .warnings
+                    .iter()
+                    .any(|w| w.contains("strict does not apply")),
+                "{:?}",
+                b.report.warnings
+            );
         }
     }
 }

@@ -215,7 +215,9 @@ pub struct RefineSettings {
     pub grid: Grid,
     /// Boundary speeds. Default: rest to rest with an acceleration limit, free without.
     pub boundary: Boundary,
-    /// Re-solve with tightened limits until the dense resampling shows no excess. Default off.
+    /// Re-solve with tightened limits until the dense resampling shows no excess, or fail
+    /// with [`Error::StrictNotMet`]. The baselines are not tightened: their excess is
+    /// reported, with a warning. Default off.
     pub strict: bool,
     /// Dense resampling points per segment for the report (at least 10). Default 10.
     pub oversample: usize,
@@ -605,11 +607,9 @@ impl<'g> Refiner<'g> {
             let speed_excess = (max_u / self.limits.wheel_speed - 1.0).max(0.0);
             let accel_excess = self.limits.wheel_accel.map(|a| (max_a / a - 1.0).max(0.0));
             let over = speed_excess > 0.0 || accel_excess.is_some_and(|e| e > 0.0);
-            if self.settings.strict
-                && over
-                && (kind == ObjectiveKind::TimeOptimal || (accel_aware && am.is_some()))
-                && rounds < MAX_ROUNDS
-            {
+            // Only the laws that hold the acceleration limit can be tightened.
+            let tightens = kind == ObjectiveKind::TimeOptimal || (accel_aware && am.is_some());
+            if self.settings.strict && over && tightens && rounds < MAX_ROUNDS {
                 // Tighten the acceleration limit where the resampling exceeds it, and solve again.
                 if let Some(a) = self.limits.wheel_accel {
                     for (scale, e) in accel_scale.iter_mut().zip(&per_segment) {
@@ -622,10 +622,17 @@ impl<'g> Refiner<'g> {
                 continue;
             }
             if self.settings.strict && over {
-                warnings.push(format!(
-                    "strict: after {rounds} solves the dense resampling still exceeds the limits (speed by {speed_excess:.3e}, acceleration by {:.3e})",
-                    accel_excess.unwrap_or(0.0)
-                ));
+                if tightens {
+                    return Err(Error::StrictNotMet {
+                        rounds,
+                        speed_excess,
+                        accel_excess: accel_excess.unwrap_or(0.0),
+                    });
+                }
+                warnings.push(
+                    "strict does not apply to this baseline: its excess is reported as measured"
+                        .to_string(),
+                );
             }
             warnings.extend(notes);
             let schedule_deviation = desired.as_ref().map(|t| deviation(law.node_times(), t));

@@ -80,7 +80,8 @@ pub struct SharedSettings {
     /// Default 1000.
     pub segments: usize,
     /// Tighten the acceleration limit where the dense resampling exceeds it and solve again,
-    /// until it does not. Default off (an excess is then reported in the warnings).
+    /// until it does not, or fail with [`crate::Error::StrictNotMet`]. Default off (an excess
+    /// is then reported in the warnings).
     pub strict: bool,
 }
 
@@ -348,14 +349,16 @@ pub fn shared_time_optimal(
             }
             continue;
         }
+        if settings.strict {
+            return Err(Error::StrictNotMet {
+                rounds,
+                speed_excess: (max_u / limits.wheel_speed - 1.0).max(0.0),
+                accel_excess: max_a / limit - 1.0,
+            });
+        }
         warnings.push(format!(
-            "the dense resampling exceeds the acceleration limit by {:.3e} relative{}",
+            "the dense resampling exceeds the acceleration limit by {:.3e} relative (set strict, or refine the grid)",
             max_a / limit - 1.0,
-            if settings.strict {
-                format!(" after {rounds} strict solves")
-            } else {
-                " (set strict, or refine the grid)".to_string()
-            }
         ));
         break (law, max_u, max_a, warnings);
     };
