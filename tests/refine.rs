@@ -359,6 +359,24 @@ fn dense_excess_is_tiny_and_zero_with_strict() {
                 .expect("feasible");
             assert_eq!(s.report.speed_excess, 0.0);
             assert_eq!(s.report.accel_excess, Some(0.0));
+            // Bounds at the nodes only let the speed excess show between them; tightening the
+            // acceleration cannot remove it, and strict says so at once.
+            let nodes_only = RefineSettings {
+                between_nodes: false,
+                ..strict.clone()
+            };
+            let no_margin = Limits {
+                margin: 0.0,
+                ..Limits::new(10.0)
+            };
+            let e = Refiner::new(&geo, no_margin, nodes_only)
+                .expect("valid")
+                .solve(Objective::TimeOptimal)
+                .map(|r| r.report.speed_excess);
+            assert!(
+                matches!(e, Err(Error::StrictNotMet { rounds: 1, speed_excess, .. }) if speed_excess > 0.0),
+                "{e:?}"
+            );
             // A baseline's speed jumps at the nodes: strict cannot tighten it, and says so.
             let desired = ConstantSpeed::new(0.3, path.length()).expect("valid");
             let b = Refiner::new(&geo, limits, strict)
@@ -497,23 +515,17 @@ fn section_v_at_um10_needs_no_online_gamma() {
 }
 
 /// The largest growth along the path of a 1e-6 rad error in the start heading.
-fn heading_amplification(
-    geo: &ClosedLoopGeometry,
-    robot: Robot,
-    path: Arc<dyn Path>,
-    start: Pose,
-    switching: Switching,
-) -> f64 {
+fn heading_amplification(geo: &ClosedLoopGeometry, path: Arc<dyn Path>, start: Pose) -> f64 {
     let h = 1e-6;
     let moved = Pose::new(start.x, start.y, start.heading + h).expect("finite");
-    let other = geometry(robot, path, moved, switching);
+    let other =
+        ClosedLoopGeometry::new(*geo.robot(), path, moved, *geo.steering()).expect("reaches");
     let end = geo.travel().min(other.travel());
-    let m = 400;
-    (0..=m)
-        .map(|j| {
-            let sigma = end * j as f64 / m as f64;
-            (geo.sample(sigma).heading - other.sample(sigma).heading).abs() / h
-        })
+    let sigmas: Vec<f64> = (0..=400).map(|j| end * j as f64 / 400.0).collect();
+    geo.resample(&sigmas)
+        .iter()
+        .zip(other.resample(&sigmas))
+        .map(|(a, b)| (a.heading - b.heading).abs() / h)
         .fold(0.0, f64::max)
 }
 
@@ -536,7 +548,7 @@ proptest! {
         // near it along the path and amplifies every perturbation by up to e^(sigma / (L sin
         // phi)): no offline law is robust to the hold's error there, nor to a real robot's.
         // Such ill-conditioned starts are measured and left out.
-        prop_assume!(heading_amplification(&geo, robot, path.clone(), start, switching) <= 100.0);
+        prop_assume!(heading_amplification(&geo, path.clone(), start) <= 100.0);
         let limits = Limits { wheel_accel: accel, ..Limits::new(um) };
         let refiner = Refiner::new(&geo, limits, RefineSettings::default()).expect("valid");
         let fastest = refiner.solve(Objective::TimeOptimal).expect("feasible");

@@ -164,6 +164,16 @@ impl Limits {
         }
         Ok(())
     }
+
+    /// Relative excess of a largest wheel speed and acceleration over the limits (0 within
+    /// them; no acceleration excess without an acceleration limit).
+    pub(crate) fn excess(&self, max_speed: f64, max_accel: f64) -> (f64, Option<f64>) {
+        let over = |x: f64, limit: f64| (x / limit - 1.0).max(0.0);
+        (
+            over(max_speed, self.wheel_speed),
+            self.wheel_accel.map(|a| over(max_accel, a)),
+        )
+    }
 }
 
 /// CoM speeds at the two ends. `None`: at rest when the acceleration is limited, free
@@ -588,6 +598,8 @@ impl<'g> Refiner<'g> {
             .limits
             .wheel_accel
             .map(|a| a * (1.0 - self.limits.margin));
+        // Only the laws that hold the acceleration limit can be tightened.
+        let tightens = kind == ObjectiveKind::TimeOptimal || (accel_aware && am.is_some());
         let mut accel_scale = vec![1.0; self.sigma.len() - 1];
         let mut rounds = 0;
         loop {
@@ -604,22 +616,24 @@ impl<'g> Refiner<'g> {
             let per_segment = self.dense_extremes(&law);
             let max_u = per_segment.iter().map(|e| e.0).fold(0.0, f64::max);
             let max_a = per_segment.iter().map(|e| e.1).fold(0.0, f64::max);
-            let speed_excess = (max_u / self.limits.wheel_speed - 1.0).max(0.0);
-            let accel_excess = self.limits.wheel_accel.map(|a| (max_a / a - 1.0).max(0.0));
+            let (speed_excess, accel_excess) = self.limits.excess(max_u, max_a);
             let over = speed_excess > 0.0 || accel_excess.is_some_and(|e| e > 0.0);
-            // Only the laws that hold the acceleration limit can be tightened.
-            let tightens = kind == ObjectiveKind::TimeOptimal || (accel_aware && am.is_some());
             if self.settings.strict && over && tightens && rounds < MAX_ROUNDS {
-                // Tighten the acceleration limit where the resampling exceeds it, and solve again.
+                // Tighten the acceleration limit where the resampling exceeds it, and solve
+                // again; a speed excess alone leaves nothing to tighten.
+                let mut tightened = false;
                 if let Some(a) = self.limits.wheel_accel {
                     for (scale, e) in accel_scale.iter_mut().zip(&per_segment) {
                         let excess = e.1 / a - 1.0;
                         if excess > 0.0 {
                             *scale /= (1.0 + excess) * (1.0 + 1e-6);
+                            tightened = true;
                         }
                     }
                 }
-                continue;
+                if tightened {
+                    continue;
+                }
             }
             if self.settings.strict && over {
                 if tightens {

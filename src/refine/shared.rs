@@ -350,10 +350,11 @@ pub fn shared_time_optimal(
             continue;
         }
         if settings.strict {
+            let (speed_excess, accel_excess) = limits.excess(max_u, max_a);
             return Err(Error::StrictNotMet {
                 rounds,
-                speed_excess: (max_u / limits.wheel_speed - 1.0).max(0.0),
-                accel_excess: max_a / limit - 1.0,
+                speed_excess,
+                accel_excess: accel_excess.unwrap_or(0.0),
             });
         }
         warnings.push(format!(
