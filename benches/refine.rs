@@ -8,8 +8,8 @@ use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use diffdrive_refine::{
-    ClosedLoopGeometry, ConstantSpeed, Grid, Limits, Objective, Path, Pose, RefineSettings,
-    Refiner, Robot, Spline, SteeringSettings, Switching,
+    ClosedLoopGeometry, ConstantSpeed, GeometryOptions, Grid, Limits, Objective, Path, Pose,
+    RefineSettings, Refiner, Robot, Spline, SteeringSettings, Switching,
 };
 
 fn setup() -> (Robot, Arc<dyn Path>, Pose, SteeringSettings) {
@@ -68,6 +68,18 @@ fn refine(c: &mut Criterion) {
     group.bench_function("heading_profile_only", |b| {
         b.iter(|| {
             ClosedLoopGeometry::new(robot, path.clone(), start, steering)
+                .expect("reaches the end")
+                .travel()
+        })
+    });
+    // What a looser integration tolerance would buy (the default is 1e-8).
+    let loose = GeometryOptions {
+        tolerance: 1e-6,
+        ..GeometryOptions::default()
+    };
+    group.bench_function("heading_profile_only_tolerance_1e-6", |b| {
+        b.iter(|| {
+            ClosedLoopGeometry::compute(robot, path.clone(), start, steering, loose)
                 .expect("reaches the end")
                 .travel()
         })
