@@ -179,7 +179,8 @@ impl Integrator<'_> {
     fn free_rhs(&mut self, y: [f64; 3], frozen: Option<f64>) -> [f64; 3] {
         let pr = self.project(y[0], y[1]);
         let th = self.direction(&pr, frozen);
-        [th.cos(), th.sin(), -(th - y[2]).sin() * self.relax]
+        let (sin, cos) = th.sin_cos();
+        [cos, sin, -(th - y[2]).sin() * self.relax]
     }
 
     /// One RK4 step of length `h` from `y`, whose right-hand side `k1` the caller has: every
@@ -227,34 +228,26 @@ impl Integrator<'_> {
     fn free_node(&mut self, sigma: f64, y: [f64; 3], frozen: Option<f64>, prev_theta: f64) -> Node {
         let pr = self.project(y[0], y[1]);
         let th = unwrap_near(self.direction(&pr, frozen), prev_theta);
-        let rel = th - pr.tangent_angle;
+        let (dg, cos_rel) = (th - pr.tangent_angle).sin_cos();
         // Beyond an end the projection stays clamped there; on the end's normal line it moves
         // with the robot when the robot moves inwards (a start exactly on the path's start).
-        let rate = rel.cos() / (1.0 - pr.curvature * pr.offset);
-        let along = (Vector2::new(y[0], y[1]) - pr.point).dot(&Vector2::new(
-            pr.tangent_angle.cos(),
-            pr.tangent_angle.sin(),
-        ));
-        let pinned =
-            |outwards: f64| along * outwards > 0.0 || (along == 0.0 && rate * outwards > 0.0);
+        let rate = cos_rel / (1.0 - pr.curvature * pr.offset);
+        let pinned = |outwards: f64| {
+            let (sin, cos) = pr.tangent_angle.sin_cos();
+            let along = (Vector2::new(y[0], y[1]) - pr.point).dot(&Vector2::new(cos, sin));
+            along * outwards > 0.0 || (along == 0.0 && rate * outwards > 0.0)
+        };
         let clamped = (pr.s <= 0.0 && pinned(-1.0)) || (pr.s >= self.path.length() && pinned(1.0));
         let ds = if clamped { 0.0 } else { rate };
-        let dg = rel.sin();
         let inside = match (self.steering.switching, frozen) {
             (Switching::BoundaryLayer(eps), None) => pr.offset.abs() < eps,
             _ => false,
         };
+        let (th_sin, th_cos) = th.sin_cos();
         let mut node = Node {
             sigma,
             v: [y[0], y[1], y[2], pr.s, pr.offset, th],
-            d: [
-                th.cos(),
-                th.sin(),
-                -(th - y[2]).sin() * self.relax,
-                ds,
-                dg,
-                0.0,
-            ],
+            d: [th_cos, th_sin, -(th - y[2]).sin() * self.relax, ds, dg, 0.0],
             sliding: false,
         };
         node.d[5] = self.direction_rate_with(pr.curvature, &node, inside);

@@ -243,3 +243,41 @@ proptest! {
         prop_assert!(pr.offset.abs() <= d + 1e-12);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// The warm-started projection (Newton in the curve's own parameter, as the control loop
+    /// and the geometry call it) against independent evaluations: the closest point of the
+    /// brute-force search, the frame at the arc length it returns (found by inverting the
+    /// arc length, another code path), and the first-order condition of a closest point.
+    #[test]
+    fn hinted_projection_is_a_closest_point(pts in common::smooth_points(3..8),
+                                            u in 0.0f64..1.0, off in -0.2f64..0.2,
+                                            along in -0.05f64..0.05, a in 0.5f64..2.0,
+                                            b in 0.5f64..2.0) {
+        let spline = Spline::new(&pts).expect("distinct points");
+        // An ellipse arc at non-uniform parameter speed: the closure-based curve.
+        let ellipse = Parametric::new(move |t: f64| a * (t * t).cos(),
+                                      move |t: f64| b * (t * t).sin(), 0.2, 1.5)
+            .expect("valid");
+        for path in [&spline as &dyn Path, &ellipse] {
+            let s0 = u * path.length();
+            let f = path.frame(s0);
+            let p = f.point + f.normal() * off + f.tangent() * along;
+            let pr = path.project(p, Some(s0 + along));
+            let at = path.frame(pr.s);
+            prop_assert!((at.point - pr.point).norm() < 1e-9, "point {:?} vs {:?}", at.point, pr.point);
+            prop_assert!(diffdrive_refine::wrap_angle(at.tangent_angle - pr.tangent_angle).abs() < 1e-9);
+            prop_assert!((at.curvature - pr.curvature).abs() < 1e-6 * (1.0 + at.curvature.abs()));
+            prop_assert!((pr.offset - (p - at.point).dot(&at.normal())).abs() < 1e-9);
+            let e = p - pr.point;
+            let inside = pr.s > 1e-9 && pr.s < path.length() - 1e-9;
+            if inside {
+                prop_assert!(e.dot(&at.tangent()).abs() < 1e-9, "not stationary: {}", e.dot(&at.tangent()));
+            }
+            let reference = brute_force_distance(path, p);
+            prop_assert!(e.norm() <= reference + 1e-9, "{} vs brute force {reference}", e.norm());
+        }
+    }
+}

@@ -26,6 +26,11 @@ pub(crate) trait Curve: Send + Sync + std::fmt::Debug {
     fn domain(&self) -> (f64, f64);
     /// Position and derivatives at `u` (inside the domain).
     fn eval(&self, u: f64) -> CurvePoint;
+    /// $\|c'(u)\|$, the integrand of the arc length; curves with a cheaper first
+    /// derivative than [`eval`](Curve::eval) override it (every projection integrates it).
+    fn speed(&self, u: f64) -> f64 {
+        self.eval(u).d1.norm()
+    }
     /// Parameter values where the curve is less smooth (spline knots); panels start there.
     fn breaks(&self) -> Vec<f64>;
 }
@@ -59,7 +64,7 @@ pub(crate) struct ArcLength<C> {
 impl<C: Curve> ArcLength<C> {
     /// Tabulates the arc length of `curve`. `field` names the input in errors.
     pub(crate) fn new(curve: C, field: &'static str) -> Result<Self> {
-        let speed = |u: f64| curve.eval(u).d1.norm();
+        let speed = |u: f64| curve.speed(u);
         let mut u = vec![];
         let mut s = vec![0.0];
         let mut budget = MAX_PANELS;
@@ -103,8 +108,16 @@ impl<C: Curve> ArcLength<C> {
 
     /// Arc length at parameter `u`.
     pub(crate) fn s_of_u(&self, u: f64) -> f64 {
-        let k = panel(&self.u, u);
-        let speed = |w: f64| self.curve.eval(w).d1.norm();
+        self.s_of_u_near(u, panel(&self.u, u))
+    }
+
+    /// Arc length at parameter `u`, whose panel is `k` or found from there: a projection
+    /// lands in or next to the panel of its hint, and the search would cost as much as the
+    /// quadrature.
+    fn s_of_u_near(&self, u: f64, k: usize) -> f64 {
+        let inside = |k: usize| self.u[k] <= u && (u < self.u[k + 1] || k + 2 == self.u.len());
+        let k = if inside(k) { k } else { panel(&self.u, u) };
+        let speed = |w: f64| self.curve.speed(w);
         self.s[k] + gauss(&speed, self.u[k], u)
     }
 
@@ -124,18 +137,13 @@ impl<C: Curve> ArcLength<C> {
         (k, u)
     }
 
-    /// An approximate parameter at arc length `s`: exact at the panel boundaries.
-    fn u_guess(&self, s: f64) -> f64 {
-        self.panel_guess(s).1
-    }
-
     /// Parameter at arc length `s` (clamped to the length).
     pub(crate) fn u_of_s(&self, s: f64) -> f64 {
         let s = s.clamp(0.0, self.s[self.s.len() - 1]);
         let (k, mut u) = self.panel_guess(s);
         let (ua, ub) = (self.u[k], self.u[k + 1]);
         let sa = self.s[k];
-        let speed = |w: f64| self.curve.eval(w).d1.norm();
+        let speed = |w: f64| self.curve.speed(w);
         for _ in 0..8 {
             let err = sa + gauss(&speed, ua, u) - s;
             let v = speed(u);
@@ -212,14 +220,11 @@ impl<C: Curve> ArcLength<C> {
         let (lo, hi) = self.curve.domain();
         // Newton needs a start near the answer, not the exact parameter of the hint: linear
         // interpolation in the hint's panel spares the arc-length inversion.
-        let mut u = self.u_guess(h);
+        let (k, mut u) = self.panel_guess(h);
         let mut c = self.curve.eval(u);
         let window = 2.0 * (c.p - p).norm() + 0.01 * len.min(10.0);
         let mut converged = false;
-        for iteration in 0..12 {
-            if iteration > 0 {
-                c = self.curve.eval(u);
-            }
+        for _ in 0..12 {
             let e = c.p - p;
             let g = e.dot(&c.d1);
             let dg = c.d1.norm_squared() + e.dot(&c.d2);
@@ -228,11 +233,14 @@ impl<C: Curve> ArcLength<C> {
             }
             let next = (u - g / dg).clamp(lo, hi);
             let step = (next - u).abs();
-            u = next;
-            if step <= 1e-14 * (1.0 + u.abs()) || ((u == lo || u == hi) && step == 0.0) {
+            // Converged: the remaining step is at rounding level, so the point already
+            // evaluated is the answer and its derivatives give the frame.
+            if step <= 1e-14 * (1.0 + next.abs()) || ((next == lo || next == hi) && step == 0.0) {
                 converged = true;
                 break;
             }
+            u = next;
+            c = self.curve.eval(u);
         }
         if !converged {
             return None;
@@ -243,18 +251,23 @@ impl<C: Curve> ArcLength<C> {
         } else if u <= lo {
             0.0
         } else {
-            self.s_of_u(u).clamp(0.0, len)
+            self.s_of_u_near(u, k).clamp(0.0, len)
         };
         if (s - h).abs() > window {
             return None;
         }
-        let f = self.frame_at_u(u);
+        let v = c.d1.norm();
+        if !(v > 0.0) {
+            return None;
+        }
+        // The unit normal straight from c', not from the tangent angle's sine and cosine.
+        let normal = Vector2::new(-c.d1.y, c.d1.x) / v;
         Some(Projection {
             s,
-            offset: (p - f.point).dot(&f.normal()),
-            tangent_angle: f.tangent_angle,
-            curvature: f.curvature,
-            point: f.point,
+            offset: (p - c.p).dot(&normal),
+            tangent_angle: c.d1.y.atan2(c.d1.x),
+            curvature: (c.d1.x * c.d2.y - c.d1.y * c.d2.x) / (v * v * v),
+            point: c.p,
         })
     }
 }

@@ -14,11 +14,10 @@ use crate::error::{finite, Error, Result};
 struct Cubic {
     /// Knots in the chord-length parameter.
     u: Vec<f64>,
-    /// Knot values and second derivatives for x and y.
-    x: Vec<f64>,
-    y: Vec<f64>,
-    mx: Vec<f64>,
-    my: Vec<f64>,
+    /// Per piece, the power-form coefficients of x and y in $t = u - u_k$: evaluation
+    /// (three per projection step) then needs no division.
+    cx: Vec<[f64; 4]>,
+    cy: Vec<[f64; 4]>,
 }
 
 /// Second derivatives of the natural cubic spline through (u_i, f_i), by the Thomas algorithm.
@@ -50,21 +49,38 @@ fn natural_moments(u: &[f64], f: &[f64]) -> Vec<f64> {
     m
 }
 
-impl Cubic {
-    fn piece(&self, v: f64) -> usize {
-        let k = self.u.partition_point(|&b| b <= v);
-        k.saturating_sub(1).min(self.u.len() - 2)
-    }
+/// The power-form coefficients of each piece of the spline through (u_i, f_i) with second
+/// derivatives m_i: $f(u_k + t) = c_0 + c_1 t + c_2 t^2 + c_3 t^3$.
+fn power_form(u: &[f64], f: &[f64], m: &[f64]) -> Vec<[f64; 4]> {
+    (0..u.len() - 1)
+        .map(|k| {
+            let h = u[k + 1] - u[k];
+            [
+                f[k],
+                (f[k + 1] - f[k]) / h - h * (2.0 * m[k] + m[k + 1]) / 6.0,
+                0.5 * m[k],
+                (m[k + 1] - m[k]) / (6.0 * h),
+            ]
+        })
+        .collect()
 }
 
-fn eval_1d(u0: f64, u1: f64, f0: f64, f1: f64, m0: f64, m1: f64, v: f64) -> (f64, f64, f64) {
-    let h = u1 - u0;
-    let a = (u1 - v) / h;
-    let b = (v - u0) / h;
-    let val = a * f0 + b * f1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
-    let d1 = (f1 - f0) / h + ((1.0 - 3.0 * a * a) * m0 + (3.0 * b * b - 1.0) * m1) * h / 6.0;
-    let d2 = a * m0 + b * m1;
-    (val, d1, d2)
+/// Value, first and second derivative of $c_0 + c_1 t + c_2 t^2 + c_3 t^3$.
+fn horner(c: &[f64; 4], t: f64) -> (f64, f64, f64) {
+    (
+        c[0] + t * (c[1] + t * (c[2] + t * c[3])),
+        c[1] + t * (2.0 * c[2] + t * 3.0 * c[3]),
+        2.0 * c[2] + t * 6.0 * c[3],
+    )
+}
+
+impl Cubic {
+    /// The piece holding `v` and the offset from its start.
+    fn piece(&self, v: f64) -> (usize, f64) {
+        let k = self.u.partition_point(|&b| b <= v);
+        let k = k.saturating_sub(1).min(self.u.len() - 2);
+        (k, v - self.u[k])
+    }
 }
 
 impl Curve for Cubic {
@@ -73,31 +89,21 @@ impl Curve for Cubic {
     }
 
     fn eval(&self, v: f64) -> CurvePoint {
-        let k = self.piece(v);
-        let (u0, u1) = (self.u[k], self.u[k + 1]);
-        let (x, dx, ddx) = eval_1d(
-            u0,
-            u1,
-            self.x[k],
-            self.x[k + 1],
-            self.mx[k],
-            self.mx[k + 1],
-            v,
-        );
-        let (y, dy, ddy) = eval_1d(
-            u0,
-            u1,
-            self.y[k],
-            self.y[k + 1],
-            self.my[k],
-            self.my[k + 1],
-            v,
-        );
+        let (k, t) = self.piece(v);
+        let (x, dx, ddx) = horner(&self.cx[k], t);
+        let (y, dy, ddy) = horner(&self.cy[k], t);
         CurvePoint {
             p: Vector2::new(x, y),
             d1: Vector2::new(dx, dy),
             d2: Vector2::new(ddx, ddy),
         }
+    }
+
+    fn speed(&self, v: f64) -> f64 {
+        let (k, t) = self.piece(v);
+        let slope = |c: &[f64; 4]| c[1] + t * (2.0 * c[2] + t * 3.0 * c[3]);
+        let (dx, dy) = (slope(&self.cx[k]), slope(&self.cy[k]));
+        (dx * dx + dy * dy).sqrt()
     }
 
     fn breaks(&self) -> Vec<f64> {
@@ -157,11 +163,9 @@ impl Spline {
         let x: Vec<f64> = points.iter().map(|p| p[0]).collect();
         let y: Vec<f64> = points.iter().map(|p| p[1]).collect();
         let cubic = Cubic {
-            mx: natural_moments(&u, &x),
-            my: natural_moments(&u, &y),
+            cx: power_form(&u, &x, &natural_moments(&u, &x)),
+            cy: power_form(&u, &y, &natural_moments(&u, &y)),
             u,
-            x,
-            y,
         };
         Ok(Spline {
             inner: ArcLength::new(cubic, "points")?,
