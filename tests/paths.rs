@@ -278,6 +278,22 @@ proptest! {
             }
             let reference = brute_force_distance(path, p);
             prop_assert!(e.norm() <= reference + 1e-9, "{} vs brute force {reference}", e.norm());
+            // Beyond either end the projection is the end itself, exactly: callers detect the
+            // end of the path by s = length.
+            let len = path.length();
+            // Newton approaches from inside: just beyond the end (yet well above rounding of
+            // the coordinates), its last steps are at rounding level when they reach the end.
+            for (s_end, outwards) in [(0.0, -1.0), (len, 1.0)] {
+                let f = path.frame(s_end);
+                for beyond in [1e-13, 1e-12, 1e-9, along.abs().max(1e-6)] {
+                    let q = f.point + f.tangent() * (outwards * beyond * (1.0 + len))
+                        + f.normal() * (1e-3 * off);
+                    for inside in [1e-6, 1e-3, 0.05] {
+                        let pr = path.project(q, Some(s_end - outwards * inside));
+                        prop_assert_eq!(pr.s, s_end, "beyond by {}, hint {} inside", beyond, inside);
+                    }
+                }
+            }
         }
     }
 }

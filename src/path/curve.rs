@@ -234,8 +234,14 @@ impl<C: Curve> ArcLength<C> {
             let next = (u - g / dg).clamp(lo, hi);
             let step = (next - u).abs();
             // Converged: the remaining step is at rounding level, so the point already
-            // evaluated is the answer and its derivatives give the frame.
+            // evaluated is the answer and its derivatives give the frame; except at an end,
+            // which must be reached exactly (the projection clamps there, and callers detect
+            // the end by s = length).
             if step <= 1e-14 * (1.0 + next.abs()) || ((next == lo || next == hi) && step == 0.0) {
+                if (next == lo || next == hi) && next != u {
+                    u = next;
+                    c = self.curve.eval(u);
+                }
                 converged = true;
                 break;
             }
