@@ -402,10 +402,10 @@ impl ClosedLoopGeometry {
         // The step controller: RK4 with the embedded third-order estimate h/6 |k4 - k5|, k5
         // the right-hand side at the new node (needed there anyway, and the next step's k1).
         let mut h = h_start;
-        let shrink = |err: f64| (0.9 * (tol / err).powf(0.25)).clamp(0.1, 0.9);
+        let shrink = |err: f64| (0.9 * (tol / err).sqrt().sqrt()).clamp(0.1, 0.9);
         let grow = |err: f64| {
             if err > 0.0 {
-                (0.9 * (tol / err).powf(0.25)).clamp(0.2, 4.0)
+                (0.9 * (tol / err).sqrt().sqrt()).clamp(0.2, 4.0)
             } else {
                 4.0
             }

@@ -287,8 +287,20 @@ fn minimal_warp_under_an_acceleration_limit() {
             assert!(warp.report.speed_excess < 1e-6 && warp.report.accel_excess < Some(1e-6));
             let v = warp.timing.node_speeds();
             assert!(v[0] == 0.0 && v[v.len() - 1] == 0.0);
-            // Never faster than the fastest law under the same limits.
-            assert!(fastest.report.duration <= warp.report.duration * (1.0 + 1e-9));
+            // Never faster than the fastest law under the same limits, to the accuracy of the
+            // QPs: an AlmostSolved one holds the (margined) limits only to Clarabel's reduced
+            // tolerance, and a law 3e-7 over the acceleration limit can be 2e-9 faster.
+            let tol = match warp.report.solver.status {
+                SolveStatus::Solved => 1e-9,
+                _ => 1e-6,
+            };
+            assert!(
+                fastest.report.duration <= warp.report.duration * (1.0 + tol),
+                "{} vs {} ({:?})",
+                fastest.report.duration,
+                warp.report.duration,
+                warp.report.solver
+            );
             // Never worse than any uniformly slowed fastest law (all admissible: speeds and
             // accelerations scale by k and k^2), nor than the fastest law itself.
             let t: Vec<f64> = fastest

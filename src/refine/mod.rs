@@ -483,14 +483,20 @@ impl<'g> Refiner<'g> {
         };
         let mut dense = Vec::with_capacity(n * m);
         let mut ends = Vec::with_capacity(n);
+        // Each segment's least speed bound over its samples, taken while they are at hand.
+        let mut seg_bmin = Vec::with_capacity(n);
         for i in 0..n {
+            let mut least = f64::INFINITY;
             for j in 0..m {
                 let x = sigma[i] + (sigma[i + 1] - sigma[i]) * j as f64 / m as f64;
-                dense.push(stage(x));
+                let st = stage(x);
+                least = least.min(st.b_max);
+                dense.push(st);
             }
             // The end of a segment as seen from inside it (the left limit at a corner).
             let mut st = stage(sigma[i + 1] - 1e-9 * (sigma[i + 1] - sigma[i]));
             st.sigma = sigma[i + 1];
+            seg_bmin.push(least.min(st.b_max));
             ends.push(st);
         }
         let mut refiner = Refiner {
@@ -505,14 +511,6 @@ impl<'g> Refiner<'g> {
         };
         // A node's speed bound is the least over the dense samples of the segments next to
         // it, so that b, linear between nodes, stays under the bound at every dense sample.
-        let seg_bmin: Vec<f64> = (0..n)
-            .map(|i| {
-                refiner
-                    .segment(i)
-                    .map(|s| s.b_max)
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .collect();
         let corners: Vec<f64> = geometry.corners().to_vec();
         for i in 0..=n {
             let mut st = if i < n {

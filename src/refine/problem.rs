@@ -58,7 +58,7 @@ impl<const R: usize> Stage<R> {
             }
         }
         let rate = wp.max_rate();
-        st.b_max = (1.0 / rate).powi(2);
+        st.b_max = 1.0 / (rate * rate);
         st
     }
 
