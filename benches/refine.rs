@@ -1,5 +1,6 @@
 //! Time-warp refinement: the time-optimal law end to end (heading profile, wheel path,
-//! both passes, dense report) for N = 100 ... 100000, the same without the heading profile,
+//! both passes, dense report) for N = 100 ... 100000, the same without the heading profile
+//! and given the discretised problem,
 //! and the minimal warp at N = 1000 (one QP with speed limits; the Gauss-Newton sequence
 //! with an acceleration limit too).
 
@@ -48,6 +49,17 @@ fn refine(c: &mut Criterion) {
                     .expect("reaches the end");
                 Refiner::new(&geo, limits, settings.clone())
                     .expect("valid")
+                    .solve(Objective::TimeOptimal)
+                    .expect("feasible")
+                    .report
+                    .duration
+            })
+        });
+        // What toppra is handed: the discretised problem (both passes and the dense report).
+        let refiner = Refiner::new(&geo, limits, settings.clone()).expect("valid");
+        group.bench_with_input(BenchmarkId::new("given_problem", n), &n, |b, _| {
+            b.iter(|| {
+                black_box(&refiner)
                     .solve(Objective::TimeOptimal)
                     .expect("feasible")
                     .report

@@ -99,7 +99,7 @@ use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
-use problem::{Ends, Point, Stage};
+use problem::{segment_extremes, Ends, Point, Stage};
 
 /// Default safety margin on the limits: 0.5 %.
 pub const DEFAULT_MARGIN: f64 = 0.005;
@@ -825,15 +825,7 @@ impl<'g> Refiner<'g> {
     /// Largest wheel speed and acceleration over the dense samples of each segment.
     fn dense_extremes(&self, law: &RefinedTiming) -> Vec<(f64, f64)> {
         (0..law.segments())
-            .map(|i| {
-                let mut e = (0.0f64, 0.0f64);
-                for st in self.segment(i) {
-                    let (b, a) = law.on_segment(i, st.sigma);
-                    let (u, du) = st.wheel_extremes(b, a);
-                    e = (e.0.max(u), e.1.max(du));
-                }
-                e
-            })
+            .map(|i| segment_extremes(law, i, self.segment(i)))
             .collect()
     }
 }

@@ -1,5 +1,6 @@
 //! The discretised refinement problem: per node, the wheel path and the speed bound.
 
+use super::timing::RefinedTiming;
 use crate::geometry::{ClosedLoopGeometry, GeometrySample};
 
 /// One grid node: where it is, and the rows of its wheel constraints.
@@ -83,7 +84,7 @@ impl<const R: usize> Stage<R> {
 
     /// Largest wheel speed and wheel acceleration at squared speed `b` and path
     /// acceleration `acc`.
-    pub(crate) fn wheel_extremes(&self, b: f64, acc: f64) -> (f64, f64) {
+    fn wheel_extremes(&self, b: f64, acc: f64) -> (f64, f64) {
         let v = b.max(0.0).sqrt();
         let mut speed: f64 = 0.0;
         let mut accel: f64 = 0.0;
@@ -116,4 +117,18 @@ impl<const R: usize> Stage<R> {
     pub(crate) fn v_max(&self) -> f64 {
         self.b_max.sqrt()
     }
+}
+
+/// Largest wheel speed and wheel acceleration of `law` over `points` of its segment `i`:
+/// what the report and `strict` measure on the dense resampling.
+pub(crate) fn segment_extremes<'a, const R: usize>(
+    law: &RefinedTiming,
+    i: usize,
+    points: impl IntoIterator<Item = &'a Stage<R>>,
+) -> (f64, f64) {
+    points.into_iter().fold((0.0f64, 0.0f64), |e, st| {
+        let (b, a) = law.on_segment(i, st.sigma);
+        let (u, du) = st.wheel_extremes(b, a);
+        (e.0.max(u), e.1.max(du))
+    })
 }

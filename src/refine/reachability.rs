@@ -79,12 +79,17 @@ fn stage_bounds<const R: usize>(
 fn feasible_x<const R: usize>(b: &StageBounds<R>) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (0.0f64, b.x_max);
     let mut empty = false;
-    // Intersects [lo, hi] with {x : coef x <= rhs}.
+    // Intersects [lo, hi] with {x : coef x <= rhs}. A stage has up to R^2 of these and few
+    // tighten anything: the comparison multiplies, and only a tightening cut divides.
     let mut cut = |coef: f64, rhs: f64| {
         if coef > 0.0 {
-            hi = hi.min(rhs / coef);
+            if rhs < hi * coef {
+                hi = hi.min(rhs / coef);
+            }
         } else if coef < 0.0 {
-            lo = lo.max(rhs / coef);
+            if rhs < lo * coef {
+                lo = lo.max(rhs / coef);
+            }
         } else if rhs < 0.0 {
             empty = true;
         }

@@ -19,7 +19,7 @@
 
 use std::sync::Arc as Shared;
 
-use super::problem::{Stage, NODE_ROWS, SHARED_ROWS};
+use super::problem::{segment_extremes, Stage, NODE_ROWS, SHARED_ROWS};
 use super::{time_optimal, Limits, RefinedTiming, TimeOptimalSolver};
 use crate::error::{positive, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
@@ -327,13 +327,7 @@ pub fn shared_time_optimal(
         }
         // Largest wheel speed and acceleration of each segment on the dense resampling.
         let extremes: Vec<(f64, f64)> = (0..n)
-            .map(|i| {
-                segment(i).iter().fold((0.0f64, 0.0f64), |e, st| {
-                    let (bb, a) = law.on_segment(i, st.sigma.min(grid[i + 1]));
-                    let (u, du) = st.wheel_extremes(bb, a);
-                    (e.0.max(u), e.1.max(du))
-                })
-            })
+            .map(|i| segment_extremes(&law, i, segment(i)))
             .collect();
         let max_u = extremes.iter().map(|e| e.0).fold(0.0, f64::max);
         let max_a = extremes.iter().map(|e| e.1).fold(0.0, f64::max);
