@@ -85,6 +85,7 @@ mod reachability;
 mod shared;
 mod timing;
 
+use std::borrow::Cow;
 use std::sync::Arc as Shared;
 use std::time::Instant;
 
@@ -387,7 +388,7 @@ pub struct Refiner<'g> {
     limits: Limits,
     settings: RefineSettings,
     sigma: Vec<f64>,
-    /// Node stages at unit speed limit (b_max for Um = 1).
+    /// Node stages, with the speed bound for the margined limit $U_m (1 - \text{margin})$.
     nodes: Vec<Stage>,
     /// Dense samples: `oversample` per segment from its start.
     dense: Vec<Point>,
@@ -512,6 +513,7 @@ impl<'g> Refiner<'g> {
         // A node's speed bound is the least over the dense samples of the segments next to
         // it, so that b, linear between nodes, stays under the bound at every dense sample.
         let corners: Vec<f64> = geometry.corners().to_vec();
+        let um = limits.wheel_speed * (1.0 - limits.margin);
         for i in 0..=n {
             let mut st = if i < n {
                 refiner.dense[i * m].widen()
@@ -533,6 +535,8 @@ impl<'g> Refiner<'g> {
                 st.add_segment_point(&refiner.dense[i * m + m / 2], 0.5, delta);
                 st.add_segment_point(&refiner.ends[i], 1.0, delta);
             }
+            // The solvers take the bound for the margined limit.
+            st.b_max = st.b_max * um * um;
             refiner.nodes.push(st);
         }
         refiner.setup_seconds = start.elapsed().as_secs_f64();
@@ -685,23 +689,28 @@ impl<'g> Refiner<'g> {
         Ok(t)
     }
 
-    /// Node stages with the speed bound for the limit `um` and the local acceleration scales.
-    fn stages(&self, um: f64, accel_scale: &[f64]) -> Vec<Stage> {
-        self.nodes
-            .iter()
-            .enumerate()
-            .map(|(i, s)| Stage {
-                b_max: s.b_max * um * um,
-                accel_scale: accel_scale.get(i).copied().unwrap_or(1.0),
-                ..*s
-            })
-            .collect()
+    /// Node stages with the local acceleration scales: the stored ones unless `strict`
+    /// tightened some (a copy of every stage per solve costs as much as a pass).
+    fn stages(&self, accel_scale: &[f64]) -> Cow<'_, [Stage]> {
+        if accel_scale.iter().all(|&k| k == 1.0) {
+            return Cow::Borrowed(&self.nodes);
+        }
+        Cow::Owned(
+            self.nodes
+                .iter()
+                .zip(accel_scale.iter().chain(std::iter::repeat(&1.0)))
+                .map(|(s, &k)| Stage {
+                    accel_scale: k,
+                    ..*s
+                })
+                .collect(),
+        )
     }
 
-    /// The node stages for the limit `um` and the squared boundary speeds (rest by default)
-    /// of a problem with an acceleration limit.
-    fn accel_problem(&self, um: f64, accel_scale: &[f64]) -> Result<(Vec<Stage>, Ends)> {
-        let stages = self.stages(um, accel_scale);
+    /// The node stages and the squared boundary speeds (rest by default) of a problem with
+    /// an acceleration limit.
+    fn accel_problem(&self, accel_scale: &[f64]) -> Result<(Cow<'_, [Stage]>, Ends)> {
+        let stages = self.stages(accel_scale);
         let sq = |v: Option<f64>| v.map(|x| x * x);
         let start = sq(self.settings.boundary.start_speed).or(Some(0.0));
         let end = sq(self.settings.boundary.end_speed).or(Some(0.0));
@@ -749,13 +758,13 @@ impl<'g> Refiner<'g> {
                 Ok((RefinedTiming::new(sigma, v.clone(), v), exact(t0)))
             }
             (Objective::TimeOptimal, _) => {
-                let (stages, ends) = self.accel_problem(um, accel_scale)?;
+                let (stages, ends) = self.accel_problem(accel_scale)?;
                 let (b, info) =
                     time_optimal(&stages, &sigma, am, ends, self.settings.solver, notes)?;
                 Ok((RefinedTiming::from_squared_speeds(sigma, &b), info))
             }
             (Objective::MinimalWarp(_), Some(t)) if am.is_some() => {
-                let (stages, ends) = self.accel_problem(um, accel_scale)?;
+                let (stages, ends) = self.accel_problem(accel_scale)?;
                 let fastest =
                     time_optimal(&stages, &sigma, am, ends, self.settings.solver, notes)?.0;
                 // Start from the desired speeds, clipped to the fastest law (which bounds every
