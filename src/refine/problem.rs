@@ -126,9 +126,9 @@ pub(crate) fn segment_extremes<'a, const R: usize>(
     i: usize,
     points: impl IntoIterator<Item = &'a Stage<R>>,
 ) -> (f64, f64) {
+    let (b, a) = law.segment_law(i);
     points.into_iter().fold((0.0f64, 0.0f64), |e, st| {
-        let (b, a) = law.on_segment(i, st.sigma);
-        let (u, du) = st.wheel_extremes(b, a);
+        let (u, du) = st.wheel_extremes(b(st.sigma), a);
         (e.0.max(u), e.1.max(du))
     })
 }

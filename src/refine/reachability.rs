@@ -101,11 +101,12 @@ fn feasible_x<const R: usize>(b: &StageBounds<R>) -> Option<(f64, f64)> {
         // Row k's lower bound under the next set's top, and its upper bound over its bottom.
         cut(sk, h + hk);
         cut(-sk, hk - l);
-        for j in 0..b.count {
-            if j != k {
-                // Row j's lower bound under row k's upper one.
-                cut(b.slope[j] - sk, b.half[j] + hk);
-            }
+        for j in k + 1..b.count {
+            // Row j's lower bound under row k's upper one, and k's under j's: the two cuts
+            // have opposite coefficients and the same right side (halves are >= 0), so only
+            // the one with the positive coefficient can bind (the other asks x >= a negative
+            // number).
+            cut((b.slope[j] - sk).abs(), b.half[j] + hk);
         }
     }
     let tol = 1e-12 * (1.0 + hi.abs());

@@ -154,9 +154,16 @@ impl RefinedTiming {
 
     /// Squared speed at `sigma` inside segment `i`, and the segment's acceleration.
     pub(crate) fn on_segment(&self, i: usize, sigma: f64) -> (f64, f64) {
+        let (b, a) = self.segment_law(i);
+        (b(sigma), a)
+    }
+
+    /// The squared speed on segment `i` as a function of `sigma` (linear), and the segment's
+    /// acceleration: for sweeps over many points of one segment.
+    pub(crate) fn segment_law(&self, i: usize) -> (impl Fn(f64) -> f64, f64) {
         let a = self.accel(i);
-        let b = self.v_start[i] * self.v_start[i] + 2.0 * a * (sigma - self.sigma[i]);
-        (b.max(0.0), a)
+        let (b0, s0) = (self.v_start[i] * self.v_start[i], self.sigma[i]);
+        (move |sigma: f64| (b0 + 2.0 * a * (sigma - s0)).max(0.0), a)
     }
 
     fn segment_by_time(&self, t: f64) -> usize {
