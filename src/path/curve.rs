@@ -161,13 +161,19 @@ impl<C: Curve> ArcLength<C> {
     }
 
     fn frame_at_u(&self, u: f64) -> Frame {
-        let c = self.curve.eval(u);
-        let v = c.d1.norm();
+        self.curve.eval(u).frame()
+    }
+}
+
+impl CurvePoint {
+    /// The frame at this point: $\kappa = (c' \times c'')/\|c'\|^3$ (0 where $c' = 0$).
+    fn frame(&self) -> Frame {
+        let v = self.d1.norm();
         Frame {
-            point: c.p,
-            tangent_angle: c.d1.y.atan2(c.d1.x),
+            point: self.p,
+            tangent_angle: self.d1.y.atan2(self.d1.x),
             curvature: if v > 0.0 {
-                (c.d1.x * c.d2.y - c.d1.y * c.d2.x) / (v * v * v)
+                (self.d1.x * self.d2.y - self.d1.y * self.d2.x) / (v * v * v)
             } else {
                 0.0
             },
@@ -266,14 +272,15 @@ impl<C: Curve> ArcLength<C> {
         if !(v > 0.0) {
             return None;
         }
+        let f = c.frame();
         // The unit normal straight from c', not from the tangent angle's sine and cosine.
         let normal = Vector2::new(-c.d1.y, c.d1.x) / v;
         Some(Projection {
             s,
-            offset: (p - c.p).dot(&normal),
-            tangent_angle: c.d1.y.atan2(c.d1.x),
-            curvature: (c.d1.x * c.d2.y - c.d1.y * c.d2.x) / (v * v * v),
-            point: c.p,
+            offset: (p - f.point).dot(&normal),
+            tangent_angle: f.tangent_angle,
+            curvature: f.curvature,
+            point: f.point,
         })
     }
 }
