@@ -724,7 +724,9 @@ impl ClosedLoopGeometry {
     pub fn wheel_path(&self, sample: &GeometrySample) -> WheelPath {
         let count = if sample.sliding { 2 } else { 1 };
         let rate = sample.direction_rate - sample.heading_rate;
-        let r = self.robot.wheel_radius();
+        // One division per sample rather than four: the refiner calls this ten times per
+        // grid segment.
+        let inv_r = 1.0 / self.robot.wheel_radius();
         let k = self.robot.lateral_cost();
         let mut first = [WheelSpeeds::default(); 2];
         let mut second = [WheelSpeeds::default(); 2];
@@ -741,12 +743,12 @@ impl ClosedLoopGeometry {
                 (s0, c0)
             };
             first[j] = WheelSpeeds {
-                left: (c + s * k) / r,
-                right: (c - s * k) / r,
+                left: (c + s * k) * inv_r,
+                right: (c - s * k) * inv_r,
             };
             second[j] = WheelSpeeds {
-                left: rate * (-s + c * k) / r,
-                right: rate * (-s - c * k) / r,
+                left: rate * (-s + c * k) * inv_r,
+                right: rate * (-s - c * k) * inv_r,
             };
         }
         if count == 1 {
