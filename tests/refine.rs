@@ -273,6 +273,32 @@ fn deviation_of(times: &[f64], desired: &[f64]) -> f64 {
 }
 
 #[test]
+fn minimal_warp_says_when_its_qp_sequence_did_not_settle() {
+    // A slow schedule from rest on the S-curve: the Gauss-Newton rounds still lower the
+    // objective by about 8 % each when they run out. The law must stay admissible, and the
+    // report must say that it is not settled (not Solved).
+    let robot = Robot::table_i();
+    let path = spline(&[[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.4]]);
+    let f = path.frame(0.0);
+    let start =
+        Pose::new(f.point.x, f.point.y, f.tangent_angle + std::f64::consts::PI).expect("valid");
+    let geo = geometry(robot, path.clone(), start, Switching::BoundaryLayer(0.01));
+    let r = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), settings(200)).expect("valid");
+    let desired = ConstantSpeed::new(0.05, path.length()).expect("valid");
+    let warp = r.solve(Objective::MinimalWarp(&desired)).expect("feasible");
+    assert_eq!(warp.report.solver.status, SolveStatus::AlmostSolved);
+    assert!(
+        warp.report
+            .warnings
+            .iter()
+            .any(|w| w.contains("used all its") && w.contains("still improving")),
+        "{:?}",
+        warp.report.warnings
+    );
+    assert!(warp.report.speed_excess < 1e-6 && warp.report.accel_excess < Some(1e-6));
+}
+
+#[test]
 fn minimal_warp_under_an_acceleration_limit() {
     let robot = Robot::table_i();
     let limits = Limits::new(10.0).with_accel(40.0);

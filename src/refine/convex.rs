@@ -26,7 +26,10 @@
 //! sensitivity of the times to $b_i$), and solves the QP under the exact constraints. The
 //! admissible set is convex, so every point between the current law and the QP's answer is
 //! admissible: the step is halved until the true objective falls, and the rounds stop when
-//! one lowers it by less than $10^{-6}$ relative. The first linearisation point is the
+//! one lowers it by less than $10^{-6}$ relative (or by less than the QPs resolve of the
+//! node times). A sequence that is still improving after 40 rounds (slow schedules from
+//! rest converge only linearly, a few percent per round) returns its admissible law as
+//! `AlmostSolved`, with a warning. The first linearisation point is the
 //! desired speeds clipped to the time-optimal law (not necessarily admissible: a constant
 //! speed can break an acceleration row); from the first QP's answer on every iterate meets
 //! every constraint and the objective falls monotonically. The result is a stationary point
@@ -313,6 +316,11 @@ const MAX_WARP_ROUNDS: usize = 40;
 /// Relative decrease of the objective below which the sequence stops.
 const WARP_DECREASE: f64 = 1e-6;
 
+/// Resolution of the node times, relative to the desired duration: a decrease of the
+/// objective below $(N + 1)$ times its square is below what the QPs resolve (an admissible
+/// desired law leaves an objective of that order, whose relative decreases never end).
+const WARP_TIME_RESOLUTION: f64 = 1e-8;
+
 /// Levenberg damping of the Gauss-Newton steps, relative to each node's sensitivity.
 const GN_DAMPING: f64 = 1e-3;
 
@@ -358,8 +366,14 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
     // admissible point) is the linearisation point instead.
     let (mut b, info) = round(initial).or_else(|_| round(fastest))?;
     let mut best = warp_objective(&b, sigma, desired, smoothness);
+    let duration = desired[desired.len() - 1].abs().max(f64::MIN_POSITIVE);
+    let resolution = desired.len() as f64 * (WARP_TIME_RESOLUTION * duration).powi(2);
     let mut iterations = info.iterations;
     let mut status = info.status;
+    // Whether the sequence stopped for a reason of its own rather than at the round limit,
+    // and its last relative decrease (for the warning when it did not).
+    let mut settled = false;
+    let mut last_decrease = f64::NAN;
     for _ in 1..MAX_WARP_ROUNDS {
         let (cand, info) = match round(&b) {
             Ok(r) => r,
@@ -369,6 +383,7 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
                     "minimal warp: a Gauss-Newton QP failed ({e}); the law is the last admissible iterate"
                 ));
                 status = SolveStatus::AlmostSolved;
+                settled = true;
                 break;
             }
         };
@@ -387,17 +402,27 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
             f = warp_objective(&next, sigma, desired, smoothness);
         }
         if !(f < best) {
+            // No step along the QP's direction improves: the sequence has settled.
+            settled = true;
             break;
         }
         if info.status == SolveStatus::AlmostSolved {
             status = SolveStatus::AlmostSolved;
         }
         let decrease = best - f;
+        last_decrease = decrease / f.max(f64::MIN_POSITIVE);
         b = next;
         best = f;
-        if decrease <= WARP_DECREASE * f {
+        if decrease <= WARP_DECREASE * f + resolution {
+            settled = true;
             break;
         }
+    }
+    if !settled {
+        notes.push(format!(
+            "minimal warp: the Gauss-Newton sequence used all its {MAX_WARP_ROUNDS} QPs and was still improving (last relative decrease {last_decrease:.1e}); the law is admissible, but a closer one may exist"
+        ));
+        status = SolveStatus::AlmostSolved;
     }
     Ok((
         b,

@@ -293,7 +293,9 @@ pub enum SolveStatus {
     Exact,
     /// Clarabel: solved to its tolerances.
     Solved,
-    /// Clarabel: solved to reduced accuracy.
+    /// Clarabel: solved to reduced accuracy; or the minimal warp's sequence of QPs under an
+    /// acceleration limit stopped before it settled (a warning says why). The law still
+    /// meets the limits.
     AlmostSolved,
 }
 
