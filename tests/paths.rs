@@ -288,9 +288,9 @@ proptest! {
                 for beyond in [1e-13, 1e-12, 1e-9, along.abs().max(1e-6)] {
                     let q = f.point + f.tangent() * (outwards * beyond * (1.0 + len))
                         + f.normal() * (1e-3 * off);
-                    for inside in [1e-6, 1e-3, 0.05] {
-                        let pr = path.project(q, Some(s_end - outwards * inside));
-                        prop_assert_eq!(pr.s, s_end, "beyond by {}, hint {} inside", beyond, inside);
+                    for depth in [1e-6, 1e-3, 0.05] {
+                        let pr = path.project(q, Some(s_end - outwards * depth));
+                        prop_assert_eq!(pr.s, s_end, "beyond by {}, hint {} inside", beyond, depth);
                     }
                 }
             }

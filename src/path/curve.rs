@@ -239,19 +239,14 @@ impl<C: Curve> ArcLength<C> {
             }
             let next = (u - g / dg).clamp(lo, hi);
             let step = (next - u).abs();
-            // Converged: the remaining step is at rounding level, so the point already
-            // evaluated is the answer and its derivatives give the frame; except at an end,
-            // which must be reached exactly (the projection clamps there, and callers detect
-            // the end by s = length).
-            if step <= 1e-14 * (1.0 + next.abs()) || ((next == lo || next == hi) && step == 0.0) {
-                if (next == lo || next == hi) && next != u {
-                    u = next;
-                    c = self.curve.eval(u);
-                }
+            // Converged: the remaining step is at rounding level. The arc length takes it (so
+            // a step clamped to an end lands there exactly: callers detect the end by
+            // s = length); the point already evaluated gives the frame.
+            u = next;
+            if step <= 1e-14 * (1.0 + u.abs()) {
                 converged = true;
                 break;
             }
-            u = next;
             c = self.curve.eval(u);
         }
         if !converged {

@@ -65,11 +65,16 @@ fn power_form(u: &[f64], f: &[f64], m: &[f64]) -> Vec<[f64; 4]> {
         .collect()
 }
 
+/// First derivative of $c_0 + c_1 t + c_2 t^2 + c_3 t^3$.
+fn slope(c: &[f64; 4], t: f64) -> f64 {
+    c[1] + t * (2.0 * c[2] + t * 3.0 * c[3])
+}
+
 /// Value, first and second derivative of $c_0 + c_1 t + c_2 t^2 + c_3 t^3$.
 fn horner(c: &[f64; 4], t: f64) -> (f64, f64, f64) {
     (
         c[0] + t * (c[1] + t * (c[2] + t * c[3])),
-        c[1] + t * (2.0 * c[2] + t * 3.0 * c[3]),
+        slope(c, t),
         2.0 * c[2] + t * 6.0 * c[3],
     )
 }
@@ -101,8 +106,7 @@ impl Curve for Cubic {
 
     fn speed(&self, v: f64) -> f64 {
         let (k, t) = self.piece(v);
-        let slope = |c: &[f64; 4]| c[1] + t * (2.0 * c[2] + t * 3.0 * c[3]);
-        let (dx, dy) = (slope(&self.cx[k]), slope(&self.cy[k]));
+        let (dx, dy) = (slope(&self.cx[k], t), slope(&self.cy[k], t));
         (dx * dx + dy * dy).sqrt()
     }
 

@@ -100,7 +100,7 @@ use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
-use problem::{segment_extremes, Ends, Point, Stage};
+use problem::{segment_extremes, tighten, Ends, Point, Stage};
 
 /// Default safety margin on the limits: 0.5 %.
 pub const DEFAULT_MARGIN: f64 = 0.005;
@@ -164,6 +164,12 @@ impl Limits {
             });
         }
         Ok(())
+    }
+
+    /// The limits the solvers hold: wheel speed and acceleration shrunk by the margin.
+    pub(crate) fn margined(&self) -> (f64, Option<f64>) {
+        let keep = 1.0 - self.margin;
+        (self.wheel_speed * keep, self.wheel_accel.map(|a| a * keep))
     }
 
     /// Relative excess of a largest wheel speed and acceleration over the limits (0 within
@@ -515,7 +521,7 @@ impl<'g> Refiner<'g> {
         // A node's speed bound is the least over the dense samples of the segments next to
         // it, so that b, linear between nodes, stays under the bound at every dense sample.
         let corners: Vec<f64> = geometry.corners().to_vec();
-        let um = limits.wheel_speed * (1.0 - limits.margin);
+        let um = limits.margined().0;
         for i in 0..=n {
             let mut st = if i < n {
                 refiner.dense[i * m].widen()
@@ -597,11 +603,7 @@ impl<'g> Refiner<'g> {
         {
             warnings.push("boundary speeds are ignored without an acceleration limit: the speed may jump at the ends".to_string());
         }
-        let um = self.limits.wheel_speed * (1.0 - self.limits.margin);
-        let am = self
-            .limits
-            .wheel_accel
-            .map(|a| a * (1.0 - self.limits.margin));
+        let (um, am) = self.limits.margined();
         // Only the laws that hold the acceleration limit can be tightened.
         let tightens = kind == ObjectiveKind::TimeOptimal || (accel_aware && am.is_some());
         let mut accel_scale = vec![1.0; self.sigma.len() - 1];
@@ -628,11 +630,7 @@ impl<'g> Refiner<'g> {
                 let mut tightened = false;
                 if let Some(a) = self.limits.wheel_accel {
                     for (scale, e) in accel_scale.iter_mut().zip(&per_segment) {
-                        let excess = e.1 / a - 1.0;
-                        if excess > 0.0 {
-                            *scale /= (1.0 + excess) * (1.0 + 1e-6);
-                            tightened = true;
-                        }
+                        tightened |= tighten(scale, e.1, a);
                     }
                 }
                 if tightened {

@@ -132,3 +132,13 @@ pub(crate) fn segment_extremes<'a, const R: usize>(
         (e.0.max(u), e.1.max(du))
     })
 }
+
+/// `strict`'s tightening of one segment: shrinks its acceleration scale by the ratio of the
+/// measured peak to the limit (and a hair more); whether it changed.
+pub(crate) fn tighten(scale: &mut f64, peak: f64, limit: f64) -> bool {
+    if peak > limit {
+        *scale /= (peak / limit) * (1.0 + 1e-6);
+        return true;
+    }
+    false
+}

@@ -80,7 +80,8 @@ fn feasible_x<const R: usize>(b: &StageBounds<R>) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (0.0f64, b.x_max);
     let mut empty = false;
     // Intersects [lo, hi] with {x : coef x <= rhs}. A stage has up to R^2 of these and few
-    // tighten anything: the comparison multiplies, and only a tightening cut divides.
+    // tighten anything: the comparison multiplies, and only a tightening cut divides (the
+    // plain min/max with a division per cut made the whole solve 17-20 % slower).
     let mut cut = |coef: f64, rhs: f64| {
         if coef > 0.0 {
             if rhs < hi * coef {

@@ -19,7 +19,7 @@
 
 use std::sync::Arc as Shared;
 
-use super::problem::{segment_extremes, Stage, NODE_ROWS, SHARED_ROWS};
+use super::problem::{segment_extremes, tighten, Stage, NODE_ROWS, SHARED_ROWS};
 use super::{time_optimal, Limits, RefinedTiming, TimeOptimalSolver};
 use crate::error::{positive, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
@@ -252,8 +252,7 @@ pub fn shared_time_optimal(
             reason: "at most six robots share one warp (four constraint rows each)",
         });
     }
-    let um = limits.wheel_speed * (1.0 - limits.margin);
-    let am = limits.wheel_accel.map(|a| a * (1.0 - limits.margin));
+    let (um, am) = limits.margined();
     let h = 1e-7 * p_end;
     let (grid, corner) = shared_grid(members, p_end, n);
     let n = grid.len() - 1;
@@ -337,9 +336,7 @@ pub fn shared_time_optimal(
         if settings.strict && rounds < MAX_STRICT_ROUNDS {
             // Tighten the acceleration limit where the resampling exceeds it, and solve again.
             for (st, e) in stages.iter_mut().zip(&extremes) {
-                if e.1 > limit {
-                    st.accel_scale /= (e.1 / limit) * (1.0 + 1e-6);
-                }
+                tighten(&mut st.accel_scale, e.1, limit);
             }
             continue;
         }
