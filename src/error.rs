@@ -163,6 +163,24 @@ pub enum Error {
         /// Relative excess of the largest wheel acceleration.
         accel_excess: f64,
     },
+    /// A boundary speed that no admissible law reaches.
+    #[error("{field}: {value} m/s cannot be met: the largest admissible is {largest} m/s{note}")]
+    BoundaryTooFast {
+        /// `boundary.start_speed` or `boundary.end_speed`.
+        field: &'static str,
+        /// The speed asked for (m/s).
+        value: f64,
+        /// The largest speed an admissible law has there (m/s).
+        largest: f64,
+        /// Why, when that helps (may be empty).
+        note: &'static str,
+    },
+    /// The start pose projects onto the end of the path, so the robot would stop at once.
+    #[error("start.position: projects onto the end of the path, {distance} m from it: the robot would stop at once; start before the end")]
+    StartAtEnd {
+        /// Distance from the start position to the path's end point (m).
+        distance: f64,
+    },
     /// A combination of options that is not supported.
     #[error("{field}: {reason}")]
     Unsupported {
@@ -171,6 +189,34 @@ pub enum Error {
         /// Why.
         reason: &'static str,
     },
+}
+
+impl Error {
+    /// The input an error is about, as the library names it (`phi`, `limits.wheel_speed`,
+    /// `boundary.end_speed`), or `None` where the cause is the whole problem (a closed loop
+    /// that does not reach the end, a solver's status, an infeasible limit).
+    pub fn field(&self) -> Option<&'static str> {
+        match self {
+            Error::NotFinite { field, .. }
+            | Error::NotPositive { field, .. }
+            | Error::OutOfRange { field, .. }
+            | Error::TooFewPoints { field, .. }
+            | Error::RepeatedPoint { field, .. }
+            | Error::ZeroLength { field }
+            | Error::NotIncreasing { field, .. }
+            | Error::LengthMismatch { field, .. }
+            | Error::Discontinuous { field, .. }
+            | Error::TimingPathMismatch { field, .. }
+            | Error::FunctionNotFinite { field, .. }
+            | Error::BoundaryTooFast { field, .. }
+            | Error::Unsupported { field, .. } => Some(field),
+            Error::StartAtEnd { .. } => Some("start.position"),
+            Error::EndNotReached { .. }
+            | Error::Infeasible { .. }
+            | Error::Solver { .. }
+            | Error::StrictNotMet { .. } => None,
+        }
+    }
 }
 
 /// The crate's result type.
@@ -193,4 +239,24 @@ pub(crate) fn positive(field: &'static str, value: f64) -> Result<f64> {
     } else {
         Err(Error::NotPositive { field, value })
     }
+}
+
+/// Magnitudes a physical scale may have: lengths, speeds and accelerations outside
+/// $[10^{-30}, 10^{30}]$ would overflow or underflow the squared speeds and the products
+/// the solvers form (a wheel radius of 1e-320 is a subnormal number whose reciprocal is
+/// infinite).
+pub const SCALE_RANGE: (f64, f64) = (1e-30, 1e30);
+
+/// Checks that `value` is positive and within [`SCALE_RANGE`].
+pub(crate) fn scale(field: &'static str, value: f64) -> Result<f64> {
+    positive(field, value)?;
+    if !(value >= SCALE_RANGE.0 && value <= SCALE_RANGE.1) {
+        return Err(Error::OutOfRange {
+            field,
+            range: "[1e-30, 1e30]",
+            value,
+            note: " (further scales overflow the squared speeds the solvers use)",
+        });
+    }
+    Ok(value)
 }

@@ -308,7 +308,66 @@ const MAX_STEPS: f64 = 4.0e6;
 /// Bisection iterations that cut a step at an event (2^-50 of a step).
 const EVENT_BISECTIONS: usize = 50;
 
+/// Half-width (rad) of the band of start headings around the heading's unstable equilibrium
+/// that [`ClosedLoopGeometry::condition_start`] moves to its edge.
+pub const UNSTABLE_HEADING_BAND: f64 = 0.1;
+
 impl ClosedLoopGeometry {
+    /// A start pose off the heading's unstable equilibrium, or `None` when `start` is off it
+    /// already.
+    ///
+    /// The heading relaxes towards $\theta_c + \pi$ and is repelled from $\theta_c$ (the robot
+    /// facing where its CoM is sent; while sliding, the path tangent): a robot placed on a
+    /// path facing along it sits there. On the equilibrium the smooth closed loop stays put
+    /// while a sampled controller's chattering, or any real disturbance, grows by
+    /// $e^{\sigma/(L\sin\phi)}$ and turns the robot round at a place no offline law can
+    /// predict. A start heading within [`UNSTABLE_HEADING_BAND`] of $\theta_c$ is therefore
+    /// moved to the band's edge, on its own side ($+$ when exactly on it), so that the
+    /// geometry and the controller turn the same way at the same place. The heading's error
+    /// then grows by about $1/\text{band} = 10$ before the robot has turned.
+    ///
+    /// # Examples
+    /// ```
+    /// use std::sync::Arc;
+    /// use diffdrive_refine::*;
+    /// use nalgebra::Vector2;
+    /// let line = Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?;
+    /// let facing_along = Pose::new(0.0, 0.0, 0.0)?;
+    /// let moved = ClosedLoopGeometry::condition_start(&line, facing_along,
+    ///                                                 &SteeringSettings::default());
+    /// assert_eq!(moved.map(|p| p.heading), Some(UNSTABLE_HEADING_BAND));
+    /// let steady = Pose::new(0.0, 0.0, std::f64::consts::PI)?;
+    /// assert!(ClosedLoopGeometry::condition_start(&line, steady, &SteeringSettings::default())
+    ///     .is_none());
+    /// # Ok::<(), diffdrive_refine::Error>(())
+    /// ```
+    pub fn condition_start(
+        path: &dyn Path,
+        start: Pose,
+        steering: &SteeringSettings,
+    ) -> Option<Pose> {
+        let p0 = path.project(start.position(), None);
+        let sliding = matches!(steering.switching, Switching::Sign) && p0.offset == 0.0;
+        let equilibrium = if sliding {
+            p0.tangent_angle
+        } else {
+            steering.direction(&p0)
+        };
+        let dev = crate::path::wrap_angle(start.heading - equilibrium);
+        if !(dev.abs() < UNSTABLE_HEADING_BAND) {
+            return None;
+        }
+        let edge = if dev < 0.0 {
+            -UNSTABLE_HEADING_BAND
+        } else {
+            UNSTABLE_HEADING_BAND
+        };
+        Some(Pose {
+            heading: start.heading + (edge - dev),
+            ..start
+        })
+    }
+
     /// [`compute`](Self::compute) with the default [`GeometryOptions`].
     ///
     /// # Errors
@@ -325,8 +384,10 @@ impl ClosedLoopGeometry {
     /// Integrates the closed loop from `start` until the projection reaches the end of `path`.
     ///
     /// # Errors
-    /// Invalid `steering` or `options` ([`Error::OutOfRange`], [`Error::NotPositive`]), and
-    /// [`Error::EndNotReached`] when the robot travels
+    /// Invalid `steering` or `options` ([`Error::OutOfRange`], [`Error::NotPositive`]),
+    /// [`Error::StartAtEnd`] when the start projects onto the path's end (the robot would not
+    /// move), [`Error::Unsupported`] when the path needs more than 4 million steps at the
+    /// robot's scale, and [`Error::EndNotReached`] when the robot travels
     /// `max_travel_factor` times the path length without reaching the end.
     pub fn compute(
         robot: Robot,
@@ -368,14 +429,32 @@ impl ClosedLoopGeometry {
             hint: 0.0,
         };
         let p0 = path.project(start.position(), None);
+        if p0.s >= len {
+            return Err(Error::StartAtEnd {
+                distance: (start.position() - path.point(len)).norm(),
+            });
+        }
         it.hint = p0.s;
         let budget = options.max_travel_factor * (len + (start.position() - p0.point).norm());
         let needed = (len + (start.position() - p0.point).norm()) / h_max;
         let h_min = 1e-9 * scale;
         if !(needed <= MAX_STEPS) {
-            return Err(Error::Unsupported {
-                field: "path",
-                reason: "needs more than 4 million integration steps at this robot's scale (L sin(phi) is tiny against the path)",
+            // Name what sets the step: the boundary layer when it is the thinner scale.
+            return Err(match steering.switching {
+                Switching::BoundaryLayer(eps) if eps / steering.eta < robot.axle_offset() => {
+                    Error::Unsupported {
+                        field: "switching.boundary_layer",
+                        reason: "is so thin against the path that the closed loop needs more than 4 million integration steps (steps of at most eps / (2 eta)); widen it",
+                    }
+                }
+                _ if (start.position() - p0.point).norm() > len => Error::Unsupported {
+                    field: "start.position",
+                    reason: "is so far from the path against the robot's relaxation length L sin(phi) (robot.com_distance, robot.phi) that the closed loop needs more than 4 million integration steps",
+                },
+                _ => Error::Unsupported {
+                    field: "path",
+                    reason: "is so long against the robot's relaxation length L sin(phi) (robot.com_distance, robot.phi) that the closed loop needs more than 4 million integration steps",
+                },
             });
         }
         let sign_law = matches!(steering.switching, Switching::Sign);

@@ -29,6 +29,7 @@ mod robot;
 mod simulation;
 mod steering;
 mod timing;
+pub mod tool;
 
 pub use carry::{
     max_rod_error, plan_paths, pole, rod_length_error, rotate_about, section_v_plan,
@@ -40,22 +41,24 @@ pub use controller::{Command, PathFollower};
 pub use error::{Error, Result};
 pub use geometry::{
     ClosedLoopGeometry, GeometryOptions, GeometrySample, HeadingAwareVerdict, WheelPath,
+    UNSTABLE_HEADING_BAND,
 };
 pub use path::{
     wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, Parametric, Path, Projection,
     Spline,
 };
-pub use problem::{ObjectiveName, Problem, ProblemError};
+pub use problem::{ObjectiveName, Problem, ProblemError, MAX_GRID, MAX_POINTS};
 pub use reachable::{ReachableSet, SpeedBound};
 pub use refine::{
     shared_time_optimal, Boundary, Grid, Limits, Objective, ObjectiveKind, RefineSettings, Refined,
     RefinedTiming, Refiner, Report, ScheduleDeviation, SharedMember, SharedRefined, SharedSettings,
-    SolveStatus, SolverInfo, TimeOptimalSolver, DEFAULT_MARGIN,
+    SolveStatus, SolverInfo, TimeOptimalSolver, DEFAULT_MARGIN, ROUNDING_EXCESS,
 };
 pub use rescale::{rescale_to_bound, ScaledTiming};
 pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};
 pub use simulation::{
-    hold, shared_gamma, simulate, simulate_fleet, Record, SimLog, SimSettings, StopReason,
+    hold, shared_gamma, simulate, simulate_fleet, simulate_stream, Record, SimLog, SimSettings,
+    SimSummary, StopReason, MAX_TICKS,
 };
 pub use steering::{Pose, SteeringSettings, Switching};
 pub use timing::{

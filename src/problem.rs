@@ -28,6 +28,7 @@ use nalgebra::Vector2;
 use serde::Deserialize;
 
 use crate::error::Error;
+use crate::geometry::{ClosedLoopGeometry, UNSTABLE_HEADING_BAND};
 use crate::path::{CircularArc, Composite, Line, Path, Spline};
 use crate::refine::{Boundary, Limits, DEFAULT_MARGIN};
 use crate::robot::{Robot, RobotSpec};
@@ -198,10 +199,23 @@ pub struct Problem {
     pub strict: bool,
     /// Things the user should know about defaults that were taken.
     pub warnings: Vec<String>,
+    /// SHA-256 of the problem as parsed (keys sorted, numbers in shortest form), in hex: a
+    /// refined law written for this problem carries it.
+    pub hash: String,
 }
 
 /// Segments used when the path is not given by points and `grid` is absent.
 const DEFAULT_GRID: usize = 1000;
+
+/// Most grid segments a file may ask for: the refiner keeps about 1.4 KB per segment (ten
+/// dense samples and the node's rows), so this bounds it near 300 MB.
+pub const MAX_GRID: usize = 200_000;
+
+/// Largest start heading accepted (rad).
+const MAX_HEADING: f64 = 1e6;
+
+/// Most points a path may have, in `points` and over all pieces of a composite.
+pub const MAX_POINTS: usize = 200_000;
 
 fn finite_pair(path: &str, p: [f64; 2]) -> Result<Vector2<f64>, ProblemError> {
     for (i, v) in p.iter().enumerate() {
@@ -213,6 +227,15 @@ fn finite_pair(path: &str, p: [f64; 2]) -> Result<Vector2<f64>, ProblemError> {
         }
     }
     Ok(Vector2::new(p[0], p[1]))
+}
+
+/// Points (or pieces) a path spec holds: what its construction costs.
+fn count_points(spec: &PathSpec) -> usize {
+    match spec {
+        PathSpec::Points(pts) => pts.len(),
+        PathSpec::Composite(pieces) => pieces.iter().map(count_points).sum(),
+        _ => 1,
+    }
 }
 
 fn build_path(spec: &PathSpec, at: &str) -> Result<Shared<dyn Path>, ProblemError> {
@@ -256,6 +279,41 @@ fn build_path(spec: &PathSpec, at: &str) -> Result<Shared<dyn Path>, ProblemErro
     })
 }
 
+/// The field path of a parse error. serde names a missing or repeated key only by its
+/// parent (`robot` for `robot.phi`): the key goes into the path here.
+fn parse_error(path: &str, message: &str) -> ProblemError {
+    let parent = if path == "." { "" } else { path };
+    for (prefix, what) in [
+        ("missing field `", "missing (a required field)"),
+        ("duplicate field `", "given twice"),
+    ] {
+        if let Some(rest) = message.strip_prefix(prefix) {
+            if let Some((key, _)) = rest.split_once('`') {
+                let full = if parent.is_empty() {
+                    key.to_string()
+                } else {
+                    format!("{parent}.{key}")
+                };
+                return ProblemError::new(full, what);
+            }
+        }
+    }
+    let path = if parent.is_empty() { "(file)" } else { parent };
+    ProblemError::new(path, message)
+}
+
+/// A digest of the problem as parsed, whatever its layout: a refined law carries it, so a law
+/// is never run on a problem it was not computed for.
+fn problem_hash(text: &str) -> String {
+    use sha2::{Digest, Sha256};
+    // Keys sorted and numbers in shortest form: the same problem always hashes the same.
+    let canonical = serde_json::from_str::<serde_json::Value>(text)
+        .map(|v| v.to_string())
+        .unwrap_or_else(|_| text.to_string());
+    let digest = Sha256::digest(canonical.as_bytes());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
 impl Problem {
     /// Parses and validates a problem file.
     ///
@@ -263,20 +321,22 @@ impl Problem {
     /// A [`ProblemError`] naming the field: unknown fields, wrong types, missing fields,
     /// numbers that are not finite, and every check of the library's constructors.
     pub fn from_json(text: &str) -> Result<Self, ProblemError> {
+        // A byte-order mark is not JSON, but editors write one.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         if !text.trim_start().starts_with('{') {
             return Err(ProblemError::new("(file)", "expected a JSON object"));
         }
         let de = &mut serde_json::Deserializer::from_str(text);
-        let file: File = serde_path_to_error::deserialize(de).map_err(|e| {
+        let file: File = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
             let path = e.path().to_string();
-            let path = if path == "." {
-                "(file)".to_string()
-            } else {
-                path
-            };
-            ProblemError::new(path, e.into_inner().to_string())
+            parse_error(&path, &e.into_inner().to_string())
         })?;
-        Self::build(file)
+        // One object per file: text after it is an error, not ignored.
+        de.end()
+            .map_err(|e| ProblemError::new("(file)", format!("after the problem object: {e}")))?;
+        let mut problem = Self::build(file)?;
+        problem.hash = problem_hash(text);
+        Ok(problem)
     }
 
     fn build(f: File) -> Result<Self, ProblemError> {
@@ -290,13 +350,26 @@ impl Problem {
         limits
             .validate()
             .map_err(|e| ProblemError::from_lib("limits", e))?;
+        let points = count_points(&f.path);
+        if points > MAX_POINTS {
+            return Err(ProblemError::new(
+                "path",
+                format!("has {points} points; at most {MAX_POINTS} are accepted"),
+            ));
+        }
         let path = build_path(&f.path, "path")?;
         let first = path.point(0.0);
         let position = match f.start.position {
             Some(p) => finite_pair("start.position", p)?,
             None => first,
         };
-        let start = Pose::new(position.x, position.y, f.start.heading)
+        if !(f.start.heading.abs() <= MAX_HEADING) {
+            return Err(ProblemError::new(
+                "start.heading",
+                format!("must lie in [-{MAX_HEADING:e}, {MAX_HEADING:e}] rad, got {}: an angle that large has lost its fraction of a turn", f.start.heading),
+            ));
+        }
+        let mut start = Pose::new(position.x, position.y, f.start.heading)
             .map_err(|e| ProblemError::from_lib("start", e))?;
         let steering = SteeringSettings {
             eta: f.controller.eta,
@@ -305,11 +378,20 @@ impl Problem {
         steering
             .validate()
             .map_err(|e| ProblemError::from_lib("controller", e))?;
+        if let Some(moved) = ClosedLoopGeometry::condition_start(path.as_ref(), start, &steering) {
+            warnings.push(format!(
+                "start.heading: {} rad lies within {UNSTABLE_HEADING_BAND} rad of the heading's unstable equilibrium (facing where the controller sends the robot), where no law can predict where it turns round; moved to {} rad, for the refined law and the simulation alike",
+                start.heading, moved.heading
+            ));
+            start = moved;
+        }
         let desired: Shared<dyn TimingLaw> = match (&f.timing, &f.path) {
-            (TimingSpec::Speed(v), _) => Shared::new(
+            (TimingSpec::Speed(v), _) => Shared::new({
+                crate::error::scale("speed", *v)
+                    .map_err(|e| ProblemError::from_lib("timing", e))?;
                 ConstantSpeed::new(*v, path.length())
-                    .map_err(|e| ProblemError::from_lib("timing", e))?,
-            ),
+                    .map_err(|e| ProblemError::from_lib("timing", e))?
+            }),
             (TimingSpec::Times(times), PathSpec::Points(pts)) => {
                 if times.len() != pts.len() {
                     return Err(ProblemError::new(
@@ -360,6 +442,14 @@ impl Problem {
         if grid < 1 {
             return Err(ProblemError::new("grid", "needs at least 1 segment, got 0"));
         }
+        if grid > MAX_GRID {
+            return Err(ProblemError::new(
+                "grid",
+                format!(
+                    "must be at most {MAX_GRID} segments (about 1.4 KB of memory each), got {grid}"
+                ),
+            ));
+        }
         if grid < 100 {
             warnings.push(format!(
                 "grid: {grid} segments make a coarse timing law; set \"grid\" (e.g. 1000) for a finer one"
@@ -377,6 +467,7 @@ impl Problem {
             grid,
             strict: f.strict,
             warnings,
+            hash: String::new(),
         })
     }
 }

@@ -28,7 +28,7 @@
 use nalgebra::{Matrix2, Matrix3x2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{positive, Error, Result};
+use crate::error::{Error, Result};
 
 /// Geometry of a differential-drive robot (Fig. 1 of the paper).
 ///
@@ -136,8 +136,8 @@ impl Robot {
     /// [`Error::OutOfRange`] for `phi` outside $(0, \pi/2)$ (at 0 the matrix $B_V$ is singular,
     /// at $\pi/2$ the wheels coincide).
     pub fn new(r: f64, l: f64, phi: f64) -> Result<Self> {
-        positive("wheel_radius", r)?;
-        positive("com_distance", l)?;
+        crate::error::scale("wheel_radius", r)?;
+        crate::error::scale("com_distance", l)?;
         crate::error::finite("phi", phi)?;
         if phi <= 0.0 || phi >= std::f64::consts::FRAC_PI_2 {
             return Err(Error::OutOfRange {

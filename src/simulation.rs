@@ -10,6 +10,17 @@
 //!
 //! Several robots run on one clock; a coupling hook sees all their commands of a tick before
 //! they are applied (e.g. [`shared_gamma`], which keeps a carried rod rigid).
+//!
+//! # Arrival
+//! A run stops when the robot's projection reaches the end of the path or its speed law runs
+//! out. That is not yet arrival: a robot may stop with its projection at the end while it
+//! is far beside it (a start far off a short path, a corner it cut), or be stopped by the
+//! time limit. Every run therefore ends with a [`SimSummary`] that measures the distance from
+//! the CoM to the path's end, and [`StopReason::Arrived`] means that distance is within
+//! [`SimSettings::arrival_tolerance`] for every robot.
+//!
+//! [`simulate_stream`] hands each record to a callback instead of keeping it, so that a long
+//! run needs no memory for its log; [`simulate`] and [`simulate_fleet`] keep the records.
 
 use crate::controller::{Command, PathFollower};
 use crate::error::{positive, Error, Result};
@@ -23,9 +34,12 @@ pub struct SimSettings {
     pub period: f64,
     /// Stop after this time (s). Default 600.
     pub max_time: f64,
-    /// A robot has arrived when its projection is within this distance of the path's end (m).
+    /// A run stops when the robot's projection is within this distance of the path's end (m).
     /// Default 1e-6.
     pub end_tolerance: f64,
+    /// A robot that stopped has arrived when its CoM is within this distance of the path's
+    /// end point (m). Default 0.01.
+    pub arrival_tolerance: f64,
 }
 
 impl Default for SimSettings {
@@ -34,19 +48,35 @@ impl Default for SimSettings {
             period: 1e-3,
             max_time: 600.0,
             end_tolerance: 1e-6,
+            arrival_tolerance: 0.01,
         }
     }
 }
+
+/// Most control ticks one simulation may run: a time limit over this many periods is refused
+/// (about 5.6 hours at 1 kHz).
+pub const MAX_TICKS: f64 = 2.0e7;
 
 impl SimSettings {
     /// Checks the settings.
     ///
     /// # Errors
-    /// [`Error::NotPositive`] for any of the three.
+    /// [`Error::NotPositive`] for any of the four, [`Error::OutOfRange`] when `max_time`
+    /// asks for more than [`MAX_TICKS`] periods.
     pub fn validate(&self) -> Result<()> {
         positive("period", self.period)?;
         positive("max_time", self.max_time)?;
         positive("end_tolerance", self.end_tolerance)?;
+        positive("arrival_tolerance", self.arrival_tolerance)?;
+        let ticks = self.max_time / self.period;
+        if !(ticks <= MAX_TICKS) {
+            return Err(Error::OutOfRange {
+                field: "max_time",
+                range: "at most 2e7 control periods",
+                value: self.max_time,
+                note: " (s); simulate a shorter span or use a longer period",
+            });
+        }
         Ok(())
     }
 }
@@ -65,24 +95,79 @@ pub struct Record {
 /// Why a simulation stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StopReason {
-    /// Every robot's projection reached the end of its path, or its speed law ran out (see
-    /// [`crate::SpeedLaw::is_over`]): a refined law ends where the closed-loop geometry
-    /// predicts the end, which a sampled controller reaches to within a fraction of a
-    /// millimetre.
+    /// Every robot stopped (its projection reached the end of its path, or its speed law ran
+    /// out, see [`crate::SpeedLaw::is_over`]) with its CoM within
+    /// [`SimSettings::arrival_tolerance`] of the path's end.
     Arrived,
+    /// Every robot stopped, but at least one farther than the tolerance from its path's end:
+    /// it did not arrive.
+    StoppedAway,
     /// The time limit came first.
     TimeLimit,
+}
+
+/// What one robot's run achieved: the figures a user checks first.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SimSummary {
+    /// Whether the robot stopped within the arrival tolerance of the path's end.
+    pub arrived: bool,
+    /// Distance from the final CoM position to the path's end point (m).
+    pub distance_to_end: f64,
+    /// Time at which the robot stopped, or the time limit (s).
+    pub duration: f64,
+    /// Control ticks run.
+    pub ticks: usize,
+    /// Largest $|G|$, the lateral distance from the path (m).
+    pub max_lateral_error: f64,
+    /// Smallest $\gamma$ of eq. (18) (1 when the law never needed scaling).
+    pub min_gamma: f64,
+    /// Largest applied wheel speed $\max_i |u_i|$ (rad/s).
+    pub max_wheel_speed: f64,
+    /// Largest change of an applied wheel speed between consecutive ticks, divided by the
+    /// period (rad/s^2); 0 for a run of one tick.
+    pub max_wheel_accel: f64,
+}
+
+impl SimSummary {
+    fn new() -> Self {
+        SimSummary {
+            arrived: false,
+            distance_to_end: f64::NAN,
+            duration: 0.0,
+            ticks: 0,
+            max_lateral_error: 0.0,
+            min_gamma: 1.0,
+            max_wheel_speed: 0.0,
+            max_wheel_accel: 0.0,
+        }
+    }
+
+    fn add(&mut self, cmd: &Command, previous: Option<&Command>, period: f64) {
+        self.ticks += 1;
+        self.max_lateral_error = self.max_lateral_error.max(cmd.offset.abs());
+        self.min_gamma = self.min_gamma.min(cmd.gamma);
+        self.max_wheel_speed = self.max_wheel_speed.max(cmd.u.max_abs());
+        if let Some(p) = previous {
+            let jump = (cmd.u.left - p.u.left)
+                .abs()
+                .max((cmd.u.right - p.u.right).abs());
+            self.max_wheel_accel = self.max_wheel_accel.max(jump / period);
+        }
+    }
 }
 
 /// The log of one robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimLog {
-    /// One record per tick until the robot arrived.
+    /// One record per tick until the robot stopped.
     pub records: Vec<Record>,
     /// The final pose.
     pub final_pose: Pose,
-    /// Time of arrival, if it arrived.
+    /// Time at which the robot stopped at the end of its path or law, if it did (whether it
+    /// arrived there is [`SimSummary::arrived`]).
     pub arrival: Option<f64>,
+    /// What the run achieved.
+    pub summary: SimSummary,
 }
 
 /// The pose after holding wheel speeds `u` for `dt` from `pose`, exactly.
@@ -115,7 +200,7 @@ pub fn shared_gamma(commands: &mut [Command]) {
     }
 }
 
-/// Simulates one follower from `start` until it arrives or the time limit.
+/// Simulates one follower from `start` until it stops or the time limit, keeping the log.
 ///
 /// # Errors
 /// Invalid settings or start pose.
@@ -133,9 +218,52 @@ pub fn simulate(
     Ok((logs.remove(0), reason))
 }
 
+/// Simulates one follower, handing each record to `sink` as it is made instead of keeping
+/// it: memory stays constant however long the run (a command-line tool streams its log so).
+///
+/// # Errors
+/// Invalid settings or start pose.
+///
+/// # Examples
+/// ```
+/// use std::sync::Arc;
+/// use diffdrive_refine::*;
+/// use nalgebra::Vector2;
+/// let path: Arc<dyn Path> = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 0.0))?);
+/// let law = SpeedLaw::new(Arc::new(ConstantSpeed::new(0.3, 1.0)?), SpeedSource::PathArcLength);
+/// let mut f = PathFollower::new(Robot::table_i(), path, SteeringSettings::default(), law, Some(10.0))?;
+/// let mut ticks = 0;
+/// let (summary, reason) = simulate_stream(&mut f, Pose::new(0.0, 0.02, 3.0)?,
+///                                         &SimSettings::default(), |_| ticks += 1)?;
+/// assert_eq!(reason, StopReason::Arrived);
+/// assert!(summary.arrived && summary.distance_to_end < 0.01 && ticks == summary.ticks);
+///
+/// // Far beside a short line the projection is at its end at once: stopped, not arrived.
+/// let (summary, reason) = simulate_stream(&mut f, Pose::new(5.0, 3.0, 0.0)?,
+///                                         &SimSettings::default(), |_| {})?;
+/// assert_eq!(reason, StopReason::StoppedAway);
+/// assert!(!summary.arrived && summary.distance_to_end > 4.0);
+/// # Ok::<(), diffdrive_refine::Error>(())
+/// ```
+pub fn simulate_stream<S: FnMut(&Record)>(
+    follower: &mut PathFollower,
+    start: Pose,
+    settings: &SimSettings,
+    mut sink: S,
+) -> Result<(SimSummary, StopReason)> {
+    let (mut summaries, reason) = run(
+        std::slice::from_mut(follower),
+        &[start],
+        settings,
+        |_: &mut [Command]| {},
+        |_, r| sink(r),
+    )?;
+    Ok((summaries.remove(0).1, reason))
+}
+
 /// Simulates several followers on one clock. Before each tick's commands are applied,
 /// `coupling` may change them (only the commands of robots still moving are passed).
-/// A robot that has arrived stops and is no longer logged.
+/// A robot that has stopped is no longer logged.
 ///
 /// # Errors
 /// Invalid settings or start poses, or as many start poses as followers.
@@ -143,10 +271,48 @@ pub fn simulate_fleet<F>(
     followers: &mut [PathFollower],
     starts: &[Pose],
     settings: &SimSettings,
-    mut coupling: F,
+    coupling: F,
 ) -> Result<(Vec<SimLog>, StopReason)>
 where
     F: FnMut(&mut [Command]),
+{
+    let capacity = ((settings.max_time / settings.period).ceil() as usize).min(1 << 16);
+    let mut records: Vec<Vec<Record>> = (0..followers.len())
+        .map(|_| Vec::with_capacity(capacity))
+        .collect();
+    let (ends, reason) = run(followers, starts, settings, coupling, |i, r| {
+        records[i].push(*r)
+    })?;
+    let logs = ends
+        .into_iter()
+        .zip(records)
+        .map(|((end, summary), records)| SimLog {
+            records,
+            final_pose: end.pose,
+            arrival: end.stopped,
+            summary,
+        })
+        .collect();
+    Ok((logs, reason))
+}
+
+/// Where one robot ended.
+struct End {
+    pose: Pose,
+    stopped: Option<f64>,
+}
+
+/// The one simulation loop: every public entry point is this with a different sink.
+fn run<F, S>(
+    followers: &mut [PathFollower],
+    starts: &[Pose],
+    settings: &SimSettings,
+    mut coupling: F,
+    mut sink: S,
+) -> Result<(Vec<(End, SimSummary)>, StopReason)>
+where
+    F: FnMut(&mut [Command]),
+    S: FnMut(usize, &Record),
 {
     settings.validate()?;
     if starts.len() != followers.len() {
@@ -162,59 +328,80 @@ where
     let n = followers.len();
     let steps = (settings.max_time / settings.period).ceil() as usize;
     let mut poses = starts.to_vec();
-    let mut logs: Vec<SimLog> = starts
-        .iter()
-        .map(|&p| SimLog {
-            records: Vec::with_capacity(steps.min(1 << 16)),
-            final_pose: p,
-            arrival: None,
-        })
-        .collect();
+    let mut stopped: Vec<Option<f64>> = vec![None; n];
+    let mut summaries = vec![SimSummary::new(); n];
+    let mut previous: Vec<Option<Command>> = vec![None; n];
     for f in followers.iter_mut() {
         f.reset();
     }
-    let mut commands = vec![Command::default(); n];
     let mut active: Vec<usize> = Vec::with_capacity(n);
     let mut moving: Vec<Command> = Vec::with_capacity(n);
+    let mut timed_out = true;
     for k in 0..steps {
         let t = k as f64 * settings.period;
         active.clear();
         moving.clear();
         for i in 0..n {
-            if logs[i].arrival.is_some() {
+            if stopped[i].is_some() {
                 continue;
             }
             let cmd = followers[i].command(t, &poses[i], settings.period);
             let len = followers[i].path().length();
-            let stopped = followers[i].law_is_over(t, &cmd, settings.period);
-            if cmd.s >= len - settings.end_tolerance || stopped {
-                logs[i].arrival = Some(t);
+            let over = followers[i].law_is_over(t, &cmd, settings.period);
+            if cmd.s >= len - settings.end_tolerance || over {
+                stopped[i] = Some(t);
                 continue;
             }
-            commands[i] = cmd;
             active.push(i);
             moving.push(cmd);
         }
         if active.is_empty() {
-            for (log, p) in logs.iter_mut().zip(&poses) {
-                log.final_pose = *p;
-            }
-            return Ok((logs, StopReason::Arrived));
+            timed_out = false;
+            break;
         }
         coupling(&mut moving);
         for (j, &i) in active.iter().enumerate() {
             let cmd = moving[j];
-            logs[i].records.push(Record {
-                t,
-                pose: poses[i],
-                command: cmd,
-            });
+            sink(
+                i,
+                &Record {
+                    t,
+                    pose: poses[i],
+                    command: cmd,
+                },
+            );
+            summaries[i].add(&cmd, previous[i].as_ref(), settings.period);
+            previous[i] = Some(cmd);
             followers[i].advance(&cmd, settings.period);
             poses[i] = hold(followers[i].robot(), &poses[i], cmd.u, settings.period);
         }
     }
-    for (log, p) in logs.iter_mut().zip(&poses) {
-        log.final_pose = *p;
-    }
-    Ok((logs, StopReason::TimeLimit))
+    let end_time = steps as f64 * settings.period;
+    let mut all_arrived = true;
+    let ends = (0..n)
+        .map(|i| {
+            let path = followers[i].path();
+            let mut summary = summaries[i];
+            summary.distance_to_end = (poses[i].position() - path.point(path.length())).norm();
+            summary.arrived =
+                stopped[i].is_some() && summary.distance_to_end <= settings.arrival_tolerance;
+            summary.duration = stopped[i].unwrap_or(end_time);
+            all_arrived &= summary.arrived;
+            (
+                End {
+                    pose: poses[i],
+                    stopped: stopped[i],
+                },
+                summary,
+            )
+        })
+        .collect();
+    let reason = if timed_out {
+        StopReason::TimeLimit
+    } else if all_arrived {
+        StopReason::Arrived
+    } else {
+        StopReason::StoppedAway
+    };
+    Ok((ends, reason))
 }

@@ -15,7 +15,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{finite, positive, Error, Result};
+use crate::error::{finite, Error, Result};
 use crate::path::Projection;
 
 /// Position of the centre of mass and heading.
@@ -104,21 +104,24 @@ impl SteeringSettings {
             });
         }
         if let Switching::BoundaryLayer(eps) = self.switching {
-            positive("controller.switching.boundary_layer", eps)?;
+            crate::error::scale("controller.switching.boundary_layer", eps)?;
         }
         Ok(())
     }
 
     /// The switching value $\operatorname{sw}(G) \in [-1, 1]$.
+    ///
+    /// The sign law takes $\operatorname{sgn}(0) = +1$: a robot exactly on the path (a start
+    /// on an axis-aligned line, say) then chatters at once, as the sliding the closed-loop
+    /// geometry models it by, instead of gliding along the tangent with full progress while
+    /// the geometry expects $\cos\eta$ per metre travelled.
     pub fn switch(&self, offset: f64) -> f64 {
         match self.switching {
             Switching::Sign => {
-                if offset > 0.0 {
-                    1.0
-                } else if offset < 0.0 {
+                if offset < 0.0 {
                     -1.0
                 } else {
-                    0.0
+                    1.0
                 }
             }
             Switching::BoundaryLayer(eps) => (offset / eps).clamp(-1.0, 1.0),

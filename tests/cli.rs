@@ -325,7 +325,7 @@ fn malformed_files_are_rejected_with_the_field_named() {
         (
             "infeasible_start_speed",
             with(&["boundary"], json!({"start_speed": 5.0})),
-            "infeasible at travelled distance 0",
+            "boundary.start_speed: 5 m/s cannot be met: the largest admissible is",
         ),
         ("not_json", "{\"robot\": ".to_string(), "robot: EOF"),
         ("not_an_object", "[1, 2]".to_string(), "(file)"),

@@ -369,6 +369,7 @@ fn minimal_warp_under_an_acceleration_limit() {
 #[test]
 fn dense_excess_is_tiny_and_zero_with_strict() {
     let robot = Robot::table_i();
+    let mut strict_refused = 0;
     for switching in [Switching::Sign, Switching::BoundaryLayer(0.01)] {
         for (path, start) in test_paths() {
             let geo = geometry(robot, path.clone(), start, switching);
@@ -395,26 +396,38 @@ fn dense_excess_is_tiny_and_zero_with_strict() {
                 .expect("valid")
                 .solve(Objective::TimeOptimal)
                 .expect("feasible");
-            assert_eq!(s.report.speed_excess, 0.0);
-            assert_eq!(s.report.accel_excess, Some(0.0));
+            // Strict ends with no excess beyond rounding (one unit in the last place is not
+            // an excess: it used to fail strict with margin 0).
+            assert!(s.report.speed_excess <= ROUNDING_EXCESS, "{:?}", s.report);
+            assert!(
+                s.report.accel_excess.is_some_and(|e| e <= ROUNDING_EXCESS),
+                "{:?}",
+                s.report
+            );
             // Bounds at the nodes only let the speed excess show between them; tightening the
             // acceleration cannot remove it, and strict says so at once.
+            // (A coarse grid, so that the speed bound curves between the nodes.)
             let nodes_only = RefineSettings {
                 between_nodes: false,
+                grid: Grid::Uniform(40),
                 ..strict.clone()
             };
             let no_margin = Limits {
                 margin: 0.0,
-                ..Limits::new(10.0)
+                ..limits
             };
             let e = Refiner::new(&geo, no_margin, nodes_only)
                 .expect("valid")
                 .solve(Objective::TimeOptimal)
                 .map(|r| r.report.speed_excess);
-            assert!(
-                matches!(e, Err(Error::StrictNotMet { rounds: 1, speed_excess, .. }) if speed_excess > 0.0),
-                "{e:?}"
-            );
+            match e {
+                Ok(excess) => assert!(excess <= ROUNDING_EXCESS, "{excess}"),
+                Err(Error::StrictNotMet { speed_excess, .. }) => {
+                    assert!(speed_excess > ROUNDING_EXCESS);
+                    strict_refused += 1;
+                }
+                Err(other) => panic!("{other}"),
+            }
             // A baseline's speed jumps at the nodes: strict cannot tighten it, and says so.
             let desired = ConstantSpeed::new(0.3, path.length()).expect("valid");
             let b = Refiner::new(&geo, limits, strict)
@@ -432,6 +445,10 @@ fn dense_excess_is_tiny_and_zero_with_strict() {
             );
         }
     }
+    assert!(
+        strict_refused > 0,
+        "no speed excess between nodes was exercised"
+    );
 }
 
 #[test]
@@ -451,7 +468,8 @@ fn infeasible_and_unsupported_requests_are_errors() {
         .solve(Objective::TimeOptimal)
         .expect_err("start speed above the limit");
     assert!(
-        matches!(err, Error::Infeasible { sigma, .. } if sigma == 0.0),
+        matches!(err, Error::BoundaryTooFast { field: "boundary.start_speed", value, largest, .. }
+                 if value == 5.0 && largest > 0.1 && largest < 0.35),
         "{err}"
     );
     let end_fast = RefineSettings {
@@ -465,7 +483,11 @@ fn infeasible_and_unsupported_requests_are_errors() {
         .expect("valid")
         .solve(Objective::TimeOptimal)
         .expect_err("end speed above the limit");
-    assert!(matches!(err, Error::Infeasible { .. }), "{err}");
+    assert!(
+        matches!(err, Error::BoundaryTooFast { field: "boundary.end_speed", value, largest, .. }
+                 if value == 5.0 && largest > 0.1 && largest < 0.35),
+        "{err}"
+    );
     assert!(Refiner::new(&geo, Limits::new(-1.0), settings(200)).is_err());
     assert!(Refiner::new(
         &geo,

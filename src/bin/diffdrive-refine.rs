@@ -1,22 +1,20 @@
 //! `diffdrive-refine`: check, refine and simulate from a JSON problem file.
 //!
 //! Every error is one line on stderr naming the field by its path, with exit status 2; no
-//! output file is written unless the whole command succeeds.
+//! output file is written unless the whole command succeeds (every output path is checked
+//! before any work, each output goes to a temporary file beside it, and all are renamed into
+//! place at the end). `simulate` exits 3 when the robot did not arrive.
+//!
+//! The work itself is the library's [`diffdrive_refine::tool`]; this file parses arguments,
+//! writes files and draws plots.
 
-use std::io::Write;
+use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::path::{Path as FsPath, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::time::Instant;
 
 use clap::{Parser, Subcommand};
-use diffdrive_refine::{
-    check_compatibility, simulate, ClosedLoopGeometry, Grid, Objective, ObjectiveName,
-    PathFollower, Problem, ReachableSet, RefineSettings, Refined, RefinedTiming, Refiner, SimLog,
-    SimSettings, SpeedBound, SpeedLaw, SpeedSource, SufficientBound, TimingLaw, Trajectory,
-    Verdict,
-};
-use serde_json::{json, Value};
+use diffdrive_refine::{tool, Problem, Record, StopReason};
 
 const EXAMPLES: &str = "Examples:
   diffdrive-refine check examples/data/section_v_robot2.json
@@ -63,6 +61,8 @@ enum Command {
         plot: Option<PathBuf>,
     },
     /// Run the controller on the problem, with a refined law when given, and write the log.
+    /// Prints a one-line JSON summary (on stdout when the log goes to a file, else on
+    /// stderr) and exits 3 when the robot did not arrive.
     #[command(
         after_help = "Example:\n  diffdrive-refine simulate examples/data/section_v_robot2.json --timing refined.json -o log.csv --plot log.svg"
     )]
@@ -80,13 +80,17 @@ enum Command {
         /// Also draw the trajectory and the wheel speeds (SVG).
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Stop the simulation after this many seconds (default: twice the expected duration
+        /// of the law followed, plus one second).
+        #[arg(long)]
+        max_time: Option<f64>,
     },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli.command) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(msg) => {
             eprintln!("error: {msg}");
             ExitCode::from(2)
@@ -97,51 +101,92 @@ fn main() -> ExitCode {
 type Res<T> = Result<T, String>;
 
 fn read_problem(file: &FsPath) -> Res<Problem> {
-    let text = std::fs::read_to_string(file)
-        .map_err(|e| format!("{}: cannot read: {e}", file.display()))?;
+    let text = read_text(file)?;
     Problem::from_json(&text).map_err(|e| e.to_string())
 }
 
-fn geometry(p: &Problem) -> Res<ClosedLoopGeometry> {
-    ClosedLoopGeometry::new(p.robot, p.path.clone(), p.start, p.steering).map_err(|e| e.to_string())
+/// A file's text, refusing one too large to be a problem or a law (a file is read whole).
+fn read_text(file: &FsPath) -> Res<String> {
+    const MAX_BYTES: u64 = 256 << 20;
+    let name = file.display();
+    let size = std::fs::metadata(file)
+        .map_err(|e| format!("{name}: cannot read: {e}"))?
+        .len();
+    if size > MAX_BYTES {
+        return Err(format!(
+            "{name}: is {size} bytes; at most {MAX_BYTES} are read"
+        ));
+    }
+    std::fs::read_to_string(file).map_err(|e| format!("{name}: cannot read: {e}"))
 }
 
-/// Outputs are written only when the command has succeeded, each through a temporary file
-/// renamed into place, so a failure never leaves a partial file.
-fn write_all(outputs: Vec<(Option<PathBuf>, String)>) -> Res<()> {
-    for (path, text) in outputs {
-        match path {
-            Some(path) => {
-                let tmp = path.with_file_name(format!(
-                    ".{}.tmp{}",
-                    path.file_name()
-                        .map(|n| n.to_string_lossy().into_owned())
-                        .unwrap_or_default(),
-                    std::process::id()
-                ));
-                std::fs::write(&tmp, text.as_bytes())
-                    .and_then(|_| std::fs::rename(&tmp, &path))
-                    .map_err(|e| {
-                        let _ = std::fs::remove_file(&tmp);
-                        format!("{}: cannot write: {e}", path.display())
-                    })?;
-            }
-            None => {
-                let mut out = std::io::stdout().lock();
-                out.write_all(text.as_bytes())
-                    .and_then(|_| out.write_all(b"\n"))
-                    .map_err(|e| format!("stdout: {e}"))?;
-            }
+/// Output files, all checked before any work is done and renamed into place only when the
+/// whole command has succeeded; until then each is a temporary file beside its target, and
+/// dropping the set removes them.
+struct Outputs {
+    pending: Vec<(PathBuf, PathBuf)>,
+}
+
+impl Outputs {
+    fn new() -> Self {
+        Outputs { pending: vec![] }
+    }
+
+    /// Opens the temporary file for `target` (which proves the folder exists and is writable).
+    fn open(&mut self, target: &FsPath) -> Res<File> {
+        let name = target.display();
+        if target.is_dir() {
+            return Err(format!("{name}: is a directory"));
+        }
+        let file_name = target
+            .file_name()
+            .ok_or_else(|| format!("{name}: names no file"))?
+            .to_string_lossy()
+            .into_owned();
+        let tmp = target.with_file_name(format!(".{file_name}.{}.tmp", std::process::id()));
+        let file = File::create(&tmp).map_err(|e| format!("{name}: cannot write: {e}"))?;
+        self.pending.push((tmp, target.to_path_buf()));
+        Ok(file)
+    }
+
+    /// Renames every temporary file into place.
+    fn commit(mut self) -> Res<()> {
+        for (tmp, target) in std::mem::take(&mut self.pending) {
+            std::fs::rename(&tmp, &target)
+                .map_err(|e| format!("{}: cannot write: {e}", target.display()))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Outputs {
+    fn drop(&mut self) {
+        for (tmp, _) in &self.pending {
+            let _ = std::fs::remove_file(tmp);
         }
     }
-    Ok(())
 }
 
-fn run(cmd: Command) -> Res<()> {
+fn write_to(file: &mut File, target: &FsPath, text: &str) -> Res<()> {
+    file.write_all(text.as_bytes())
+        .and_then(|_| file.write_all(b"\n"))
+        .and_then(|_| file.sync_all())
+        .map_err(|e| format!("{}: cannot write: {e}", target.display()))
+}
+
+fn print(text: &str) -> Res<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.write_all(b"\n"))
+        .map_err(|e| format!("stdout: {e}"))
+}
+
+fn run(cmd: Command) -> Res<ExitCode> {
     match cmd {
         Command::Check { problem } => {
             let p = read_problem(&problem)?;
-            write_all(vec![(None, check(&p)?.to_string())])
+            print(&tool::check(&p).map_err(|e| e.to_string())?.to_string())?;
+            Ok(ExitCode::SUCCESS)
         }
         Command::Refine {
             problem,
@@ -150,201 +195,170 @@ fn run(cmd: Command) -> Res<()> {
             plot,
         } => {
             let p = read_problem(&problem)?;
-            let start = Instant::now();
-            let geo = geometry(&p)?;
-            let refined = refine(&p, &geo)?;
-            let seconds = start.elapsed().as_secs_f64();
-            let mut outputs = vec![(output, refined_json(&p, &refined, seconds).to_string())];
-            if let Some(csv) = csv {
-                outputs.push((Some(csv), refined_csv(&refined)));
+            let mut outs = Outputs::new();
+            let mut files = vec![];
+            for target in [&output, &csv, &plot].into_iter().flatten() {
+                files.push((outs.open(target)?, target.clone()));
             }
-            if let Some(plot) = plot {
-                outputs.push((Some(plot), plots::refined(&p, &geo, &refined)?));
+            let done = tool::refine(&p).map_err(|e| e.to_string())?;
+            let law = serde_json::to_string(&done.file).map_err(|e| format!("output: {e}"))?;
+            let mut texts = vec![];
+            let to_stdout = output.is_none();
+            if !to_stdout {
+                texts.push(law.clone());
             }
-            write_all(outputs)
+            if csv.is_some() {
+                texts.push(refined_csv(&done.file));
+            }
+            if plot.is_some() {
+                texts.push(plots::refined(&p, &done)?);
+            }
+            for ((file, target), text) in files.iter_mut().zip(&texts) {
+                write_to(file, target, text)?;
+            }
+            outs.commit()?;
+            if to_stdout {
+                print(&law)?;
+            }
+            Ok(ExitCode::SUCCESS)
         }
         Command::Simulate {
             problem,
             timing,
             output,
             plot,
+            max_time,
         } => {
             let p = read_problem(&problem)?;
-            let geo = geometry(&p)?;
-            let law = match timing {
-                Some(file) => {
-                    SpeedLaw::new(Arc::new(read_refined(&file, &geo)?), SpeedSource::Travel)
-                }
-                None => SpeedLaw::new(p.desired.clone(), SpeedSource::PathArcLength),
+            let mut outs = Outputs::new();
+            let log_file = output.as_ref().map(|t| outs.open(t)).transpose()?;
+            let plot_file = plot.as_ref().map(|t| outs.open(t)).transpose()?;
+            let geo = tool::geometry(&p).map_err(|e| e.to_string())?;
+            let law = match &timing {
+                Some(file) => Some(
+                    tool::read_timing(&read_text(file)?, &p, &geo).map_err(|e| e.to_string())?,
+                ),
+                None => None,
             };
-            let mut follower = PathFollower::new(
-                p.robot,
-                p.path.clone(),
-                p.steering,
-                law,
-                Some(p.limits.wheel_speed),
-            )
-            .map_err(|e| e.to_string())?;
-            let duration = p.desired.duration();
-            let settings = SimSettings {
-                max_time: (20.0 * duration).max(60.0),
-                ..SimSettings::default()
-            };
-            let (log, _) =
-                simulate(&mut follower, p.start, &settings).map_err(|e| e.to_string())?;
-            let mut outputs = vec![(output, log_csv(&log))];
-            if let Some(plot) = plot {
-                outputs.push((Some(plot), plots::simulation(&p, &log)?));
+            let mut log = Log::new(log_file, plot.is_some());
+            log.header();
+            let (summary, reason) = tool::simulate(&p, &geo, law, max_time, |r| log.record(r))
+                .map_err(|e| e.to_string())?;
+            let kept = log.finish(output.as_deref())?;
+            if let (Some(mut file), Some(target)) = (plot_file, plot.as_ref()) {
+                write_to(&mut file, target, &plots::simulation(&p, &kept)?)?;
             }
-            write_all(outputs)
+            outs.commit()?;
+            let reason = match reason {
+                StopReason::Arrived => "arrived",
+                StopReason::StoppedAway => "stopped_away",
+                StopReason::TimeLimit => "time_limit",
+            };
+            let mut line = serde_json::to_value(summary).map_err(|e| format!("summary: {e}"))?;
+            line["stop"] = reason.into();
+            if output.is_some() {
+                print(&line.to_string())?;
+            } else {
+                eprintln!("{line}");
+            }
+            Ok(if summary.arrived {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(3)
+            })
         }
     }
 }
 
-fn verdict_json(v: &Verdict) -> Value {
-    match v {
-        Verdict::Compatible { peak, limit, .. } => json!({
-            "verdict": "compatible", "peak_speed": peak.speed, "bound": limit, "t": peak.t, "s": peak.s,
-        }),
-        Verdict::Incompatible {
-            peak,
-            limit,
-            excess,
-        } => json!({
-            "verdict": "incompatible", "peak_speed": peak.speed, "bound": limit, "excess": excess,
-            "t": peak.t, "s": peak.s,
-        }),
-        Verdict::Undetermined {
-            peak,
-            sufficient,
-            necessary,
-        } => json!({
-            "verdict": "undetermined", "peak_speed": peak.speed, "sufficient_bound": sufficient.1,
-            "necessary_bound": necessary, "t": peak.t, "s": peak.s,
-        }),
+/// The simulation log, streamed as CSV to its file (or stdout) as the records come, with at
+/// most a few thousand records kept for a plot.
+struct Log {
+    out: Box<dyn Write>,
+    error: Option<std::io::Error>,
+    keep: bool,
+    kept: Vec<Record>,
+    every: usize,
+    seen: usize,
+}
+
+/// Records a plot keeps at most (every second one is dropped when it fills up).
+const PLOT_RECORDS: usize = 8192;
+
+impl Log {
+    fn new(file: Option<File>, keep: bool) -> Self {
+        let out: Box<dyn Write> = match file {
+            Some(f) => Box::new(BufWriter::new(f)),
+            None => Box::new(BufWriter::new(std::io::stdout())),
+        };
+        Log {
+            out,
+            error: None,
+            keep,
+            kept: vec![],
+            every: 1,
+            seen: 0,
+        }
     }
-}
 
-fn check(p: &Problem) -> Res<Value> {
-    let set = ReachableSet::new(p.robot, p.limits.wheel_speed).map_err(|e| e.to_string())?;
-    let traj = Trajectory::new(p.path.clone(), p.desired.clone()).map_err(|e| e.to_string())?;
-    let geo = geometry(p)?;
-    let law = SpeedLaw::new(p.desired.clone(), SpeedSource::PathArcLength);
-    let exact = geo.check(&law, &set);
-    Ok(json!({
-        "bounds": {
-            "theorem_i": set.bound(SpeedBound::TheoremI),
-            "theorem_ii": set.bound(SpeedBound::TheoremII),
-            "tight_disc": set.bound(SpeedBound::TightDisc),
-        },
-        "theorem_ii": verdict_json(&check_compatibility(&traj, &set, SufficientBound::TheoremII)),
-        "tight_disc": verdict_json(&check_compatibility(&traj, &set, SufficientBound::TightDisc)),
-        "heading_aware": {
-            "admissible": exact.admissible,
-            "max_wheel_speed": exact.max_wheel_speed,
-            "margin": exact.margin,
-            "worst_s": exact.s,
-            "worst_travel": exact.sigma,
-            "speed_law": "desired speed by path arc length (eq. 18), no gamma",
-        },
-    }))
-}
-
-fn refine(p: &Problem, geo: &ClosedLoopGeometry) -> Res<Refined> {
-    let settings = RefineSettings {
-        grid: Grid::Uniform(p.grid),
-        boundary: p.boundary,
-        strict: p.strict,
-        ..RefineSettings::default()
-    };
-    let refiner = Refiner::new(geo, p.limits, settings).map_err(|e| e.to_string())?;
-    let d: &dyn TimingLaw = p.desired.as_ref();
-    let objective = match p.objective {
-        ObjectiveName::TimeOptimal => Objective::TimeOptimal,
-        ObjectiveName::MinimalWarp => Objective::MinimalWarp(d),
-        ObjectiveName::GlobalRescale => Objective::GlobalRescale(d, SufficientBound::TightDisc),
-        ObjectiveName::OnlineGamma => Objective::OnlineGamma(d),
-    };
-    refiner.solve(objective).map_err(|e| e.to_string())
-}
-
-fn refined_json(p: &Problem, r: &Refined, seconds: f64) -> Value {
-    let mut warnings = p.warnings.clone();
-    warnings.extend(r.report.warnings.iter().cloned());
-    json!({
-        "status": r.report.solver.status,
-        "objective": p.objective,
-        "duration": r.report.duration,
-        "s": r.path_arc_lengths(),
-        "sigma": r.timing.nodes(),
-        "t": r.timing.node_times(),
-        "speed": r.timing.node_speeds(),
-        "max_wheel_speed": r.report.max_wheel_speed,
-        "max_wheel_accel": r.report.max_wheel_accel,
-        "schedule_deviation_rms": r.report.schedule_deviation.map(|d| d.rms),
-        "solver_iterations": r.report.solver.iterations,
-        "solve_seconds": seconds,
-        "warnings": warnings,
-    })
-}
-
-fn refined_csv(r: &Refined) -> String {
-    let mut out = String::from("s,sigma,t,speed\n");
-    let (s, sigma, t, v) = (
-        r.path_arc_lengths(),
-        r.timing.nodes(),
-        r.timing.node_times(),
-        r.timing.node_speeds(),
-    );
-    for i in 0..sigma.len() {
-        out.push_str(&format!("{},{},{},{}\n", s[i], sigma[i], t[i], v[i]));
+    fn write(&mut self, text: std::fmt::Arguments) {
+        if self.error.is_none() {
+            if let Err(e) = self.out.write_fmt(text) {
+                self.error = Some(e);
+            }
+        }
     }
-    out
-}
 
-fn read_refined(file: &FsPath, geo: &ClosedLoopGeometry) -> Res<RefinedTiming> {
-    let name = file.display().to_string();
-    let text = std::fs::read_to_string(file).map_err(|e| format!("{name}: cannot read: {e}"))?;
-    let v: Value = serde_json::from_str(&text).map_err(|e| format!("{name}: {e}"))?;
-    let array = |key: &str| -> Res<Vec<f64>> {
-        v.get(key)
-            .and_then(Value::as_array)
-            .ok_or_else(|| {
-                format!("{name}: {key}: missing (expected an array written by `refine`)")
-            })?
-            .iter()
-            .enumerate()
-            .map(|(i, x)| {
-                x.as_f64()
-                    .ok_or_else(|| format!("{name}: {key}[{i}]: expected a number"))
-            })
-            .collect()
-    };
-    let law = RefinedTiming::from_nodes(array("sigma")?, &array("t")?, &array("speed")?)
-        .map_err(|e| format!("{name}: {e}"))?;
-    let (end, travel) = (law.total_arc_length(), geo.travel());
-    if (end - travel).abs() > 1e-6 * (1.0 + travel) {
-        return Err(format!(
-            "{name}: sigma: ends at {end} m but this problem's robot travels {travel} m: refined for another problem"
-        ));
+    fn header(&mut self) {
+        self.write(format_args!("time,X,Y,beta,uL,uR,gamma,lateral_error,s\n"));
     }
-    Ok(law)
-}
 
-fn log_csv(log: &SimLog) -> String {
-    let mut out = String::from("time,X,Y,beta,uL,uR,gamma,lateral_error,s\n");
-    for r in &log.records {
+    fn record(&mut self, r: &Record) {
         let c = &r.command;
-        out.push_str(&format!(
+        self.write(format_args!(
             "{},{},{},{},{},{},{},{},{}\n",
             r.t, r.pose.x, r.pose.y, r.pose.heading, c.u.left, c.u.right, c.gamma, c.offset, c.s
+        ));
+        if self.keep {
+            if self.seen % self.every == 0 {
+                self.kept.push(*r);
+                if self.kept.len() == PLOT_RECORDS {
+                    let mut k = 0;
+                    self.kept.retain(|_| {
+                        k += 1;
+                        k % 2 == 1
+                    });
+                    self.every *= 2;
+                }
+            }
+            self.seen += 1;
+        }
+    }
+
+    fn finish(mut self, target: Option<&FsPath>) -> Res<Vec<Record>> {
+        let name = target.map_or("stdout".to_string(), |t| t.display().to_string());
+        if let Some(e) = self.error.take() {
+            return Err(format!("{name}: cannot write: {e}"));
+        }
+        self.out
+            .flush()
+            .map_err(|e| format!("{name}: cannot write: {e}"))?;
+        Ok(std::mem::take(&mut self.kept))
+    }
+}
+
+fn refined_csv(f: &tool::RefinedFile) -> String {
+    let mut out = String::from("s,sigma,t,speed");
+    for i in 0..f.sigma.len() {
+        out.push_str(&format!(
+            "\n{},{},{},{}",
+            f.s[i], f.sigma[i], f.t[i], f.speed[i]
         ));
     }
     out
 }
 
 mod plots {
-    use diffdrive_refine::{ClosedLoopGeometry, Path, Problem, Refined, SimLog};
+    use diffdrive_refine::{tool::Refinement, Path, Problem, Record};
     use plotters::prelude::*;
 
     type Series = Vec<(String, Vec<(f64, f64)>, RGBColor)>;
@@ -437,7 +451,8 @@ mod plots {
         Ok(svg)
     }
 
-    pub fn refined(p: &Problem, geo: &ClosedLoopGeometry, r: &Refined) -> Result<String, String> {
+    pub fn refined(p: &Problem, done: &Refinement) -> Result<String, String> {
+        let (geo, r) = (&done.geometry, &done.refined);
         let len = p.path.length();
         let desired: Vec<(f64, f64)> = (0..=1000)
             .map(|k| {
@@ -486,7 +501,7 @@ mod plots {
         )
     }
 
-    pub fn simulation(p: &Problem, log: &SimLog) -> Result<String, String> {
+    pub fn simulation(p: &Problem, records: &[Record]) -> Result<String, String> {
         let len = p.path.length();
         let path: Vec<(f64, f64)> = (0..=1000)
             .map(|k| {
@@ -494,25 +509,9 @@ mod plots {
                 (q.x, q.y)
             })
             .collect();
-        let step = (log.records.len() / 5000).max(1);
-        let robot: Vec<(f64, f64)> = log
-            .records
-            .iter()
-            .step_by(step)
-            .map(|r| (r.pose.x, r.pose.y))
-            .collect();
-        let ul = log
-            .records
-            .iter()
-            .step_by(step)
-            .map(|r| (r.t, r.command.u.left))
-            .collect();
-        let ur = log
-            .records
-            .iter()
-            .step_by(step)
-            .map(|r| (r.t, r.command.u.right))
-            .collect();
+        let robot: Vec<(f64, f64)> = records.iter().map(|r| (r.pose.x, r.pose.y)).collect();
+        let ul = records.iter().map(|r| (r.t, r.command.u.left)).collect();
+        let ur = records.iter().map(|r| (r.t, r.command.u.right)).collect();
         let um = p.limits.wheel_speed;
         two_panels(
             (

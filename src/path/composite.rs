@@ -164,7 +164,10 @@ impl Path for Composite {
         for k in range {
             let pr = self.project_piece(k, p, hint);
             let d = (p - pr.point).norm_squared();
-            if best.as_ref().is_none_or(|(bd, _)| d < *bd) {
+            // At a tie (a point beyond a corner, equally far from the end of one piece and the
+            // start of the next) the later piece wins: its tangent and normal turn the robot
+            // onto it, where the earlier piece's would report no offset and drive straight on.
+            if best.as_ref().is_none_or(|(bd, _)| d <= *bd) {
                 best = Some((d, pr));
             }
         }

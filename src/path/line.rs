@@ -41,8 +41,15 @@ impl Line {
             finite(field, v)?;
         }
         let d = end - start;
-        let length = d.norm();
-        if !(length > 0.0) || !length.is_finite() {
+        // hypot: the squares of coordinates near 1e300 overflow where the length does not.
+        let length = d.x.hypot(d.y);
+        if !length.is_finite() {
+            return Err(Error::NotFinite {
+                field: "line.length",
+                value: length,
+            });
+        }
+        if !(length > 0.0) {
             return Err(Error::ZeroLength { field: "line" });
         }
         Ok(Line {

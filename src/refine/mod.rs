@@ -108,6 +108,11 @@ pub const DEFAULT_MARGIN: f64 = 0.005;
 /// Most solves `strict` runs.
 const MAX_ROUNDS: usize = 30;
 
+/// A relative excess over a limit at or below this is rounding, not an excess: the dense
+/// report evaluates the law at points other than the nodes the solver held, and a quantity
+/// computed two ways differs by a few units in the last place.
+pub const ROUNDING_EXCESS: f64 = 1e-12;
+
 /// Wheel limits.
 ///
 /// # Examples
@@ -150,9 +155,9 @@ impl Limits {
     /// # Errors
     /// [`Error::NotPositive`] for a limit, [`Error::OutOfRange`] for a margin outside [0, 1).
     pub fn validate(&self) -> Result<()> {
-        positive("limits.wheel_speed", self.wheel_speed)?;
+        crate::error::scale("limits.wheel_speed", self.wheel_speed)?;
         if let Some(a) = self.wheel_accel {
-            positive("limits.wheel_accel", a)?;
+            crate::error::scale("limits.wheel_accel", a)?;
         }
         finite("limits.margin", self.margin)?;
         if !(0.0..1.0).contains(&self.margin) {
@@ -547,8 +552,32 @@ impl<'g> Refiner<'g> {
             st.b_max = st.b_max * um * um;
             refiner.nodes.push(st);
         }
+        refiner.check_no_segment_between_stops()?;
         refiner.setup_seconds = start.elapsed().as_secs_f64();
         Ok(refiner)
+    }
+
+    /// Under an acceleration limit the law stops at the ends (unless given boundary speeds)
+    /// and at corners; a segment with a stop at both ends cannot be crossed with a constant
+    /// path acceleration, so no law exists on such a grid.
+    fn check_no_segment_between_stops(&self) -> Result<()> {
+        if self.limits.wheel_accel.is_none() {
+            return Ok(());
+        }
+        let n = self.nodes.len() - 1;
+        let rest = |v: Option<f64>| v.is_none_or(|v| v == 0.0);
+        let stops = |i: usize| {
+            self.nodes[i].b_max == 0.0
+                || (i == 0 && rest(self.settings.boundary.start_speed))
+                || (i == n && rest(self.settings.boundary.end_speed))
+        };
+        match (0..n).find(|&i| stops(i) && stops(i + 1)) {
+            Some(_) => Err(Error::Unsupported {
+                field: "grid",
+                reason: "has a segment with a stop at both ends (the ends at rest, or a corner, under an acceleration limit), which no law crosses: use more segments",
+            }),
+            None => Ok(()),
+        }
     }
 
     /// The dense samples of segment `i`, from its start to its (left) end.
@@ -557,6 +586,35 @@ impl<'g> Refiner<'g> {
         self.dense[i * m..(i + 1) * m]
             .iter()
             .chain(std::iter::once(&self.ends[i]))
+    }
+
+    /// The largest wheel speed and wheel acceleration of `law` on the dense resampling, as the
+    /// report measures them: for a law read back from a file.
+    ///
+    /// # Errors
+    /// [`Error::LengthMismatch`] or [`Error::OutOfRange`] when the law's nodes are not this
+    /// refiner's grid.
+    pub fn measure(&self, law: &RefinedTiming) -> Result<(f64, f64)> {
+        if law.nodes().len() != self.sigma.len() {
+            return Err(Error::LengthMismatch {
+                field: "sigma",
+                expected: self.sigma.len(),
+                got: law.nodes().len(),
+            });
+        }
+        if let Some(i) = (0..self.sigma.len()).find(|&i| law.nodes()[i] != self.sigma[i]) {
+            return Err(Error::OutOfRange {
+                field: "sigma",
+                range: "the grid of this problem (corners and breaks are nodes)",
+                value: law.nodes()[i],
+                note: "",
+            });
+        }
+        let e = self.dense_extremes(law);
+        Ok((
+            e.iter().map(|x| x.0).fold(0.0, f64::max),
+            e.iter().map(|x| x.1).fold(0.0, f64::max),
+        ))
     }
 
     /// The grid.
@@ -623,7 +681,14 @@ impl<'g> Refiner<'g> {
             let max_u = per_segment.iter().map(|e| e.0).fold(0.0, f64::max);
             let max_a = per_segment.iter().map(|e| e.1).fold(0.0, f64::max);
             let (speed_excess, accel_excess) = self.limits.excess(max_u, max_a);
-            let over = speed_excess > 0.0 || accel_excess.is_some_and(|e| e > 0.0);
+            let over =
+                speed_excess > ROUNDING_EXCESS || accel_excess.is_some_and(|e| e > ROUNDING_EXCESS);
+            if !law.duration().is_finite() {
+                return Err(Error::Unsupported {
+                    field: "grid",
+                    reason: "gives a law that stands still on a segment (two stops in a row): use more segments",
+                });
+            }
             if self.settings.strict && over && tightens && rounds < MAX_ROUNDS {
                 // Tighten the acceleration limit where the resampling exceeds it, and solve
                 // again; a speed excess alone leaves nothing to tighten.
@@ -636,6 +701,12 @@ impl<'g> Refiner<'g> {
                 if tightened {
                     continue;
                 }
+            }
+            if over && !self.settings.strict {
+                notes.push(format!(
+                    "the dense resampling exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {:.3e}, relative); strict tightens and re-solves until it does not",
+                    accel_excess.unwrap_or(0.0)
+                ));
             }
             if self.settings.strict && over {
                 if tightens {
@@ -714,11 +785,12 @@ impl<'g> Refiner<'g> {
         let sq = |v: Option<f64>| v.map(|x| x * x);
         let start = sq(self.settings.boundary.start_speed).or(Some(0.0));
         let end = sq(self.settings.boundary.end_speed).or(Some(0.0));
-        if start.is_some_and(|b0| b0 > stages[0].b_max) {
-            return Err(Error::Infeasible {
-                sigma: 0.0,
-                s: stages[0].s,
-                reason: "the start speed is above the wheel-speed limit",
+        if let Some(b0) = start.filter(|&b0| b0 > stages[0].b_max) {
+            return Err(Error::BoundaryTooFast {
+                field: "boundary.start_speed",
+                value: b0.sqrt(),
+                largest: stages[0].b_max.sqrt(),
+                note: " (the wheel-speed limit at the start)",
             });
         }
         Ok((stages, (start, end)))

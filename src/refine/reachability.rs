@@ -140,39 +140,51 @@ pub(crate) fn solve<const R: usize>(
     let n = stages.len() - 1;
     let mut sets = vec![(0.0, 0.0); n + 1];
     let last = &stages[n];
+    // Rest is always admissible, so only a fixed end speed can empty a controllable set; the
+    // error then gives the fastest end the start can reach (the pass with a free end).
+    let end_too_fast = |b: f64, note: &'static str| -> Error {
+        match solve(stages, sigma, accel, start, None) {
+            Ok(free) => Error::BoundaryTooFast {
+                field: "boundary.end_speed",
+                value: b.sqrt(),
+                largest: free.b[n].max(0.0).sqrt(),
+                note,
+            },
+            Err(e) => e,
+        }
+    };
     sets[n] = match end {
         Some(b) if b <= last.b_max * (1.0 + 1e-12) => (b, b),
-        Some(_) => {
-            return Err(infeasible(
-                last,
-                "the end speed is above the wheel-speed limit",
-            ))
-        }
+        Some(b) => return Err(end_too_fast(b, " (the wheel-speed limit at the end)")),
         None => (0.0, last.b_max),
     };
     for i in (0..n).rev() {
         let b = stage_bounds(&stages[i], sigma[i + 1] - sigma[i], accel, sets[i + 1]);
-        sets[i] = feasible_x(&b).ok_or_else(|| {
-            infeasible(
-                &stages[i],
-                "no admissible speed here leads to the required end speed",
-            )
-        })?;
+        match feasible_x(&b) {
+            Some(set) => sets[i] = set,
+            None => {
+                let b = end.unwrap_or(0.0);
+                return Err(end_too_fast(
+                    b,
+                    " (the wheels cannot reach it from the start within the acceleration limit)",
+                ));
+            }
+        }
     }
     let mut x = vec![0.0; n + 1];
     x[0] = match start {
         Some(b) if b <= sets[0].1 * (1.0 + 1e-9) + 1e-15 => b.min(sets[0].1),
-        Some(_) if start.is_some_and(|b| b > stages[0].b_max) => {
-            return Err(infeasible(
-                &stages[0],
-                "the start speed is above the wheel-speed limit",
-            ))
-        }
-        Some(_) => {
-            return Err(infeasible(
-                &stages[0],
-                "the start speed is too high to meet the limits further on",
-            ))
+        Some(b) => {
+            return Err(Error::BoundaryTooFast {
+                field: "boundary.start_speed",
+                value: b.sqrt(),
+                largest: sets[0].1.max(0.0).sqrt(),
+                note: if b > stages[0].b_max {
+                    " (the wheel-speed limit at the start)"
+                } else {
+                    " (from a faster start the wheels cannot slow down in time further on)"
+                },
+            })
         }
         None => sets[0].1,
     };
@@ -194,12 +206,4 @@ pub(crate) fn solve<const R: usize>(
         x[i + 1] = rising.min(falling).clamp(sets[i + 1].0, sets[i + 1].1);
     }
     Ok(Pass { b: x, uncertified })
-}
-
-fn infeasible<const R: usize>(stage: &Stage<R>, reason: &'static str) -> Error {
-    Error::Infeasible {
-        sigma: stage.sigma,
-        s: stage.s,
-        reason,
-    }
 }

@@ -1,0 +1,541 @@
+//! What the `diffdrive-refine` command-line tool does with a problem file, as library
+//! functions: the binary only parses its arguments, writes files and draws plots, so tests
+//! (and other front ends) run exactly the code a user runs.
+//!
+//! Every failure is a [`ProblemError`] whose path names the field of the problem file (or the
+//! command-line option) it concerns, followed by the value and the bound: a library error is
+//! translated here, with the context only the tool has (`controller.eta` for a closed loop that
+//! does not reach the end, `timing` for a minimal-warp QP that fails, `strict` for an excess
+//! it cannot remove).
+//!
+//! # Examples
+//! ```
+//! use diffdrive_refine::{tool, Problem};
+//! let text = r#"{
+//!   "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+//!   "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+//!   "start": {"heading": 3.0, "position": [0.0, 0.02]},
+//!   "path": {"line": {"start": [0.0, 0.0], "end": [1.0, 0.0]}},
+//!   "timing": {"speed": 0.3},
+//!   "grid": 200
+//! }"#;
+//! let problem = Problem::from_json(text)?;
+//! let done = tool::refine(&problem)?;
+//! assert!(done.file.max_wheel_speed <= 10.0 && done.file.duration > 0.0);
+//! assert_eq!(done.file.problem_hash, problem.hash);
+//!
+//! // The law read back is checked against the problem it is run on.
+//! let law = tool::read_timing(&serde_json::to_string(&done.file)?, &problem, &done.geometry)?;
+//! let (summary, _) = tool::simulate(&problem, &done.geometry, Some(law), None, |_| {})?;
+//! assert!(summary.arrived && summary.min_gamma == 1.0);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Value};
+
+use crate::compatibility::{check_compatibility, SufficientBound, Verdict};
+use crate::controller::PathFollower;
+use crate::error::Error;
+use crate::geometry::ClosedLoopGeometry;
+use crate::problem::{ObjectiveName, Problem, ProblemError};
+use crate::reachable::{ReachableSet, SpeedBound};
+use crate::refine::{
+    Grid, Objective, RefineSettings, Refined, RefinedTiming, Refiner, SolveStatus,
+};
+use crate::simulation::{simulate_stream, Record, SimSettings, SimSummary, StopReason, MAX_TICKS};
+use crate::steering::Switching;
+use crate::timing::{SpeedLaw, SpeedSource, TimingLaw, Trajectory};
+
+/// The refined-law file that `refine` writes and `simulate --timing` reads.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RefinedFile {
+    /// How the solver finished.
+    pub status: SolveStatus,
+    /// The objective.
+    pub objective: ObjectiveName,
+    /// Duration of the law (s).
+    pub duration: f64,
+    /// Path arc length of the robot's projection at each node.
+    pub s: Vec<f64>,
+    /// Distance travelled by the CoM at each node: the law's own parameter.
+    pub sigma: Vec<f64>,
+    /// Node times (s).
+    pub t: Vec<f64>,
+    /// CoM speed leaving each node (the last entry: arriving at the end).
+    pub speed: Vec<f64>,
+    /// Largest wheel speed on the dense resampling.
+    pub max_wheel_speed: f64,
+    /// Largest wheel acceleration on the dense resampling, when it is limited.
+    pub max_wheel_accel: Option<f64>,
+    /// RMS deviation of the node times from the desired schedule, when there is one.
+    pub schedule_deviation_rms: Option<f64>,
+    /// Interior-point iterations of the last solve (0 for exact methods).
+    pub solver_iterations: u32,
+    /// Everything after parsing: heading profile, wheel path, solve and report (s).
+    pub solve_seconds: f64,
+    /// Things the user should know.
+    pub warnings: Vec<String>,
+    /// [`Problem::hash`] of the problem the law was computed for.
+    pub problem_hash: String,
+}
+
+/// What [`refine`] computed: the closed loop, the law and its file.
+#[derive(Debug, Clone)]
+pub struct Refinement {
+    /// The closed-loop geometry.
+    pub geometry: ClosedLoopGeometry,
+    /// The law and its report.
+    pub refined: Refined,
+    /// The file `refine` writes.
+    pub file: RefinedFile,
+}
+
+fn err(path: impl Into<String>, message: impl Into<String>) -> ProblemError {
+    ProblemError {
+        path: path.into(),
+        message: message.into(),
+    }
+}
+
+/// A library error as the tool reports it: the library's field under the file's path.
+fn field_error(e: Error) -> ProblemError {
+    let text = e.to_string();
+    match e.field() {
+        Some(field) => {
+            let message = text
+                .strip_prefix(field)
+                .and_then(|r| r.strip_prefix(": "))
+                .unwrap_or(&text);
+            let path = match field {
+                "switching.boundary_layer" => "controller.switching.boundary_layer",
+                other => other,
+            };
+            err(path, message)
+        }
+        None => err("(problem)", text),
+    }
+}
+
+/// The closed loop of the problem.
+///
+/// # Errors
+/// A closed loop that does not reach the end names `controller.eta` (the approach angle sets
+/// the progress along the path, $\cos\eta$ per metre travelled once sliding); a start that
+/// projects onto the path's end names `start.position`; a path too long for the robot's scale
+/// names `path` (or the boundary layer, when it is the thinner scale).
+pub fn geometry(p: &Problem) -> Result<ClosedLoopGeometry, ProblemError> {
+    ClosedLoopGeometry::new(p.robot, p.path.clone(), p.start, p.steering).map_err(|e| match e {
+        Error::EndNotReached {
+            travelled,
+            s,
+            length,
+        } => {
+            let switching = match p.steering.switching {
+                Switching::Sign => "the sign law".to_string(),
+                Switching::BoundaryLayer(eps) => format!("a boundary layer of {eps} m"),
+            };
+            err(
+                "controller.eta",
+                format!(
+                    "with eta = {} rad and {switching} the robot travelled {travelled} m without reaching the end of the path (projection at s = {s} of {length} m); a smaller eta makes more progress along the path (cos(eta) per metre once on it)",
+                    p.steering.eta
+                ),
+            )
+        }
+        other => field_error(other),
+    })
+}
+
+fn verdict_json(v: &Verdict) -> Value {
+    match v {
+        Verdict::Compatible { peak, limit, .. } => json!({
+            "verdict": "compatible", "peak_speed": peak.speed, "bound": limit, "t": peak.t, "s": peak.s,
+        }),
+        Verdict::Incompatible {
+            peak,
+            limit,
+            excess,
+        } => json!({
+            "verdict": "incompatible", "peak_speed": peak.speed, "bound": limit, "excess": excess,
+            "t": peak.t, "s": peak.s,
+        }),
+        Verdict::Undetermined {
+            peak,
+            sufficient,
+            necessary,
+        } => json!({
+            "verdict": "undetermined", "peak_speed": peak.speed, "sufficient_bound": sufficient.1,
+            "necessary_bound": necessary, "t": peak.t, "s": peak.s,
+        }),
+    }
+}
+
+/// The `check` command: the bounds of Theorems I and II and the tight disc, both verdicts and
+/// the exact heading-aware check of the desired law, as JSON.
+///
+/// # Errors
+/// As [`geometry`], and a non-finite figure (named by its key).
+pub fn check(p: &Problem) -> Result<Value, ProblemError> {
+    let set = ReachableSet::new(p.robot, p.limits.wheel_speed).map_err(field_error)?;
+    let traj = Trajectory::new(p.path.clone(), p.desired.clone()).map_err(field_error)?;
+    let geo = geometry(p)?;
+    let law = SpeedLaw::new(p.desired.clone(), SpeedSource::PathArcLength);
+    let exact = geo.check(&law, &set);
+    let v = json!({
+        "bounds": {
+            "theorem_i": set.bound(SpeedBound::TheoremI),
+            "theorem_ii": set.bound(SpeedBound::TheoremII),
+            "tight_disc": set.bound(SpeedBound::TightDisc),
+        },
+        "theorem_ii": verdict_json(&check_compatibility(&traj, &set, SufficientBound::TheoremII)),
+        "tight_disc": verdict_json(&check_compatibility(&traj, &set, SufficientBound::TightDisc)),
+        "heading_aware": {
+            "admissible": exact.admissible,
+            "max_wheel_speed": exact.max_wheel_speed,
+            "margin": exact.margin,
+            "worst_s": exact.s,
+            "worst_travel": exact.sigma,
+            "speed_law": "desired speed by path arc length (eq. 18), no gamma",
+        },
+    });
+    // serde_json writes a NaN or an infinity as null: refuse rather than print one.
+    if let Some(key) = first_null(&v, String::new()) {
+        return Err(err(
+            key,
+            "is not a finite number for this problem (the scales of robot, limits and path are too far apart)",
+        ));
+    }
+    Ok(v)
+}
+
+/// The path of the first `null` in a JSON value.
+fn first_null(v: &Value, here: String) -> Option<String> {
+    match v {
+        Value::Null => Some(here),
+        Value::Object(m) => m.iter().find_map(|(k, x)| {
+            let p = if here.is_empty() {
+                k.clone()
+            } else {
+                format!("{here}.{k}")
+            };
+            first_null(x, p)
+        }),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, x)| first_null(x, format!("{here}[{i}]"))),
+        _ => None,
+    }
+}
+
+/// A refiner's error as the tool reports it.
+fn refine_error(p: &Problem, e: Error) -> ProblemError {
+    match e {
+        Error::Solver {
+            problem,
+            status,
+            iterations,
+        } if problem.contains("minimal-warp") => err(
+            "timing",
+            format!(
+                "the {problem} for this desired timing stopped with status {status} after {iterations} iterations (desired duration {} s); a desired law closer to what the limits allow, or objective \"time_optimal\", avoids it",
+                p.desired.duration()
+            ),
+        ),
+        Error::Solver {
+            problem,
+            status,
+            iterations,
+        } => err(
+            "objective",
+            format!("the {problem} stopped with status {status} after {iterations} iterations"),
+        ),
+        Error::StrictNotMet {
+            rounds,
+            speed_excess,
+            accel_excess,
+        } => err(
+            "strict",
+            format!(
+                "after {rounds} solves the dense resampling still exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); set \"strict\": false to accept the law with a warning, or a finer \"grid\""
+            ),
+        ),
+        Error::Infeasible { sigma, s, reason } => err(
+            "limits",
+            format!("no timing law exists: at travelled distance {sigma} m (path arc length {s} m) {reason}"),
+        ),
+        other => field_error(other),
+    }
+}
+
+/// The `refine` command: the closed loop, the law of the problem's objective, its file.
+///
+/// # Errors
+/// A [`ProblemError`] naming the field: as [`geometry`], and every refinement failure (the
+/// boundary speed that cannot be met with the largest admissible one, a grid with a segment
+/// between two stops, `strict` that cannot remove an excess, a QP's status), and a figure that
+/// is not finite.
+pub fn refine(p: &Problem) -> Result<Refinement, ProblemError> {
+    let start = Instant::now();
+    let geometry = geometry(p)?;
+    let settings = RefineSettings {
+        grid: Grid::Uniform(p.grid),
+        boundary: p.boundary,
+        strict: p.strict,
+        ..RefineSettings::default()
+    };
+    let refiner = Refiner::new(&geometry, p.limits, settings).map_err(|e| refine_error(p, e))?;
+    let d: &dyn TimingLaw = p.desired.as_ref();
+    let objective = match p.objective {
+        ObjectiveName::TimeOptimal => Objective::TimeOptimal,
+        ObjectiveName::MinimalWarp => Objective::MinimalWarp(d),
+        ObjectiveName::GlobalRescale => Objective::GlobalRescale(d, SufficientBound::TightDisc),
+        ObjectiveName::OnlineGamma => Objective::OnlineGamma(d),
+    };
+    let refined = refiner.solve(objective).map_err(|e| refine_error(p, e))?;
+    let r = &refined;
+    let mut warnings = p.warnings.clone();
+    warnings.extend(r.report.warnings.iter().cloned());
+    let end = geometry.sample(geometry.travel());
+    if end.offset.abs() > SimSettings::default().arrival_tolerance {
+        warnings.push(format!(
+            "the closed loop reaches the end of the path {} m beside it: the robot will not arrive there (start nearer the path, or a larger controller.eta)",
+            end.offset.abs()
+        ));
+    }
+    let file = RefinedFile {
+        status: r.report.solver.status,
+        objective: p.objective,
+        duration: r.report.duration,
+        s: r.path_arc_lengths().to_vec(),
+        sigma: r.timing.nodes().to_vec(),
+        t: r.timing.node_times().to_vec(),
+        speed: r.timing.node_speeds(),
+        max_wheel_speed: r.report.max_wheel_speed,
+        max_wheel_accel: r.report.max_wheel_accel,
+        schedule_deviation_rms: r.report.schedule_deviation.map(|d| d.rms),
+        solver_iterations: r.report.solver.iterations,
+        solve_seconds: start.elapsed().as_secs_f64(),
+        warnings,
+        problem_hash: p.hash.clone(),
+    };
+    finite_file(&file)?;
+    Ok(Refinement {
+        geometry,
+        refined,
+        file,
+    })
+}
+
+/// Every number of a refined-law file is finite, or the file is not written.
+fn finite_file(f: &RefinedFile) -> Result<(), ProblemError> {
+    let scalars = [
+        ("duration", Some(f.duration)),
+        ("max_wheel_speed", Some(f.max_wheel_speed)),
+        ("max_wheel_accel", f.max_wheel_accel),
+        ("schedule_deviation_rms", f.schedule_deviation_rms),
+    ];
+    let arrays = [
+        ("s", &f.s),
+        ("sigma", &f.sigma),
+        ("t", &f.t),
+        ("speed", &f.speed),
+    ];
+    let bad = scalars
+        .iter()
+        .find(|(_, v)| v.is_some_and(|x| !x.is_finite()))
+        .map(|(k, _)| k.to_string())
+        .or_else(|| {
+            arrays.iter().find_map(|(k, v)| {
+                v.iter()
+                    .position(|x| !x.is_finite())
+                    .map(|i| format!("{k}[{i}]"))
+            })
+        });
+    match bad {
+        Some(key) => Err(err(
+            "(problem)",
+            format!("the refined law's {key} is not finite: the scales of robot, limits and path are too far apart for this grid"),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Reads a refined-law file for `p`, whose closed loop is `geo`.
+///
+/// # Errors
+/// Named by the file's key (`--timing.speed[3]`): a file that does not parse, a law for
+/// another problem (its `problem_hash`), speeds that are negative or not finite, a segment
+/// crossed at zero speed, nodes that do not end where this problem's robot ends, and node
+/// times or speeds that give wheel speeds or accelerations above those the file reports (an
+/// edited law).
+pub fn read_timing(
+    text: &str,
+    p: &Problem,
+    geo: &ClosedLoopGeometry,
+) -> Result<RefinedTiming, ProblemError> {
+    const AT: &str = "--timing";
+    let de = &mut serde_json::Deserializer::from_str(text);
+    let file: RefinedFile = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
+        let path = e.path().to_string();
+        let path = if path == "." {
+            AT.to_string()
+        } else {
+            format!("{AT}.{path}")
+        };
+        err(path, e.into_inner().to_string())
+    })?;
+    de.end()
+        .map_err(|e| err(AT, format!("after the law: {e}")))?;
+    if file.problem_hash != p.hash {
+        return Err(err(
+            format!("{AT}.problem_hash"),
+            format!(
+                "{} is not this problem's {}: the law was refined for another problem (run refine on this file)",
+                file.problem_hash, p.hash
+            ),
+        ));
+    }
+    if let Some(i) = file
+        .speed
+        .iter()
+        .position(|v| !(*v >= 0.0 && v.is_finite()))
+    {
+        return Err(err(
+            format!("{AT}.speed[{i}]"),
+            format!("must be a finite speed >= 0, got {}", file.speed[i]),
+        ));
+    }
+    if let Some(i) = file
+        .speed
+        .windows(2)
+        .position(|w| w[0] == 0.0 && w[1] == 0.0)
+    {
+        return Err(err(
+            format!("{AT}.speed[{i}]"),
+            format!("segment {i} starts and ends at rest: the law would never cross it"),
+        ));
+    }
+    let law = RefinedTiming::from_nodes(file.sigma.clone(), &file.t, &file.speed)
+        .map_err(field_error)
+        .map_err(|e| err(format!("{AT}.{}", e.path), e.message))?;
+    let (end, travel) = (law.total_arc_length(), geo.travel());
+    if (end - travel).abs() > 1e-6 * (1.0 + travel) {
+        return Err(err(
+            format!("{AT}.sigma"),
+            format!("ends at {end} m but this problem's robot travels {travel} m: refined for another problem"),
+        ));
+    }
+    // The law as read must do what its file says it does on this problem: times scaled or
+    // speeds edited by hand show up as wheel speeds or accelerations above the reported ones.
+    let settings = RefineSettings {
+        grid: Grid::Nodes(file.sigma.clone()),
+        ..RefineSettings::default()
+    };
+    let refiner = Refiner::new(geo, p.limits, settings)
+        .map_err(|e| err(format!("{AT}.sigma"), e.to_string()))?;
+    let (max_u, max_a) = refiner
+        .measure(&law)
+        .map_err(|e| err(format!("{AT}.sigma"), e.to_string()))?;
+    let above = |measured: f64, reported: f64| measured > reported * (1.0 + 1e-9) + 1e-12;
+    if above(max_u, file.max_wheel_speed) {
+        return Err(err(
+            format!("{AT}.t"),
+            format!("the node times and speeds reach wheel speed {max_u} rad/s on this problem, above the {} the file reports: the law was edited", file.max_wheel_speed),
+        ));
+    }
+    if let Some(reported) = file.max_wheel_accel.filter(|&a| above(max_a, a)) {
+        return Err(err(
+            format!("{AT}.t"),
+            format!("the node times and speeds reach wheel acceleration {max_a} rad/s^2 on this problem, above the {reported} the file reports: the law was edited"),
+        ));
+    }
+    Ok(law)
+}
+
+/// The duration a simulation is expected to take: the law's own, or for the desired law with
+/// the online gamma, $\int d\sigma / \min(v_d, U_m / \max|q'|)$ along the closed loop.
+fn expected_duration(p: &Problem, geo: &ClosedLoopGeometry, law: Option<&RefinedTiming>) -> f64 {
+    if let Some(l) = law {
+        return l.duration();
+    }
+    let sigmas: Vec<f64> = geo.node_sigmas().collect();
+    let um = p.limits.wheel_speed;
+    let mut cursor = 0;
+    sigmas
+        .windows(2)
+        .map(|w| {
+            let smp = geo.sample_near(0.5 * (w[0] + w[1]), &mut cursor);
+            let v = p
+                .desired
+                .speed_at(smp.s)
+                .min(um / geo.wheel_path(&smp).max_rate());
+            (w[1] - w[0]) / v
+        })
+        .sum()
+}
+
+/// The `simulate` command: the Theorem III follower on the problem, following `law` by
+/// distance travelled when given (a refined law read by [`read_timing`]), else the desired
+/// timing by arc length with the online gamma of eq. (18). Each record goes to `sink`.
+///
+/// The time limit is `max_time` when given, else twice the expected duration (the law's own;
+/// for the desired law, along the closed loop at the speed gamma leaves it) plus a second.
+///
+/// # Errors
+/// A time limit over [`MAX_TICKS`] control periods (named `--max-time`, or `timing` when it
+/// comes from the law), and as [`geometry`].
+pub fn simulate<S: FnMut(&Record)>(
+    p: &Problem,
+    geo: &ClosedLoopGeometry,
+    law: Option<RefinedTiming>,
+    max_time: Option<f64>,
+    sink: S,
+) -> Result<(SimSummary, StopReason), ProblemError> {
+    let defaults = SimSettings::default();
+    let (max_time, field) = match max_time {
+        Some(t) => (t, "--max-time"),
+        None => (
+            2.0 * expected_duration(p, geo, law.as_ref()) + 1.0,
+            if law.is_some() { "--timing" } else { "timing" },
+        ),
+    };
+    let ticks = max_time / defaults.period;
+    if !(max_time > 0.0) {
+        return Err(err(
+            field,
+            format!("must be a positive time, got {max_time} s"),
+        ));
+    }
+    if !(ticks <= MAX_TICKS) {
+        return Err(err(
+            field,
+            format!(
+                "a simulation of {max_time:.3e} s is {ticks:.3e} control periods of {} s; at most {MAX_TICKS:.0e} are run (pass --max-time to simulate a part)",
+                defaults.period
+            ),
+        ));
+    }
+    let speed_law = match law {
+        Some(l) => SpeedLaw::new(Arc::new(l), SpeedSource::Travel),
+        None => SpeedLaw::new(p.desired.clone(), SpeedSource::PathArcLength),
+    };
+    let mut follower = PathFollower::new(
+        p.robot,
+        p.path.clone(),
+        p.steering,
+        speed_law,
+        Some(p.limits.wheel_speed),
+    )
+    .map_err(field_error)?;
+    let settings = SimSettings {
+        max_time,
+        ..defaults
+    };
+    simulate_stream(&mut follower, p.start, &settings, sink).map_err(field_error)
+}

@@ -1,0 +1,807 @@
+//! Robustness of the problem file and the command-line tool: bounded work, arrival checked,
+//! corners and the unstable heading, outputs written only on success, finite output, errors
+//! that name their field, refined-law files checked against their problem, and a fuzz test of
+//! mutated problem files through the same code as the tool.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use diffdrive_refine::{tool, Problem, ProblemError, StopReason, MAX_GRID};
+use proptest::prelude::*;
+use serde_json::{json, Value};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_diffdrive-refine"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ddr-robust-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir.join(name)
+}
+
+fn file(name: &str, v: &Value) -> PathBuf {
+    let f = tmp(name);
+    std::fs::write(&f, v.to_string()).expect("write");
+    f
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+fn s(p: &std::path::Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// A small, valid problem: a spline, accelerations limited, a start off the path.
+fn valid() -> Value {
+    json!({
+        "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+        "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+        "start": {"heading": 3.0, "position": [0.0, 0.02]},
+        "path": {"points": [[0.0, 0.0], [0.5, 0.2], [1.0, 0.0], [1.5, -0.1]]},
+        "timing": {"speed": 0.3},
+        "grid": 200
+    })
+}
+
+fn with(mut v: Value, path: &[&str], new: Value) -> Value {
+    let mut cur = &mut v;
+    for key in &path[..path.len() - 1] {
+        cur = &mut cur[*key];
+    }
+    cur[path[path.len() - 1]] = new;
+    v
+}
+
+fn parse(v: &Value) -> Result<Problem, ProblemError> {
+    Problem::from_json(&v.to_string())
+}
+
+/// The error of parsing and refining `v`, which must fail.
+fn refine_error(v: &Value) -> ProblemError {
+    match parse(v).and_then(|p| tool::refine(&p).map(|_| ())) {
+        Err(e) => e,
+        Ok(()) => panic!("expected an error for {v}"),
+    }
+}
+
+fn lines(a: [f64; 2], pts: &[[f64; 2]]) -> Value {
+    let mut prev = a;
+    let mut pieces = vec![];
+    for &p in pts {
+        pieces.push(json!({"line": {"start": prev, "end": p}}));
+        prev = p;
+    }
+    json!({"composite": pieces})
+}
+
+// ---- 1. Limits on work ---------------------------------------------------------------------
+
+#[test]
+fn work_a_file_can_ask_for_is_bounded() {
+    let e = parse(&with(valid(), &["grid"], json!(10_000_000u64))).expect_err("grid too large");
+    assert_eq!(e.path, "grid");
+    assert!(e.message.contains(&MAX_GRID.to_string()), "{e}");
+    assert!(e.message.contains("10000000"), "{e}");
+    let many: Vec<[f64; 2]> = (0..200_001).map(|i| [i as f64 * 1e-3, 0.0]).collect();
+    let e = parse(&with(valid(), &["path"], json!({ "points": many }))).expect_err("too many");
+    assert_eq!(e.path, "path");
+    assert!(e.message.contains("200001"), "{e}");
+
+    // A desired speed of 1e-9 m/s asks for a 1.6e9 s simulation: refused at once, by name.
+    let slow = with(valid(), &["timing"], json!({"speed": 1e-9}));
+    let p = parse(&slow).expect("valid");
+    let geo = tool::geometry(&p).expect("geometry");
+    let e = tool::simulate(&p, &geo, None, None, |_| {}).expect_err("too long");
+    assert_eq!(e.path, "timing");
+    assert!(e.message.contains("control periods"), "{e}");
+    let e = tool::simulate(&p, &geo, None, Some(1e9), |_| {}).expect_err("too long");
+    assert_eq!(e.path, "--max-time");
+    // ... and --max-time simulates a part of it, streamed: no record is kept.
+    let mut ticks = 0usize;
+    let (summary, reason) =
+        tool::simulate(&p, &geo, None, Some(0.5), |_| ticks += 1).expect("a part");
+    assert_eq!(reason, StopReason::TimeLimit);
+    assert!(
+        !summary.arrived && ticks == summary.ticks && ticks >= 499,
+        "{summary:?}"
+    );
+}
+
+#[test]
+fn a_long_refined_law_is_simulated_to_its_end() {
+    // 10 m at a desired 2 m/s (5 s) but 0.07 m/s allowed: the law takes about 30x the
+    // desired time, and a time limit of 20x the desired timing used to cut it short.
+    let v = json!({
+        "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+        "limits": {"wheel_speed": 2.0, "wheel_accel": 40.0},
+        "start": {"heading": 3.1},
+        "path": {"line": {"start": [0.0, 0.0], "end": [10.0, 0.0]}},
+        "timing": {"speed": 2.0},
+        "grid": 2000
+    });
+    let p = parse(&v).expect("valid");
+    let done = tool::refine(&p).expect("refined");
+    assert!(done.file.duration > 30.0 * 5.0, "{}", done.file.duration);
+    let law = tool::read_timing(
+        &serde_json::to_string(&done.file).expect("json"),
+        &p,
+        &done.geometry,
+    )
+    .expect("law");
+    let (summary, reason) =
+        tool::simulate(&p, &done.geometry, Some(law), None, |_| {}).expect("simulated");
+    assert_eq!(reason, StopReason::Arrived, "{summary:?}");
+    assert!(
+        summary.distance_to_end < 0.01 && summary.min_gamma == 1.0,
+        "{summary:?}"
+    );
+}
+
+// ---- 2. Arrival is checked -----------------------------------------------------------------
+
+#[test]
+fn a_robot_that_does_not_arrive_is_reported_so() {
+    // 1 km beside a 2 m line: the projection is at the end at once.
+    let far = json!({
+        "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+        "limits": {"wheel_speed": 10.0},
+        "start": {"heading": 0.0, "position": [1.0, 1000.0]},
+        "path": {"line": {"start": [0.0, 0.0], "end": [2.0, 0.0]}},
+        "timing": {"speed": 0.3}
+    });
+    let f = file("far.json", &far);
+    let log = tmp("far.csv");
+    let out = run(&["simulate", s(&f), "-o", s(&log)]);
+    assert_eq!(out.status.code(), Some(3), "{out:?}");
+    let summary: Value = serde_json::from_slice(&out.stdout).expect("one JSON line");
+    assert_eq!(summary["arrived"], json!(false));
+    assert_eq!(summary["stop"], json!("stopped_away"));
+    let d = summary["distance_to_end"].as_f64().expect("number");
+    assert!(d > 990.0, "{summary}");
+    for key in [
+        "max_lateral_error",
+        "min_gamma",
+        "max_wheel_speed",
+        "max_wheel_accel",
+    ] {
+        assert!(summary[key].as_f64().is_some_and(f64::is_finite), "{key}");
+    }
+    assert!(
+        log.exists(),
+        "the log of a run that did not arrive is still written"
+    );
+
+    // A run that arrives exits 0 with the same summary.
+    let ok = file("ok.json", &valid());
+    let out = run(&["simulate", s(&ok), "-o", s(&tmp("ok.csv"))]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let summary: Value = serde_json::from_slice(&out.stdout).expect("one JSON line");
+    assert_eq!(summary["arrived"], json!(true));
+    assert_eq!(summary["stop"], json!("arrived"));
+}
+
+// ---- 3. Corners and the unstable heading -----------------------------------------------------
+
+/// Composites of axis-aligned lines from several start headings, among them the heading's
+/// unstable equilibrium (facing along the first line): refined with an acceleration limit,
+/// the law simulated arrives with gamma = 1 at every tick, and when the robot did not follow
+/// the geometry (driving straight on at a corner) it would not.
+#[test]
+fn corners_of_axis_aligned_lines_from_several_headings() {
+    let square = lines([0.0, 0.0], &[[1.0, 0.0], [1.0, 1.0], [2.0, 1.0]]);
+    let stair = lines(
+        [0.0, 0.0],
+        &[[0.1, 0.0], [0.1, 0.1], [0.2, 0.1], [0.2, 0.2], [0.3, 0.2]],
+    );
+    let down = lines([0.0, 0.0], &[[0.0, -1.0], [1.0, -1.0]]);
+    use std::f64::consts::{FRAC_PI_2, PI};
+    for (name, path, along) in [
+        ("square", &square, 0.0),
+        ("stair", &stair, 0.0),
+        ("down", &down, -FRAC_PI_2),
+    ] {
+        for heading in [along, along + 0.05, along + FRAC_PI_2, along + PI, 3.0] {
+            let v = json!({
+                "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+                "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+                "start": {"heading": heading},
+                "path": path,
+                "timing": {"speed": 0.3},
+                "grid": 1000
+            });
+            let p = parse(&v).expect("valid");
+            let near_equilibrium = (heading - along).abs() < 0.1;
+            assert_eq!(
+                p.warnings.iter().any(|w| w.starts_with("start.heading")),
+                near_equilibrium,
+                "{name} {heading}: {:?}",
+                p.warnings
+            );
+            let done = tool::refine(&p).expect("refined");
+            let law = tool::read_timing(
+                &serde_json::to_string(&done.file).expect("json"),
+                &p,
+                &done.geometry,
+            )
+            .expect("law");
+            let mut gamma: f64 = 1.0;
+            let (summary, reason) = tool::simulate(&p, &done.geometry, Some(law), None, |r| {
+                gamma = gamma.min(r.command.gamma)
+            })
+            .expect("simulated");
+            assert_eq!(reason, StopReason::Arrived, "{name} {heading}: {summary:?}");
+            assert_eq!(gamma, 1.0, "{name} {heading}: {summary:?}");
+            // The law's duration is the simulated one: the controller followed the geometry.
+            assert!(
+                (summary.duration - done.file.duration).abs() < 0.05 * done.file.duration,
+                "{name} {heading}: {} s simulated, {} s refined",
+                summary.duration,
+                done.file.duration
+            );
+        }
+    }
+}
+
+// ---- 4. Outputs only on success --------------------------------------------------------------
+
+#[test]
+fn outputs_are_written_only_when_everything_succeeded() {
+    let f = file("outputs.json", &valid());
+    let missing = "/nonexistent-dir-ddr/x.svg";
+    for (sub, extra) in [
+        ("refine", vec!["--plot", missing]),
+        ("refine", vec!["--csv", missing]),
+        ("simulate", vec!["--plot", missing]),
+    ] {
+        let a = tmp(&format!("{sub}-{}.out", extra[0].trim_start_matches('-')));
+        let _ = std::fs::remove_file(&a);
+        let mut args = vec![sub, s(&f), "-o", s(&a)];
+        args.extend(extra.iter().copied());
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {out:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(missing), "{stderr}");
+        assert!(!a.exists(), "{args:?} wrote {}", a.display());
+    }
+    // A failure after the work leaves no file and no temporary file either.
+    let bad = file(
+        "outputs-bad.json",
+        &with(valid(), &["boundary"], json!({"end_speed": 5.0})),
+    );
+    let a = tmp("outputs-bad.out");
+    let out = run(&["refine", s(&bad), "-o", s(&a)]);
+    assert_eq!(out.status.code(), Some(2));
+    let left: Vec<_> = std::fs::read_dir(a.parent().expect("dir"))
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains("outputs-bad.out"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+// ---- 5. Finite output, degenerate requests named -----------------------------------------
+
+#[test]
+fn degenerate_requests_are_errors_naming_their_field() {
+    let line = json!({"line": {"start": [0.0, 0.0], "end": [2.0, 0.0]}});
+    let cases = [
+        (
+            "grid_one_with_accel",
+            with(
+                with(
+                    with(valid(), &["path"], line.clone()),
+                    &["start", "position"],
+                    json!([0.0, 0.0]),
+                ),
+                &["grid"],
+                json!(1),
+            ),
+            "grid",
+        ),
+        (
+            "start_at_end",
+            with(
+                with(valid(), &["path"], line.clone()),
+                &["start", "position"],
+                json!([2.0, 0.0]),
+            ),
+            "start.position",
+        ),
+        (
+            "start_beyond_end",
+            with(
+                with(valid(), &["path"], line.clone()),
+                &["start", "position"],
+                json!([5.0, 1.0]),
+            ),
+            "start.position",
+        ),
+        (
+            "subnormal_radius",
+            with(valid(), &["robot", "wheel_radius"], json!(1e-320)),
+            "robot.wheel_radius",
+        ),
+        (
+            "huge_heading",
+            with(valid(), &["start", "heading"], json!(1e300)),
+            "start.heading",
+        ),
+        (
+            "tiny_speed_limit",
+            with(valid(), &["limits", "wheel_speed"], json!(1e-320)),
+            "limits.wheel_speed",
+        ),
+    ];
+    for (name, v, field) in cases {
+        let e = refine_error(&v);
+        assert_eq!(e.path, field, "{name}: {e}");
+    }
+    // Text after the object is not ignored.
+    for tail in [" garbage", " {}", "\n{\"robot\": 1}"] {
+        let e = Problem::from_json(&format!("{}{tail}", valid())).expect_err("trailing text");
+        assert_eq!(e.path, "(file)", "{e}");
+        assert!(e.message.contains("after the problem object"), "{e}");
+    }
+}
+
+#[test]
+fn every_number_written_is_finite() {
+    for objective in [
+        "time_optimal",
+        "minimal_warp",
+        "global_rescale",
+        "online_gamma",
+    ] {
+        let p = parse(&with(valid(), &["objective"], json!(objective))).expect("valid");
+        let done = tool::refine(&p).expect("refined");
+        let f = &done.file;
+        for x in f.s.iter().chain(&f.sigma).chain(&f.t).chain(&f.speed) {
+            assert!(x.is_finite(), "{objective}");
+        }
+        assert!(f.duration.is_finite() && f.max_wheel_speed.is_finite());
+    }
+}
+
+// ---- 6. Every error starts with its field, the value and the bound ---------------------------
+
+#[test]
+fn errors_name_the_field_the_value_and_the_bound() {
+    // A boundary speed the robot cannot reach: the value and the largest admissible one.
+    let e = refine_error(&with(valid(), &["boundary"], json!({"end_speed": 5.0})));
+    assert_eq!(e.path, "boundary.end_speed", "{e}");
+    assert!(
+        e.message
+            .starts_with("5 m/s cannot be met: the largest admissible is"),
+        "{e}"
+    );
+    let largest: f64 = e
+        .message
+        .split("admissible is ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|x| x.parse().ok())
+        .expect("a number");
+    // ... and that largest one is admissible, a little more is not.
+    let ok = with(
+        valid(),
+        &["boundary"],
+        json!({"end_speed": largest * 0.999}),
+    );
+    assert!(tool::refine(&parse(&ok).expect("valid")).is_ok());
+    let over = with(valid(), &["boundary"], json!({"end_speed": largest * 1.01}));
+    assert_eq!(refine_error(&over).path, "boundary.end_speed");
+    let e = refine_error(&with(valid(), &["boundary"], json!({"start_speed": 5.0})));
+    assert_eq!(e.path, "boundary.start_speed", "{e}");
+
+    // An eta with which the robot cannot reach the end (cos(eta) of progress per metre).
+    let e = refine_error(&with(
+        valid(),
+        &["controller"],
+        json!({"eta": std::f64::consts::FRAC_PI_2 - 1e-4, "switching": "sign"}),
+    ));
+    assert_eq!(e.path, "controller.eta", "{e}");
+    assert!(e.message.contains("without reaching the end"), "{e}");
+
+    // A boundary layer too thin for the path is the layer's fault, not the path's.
+    let e = refine_error(&with(
+        valid(),
+        &["controller"],
+        json!({"switching": {"boundary_layer": 1e-12}}),
+    ));
+    assert_eq!(e.path, "controller.switching.boundary_layer", "{e}");
+
+    // A line from -1e300 to 1e300 is not of zero length: it is too long for the robot.
+    let e = refine_error(&with(
+        valid(),
+        &["path"],
+        json!({"line": {"start": [-1e300, 0.0], "end": [1e300, 0.0]}}),
+    ));
+    assert_eq!(e.path, "path", "{e}");
+    assert!(!e.message.contains("zero length"), "{e}");
+
+    // Missing and repeated keys are named by their own path.
+    let mut missing = valid();
+    missing["robot"]
+        .as_object_mut()
+        .expect("object")
+        .remove("phi");
+    assert_eq!(parse(&missing).expect_err("missing").path, "robot.phi");
+    let twice = valid()
+        .to_string()
+        .replace("\"phi\":0.63", "\"phi\":0.63,\"phi\":0.5");
+    let e = Problem::from_json(&twice).expect_err("duplicate");
+    assert_eq!(e.path, "robot.phi", "{e}");
+    let no_timing = {
+        let mut v = valid();
+        v.as_object_mut().expect("object").remove("timing");
+        v
+    };
+    assert_eq!(parse(&no_timing).expect_err("missing").path, "timing");
+
+    // Every message the tool prints starts with a field path.
+    let f = file(
+        "eta.json",
+        &with(
+            valid(),
+            &["controller"],
+            json!({"eta": std::f64::consts::FRAC_PI_2 - 1e-4}),
+        ),
+    );
+    let out = run(&["refine", s(&f)]);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).starts_with("error: controller.eta: "),
+        "{out:?}"
+    );
+}
+
+/// A minimal-warp QP that fails names the desired timing, with the status.
+#[test]
+fn a_failed_minimal_warp_names_the_timing() {
+    let v = with(
+        with(valid(), &["objective"], json!("minimal_warp")),
+        &["limits", "wheel_accel"],
+        json!(1e-9),
+    );
+    match parse(&v).and_then(|p| tool::refine(&p).map(|d| d.file)) {
+        Ok(f) => assert!(f.max_wheel_accel.is_some_and(|a| a <= 1e-9), "{f:?}"),
+        Err(e) => {
+            assert_eq!(e.path, "timing", "{e}");
+            assert!(e.message.contains("status"), "{e}");
+        }
+    }
+}
+
+// ---- 7. Refined-law files carry their problem ------------------------------------------------
+
+#[test]
+fn timing_files_are_checked_against_their_problem() {
+    let p = parse(&valid()).expect("valid");
+    let done = tool::refine(&p).expect("refined");
+    let good: Value = serde_json::to_value(&done.file).expect("json");
+    assert_eq!(good["problem_hash"].as_str(), Some(p.hash.as_str()));
+    let read = |v: &Value| tool::read_timing(&v.to_string(), &p, &done.geometry);
+    assert!(read(&good).is_ok());
+    // The same problem laid out differently has the same hash.
+    let pretty = serde_json::to_string_pretty(&valid()).expect("json");
+    assert_eq!(Problem::from_json(&pretty).expect("valid").hash, p.hash);
+
+    let scaled = |k: f64, key: &str| {
+        let mut v = good.clone();
+        for x in v[key].as_array_mut().expect("array") {
+            *x = json!(x.as_f64().expect("number") * k);
+        }
+        v
+    };
+    let zero = scaled(0.0, "speed");
+    let negative = scaled(-1.0, "speed");
+    let fast = scaled(0.1, "t");
+    let mut other = good.clone();
+    other["problem_hash"] = json!("0123");
+    let mut extra = good.clone();
+    extra["comment"] = json!("hand edited");
+    for (name, v, field) in [
+        ("zero speeds", zero, "--timing.speed["),
+        ("negative speeds", negative, "--timing.speed["),
+        ("times scaled by 0.1", fast, "--timing.t"),
+        ("another problem", other, "--timing.problem_hash"),
+        ("unknown key", extra, "--timing"),
+    ] {
+        let e = read(&v).expect_err(name);
+        assert!(e.path.starts_with(field), "{name}: {e}");
+    }
+    // A law refined for another problem (another speed limit) is refused by its hash.
+    let q = parse(&with(valid(), &["limits", "wheel_speed"], json!(12.0))).expect("valid");
+    let e = tool::read_timing(&good.to_string(), &q, &done.geometry).expect_err("other");
+    assert_eq!(e.path, "--timing.problem_hash");
+}
+
+// ---- 8. A dense excess without strict is a warning -------------------------------------------
+
+#[test]
+fn a_dense_excess_without_strict_is_a_warning() {
+    // Margin 0 and a start transient: the acceleration peaks between the guard rows.
+    let mut found = false;
+    for heading in [0.3, 0.6, 1.0, 1.5, 2.0, 2.5] {
+        let v = with(
+            with(
+                with(valid(), &["limits", "margin"], json!(0.0)),
+                &["strict"],
+                json!(false),
+            ),
+            &["start"],
+            json!({"heading": heading}),
+        );
+        let done = tool::refine(&parse(&v).expect("valid")).expect("refined");
+        let over = done.file.max_wheel_speed > 10.0 * (1.0 + 1e-12)
+            || done
+                .file
+                .max_wheel_accel
+                .is_some_and(|a| a > 40.0 * (1.0 + 1e-12));
+        let warned = done
+            .file
+            .warnings
+            .iter()
+            .any(|w| w.contains("dense resampling exceeds"));
+        assert_eq!(over, warned, "heading {heading}: {:?}", done.file);
+        found |= over;
+        // With strict the same problem ends within the limits, to rounding.
+        let strict = with(v, &["strict"], json!(true));
+        let done = tool::refine(&parse(&strict).expect("valid")).expect("strict");
+        assert!(done.file.max_wheel_speed <= 10.0 * (1.0 + 1e-12));
+        assert!(done
+            .file
+            .max_wheel_accel
+            .is_some_and(|a| a <= 40.0 * (1.0 + 1e-12)));
+    }
+    assert!(
+        found,
+        "no case with a dense excess: the warning was not exercised"
+    );
+}
+
+// ---- 9. Fuzz: mutated problem files through the tool's code ---------------------------------
+
+/// Every field of the problem file, with the values to mutate it to.
+fn places() -> Vec<Vec<&'static str>> {
+    vec![
+        vec!["robot", "wheel_radius"],
+        vec!["robot", "com_distance"],
+        vec!["robot", "phi"],
+        vec!["limits", "wheel_speed"],
+        vec!["limits", "wheel_accel"],
+        vec!["limits", "margin"],
+        vec!["start", "heading"],
+        vec!["start", "position"],
+        vec!["controller", "eta"],
+        vec!["controller", "switching"],
+        vec!["path"],
+        vec!["timing"],
+        vec!["boundary", "start_speed"],
+        vec!["boundary", "end_speed"],
+        vec!["objective"],
+        vec!["grid"],
+        vec!["strict"],
+    ]
+}
+
+fn fuzz_base() -> Value {
+    json!({
+        "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+        "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0, "margin": 0.005},
+        "start": {"heading": 3.0, "position": [0.0, 0.02]},
+        "controller": {"eta": 0.3, "switching": "sign"},
+        "path": {"points": [[0.0, 0.0], [0.3, 0.1], [0.6, 0.0]]},
+        "timing": {"speed": 0.3},
+        "boundary": {"start_speed": 0.0, "end_speed": 0.0},
+        "objective": "time_optimal",
+        "grid": 60,
+        "strict": true
+    })
+}
+
+#[derive(Debug, Clone)]
+enum Mutation {
+    Extreme(f64),
+    WrongType(Value),
+    Missing,
+}
+
+fn mutation() -> impl Strategy<Value = Mutation> {
+    let extreme = prop_oneof![
+        Just(0.0),
+        Just(-1.0),
+        Just(1e-320),
+        Just(1e-30),
+        Just(1e-9),
+        Just(1e-3),
+        Just(0.5),
+        Just(1.5),
+        Just(3.2),
+        Just(7.0),
+        Just(1e3),
+        Just(1e9),
+        Just(1e30),
+        Just(1e300),
+        Just(-1e300),
+        Just(f64::MAX),
+    ];
+    prop_oneof![
+        extreme.prop_map(Mutation::Extreme),
+        prop_oneof![
+            Just(json!("text")),
+            Just(json!(true)),
+            Just(json!(null)),
+            Just(json!([])),
+            Just(json!([1.0])),
+            Just(json!({})),
+            Just(json!({"x": 1})),
+        ]
+        .prop_map(Mutation::WrongType),
+        Just(Mutation::Missing),
+    ]
+}
+
+/// The value a mutation puts at a place: a number where a number is, in every number of a
+/// compound field (a position, a path), or the whole field replaced.
+fn mutate(place: &[&str], m: &Mutation) -> Value {
+    let mut v = fuzz_base();
+    let parent = place[..place.len() - 1]
+        .iter()
+        .fold(&mut v, |cur, k| &mut cur[*k]);
+    let key = place[place.len() - 1];
+    match m {
+        Mutation::Missing => {
+            parent.as_object_mut().expect("object").remove(key);
+        }
+        Mutation::WrongType(x) => parent[key] = x.clone(),
+        Mutation::Extreme(x) => {
+            fn numbers(v: &mut Value, x: f64) {
+                match v {
+                    Value::Number(_) => *v = json!(x),
+                    Value::Array(a) => a.iter_mut().take(1).for_each(|e| numbers(e, x)),
+                    Value::Object(o) => o.values_mut().take(1).for_each(|e| numbers(e, x)),
+                    _ => {}
+                }
+            }
+            let target = &mut parent[key];
+            if target.is_string() || target.is_boolean() {
+                *target = json!(x);
+            } else {
+                numbers(target, *x);
+            }
+        }
+    }
+    v
+}
+
+/// Field paths of the problem file (and the pseudo-paths of the whole file or problem).
+fn known_path(path: &str) -> bool {
+    let base: String = path
+        .split('[')
+        .next()
+        .unwrap_or(path)
+        .trim_end_matches('.')
+        .to_string();
+    [
+        "(file)",
+        "(problem)",
+        "robot",
+        "limits",
+        "start",
+        "controller",
+        "path",
+        "timing",
+        "boundary",
+        "objective",
+        "grid",
+        "strict",
+    ]
+    .iter()
+    .any(|top| base == *top || base.starts_with(&format!("{top}.")))
+}
+
+/// What the tool must do with a mutated file: fail with a known field named (the mutated one
+/// for a wrong type or a missing required key), or succeed with finite output within the
+/// limits.
+fn check_mutated(place: &[&str], m: &Mutation) -> Result<(), TestCaseError> {
+    let v = mutate(place, m);
+    let text = v.to_string();
+    let field = place.join(".");
+    let result = Problem::from_json(&text).and_then(|p| {
+        let done = tool::refine(&p)?;
+        Ok((p, done))
+    });
+    match result {
+        Err(e) => {
+            prop_assert!(known_path(&e.path), "{field} {m:?}: unknown path in {e}");
+            prop_assert!(!e.message.is_empty());
+            if let Mutation::WrongType(_) = m {
+                prop_assert!(
+                    e.path.starts_with(&field) || field.starts_with(&e.path),
+                    "{field} {m:?}: {e}"
+                );
+            }
+        }
+        Ok((p, done)) => {
+            let f = &done.file;
+            prop_assert!(f.duration.is_finite() && f.duration > 0.0, "{field} {m:?}");
+            for x in f.s.iter().chain(&f.sigma).chain(&f.t).chain(&f.speed) {
+                prop_assert!(x.is_finite(), "{field} {m:?}");
+            }
+            let tightened = matches!(f.objective, diffdrive_refine::ObjectiveName::TimeOptimal)
+                || (matches!(f.objective, diffdrive_refine::ObjectiveName::MinimalWarp)
+                    && p.limits.wheel_accel.is_some());
+            if p.strict && tightened {
+                let um = p.limits.wheel_speed;
+                prop_assert!(
+                    f.max_wheel_speed <= um * (1.0 + 1e-12),
+                    "{field} {m:?}: {f:?}"
+                );
+                if let (Some(a), Some(am)) = (f.max_wheel_accel, p.limits.wheel_accel) {
+                    prop_assert!(a <= am * (1.0 + 1e-12), "{field} {m:?}: {f:?}");
+                }
+            }
+        }
+    }
+    if let Mutation::Missing = m {
+        let required = ["robot", "limits", "start", "path", "timing"];
+        let req = required.contains(&place[0])
+            && matches!(
+                place.last(),
+                Some(&"wheel_radius")
+                    | Some(&"com_distance")
+                    | Some(&"phi")
+                    | Some(&"wheel_speed")
+                    | Some(&"heading")
+                    | Some(&"path")
+                    | Some(&"timing")
+            );
+        if req {
+            let e = Problem::from_json(&text).expect_err("a required key is missing");
+            prop_assert_eq!(e.path, field);
+        }
+    }
+    Ok(())
+}
+
+fn cases() -> u32 {
+    std::env::var("DDR_FUZZ_CASES")
+        .ok()
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(2000)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases()))]
+
+    /// 2,000 cases by default; `DDR_FUZZ_CASES=100000 cargo test --release --test robustness
+    /// -- --ignored` runs the long one.
+    #[test]
+    fn mutated_problem_files_fail_by_name_or_succeed_within_limits(
+        pick in any::<prop::sample::Index>(),
+        m in mutation(),
+    ) {
+        let all = places();
+        check_mutated(pick.get(&all).as_slice(), &m)?;
+    }
+}
+
+#[test]
+#[ignore = "long: 100,000 fuzz cases (see the README)"]
+fn mutated_problem_files_long() {
+    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig::with_cases(
+        std::env::var("DDR_FUZZ_CASES")
+            .ok()
+            .and_then(|x| x.parse().ok())
+            .unwrap_or(100_000),
+    ));
+    let all = places();
+    runner
+        .run(&(any::<prop::sample::Index>(), mutation()), |(pick, m)| {
+            check_mutated(pick.get(&all).as_slice(), &m)
+        })
+        .expect("every mutated file fails by name or succeeds within its limits");
+}
