@@ -136,30 +136,38 @@ fn reachability_pass_agrees_with_the_socp() {
 }
 
 #[test]
-fn reachability_pass_is_optimal_or_hands_over_through_heading_transients() {
+fn reachability_pass_is_exact_through_heading_transients() {
     // Where a wheel nearly stops in a transient, a decreasing bound can decide the greedy
-    // choice; the pass then cannot certify it and the SOCP solves the problem instead.
+    // choice; the pass then solves a small window around it exactly (status Solved) and
+    // splices it in. Either way the duration is the SOCP's on the same grid.
     let robot = Robot::table_i();
-    let (mut certified, mut handed_over) = (0, 0);
+    let (mut certified, mut windowed) = (0, 0);
     for switching in [Switching::Sign, Switching::BoundaryLayer(0.01)] {
         for (path, start) in test_paths() {
             let (reach, socp) = reach_and_socp(&geometry(robot, path, start, switching));
             let gap = (reach.report.duration - socp.report.duration) / socp.report.duration;
-            assert!(gap.abs() < 1e-6, "{switching:?}: gap {gap:e}");
+            assert!(gap.abs() < 1e-9, "{switching:?}: gap {gap:e}");
+            // The windows do not fall back to the whole problem.
+            assert!(
+                reach.report.warnings.is_empty(),
+                "{:?}",
+                reach.report.warnings
+            );
             if reach.report.solver.status == SolveStatus::Exact {
                 certified += 1;
-                assert!(reach.report.warnings.is_empty());
             } else {
-                handed_over += 1;
-                assert!(reach.report.warnings[0].contains("not certified optimal"));
+                windowed += 1;
+                assert!(
+                    reach.report.solver.iterations < socp.report.solver.iterations * 3,
+                    "windows cost {} iterations, the whole SOCP {}",
+                    reach.report.solver.iterations,
+                    socp.report.solver.iterations
+                );
             }
         }
     }
     // Both branches are exercised by these starts.
-    assert!(
-        certified > 0 && handed_over > 0,
-        "{certified} / {handed_over}"
-    );
+    assert!(certified > 0 && windowed > 0, "{certified} / {windowed}");
 }
 
 #[test]
@@ -747,4 +755,63 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
         assert!(gamma == 1.0, "gamma {gamma}");
         assert!(rod < 5e-3, "rod error {rod}");
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// The windowed reachability pass is the optimum of the discretised problem from any
+    /// start: random robots and spline paths, headings all round (facing along the path,
+    /// across it, in the steady heading), starts off the path, both switching laws, limits
+    /// that make a wheel reverse in the transient. Its duration equals the SOCP's on the same
+    /// grid to 1e-9, and with strict its law meets every limit on the dense resampling.
+    #[test]
+    fn windowed_pass_equals_the_socp_from_any_start(
+        robot in practical_robot(), pts in smooth_points(3..6), heading in -3.2f64..3.2,
+        offset in -0.1f64..0.1, um in 5.0f64..30.0, accel in 10.0f64..200.0,
+        layer in any::<bool>(),
+    ) {
+        let path = spline(&pts);
+        let f0 = path.frame(0.0);
+        let p0 = f0.point + f0.normal() * offset;
+        let start = Pose::new(p0.x, p0.y, heading).expect("finite");
+        let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
+        let geo = geometry(robot, path, start, switching);
+        let limits = Limits::new(um).with_accel(accel);
+        let (reach, socp) = reach_and_socp_n(&geo, limits, 400);
+        let gap = (reach.report.duration - socp.report.duration) / socp.report.duration;
+        prop_assert!(gap.abs() < 1e-9, "gap {gap:e}: {:?} vs {:?}", reach.report, socp.report);
+        // No fallback to the whole SOCP (a dense excess between the nodes is the grid's, and
+        // strict removes it below).
+        prop_assert!(
+            reach.report.warnings.iter().all(|w| w.contains("dense resampling exceeds")),
+            "{:?}", reach.report.warnings
+        );
+        let strict = RefineSettings { strict: true, ..settings(400) };
+        let tight = Refiner::new(&geo, limits, strict)
+            .expect("valid")
+            .solve(Objective::TimeOptimal)
+            .expect("feasible");
+        prop_assert!(tight.report.speed_excess <= ROUNDING_EXCESS, "{:?}", tight.report);
+        prop_assert!(tight.report.accel_excess.is_some_and(|e| e <= ROUNDING_EXCESS),
+                     "{:?}", tight.report);
+    }
+}
+
+/// Both time-optimal solvers on `geo` at `n` segments.
+fn reach_and_socp_n(geo: &ClosedLoopGeometry, limits: Limits, n: usize) -> (Refined, Refined) {
+    let solve = |solver| {
+        let s = RefineSettings {
+            solver,
+            ..settings(n)
+        };
+        Refiner::new(geo, limits, s)
+            .expect("valid")
+            .solve(Objective::TimeOptimal)
+            .expect("feasible")
+    };
+    (
+        solve(TimeOptimalSolver::Reachability),
+        solve(TimeOptimalSolver::Socp),
+    )
 }

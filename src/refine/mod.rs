@@ -911,9 +911,8 @@ impl<'g> Refiner<'g> {
     }
 }
 
-/// Squared node speeds of the time-optimal law by `solver`. The reachability pass hands over
-/// to the SOCP where it cannot certify its greedy choice (see the reachability module), and
-/// says so in `notes`.
+/// Squared node speeds of the time-optimal law by `solver`: the reachability pass, exact
+/// everywhere (see [`windowed`]), or the SOCP.
 pub(super) fn time_optimal<const R: usize>(
     stages: &[Stage<R>],
     sigma: &[f64],
@@ -923,22 +922,109 @@ pub(super) fn time_optimal<const R: usize>(
     notes: &mut Vec<String>,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     if solver == TimeOptimalSolver::Reachability {
-        let t0 = Instant::now();
-        let pass = reachability::solve(stages, sigma, am, start, end)?;
-        let Some(i) = pass.uncertified else {
-            let info = SolverInfo {
-                status: SolveStatus::Exact,
-                iterations: 0,
-                seconds: t0.elapsed().as_secs_f64(),
-            };
-            return Ok((pass.b, info));
-        };
-        notes.push(format!(
-            "the reachability pass is not certified optimal from node {i} (distance {:.6}, a wheel nearly stops there): the SOCP solved the problem instead",
-            stages[i].sigma
-        ));
+        return windowed(stages, sigma, am, (start, end), notes);
     }
     convex::time_optimal_socp(stages, sigma, am, start, end)
+}
+
+/// Nodes a window of the windowed solve starts with on each side of the stage it repairs.
+const WINDOW_PAD: usize = 8;
+
+/// Most nodes a window may grow to before the whole problem goes to the SOCP.
+const WINDOW_MAX: usize = 4096;
+
+/// The time-optimal law by the reachability pass, exact where its greedy choice is not
+/// certified too.
+///
+/// Where a falling bound decides the greedy choice at stage $i$ (a wheel nearly stopping),
+/// a window $[p, q]$ around it is solved by the SOCP, with $x_p \le x^g_p$ (the greedy state,
+/// which dominates every feasible one there) and $x_q$ in the controllable set $K_q$. When the
+/// window's optimum has $x_p = x^g_p$ and $x_q = \max K_q$ the splice is optimal: the greedy
+/// prefix dominates any feasible sequence up to $p$, the greedy pass from the top of $K_q$
+/// dominates any feasible suffix, and the window's value is the least over all states that
+/// can enter and leave it, so no feasible sequence is faster on any of the three parts (the
+/// duration falls in every state). Otherwise the window grows on the side that failed (and
+/// swallows an earlier window it reaches), and the greedy pass resumes from $q$. The windows
+/// are a few dozen nodes of a heading transient, so the solve stays nearly O(N). The SOCP's
+/// states are clamped into the pass's own constraints, node by node, so the law is exactly
+/// feasible; the status is `Exact` when no window was needed, else `Solved`.
+fn windowed<const R: usize>(
+    stages: &[Stage<R>],
+    sigma: &[f64],
+    am: Option<f64>,
+    (start, end): Ends,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<f64>, SolverInfo)> {
+    let t0 = Instant::now();
+    let n = stages.len() - 1;
+    let pass = reachability::solve(stages, sigma, am, start, end, true)?;
+    let (mut x, sets) = (pass.b, pass.sets);
+    let mut iterations = 0;
+    let mut next = pass.uncertified;
+    // The previous window, which a later one may have to swallow.
+    let mut last: Option<(usize, usize)> = None;
+    let mut windows = 0;
+    while let Some(i) = next {
+        let (mut p, mut q) = (i.saturating_sub(WINDOW_PAD), (i + 1 + WINDOW_PAD).min(n));
+        loop {
+            if let Some((lp, lq)) = last {
+                if p < lq {
+                    p = p.min(lp);
+                }
+            }
+            if q - p > WINDOW_MAX {
+                notes.push(format!(
+                    "the reachability pass is not certified optimal over more than {WINDOW_MAX} nodes from node {i} (distance {:.6}): the SOCP solved the whole problem",
+                    stages[i].sigma
+                ));
+                return convex::time_optimal_socp(stages, sigma, am, start, end);
+            }
+            let mut window = stages[p..=q].to_vec();
+            // Entering at most the greedy state, leaving within the controllable set.
+            window[0].b_max = window[0].b_max.min(x[p]);
+            let top = sets[q].1;
+            window[q - p].b_max = window[q - p].b_max.min(top);
+            let fix_start = if p == 0 { start } else { None };
+            let fix_end = if q == n { end } else { None };
+            let (w, info) =
+                convex::time_optimal_socp(&window, &sigma[p..=q], am, fix_start, fix_end)?;
+            iterations += info.iterations;
+            let close = |a: f64, b: f64| a >= b - 1e-7 * b.abs() - 1e-15;
+            let left = p == 0 || close(w[0], x[p]);
+            let right = q == n || close(w[q - p], top);
+            if left && right {
+                for k in p + 1..=q {
+                    let want = if k == q && q < n { top } else { w[k - p] };
+                    let d = sigma[k] - sigma[k - 1];
+                    x[k] = reachability::clamp_next(&stages[k - 1], d, am, sets[k], x[k - 1], want);
+                }
+                break;
+            }
+            let grow = 2 * (q - p);
+            if !left {
+                p = p.saturating_sub(grow);
+            }
+            if !right {
+                q = (q + grow).min(n);
+            }
+        }
+        windows += 1;
+        last = Some((p, q));
+        next = reachability::forward(stages, sigma, am, &sets, &mut x, q, true);
+    }
+    let status = if windows == 0 {
+        SolveStatus::Exact
+    } else {
+        SolveStatus::Solved
+    };
+    Ok((
+        x,
+        SolverInfo {
+            status,
+            iterations,
+            seconds: t0.elapsed().as_secs_f64(),
+        },
+    ))
 }
 
 fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {

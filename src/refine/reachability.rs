@@ -122,20 +122,24 @@ fn feasible_x<const R: usize>(b: &StageBounds<R>) -> Option<(f64, f64)> {
 pub(crate) struct Pass {
     /// Squared speeds at the nodes.
     pub b: Vec<f64>,
-    /// The first stage where a decreasing bound decided the choice: the greedy sequence is
-    /// then feasible but not certified optimal.
+    /// The first stage where a decreasing bound decided the choice: the states after it are
+    /// not set (they are zero).
     pub uncertified: Option<usize>,
+    /// The controllable sets $[\ell_i, h_i]$: the states from which the end can be reached.
+    pub sets: Vec<(f64, f64)>,
 }
 
 /// Squared speeds at the nodes of the time-optimal law.
 ///
-/// `start` and `end` fix $b_0$ and $b_N$ when given; otherwise the end is free.
+/// `start` and `end` fix $b_0$ and $b_N$ when given; otherwise the end is free. `stop` as in
+/// [`forward`].
 pub(crate) fn solve<const R: usize>(
     stages: &[Stage<R>],
     sigma: &[f64],
     accel: Option<f64>,
     start: Option<f64>,
     end: Option<f64>,
+    stop: bool,
 ) -> Result<Pass> {
     let n = stages.len() - 1;
     let mut sets = vec![(0.0, 0.0); n + 1];
@@ -143,7 +147,7 @@ pub(crate) fn solve<const R: usize>(
     // Rest is always admissible, so only a fixed end speed can empty a controllable set; the
     // error then gives the fastest end the start can reach (the pass with a free end).
     let end_too_fast = |b: f64, note: &'static str| -> Error {
-        match solve(stages, sigma, accel, start, None) {
+        match solve(stages, sigma, accel, start, None, false) {
             Ok(free) => Error::BoundaryTooFast {
                 field: "boundary.end_speed",
                 value: b.sqrt(),
@@ -188,8 +192,30 @@ pub(crate) fn solve<const R: usize>(
         }
         None => sets[0].1,
     };
-    let mut uncertified = None;
-    for i in 0..n {
+    let uncertified = forward(stages, sigma, accel, &sets, &mut x, 0, stop);
+    Ok(Pass {
+        b: x,
+        uncertified,
+        sets,
+    })
+}
+
+/// The greedy forward pass from node `from` (whose state `x[from]` is set): each next state
+/// the largest the stage allows. With `stop`, it stops at the first stage where a falling
+/// bound decides the choice and returns it (the states up to it are set); without, it runs to
+/// the end and returns that first stage (a feasible sequence, not certified optimal).
+pub(crate) fn forward<const R: usize>(
+    stages: &[Stage<R>],
+    sigma: &[f64],
+    accel: Option<f64>,
+    sets: &[(f64, f64)],
+    x: &mut [f64],
+    from: usize,
+    stop: bool,
+) -> Option<usize> {
+    let mut first = None;
+    let n = stages.len() - 1;
+    for i in from..n {
         let b = stage_bounds(&stages[i], sigma[i + 1] - sigma[i], accel, sets[i + 1]);
         let (mut rising, mut falling) = (f64::INFINITY, f64::INFINITY);
         for (slope, y) in b.uppers(x[i]) {
@@ -200,10 +226,33 @@ pub(crate) fn solve<const R: usize>(
             }
         }
         // Ties with a rising bound keep the dominance argument; rounding is not a decision.
-        if uncertified.is_none() && falling < rising - 1e-12 * rising.abs() {
-            uncertified = Some(i);
+        if first.is_none() && falling < rising - 1e-12 * rising.abs() {
+            first = Some(i);
+            if stop {
+                return first;
+            }
         }
         x[i + 1] = rising.min(falling).clamp(sets[i + 1].0, sets[i + 1].1);
     }
-    Ok(Pass { b: x, uncertified })
+    first
+}
+
+/// `y` clamped into what stage `i` allows after state `x`: between every row's lower and upper
+/// bound and within the next controllable set. Makes a solution from another solver (to its
+/// tolerances) exactly feasible for the pass's own constraints.
+pub(crate) fn clamp_next<const R: usize>(
+    stage: &Stage<R>,
+    delta: f64,
+    accel: Option<f64>,
+    next: (f64, f64),
+    x: f64,
+    y: f64,
+) -> f64 {
+    let b = stage_bounds(stage, delta, accel, next);
+    let (mut lo, mut hi) = next;
+    for k in 0..b.count {
+        lo = lo.max(b.slope[k] * x - b.half[k]);
+        hi = hi.min(b.slope[k] * x + b.half[k]);
+    }
+    y.min(hi).max(lo.min(hi))
 }
