@@ -2,7 +2,10 @@
 //! both passes, dense report) for N = 100 ... 100000, the same without the heading profile
 //! and given the discretised problem,
 //! and the minimal warp at N = 1000 (one QP with speed limits; the Gauss-Newton sequence
-//! with an acceleration limit too).
+//! with an acceleration limit too). Group `starts`: a 1001-point spline path (12 m) from the
+//! starts users have (steady heading, facing along the path, facing across it, 0.3 m off the
+//! path), the sign law and a wheel acceleration limit, at N = 1000 and 10000: the solve given
+//! the problem (where a heading transient needs the exact windows) and end to end.
 
 use std::hint::black_box;
 use std::sync::Arc;
@@ -129,5 +132,75 @@ fn refine(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, refine);
+/// The 1001-point S-curve of the `starts` group and its start poses by name.
+fn user_starts() -> (Arc<dyn Path>, Vec<(&'static str, Pose)>) {
+    let pts: Vec<[f64; 2]> = (0..=1000)
+        .map(|i| {
+            let u = i as f64 / 1000.0;
+            [12.0 * u, (3.0 * std::f64::consts::PI * u).sin()]
+        })
+        .collect();
+    let path: Arc<dyn Path> = Arc::new(Spline::new(&pts).expect("distinct points"));
+    let f = path.frame(0.0);
+    let at = |offset: f64, heading: f64| Pose {
+        x: f.point.x + offset * f.normal().x,
+        y: f.point.y + offset * f.normal().y,
+        heading,
+    };
+    let along = f.tangent_angle;
+    let starts = vec![
+        ("steady", at(0.0, along + std::f64::consts::PI)),
+        ("facing_along", at(0.0, along + 0.2)),
+        (
+            "facing_across",
+            at(0.0, along + std::f64::consts::FRAC_PI_2),
+        ),
+        ("off_path", at(0.3, along + 0.2)),
+    ];
+    (path, starts)
+}
+
+fn starts(c: &mut Criterion) {
+    let (path, starts) = user_starts();
+    let robot = Robot::table_i();
+    let steering = SteeringSettings::default();
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let mut group = c.benchmark_group("starts");
+    group.sample_size(10);
+    for (name, start) in starts {
+        let geo =
+            ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches the end");
+        for n in [1000usize, 10_000] {
+            let settings = RefineSettings {
+                grid: Grid::Uniform(n),
+                ..RefineSettings::default()
+            };
+            let refiner = Refiner::new(&geo, limits, settings.clone()).expect("valid");
+            group.bench_function(BenchmarkId::new(format!("{name}/given_problem"), n), |b| {
+                b.iter(|| {
+                    refiner
+                        .solve(black_box(Objective::TimeOptimal))
+                        .expect("feasible")
+                        .report
+                        .duration
+                })
+            });
+            group.bench_function(BenchmarkId::new(format!("{name}/end_to_end"), n), |b| {
+                b.iter(|| {
+                    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering)
+                        .expect("reaches the end");
+                    Refiner::new(&geo, limits, settings.clone())
+                        .expect("valid")
+                        .solve(Objective::TimeOptimal)
+                        .expect("feasible")
+                        .report
+                        .duration
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, refine, starts);
 criterion_main!(benches);

@@ -53,19 +53,31 @@ impl ProblemError {
         }
     }
 
-    /// A library error under `prefix`, unless its field already carries it.
-    fn from_lib(prefix: &str, err: Error) -> Self {
+    /// A library error under `prefix`, unless its field already carries it; an error about no
+    /// one field is put at `prefix` (or `(problem)` without one).
+    pub(crate) fn from_lib(prefix: &str, err: Error) -> Self {
         let text = err.to_string();
-        match text.split_once(": ") {
-            Some((field, rest)) if !field.contains(' ') => {
-                let path = if field.starts_with(prefix) || prefix.is_empty() {
+        match err.field() {
+            Some(field) => {
+                let rest = text
+                    .strip_prefix(field)
+                    .and_then(|r| r.strip_prefix(": "))
+                    .unwrap_or(&text);
+                // The geometry names the layer as the steering settings do, without the
+                // file's section.
+                let field = match field {
+                    "switching.boundary_layer" => "controller.switching.boundary_layer",
+                    f => f,
+                };
+                let path = if prefix.is_empty() || field.starts_with(prefix) {
                     field.to_string()
                 } else {
                     format!("{prefix}.{field}")
                 };
                 ProblemError::new(path, rest)
             }
-            _ => ProblemError::new(prefix, text),
+            None if prefix.is_empty() => ProblemError::new("(problem)", text),
+            None => ProblemError::new(prefix, text),
         }
     }
 }

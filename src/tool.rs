@@ -102,23 +102,9 @@ fn err(path: impl Into<String>, message: impl Into<String>) -> ProblemError {
     }
 }
 
-/// A library error as the tool reports it: the library's field under the file's path.
+/// A library error as the tool reports it: the library's field as the file's path.
 fn field_error(e: Error) -> ProblemError {
-    let text = e.to_string();
-    match e.field() {
-        Some(field) => {
-            let message = text
-                .strip_prefix(field)
-                .and_then(|r| r.strip_prefix(": "))
-                .unwrap_or(&text);
-            let path = match field {
-                "switching.boundary_layer" => "controller.switching.boundary_layer",
-                other => other,
-            };
-            err(path, message)
-        }
-        None => err("(problem)", text),
-    }
+    ProblemError::from_lib("", e)
 }
 
 /// The closed loop of the problem.
@@ -233,20 +219,26 @@ fn first_null(v: &Value, here: String) -> Option<String> {
     }
 }
 
-/// A refiner's error as the tool reports it.
-fn refine_error(p: &Problem, e: Error) -> ProblemError {
+/// A refiner's error as the tool reports it; `fastest` gives the time-optimal duration, which
+/// says how far a desired timing is from what the limits allow.
+fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) -> ProblemError {
     match e {
         Error::Solver {
             problem,
             status,
             iterations,
-        } if problem.contains("minimal-warp") => err(
-            "timing",
-            format!(
-                "the {problem} for this desired timing stopped with status {status} after {iterations} iterations (desired duration {} s); a desired law closer to what the limits allow, or objective \"time_optimal\", avoids it",
-                p.desired.duration()
-            ),
-        ),
+        } if problem.contains("minimal-warp") => {
+            let against = fastest().map_or(String::new(), |f| {
+                format!(" against the fastest admissible {f:.6e} s")
+            });
+            err(
+                "timing",
+                format!(
+                    "the {problem} for this desired timing stopped with status {status} after {iterations} iterations (desired duration {:.6e} s{against}); a desired law closer to what the limits allow, or objective \"time_optimal\", avoids it",
+                    p.desired.duration()
+                ),
+            )
+        }
         Error::Solver {
             problem,
             status,
@@ -289,7 +281,8 @@ pub fn refine(p: &Problem) -> Result<Refinement, ProblemError> {
         strict: p.strict,
         ..RefineSettings::default()
     };
-    let refiner = Refiner::new(&geometry, p.limits, settings).map_err(|e| refine_error(p, e))?;
+    let refiner =
+        Refiner::new(&geometry, p.limits, settings).map_err(|e| refine_error(p, e, || None))?;
     let d: &dyn TimingLaw = p.desired.as_ref();
     let objective = match p.objective {
         ObjectiveName::TimeOptimal => Objective::TimeOptimal,
@@ -297,7 +290,12 @@ pub fn refine(p: &Problem) -> Result<Refinement, ProblemError> {
         ObjectiveName::GlobalRescale => Objective::GlobalRescale(d, SufficientBound::TightDisc),
         ObjectiveName::OnlineGamma => Objective::OnlineGamma(d),
     };
-    let refined = refiner.solve(objective).map_err(|e| refine_error(p, e))?;
+    let refined = refiner.solve(objective).map_err(|e| {
+        refine_error(p, e, || {
+            let fastest = refiner.solve(Objective::TimeOptimal).ok()?;
+            Some(fastest.report.duration)
+        })
+    })?;
     let r = &refined;
     let mut warnings = p.warnings.clone();
     warnings.extend(r.report.warnings.iter().cloned());

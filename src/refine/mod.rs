@@ -69,9 +69,13 @@
 //! The greedy forward pass is exactly optimal when every bound that decides its choice rises
 //! with the current state (the greedy sequence then dominates every feasible one; proof in
 //! the reachability module). Where a wheel nearly stops in a heading transient a falling
-//! bound can decide it; the pass detects this and hands the problem to the SOCP, with a
-//! warning in the report, instead of returning a law that is feasible but not the optimum.
-//! From a steady start on the path no wheel stops and the pass certifies itself.
+//! bound can decide it; the pass then solves a window of a few dozen nodes around that stage
+//! exactly (a small SOCP whose entry is at most the greedy state and whose exit is in the
+//! controllable set) and splices it in when the window enters at the greedy state and leaves
+//! at the top of the controllable set, which certifies the splice (see `windowed`); the
+//! window grows until it does. The law is the optimum of the discretised problem from any
+//! start, at nearly O(N): status `Exact` when no window was needed, `Solved` otherwise. From a
+//! steady start on the path no wheel stops and the pass certifies itself.
 //!
 //! # References
 //! D. Verscheure, B. Demeulenaere, J. Swevers, J. De Schutter, M. Diehl, "Time-optimal path
@@ -213,8 +217,9 @@ pub enum Grid {
 #[serde(rename_all = "snake_case")]
 pub enum TimeOptimalSolver {
     /// The O(N) reachability pass (default). Where it cannot certify its greedy choice
-    /// optimal (a wheel nearly stopping in a heading transient) it hands the problem to the
-    /// SOCP and says so in [`Report::warnings`]; the status is then the SOCP's.
+    /// optimal (a wheel nearly stopping in a heading transient) it solves a small window
+    /// there exactly and splices it in (status `Solved`); only a window past 4096 nodes hands
+    /// the whole problem to the SOCP, with a warning in [`Report::warnings`].
     #[default]
     Reachability,
     /// The Verscheure SOCP on Clarabel: the independent reference.

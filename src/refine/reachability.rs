@@ -19,8 +19,8 @@
 //! optimal, exactly. A bound with $\alpha_k = 1 - 2\Delta c_k/a_k < 0$ appears where a wheel
 //! nearly stops ($|q'_k| < 2\Delta|q''_k|$, a wheel reversing in a heading transient): there a
 //! faster node can force a slower next one, and the optimum may trade the two. The pass
-//! reports the first stage where such a bound decides the choice, and the caller hands the
-//! problem to the SOCP rather than return a law that is not the optimum.
+//! stops at the first stage where such a bound decides the choice; the caller solves a window
+//! there exactly and resumes the pass after it ([`forward`] from any node).
 
 use super::problem::Stage;
 use crate::error::{Error, Result};
