@@ -99,6 +99,14 @@ fn work_a_file_can_ask_for_is_bounded() {
     assert!(e.message.contains("control periods"), "{e}");
     let e = tool::simulate(&p, &geo, None, Some(1e9), |_| {}).expect_err("too long");
     assert_eq!(e.path, "--max-time");
+    // Sampled times of 1e9 s: the same, named by the timing.
+    let huge = with(valid(), &["timing"], json!({"times": [0.0, 1e9, 2e9, 3e9]}));
+    let p = parse(&huge).expect("valid");
+    let geo = tool::geometry(&p).expect("geometry");
+    let e = tool::simulate(&p, &geo, None, None, |_| {}).expect_err("too long");
+    assert_eq!(e.path, "timing", "{e}");
+    let p = parse(&slow).expect("valid");
+    let geo = tool::geometry(&p).expect("geometry");
     // ... and --max-time simulates a part of it, streamed: no record is kept.
     let mut ticks = 0usize;
     let (summary, reason) =
@@ -457,21 +465,85 @@ fn errors_name_the_field_the_value_and_the_bound() {
     );
 }
 
-/// A minimal-warp QP that fails names the desired timing, with the status.
+/// A minimal-warp QP that fails names the desired timing, with the status and how far the
+/// desired law is from the fastest admissible one.
 #[test]
 fn a_failed_minimal_warp_names_the_timing() {
+    let eight = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/data/figure_eight.json"
+    ))
+    .expect("example");
+    let eight: Value = serde_json::from_str(&eight).expect("json");
+    // A desired 27 s against a fastest 1.2e6 s: the Gauss-Newton QPs cannot progress.
     let v = with(
-        with(valid(), &["objective"], json!("minimal_warp")),
+        with(eight, &["objective"], json!("minimal_warp")),
         &["limits", "wheel_accel"],
         json!(1e-9),
     );
-    match parse(&v).and_then(|p| tool::refine(&p).map(|d| d.file)) {
-        Ok(f) => assert!(f.max_wheel_accel.is_some_and(|a| a <= 1e-9), "{f:?}"),
-        Err(e) => {
-            assert_eq!(e.path, "timing", "{e}");
-            assert!(e.message.contains("status"), "{e}");
-        }
+    let e = refine_error(&v);
+    assert_eq!(e.path, "timing", "{e}");
+    assert!(e.message.contains("status"), "{e}");
+    assert!(e.message.contains("against the fastest admissible"), "{e}");
+}
+
+/// Valid extremes of scale are solved, within their limits, or rejected at once by name.
+#[test]
+fn extreme_scales_are_solved_within_their_limits() {
+    for (place, value) in [
+        (["robot", "wheel_radius"], 1e6),
+        (["limits", "wheel_speed"], 1e9),
+        (["limits", "wheel_accel"], 1e-9),
+        (["robot", "wheel_radius"], 1e-4),
+        (["limits", "wheel_accel"], 1e9),
+    ] {
+        let v = with(valid(), &place, json!(value));
+        let p = parse(&v).expect("valid");
+        let f = tool::refine(&p).expect("solved").file;
+        assert!(
+            f.duration.is_finite() && f.duration > 0.0,
+            "{place:?} {value}"
+        );
+        let (um, am) = (p.limits.wheel_speed, p.limits.wheel_accel.expect("limited"));
+        assert!(
+            f.max_wheel_speed <= um * (1.0 + 1e-12),
+            "{place:?} {value}: {f:?}"
+        );
+        assert!(
+            f.max_wheel_accel.is_some_and(|a| a <= am * (1.0 + 1e-12)),
+            "{place:?} {value}: {f:?}"
+        );
     }
+}
+
+/// A 100,000-point path from a start facing along it (a heading transient, which used to
+/// send the whole problem to the SOCP) is refined by the windowed pass.
+#[test]
+fn a_path_of_100000_points_is_refined() {
+    let pts: Vec<[f64; 2]> = (0..100_000)
+        .map(|i| {
+            let x = i as f64 * 1.2e-4;
+            [x, 0.2 * x.sin()]
+        })
+        .collect();
+    let v = json!({
+        "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+        "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+        "start": {"heading": 0.4},
+        "path": {"points": pts},
+        "timing": {"speed": 0.3}
+    });
+    let p = parse(&v).expect("valid");
+    assert_eq!(p.grid, 100_000);
+    let f = tool::refine(&p).expect("refined").file;
+    assert!(
+        f.warnings
+            .iter()
+            .all(|w| !w.contains("SOCP solved the whole")),
+        "{:?}",
+        f.warnings
+    );
+    assert!(f.max_wheel_speed <= 10.0 && f.max_wheel_accel.is_some_and(|a| a <= 40.0));
 }
 
 // ---- 7. Refined-law files carry their problem ------------------------------------------------
