@@ -34,6 +34,26 @@ fn setup() -> (Robot, Arc<dyn Path>, Pose, SteeringSettings) {
     (Robot::table_i(), path, start, steering)
 }
 
+/// The time-optimal law from the robot and path on: heading profile, wheel path, solve,
+/// report; its duration.
+fn end_to_end(
+    robot: Robot,
+    path: &Arc<dyn Path>,
+    start: Pose,
+    steering: SteeringSettings,
+    limits: Limits,
+    settings: &RefineSettings,
+) -> f64 {
+    let geo =
+        ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches the end");
+    Refiner::new(&geo, limits, settings.clone())
+        .expect("valid")
+        .solve(Objective::TimeOptimal)
+        .expect("feasible")
+        .report
+        .duration
+}
+
 fn refine(c: &mut Criterion) {
     let (robot, path, start, steering) = setup();
     let limits = Limits::new(10.0).with_accel(40.0);
@@ -47,16 +67,7 @@ fn refine(c: &mut Criterion) {
             ..RefineSettings::default()
         };
         group.bench_with_input(BenchmarkId::new("end_to_end", n), &n, |b, _| {
-            b.iter(|| {
-                let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering)
-                    .expect("reaches the end");
-                Refiner::new(&geo, limits, settings.clone())
-                    .expect("valid")
-                    .solve(Objective::TimeOptimal)
-                    .expect("feasible")
-                    .report
-                    .duration
-            })
+            b.iter(|| end_to_end(robot, &path, start, steering, limits, &settings))
         });
         // What toppra is handed: the discretised problem (both passes and the dense report).
         let refiner = Refiner::new(&geo, limits, settings.clone()).expect("valid");
@@ -186,16 +197,7 @@ fn starts(c: &mut Criterion) {
                 })
             });
             group.bench_function(BenchmarkId::new(format!("{name}/end_to_end"), n), |b| {
-                b.iter(|| {
-                    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering)
-                        .expect("reaches the end");
-                    Refiner::new(&geo, limits, settings.clone())
-                        .expect("valid")
-                        .solve(Objective::TimeOptimal)
-                        .expect("feasible")
-                        .report
-                        .duration
-                })
+                b.iter(|| end_to_end(robot, &path, start, steering, limits, &settings))
             });
         }
     }
