@@ -952,7 +952,8 @@ const WINDOW_MAX: usize = 4096;
 /// swallows an earlier window it reaches), and the greedy pass resumes from $q$. The windows
 /// are a few dozen nodes of a heading transient, so the solve stays nearly O(N). The SOCP's
 /// states are clamped into the pass's own constraints, node by node, so the law is exactly
-/// feasible; the status is `Exact` when no window was needed, else `Solved`.
+/// feasible; the status is `Exact` when no window was needed, else `Solved` (`AlmostSolved`
+/// when a window was solved only to Clarabel's reduced accuracy).
 fn windowed<const R: usize>(
     stages: &[Stage<R>],
     sigma: &[f64],
@@ -969,6 +970,8 @@ fn windowed<const R: usize>(
     // The previous window, which a later one may have to swallow.
     let mut last: Option<(usize, usize)> = None;
     let mut windows = 0;
+    // A window solved only to reduced accuracy makes the whole law AlmostSolved.
+    let mut almost = false;
     while let Some(i) = next {
         let (mut p, mut q) = (i.saturating_sub(WINDOW_PAD), (i + 1 + WINDOW_PAD).min(n));
         loop {
@@ -994,6 +997,7 @@ fn windowed<const R: usize>(
             let (w, info) =
                 convex::time_optimal_socp(&window, &sigma[p..=q], am, fix_start, fix_end)?;
             iterations += info.iterations;
+            almost |= info.status == SolveStatus::AlmostSolved;
             let close = |a: f64, b: f64| a >= b - 1e-7 * b.abs() - 1e-15;
             let left = p == 0 || close(w[0], x[p]);
             let right = q == n || close(w[q - p], top);
@@ -1019,6 +1023,8 @@ fn windowed<const R: usize>(
     }
     let status = if windows == 0 {
         SolveStatus::Exact
+    } else if almost {
+        SolveStatus::AlmostSolved
     } else {
         SolveStatus::Solved
     };
