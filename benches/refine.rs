@@ -98,14 +98,14 @@ fn refine(c: &mut Criterion) {
                 .travel()
         })
     });
-    // What a looser integration tolerance would buy (the default is 1e-8).
-    let loose = GeometryOptions {
-        tolerance: 1e-6,
+    // What the looser default integration tolerance (1e-6) buys against the former 1e-8.
+    let tight = GeometryOptions {
+        tolerance: 1e-8,
         ..GeometryOptions::default()
     };
-    group.bench_function("heading_profile_only_tolerance_1e-6", |b| {
+    group.bench_function("heading_profile_only_tolerance_1e-8", |b| {
         b.iter(|| {
-            ClosedLoopGeometry::compute(robot, path.clone(), start, steering, loose)
+            ClosedLoopGeometry::compute(robot, path.clone(), start, steering, tight)
                 .expect("reaches the end")
                 .travel()
         })
@@ -178,7 +178,21 @@ fn starts(c: &mut Criterion) {
     let limits = Limits::new(10.0).with_accel(40.0);
     let mut group = c.benchmark_group("starts");
     group.sample_size(10);
+    let tight = GeometryOptions {
+        tolerance: 1e-8,
+        ..GeometryOptions::default()
+    };
     for (name, start) in starts {
+        // The heading profile at the default tolerance (1e-6) and at the former 1e-8.
+        for (label, options) in [("default", GeometryOptions::default()), ("1e-8", tight)] {
+            group.bench_function(format!("{name}/heading_profile/{label}"), |b| {
+                b.iter(|| {
+                    ClosedLoopGeometry::compute(robot, path.clone(), start, steering, options)
+                        .expect("reaches the end")
+                        .travel()
+                })
+            });
+        }
         let geo =
             ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches the end");
         for n in [1000usize, 10_000] {

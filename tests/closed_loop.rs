@@ -117,9 +117,7 @@ fn adaptive_steps_match_a_fine_fixed_step() {
             eta: 0.3,
             switching,
         };
-        let adaptive =
-            ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
-        // Fixed steps of 0.2 mm, a local error far below the default tolerance.
+        // Fixed steps of 0.2 mm, a local error far below any tolerance used here.
         let fixed = GeometryOptions {
             max_step: Some(2e-4),
             tolerance: 1e-15,
@@ -127,20 +125,36 @@ fn adaptive_steps_match_a_fine_fixed_step() {
         };
         let reference =
             ClosedLoopGeometry::compute(robot, path.clone(), start, steering, fixed).expect("ok");
-        let mut worst: f64 = 0.0;
-        for k in 0..=20_000 {
-            let sigma = adaptive.travel().min(reference.travel()) * k as f64 / 20_000.0;
-            worst =
-                worst.max((adaptive.sample(sigma).heading - reference.sample(sigma).heading).abs());
+        // The default tolerance (1e-6) and a tight one (1e-8): the heading's error stays within
+        // a few times the local tolerance over the whole transient.
+        let default = GeometryOptions::default().tolerance;
+        for (tolerance, heading_bound, travel_bound) in [(default, 1e-5, 1e-7), (1e-8, 1e-6, 1e-8)]
+        {
+            let options = GeometryOptions {
+                tolerance,
+                ..GeometryOptions::default()
+            };
+            let adaptive =
+                ClosedLoopGeometry::compute(robot, path.clone(), start, steering, options)
+                    .expect("reaches");
+            let mut worst: f64 = 0.0;
+            for k in 0..=20_000 {
+                let sigma = adaptive.travel().min(reference.travel()) * k as f64 / 20_000.0;
+                worst = worst
+                    .max((adaptive.sample(sigma).heading - reference.sample(sigma).heading).abs());
+            }
+            assert!(
+                worst < heading_bound,
+                "{switching:?} {tolerance}: {worst} rad"
+            );
+            assert!((adaptive.travel() - reference.travel()).abs() < travel_bound);
+            assert!(
+                adaptive.node_count() * 10 < reference.node_count(),
+                "{} vs {}",
+                adaptive.node_count(),
+                reference.node_count()
+            );
         }
-        assert!(worst < 1e-6, "{switching:?}: {worst} rad");
-        assert!((adaptive.travel() - reference.travel()).abs() < 1e-8);
-        assert!(
-            adaptive.node_count() * 10 < reference.node_count(),
-            "{} vs {}",
-            adaptive.node_count(),
-            reference.node_count()
-        );
     }
     let bad = GeometryOptions {
         tolerance: 0.0,

@@ -1,0 +1,97 @@
+//! What the heading profile's integration tolerance changes: for a 1001-point spline path
+//! (12 m) from the starts users have, each tolerance's heading, wheel path and time-optimal
+//! law against a reference integrated at 1e-11, and the closed loop following the law.
+//!
+//! `cargo run --release --example heading_tolerance` prints one row per start, switching law
+//! and tolerance. Times are in the criterion bench (`cargo bench --bench refine --
+//! starts/.*heading`), not here.
+
+use std::sync::Arc;
+
+use diffdrive_refine::{
+    simulate, ClosedLoopGeometry, GeometryOptions, Limits, Objective, Path, PathFollower, Pose,
+    RefineSettings, Refiner, Robot, SimSettings, Spline, SteeringSettings, Switching,
+};
+
+fn main() -> Result<(), diffdrive_refine::Error> {
+    let pts: Vec<[f64; 2]> = (0..=1000)
+        .map(|i| {
+            let u = i as f64 / 1000.0;
+            [12.0 * u, (3.0 * std::f64::consts::PI * u).sin()]
+        })
+        .collect();
+    let path: Arc<dyn Path> = Arc::new(Spline::new(&pts)?);
+    let f = path.frame(0.0);
+    let at = |offset: f64, heading: f64| Pose {
+        x: f.point.x + offset * f.normal().x,
+        y: f.point.y + offset * f.normal().y,
+        heading,
+    };
+    let along = f.tangent_angle;
+    let starts = [
+        ("steady", at(0.0, along + std::f64::consts::PI)),
+        ("facing along", at(0.0, along + 0.2)),
+        ("0.3 m off", at(0.3, along + 0.2)),
+    ];
+    let robot = Robot::table_i();
+    let limits = Limits::new(10.0).with_accel(40.0);
+    println!(
+        "{:<13} {:<15} {:>9} {:>7} {:>13} {:>15} {:>15} {:>10}",
+        "start",
+        "switching",
+        "tolerance",
+        "steps",
+        "max |dbeta|",
+        "max wheel rate",
+        "law duration",
+        "min gamma"
+    );
+    for (name, start) in starts {
+        for switching in [Switching::Sign, Switching::BoundaryLayer(0.01)] {
+            let steering = SteeringSettings {
+                eta: 0.3,
+                switching,
+            };
+            let geo = |tolerance: f64| {
+                let options = GeometryOptions {
+                    tolerance,
+                    ..GeometryOptions::default()
+                };
+                ClosedLoopGeometry::compute(robot, path.clone(), start, steering, options)
+            };
+            let reference = geo(1e-11)?;
+            let ref_law = Refiner::new(&reference, limits, RefineSettings::default())?
+                .solve(Objective::TimeOptimal)?;
+            for tolerance in [1e-6, 1e-7, 1e-8] {
+                let g = geo(tolerance)?;
+                // Compared at every millimetre of travel, relative to the reference.
+                let travel = reference.travel().min(g.travel());
+                let samples = (travel / 1e-3) as usize;
+                let (mut d_beta, mut d_rate) = (0.0f64, 0.0f64);
+                for k in 0..=samples {
+                    let sigma = travel * k as f64 / samples as f64;
+                    let (a, b) = (g.sample(sigma), reference.sample(sigma));
+                    d_beta = d_beta.max((a.heading - b.heading).abs());
+                    let (ra, rb) = (
+                        g.wheel_path(&a).max_rate(),
+                        reference.wheel_path(&b).max_rate(),
+                    );
+                    d_rate = d_rate.max((ra / rb - 1.0).abs());
+                }
+                let law = Refiner::new(&g, limits, RefineSettings::default())?
+                    .solve(Objective::TimeOptimal)?;
+                let d_duration = law.report.duration / ref_law.report.duration - 1.0;
+                let mut follower =
+                    PathFollower::new(robot, path.clone(), steering, law.speed_law(), Some(10.0))?;
+                let (log, _) = simulate(&mut follower, start, &SimSettings::default())?;
+                let min_gamma = log.summary.min_gamma;
+                println!(
+                    "{name:<13} {:<15} {tolerance:>9.0e} {:>7} {d_beta:>13.2e} {d_rate:>15.2e} {d_duration:>15.2e} {min_gamma:>10.6}",
+                    format!("{switching:?}"),
+                    g.node_count()
+                );
+            }
+        }
+    }
+    Ok(())
+}
