@@ -2,11 +2,13 @@
 """Runs our time-optimal solver and toppra 0.6.10 on the same problems, in one go.
 
     pip install toppra==0.6.10
-    python3 benches/toppra_compare.py            # N = 1000 and 10000
+    python3 benches/toppra_compare.py            # N = 1000 and 10000, the S-curve, steady
+    python3 benches/toppra_compare.py --starts   # also the 1001-point path from every start
 
 For each N the Rust example `topp_problem` writes the grid, the wheel path q'(sigma),
 q''(sigma) at the nodes and the tightened limits, with its own duration and median solve
-time. toppra then solves the same problem: a 2-dof path (the two wheel angles) whose
+time. toppra then solves the same problem: a 4-dof path (the two wheel angles for each of the
+two directions the sign law chatters between; the same twice where there is one) whose
 derivatives at the grid points are exactly ours, joint velocity and acceleration limits
 equal to ours, collocation at the same grid. Its time covers building the constraints and
 the solve (median of repeated runs). Not run in CI.
@@ -33,26 +35,28 @@ class TabulatedPath(ta.interpolator.AbstractGeometricPath):
         self.qp = np.asarray(qp)
         self.qpp = np.asarray(qpp)
         ds = np.diff(self.s)[:, None]
-        self.q = np.vstack([np.zeros(2), np.cumsum(0.5 * (self.qp[1:] + self.qp[:-1]) * ds, axis=0)])
+        self.q = np.vstack([np.zeros(self.qp.shape[1]),
+                            np.cumsum(0.5 * (self.qp[1:] + self.qp[:-1]) * ds, axis=0)])
 
     def __call__(self, ss, order=0):
         table = (self.q, self.qp, self.qpp)[order]
         ss = np.atleast_1d(ss)
-        out = np.stack([np.interp(ss, self.s, table[:, j]) for j in range(2)], axis=1)
+        out = np.stack([np.interp(ss, self.s, table[:, j]) for j in range(table.shape[1])], axis=1)
         return out if out.shape[0] > 1 else out[0]
 
     @property
     def dof(self):
-        return 2
+        return self.qp.shape[1]
 
     @property
     def path_interval(self):
         return np.array([self.s[0], self.s[-1]])
 
 
-def ours(n):
+def ours(n, path="s-curve", start="steady"):
     out = subprocess.run(
-        ["cargo", "run", "--release", "--quiet", "--example", "topp_problem", "--", str(n)],
+        ["cargo", "run", "--release", "--quiet", "--example", "topp_problem", "--", str(n),
+         path, start],
         check=True, capture_output=True, text=True,
     )
     return json.loads(out.stdout)
@@ -63,10 +67,12 @@ def toppra_solve(p):
     um, am = p["wheel_speed"], p["wheel_accel"]
     grid = np.asarray(p["sigma"])
 
+    dof = path.dof
+
     def solve():
-        pc_vel = constraint.JointVelocityConstraint(np.array([[-um, um], [-um, um]]))
+        pc_vel = constraint.JointVelocityConstraint(np.array([[-um, um]] * dof))
         pc_acc = constraint.JointAccelerationConstraint(
-            np.array([[-am, am], [-am, am]]),
+            np.array([[-am, am]] * dof),
             discretization_scheme=constraint.DiscretizationType.Collocation,
         )
         inst = algo.TOPPRA([pc_vel, pc_acc], path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
@@ -87,29 +93,35 @@ def toppra_solve(p):
 
 
 def main():
-    sizes = [int(a) for a in sys.argv[1:]] or [1000, 10000]
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    sizes = [int(a) for a in args] or [1000, 10000]
+    cases = [("s-curve", "steady")]
+    if "--starts" in sys.argv:
+        cases += [("points-1001", s) for s in ("steady", "facing-along", "facing-across", "off-path")]
     print("same problem (constraints at the nodes, as toppra's collocation); our times: everything")
     print("from the wheel path on (Refiner::new + solve) / the solve given the problem (both passes")
     print("and the 10x dense report) / the two passes alone; toppra's: constraints built from the")
     print("tabulated wheel path and its solve")
-    print(f"{'N':>7} {'ours s':>12} {'toppra s':>12} {'duration ratio':>15} {'toppra':>10}"
+    print(f"{'case':>26} {'N':>6} {'ours s':>11} {'toppra s':>11} {'duration ratio':>15} {'toppra':>10}"
           f" {'ours all':>10} {'x':>6} {'given':>10} {'x':>6} {'passes':>10} {'x':>6}")
     rows = []
 
-    def line(n, o, d_t, t_t):
+    def line(case, n, o, d_t, t_t):
         ts = [o["solve_seconds_median"], o["given_problem_seconds_median"], o["passes_seconds_median"]]
         cols = " ".join(f"{t * 1e3:>8.3f}ms {t_t / t:>5.1f}x" for t in ts)
-        return f"{n:>7} {o['duration']:>12.6f} {d_t:>12.6f} {o['duration'] / d_t:>15.8f} {t_t * 1e3:>8.3f}ms {cols}"
+        return (f"{case:>26} {n:>6} {o['duration']:>11.5f} {d_t:>11.5f} {o['duration'] / d_t:>15.8f}"
+                f" {t_t * 1e3:>8.3f}ms {cols}")
 
-    for n in sizes:
-        p = ours(n)
-        d_t, t_t = toppra_solve(p)
-        rows.append((n, p, d_t, t_t))
-        print(line(n, p["ours"], d_t, t_t))
+    for path, start in cases:
+        for n in sizes:
+            p = ours(n, path, start)
+            d_t, t_t = toppra_solve(p)
+            rows.append((f"{path}/{start}", n, p, d_t, t_t))
+            print(line(f"{path}/{start}", n, p["ours"], d_t, t_t))
     print("ours with the default guard between nodes (no excess on the dense resampling):")
-    for n, p, d_t, t_t in rows:
+    for case, n, p, d_t, t_t in rows:
         g = p["ours_between_nodes"]
-        print(line(n, g, d_t, t_t) + f"   dense max |du/dt| {g['max_wheel_accel_dense']:.4f}"
+        print(line(case, n, g, d_t, t_t) + f"   dense max |du/dt| {g['max_wheel_accel_dense']:.4f}"
               f" (nodes only: {p['ours']['max_wheel_accel_dense']:.4f})")
 
 

@@ -1,10 +1,14 @@
 //! Writes one time-optimal problem as JSON for `benches/toppra_compare.py`: the grid, the
-//! wheel path q'(sigma) and q''(sigma) at the nodes and the tightened limits, with our own
-//! duration and solve times (medians of repeated solves given the geometry: everything from
-//! the wheel path on, the solve given the discretised problem, and the passes alone), so that
-//! toppra can solve the same problem in the same run.
+//! wheel path q'(sigma) and q''(sigma) at the nodes (both wheels, for each direction the
+//! controller may command there: two while the sign law chatters) and the tightened limits,
+//! with our own duration and solve times (medians of repeated solves given the geometry:
+//! everything from the wheel path on, the solve given the discretised problem, and the passes
+//! alone), so that toppra can solve the same problem in the same run.
 //!
-//! `cargo run --release --example topp_problem -- N`
+//! `cargo run --release --example topp_problem -- N [PATH [START]]` with PATH `s-curve`
+//! (3.4 m, 4 points, the boundary layer: the refine benches' problem; default) or
+//! `points-1001` (12 m, 1001 points, the sign law) and START `steady` (default),
+//! `facing-along`, `facing-across` or `off-path` (0.3 m off, facing along).
 
 use std::error::Error;
 use std::sync::Arc;
@@ -16,23 +20,45 @@ use diffdrive_refine::{
 };
 
 fn main() -> Result<(), Box<dyn Error>> {
-    let n: usize = std::env::args()
-        .nth(1)
-        .map(|a| a.parse())
-        .transpose()?
-        .unwrap_or(1000);
-    // The S-curve of the refinement benches, started on the path in the steady heading.
-    let path: Arc<dyn Path> = Arc::new(Spline::new(&[
-        [0.0, 0.0],
-        [1.0, 0.5],
-        [2.0, -0.2],
-        [3.0, 0.4],
-    ])?);
+    let mut args = std::env::args().skip(1);
+    let n: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(1000);
+    let path_name = args.next().unwrap_or_else(|| "s-curve".into());
+    let start_name = args.next().unwrap_or_else(|| "steady".into());
+    let (path, switching): (Arc<dyn Path>, Switching) = match path_name.as_str() {
+        "s-curve" => (
+            Arc::new(Spline::new(&[
+                [0.0, 0.0],
+                [1.0, 0.5],
+                [2.0, -0.2],
+                [3.0, 0.4],
+            ])?),
+            Switching::BoundaryLayer(0.01),
+        ),
+        "points-1001" => {
+            let pts: Vec<[f64; 2]> = (0..=1000)
+                .map(|i| {
+                    let u = i as f64 / 1000.0;
+                    [12.0 * u, (3.0 * std::f64::consts::PI * u).sin()]
+                })
+                .collect();
+            (Arc::new(Spline::new(&pts)?), Switching::Sign)
+        }
+        other => return Err(format!("path: unknown {other}").into()),
+    };
     let f = path.frame(0.0);
-    let start = Pose::new(f.point.x, f.point.y, f.tangent_angle + std::f64::consts::PI)?;
+    let along = f.tangent_angle;
+    let (offset, heading) = match start_name.as_str() {
+        "steady" => (0.0, along + std::f64::consts::PI),
+        "facing-along" => (0.0, along + 0.2),
+        "facing-across" => (0.0, along + std::f64::consts::FRAC_PI_2),
+        "off-path" => (0.3, along + 0.2),
+        other => return Err(format!("start: unknown {other}").into()),
+    };
+    let p0 = f.point + f.normal() * offset;
+    let start = Pose::new(p0.x, p0.y, heading)?;
     let steering = SteeringSettings {
         eta: 0.3,
-        switching: Switching::BoundaryLayer(0.01),
+        switching,
     };
     let robot = Robot::table_i();
     let geo = ClosedLoopGeometry::new(robot, path, start, steering)?;
@@ -69,14 +95,19 @@ fn main() -> Result<(), Box<dyn Error>> {
     let (refined, times) = timed(false)?;
     let (guarded, guarded_times) = timed(true)?;
     let sigma = refined.timing.nodes().to_vec();
+    // Four columns: both wheels for both directions (the same twice where only one is
+    // commanded), as our stages hold them.
     let (mut qp, mut qpp) = (vec![], vec![]);
     for &s in &sigma {
         let wp = geo.wheel_path(&geo.sample(s));
-        qp.push([wp.first[0].left, wp.first[0].right]);
-        qpp.push([wp.second[0].left, wp.second[0].right]);
+        let (a, b) = (wp.first, wp.second);
+        qp.push([a[0].left, a[0].right, a[1].left, a[1].right]);
+        qpp.push([b[0].left, b[0].right, b[1].left, b[1].right]);
     }
     let out = serde_json::json!({
         "n": n,
+        "path": path_name,
+        "start": start_name,
         "sigma": sigma,
         "qp": qp,
         "qpp": qpp,
