@@ -536,12 +536,11 @@ fn a_path_of_100000_points_is_refined() {
     let p = parse(&v).expect("valid");
     assert_eq!(p.grid, 100_000);
     let f = tool::refine(&p).expect("refined").file;
-    assert!(
-        f.warnings
-            .iter()
-            .all(|w| !w.contains("SOCP solved the whole")),
-        "{:?}",
-        f.warnings
+    assert!(f.warnings.is_empty(), "{:?}", f.warnings);
+    assert_eq!(
+        f.status,
+        diffdrive_refine::SolveStatus::Solved,
+        "windows were needed"
     );
     assert!(f.max_wheel_speed <= 10.0 && f.max_wheel_accel.is_some_and(|a| a <= 40.0));
 }

@@ -217,9 +217,10 @@ pub enum Grid {
 #[serde(rename_all = "snake_case")]
 pub enum TimeOptimalSolver {
     /// The O(N) reachability pass (default). Where it cannot certify its greedy choice
-    /// optimal (a wheel nearly stopping in a heading transient) it solves a small window
-    /// there exactly and splices it in (status `Solved`); only a window past 4096 nodes hands
-    /// the whole problem to the SOCP, with a warning in [`Report::warnings`].
+    /// optimal (a wheel nearly stopping in a heading transient) it solves a window there
+    /// exactly by the SOCP and splices it in (status `Solved`). A window spans the transient,
+    /// a fixed distance: on fine grids (N = 10^5 through a boundary-layer transient) it holds
+    /// thousands of nodes and its SOCP dominates the solve.
     #[default]
     Reachability,
     /// The Verscheure SOCP on Clarabel: the independent reference.
@@ -502,20 +503,18 @@ impl<'g> Refiner<'g> {
         };
         let mut dense = Vec::with_capacity(n * m);
         let mut ends = Vec::with_capacity(n);
-        // Each segment's least speed bound over its samples, taken while they are at hand.
-        let mut seg_bmin = Vec::with_capacity(n);
+        // Each segment's bounds for its two end nodes (see `segment_corner`), taken while its
+        // samples are at hand.
+        let mut corner_bounds = Vec::with_capacity(n);
         for i in 0..n {
-            let mut least = f64::INFINITY;
             for j in 0..m {
                 let x = sigma[i] + (sigma[i + 1] - sigma[i]) * j as f64 / m as f64;
-                let st = stage(x);
-                least = least.min(st.b_max);
-                dense.push(st);
+                dense.push(stage(x));
             }
             // The end of a segment as seen from inside it (the left limit at a corner).
             let mut st = stage(sigma[i + 1] - 1e-9 * (sigma[i + 1] - sigma[i]));
             st.sigma = sigma[i + 1];
-            seg_bmin.push(least.min(st.b_max));
+            corner_bounds.push(segment_corner(&dense[i * m..(i + 1) * m], st.b_max));
             ends.push(st);
         }
         let mut refiner = Refiner {
@@ -528,8 +527,8 @@ impl<'g> Refiner<'g> {
             ends,
             setup_seconds: 0.0,
         };
-        // A node's speed bound is the least over the dense samples of the segments next to
-        // it, so that b, linear between nodes, stays under the bound at every dense sample.
+        // A node's speed bound is the lower of the two its segments allow it, so that b,
+        // linear between nodes, stays under the bound at every dense sample.
         let corners: Vec<f64> = geometry.corners().to_vec();
         let um = limits.margined().0;
         for i in 0..=n {
@@ -539,7 +538,15 @@ impl<'g> Refiner<'g> {
                 refiner.ends[n - 1].widen()
             };
             if refiner.settings.between_nodes {
-                st.b_max = seg_bmin[i.min(n - 1)].min(seg_bmin[i.saturating_sub(1)]);
+                let right = corner_bounds
+                    .get(i)
+                    .map_or(f64::INFINITY, |c: &(f64, f64)| c.0);
+                let left = if i > 0 {
+                    corner_bounds[i - 1].1
+                } else {
+                    f64::INFINITY
+                };
+                st.b_max = left.min(right);
             }
             let at_corner = corners.iter().any(|&c| (c - refiner.sigma[i]).abs() <= gap);
             if at_corner && refiner.limits.wheel_accel.is_some() {
@@ -836,14 +843,12 @@ impl<'g> Refiner<'g> {
             }
             (Objective::TimeOptimal, _) => {
                 let (stages, ends) = self.accel_problem(accel_scale)?;
-                let (b, info) =
-                    time_optimal(&stages, &sigma, am, ends, self.settings.solver, notes)?;
+                let (b, info) = time_optimal(&stages, &sigma, am, ends, self.settings.solver)?;
                 Ok((RefinedTiming::from_squared_speeds(sigma, &b), info))
             }
             (Objective::MinimalWarp(_), Some(t)) if am.is_some() => {
                 let (stages, ends) = self.accel_problem(accel_scale)?;
-                let fastest =
-                    time_optimal(&stages, &sigma, am, ends, self.settings.solver, notes)?.0;
+                let fastest = time_optimal(&stages, &sigma, am, ends, self.settings.solver)?.0;
                 // Start from the desired speeds, clipped to the fastest law (which bounds every
                 // admissible one when the pass is exact).
                 let seg_speed = |i: usize| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]);
@@ -924,19 +929,15 @@ pub(super) fn time_optimal<const R: usize>(
     am: Option<f64>,
     (start, end): Ends,
     solver: TimeOptimalSolver,
-    notes: &mut Vec<String>,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     if solver == TimeOptimalSolver::Reachability {
-        return windowed(stages, sigma, am, (start, end), notes);
+        return windowed(stages, sigma, am, (start, end));
     }
     convex::time_optimal_socp(stages, sigma, am, start, end)
 }
 
 /// Nodes a window of the windowed solve starts with on each side of the stage it repairs.
 const WINDOW_PAD: usize = 8;
-
-/// Most nodes a window may grow to before the whole problem goes to the SOCP.
-const WINDOW_MAX: usize = 4096;
 
 /// The time-optimal law by the reachability pass, exact where its greedy choice is not
 /// certified too.
@@ -949,8 +950,9 @@ const WINDOW_MAX: usize = 4096;
 /// dominates any feasible suffix, and the window's value is the least over all states that
 /// can enter and leave it, so no feasible sequence is faster on any of the three parts (the
 /// duration falls in every state). Otherwise the window grows on the side that failed (and
-/// swallows an earlier window it reaches), and the greedy pass resumes from $q$. The windows
-/// are a few dozen nodes of a heading transient, so the solve stays nearly O(N). The SOCP's
+/// swallows an earlier window it reaches; at worst it becomes the whole problem), and the
+/// greedy pass resumes from $q$. The windows span a heading transient, a few dozen to a few
+/// hundred nodes at N = 1000 to 10000, so the solve stays nearly O(N) there. The SOCP's
 /// states are clamped into the pass's own constraints, node by node, so the law is exactly
 /// feasible; the status is `Exact` when no window was needed, else `Solved` (`AlmostSolved`
 /// when a window was solved only to Clarabel's reduced accuracy).
@@ -959,7 +961,6 @@ fn windowed<const R: usize>(
     sigma: &[f64],
     am: Option<f64>,
     (start, end): Ends,
-    notes: &mut Vec<String>,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     let t0 = Instant::now();
     let n = stages.len() - 1;
@@ -979,13 +980,6 @@ fn windowed<const R: usize>(
                 if p < lq {
                     p = p.min(lp);
                 }
-            }
-            if q - p > WINDOW_MAX {
-                notes.push(format!(
-                    "the reachability pass is not certified optimal over more than {WINDOW_MAX} nodes from node {i} (distance {:.6}): the SOCP solved the whole problem",
-                    stages[i].sigma
-                ));
-                return convex::time_optimal_socp(stages, sigma, am, start, end);
             }
             let mut window = stages[p..=q].to_vec();
             // Entering at most the greedy state, leaving within the controllable set.
@@ -1036,6 +1030,39 @@ fn windowed<const R: usize>(
             seconds: t0.elapsed().as_secs_f64(),
         },
     ))
+}
+
+/// The bounds $(B_L, B_R)$ a segment allows its two end nodes on the squared speed, given
+/// the bounds $\bar b_j$ at its dense samples (`samples`, from its start, at fractions
+/// $t_j = j/m$) and `end` at its end: any $b_L \le B_L$, $b_R \le B_R$ keep the linear
+/// $b = (1-t) b_L + t b_R$ under every $\bar b_j$.
+///
+/// One end is held at the least sample bound $\ell$ and the other raised as far as the samples
+/// allow, $B_L = \min_{j<m} (\bar b_j - t_j \ell)/(1 - t_j)$ (or the mirror image); of the two
+/// the one with the larger sum is kept. Both are at least $\ell$ at each end, which bounding
+/// both ends by $\ell$ would give, and where $\bar b$ slopes smoothly the raised end falls
+/// short of its own bound by $O(\Delta^2)$ only, not $O(\Delta)$: the speed-limited stretches
+/// converge at second order.
+fn segment_corner(samples: &[Point], end: f64) -> (f64, f64) {
+    let m = samples.len() as f64;
+    let least = samples.iter().map(|s| s.b_max).fold(end, f64::min);
+    let t = |j: usize| j as f64 / m;
+    let raised_left = samples
+        .iter()
+        .enumerate()
+        .map(|(j, s)| (s.b_max - t(j) * least) / (1.0 - t(j)))
+        .fold(f64::INFINITY, f64::min);
+    let raised_right = samples
+        .iter()
+        .enumerate()
+        .skip(1)
+        .map(|(j, s)| (s.b_max - (1.0 - t(j)) * least) / t(j))
+        .fold(end, f64::min);
+    if raised_left >= raised_right {
+        (raised_left, least)
+    } else {
+        (least, raised_right)
+    }
 }
 
 fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {

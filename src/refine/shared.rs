@@ -309,7 +309,7 @@ pub fn shared_time_optimal(
             Some(_) => {
                 let ends = (Some(0.0), Some(0.0));
                 let solver = TimeOptimalSolver::Reachability;
-                time_optimal(&stages, &grid, am, ends, solver, &mut warnings)?.0
+                time_optimal(&stages, &grid, am, ends, solver)?.0
             }
             None => stages.iter().map(|s| s.b_max).collect(),
         };

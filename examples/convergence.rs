@@ -1,0 +1,114 @@
+//! How the time-optimal duration converges with the grid: N = 1000 ... 200000 segments on the
+//! refine benches' S-curve and on a 1001-point spline path from a steady and a facing-along
+//! start, with the dense excess over the limits at each N. The converged optimum is
+//! estimated from the two finest grids (Richardson, with the observed order).
+//!
+//! `cargo run --release --example convergence`
+
+use std::sync::Arc;
+
+use diffdrive_refine::{
+    ClosedLoopGeometry, Grid, Limits, Objective, Path, Pose, RefineSettings, Refiner, Robot,
+    Spline, SteeringSettings, Switching,
+};
+
+fn main() -> Result<(), diffdrive_refine::Error> {
+    let scurve: Arc<dyn Path> = Arc::new(Spline::new(&[
+        [0.0, 0.0],
+        [1.0, 0.5],
+        [2.0, -0.2],
+        [3.0, 0.4],
+    ])?);
+    let pts: Vec<[f64; 2]> = (0..=1000)
+        .map(|i| {
+            let u = i as f64 / 1000.0;
+            [12.0 * u, (3.0 * std::f64::consts::PI * u).sin()]
+        })
+        .collect();
+    let long: Arc<dyn Path> = Arc::new(Spline::new(&pts)?);
+    let robot = Robot::table_i();
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let cases = [
+        (
+            "S-curve, steady, layer",
+            scurve.clone(),
+            std::f64::consts::PI,
+            Switching::BoundaryLayer(0.01),
+        ),
+        (
+            "S-curve, facing along, layer",
+            scurve.clone(),
+            0.0,
+            Switching::BoundaryLayer(0.01),
+        ),
+        (
+            "S-curve, +0.2 rad, layer",
+            scurve.clone(),
+            0.2,
+            Switching::BoundaryLayer(0.01),
+        ),
+        (
+            "1001 points, steady, sign",
+            long.clone(),
+            std::f64::consts::PI,
+            Switching::Sign,
+        ),
+        (
+            "1001 points, facing along, sign",
+            long,
+            0.2,
+            Switching::Sign,
+        ),
+    ];
+    let grids = [1000usize, 3000, 10_000, 30_000, 100_000, 200_000];
+    for (name, path, turn, switching) in cases {
+        let f = path.frame(0.0);
+        let start = Pose::new(f.point.x, f.point.y, f.tangent_angle + turn)?;
+        let steering = SteeringSettings {
+            eta: 0.3,
+            switching,
+        };
+        let geo = ClosedLoopGeometry::new(robot, path, start, steering)?;
+        let mut rows = vec![];
+        for &n in &grids {
+            let settings = RefineSettings {
+                grid: Grid::Uniform(n),
+                ..RefineSettings::default()
+            };
+            let t0 = std::time::Instant::now();
+            let r = Refiner::new(&geo, limits, settings)?.solve(Objective::TimeOptimal)?;
+            let seconds = t0.elapsed().as_secs_f64();
+            let excess = r
+                .report
+                .speed_excess
+                .max(r.report.accel_excess.unwrap_or(0.0));
+            rows.push((
+                n,
+                r.report.duration,
+                excess,
+                seconds,
+                r.report.warnings.len(),
+            ));
+        }
+        let k = rows.len();
+        let (d1, d2) = (rows[k - 2].1, rows[k - 1].1);
+        let (d0, ratio) = (rows[k - 3].1, grids[k - 2] as f64 / grids[k - 3] as f64);
+        // The observed order from the three finest grids, then the extrapolated limit.
+        let order = ((d0 - d1) / (d1 - d2)).abs().ln() / ratio.ln().max(1e-12);
+        let order = if order.is_finite() && order > 0.5 {
+            order
+        } else {
+            1.0
+        };
+        let step = grids[k - 1] as f64 / grids[k - 2] as f64;
+        let limit = d2 - (d1 - d2) / (step.powf(order) - 1.0);
+        println!("{name}: converged about {limit:.9} s (observed order {order:.2})");
+        for (n, d, excess, seconds, warnings) in rows {
+            println!(
+                "  N = {n:>6}: {d:.9} s, {:+.3e} against it, dense excess {excess:.2e} ({seconds:.3} s, {warnings} warnings)",
+                d / limit - 1.0
+            );
+        }
+    }
+    Ok(())
+}
