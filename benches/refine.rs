@@ -143,31 +143,14 @@ fn refine(c: &mut Criterion) {
     group.finish();
 }
 
+#[path = "../examples/common/starts.rs"]
+mod common_starts;
+
 /// The 1001-point S-curve of the `starts` group and its start poses by name.
 fn user_starts() -> (Arc<dyn Path>, Vec<(&'static str, Pose)>) {
-    let pts: Vec<[f64; 2]> = (0..=1000)
-        .map(|i| {
-            let u = i as f64 / 1000.0;
-            [12.0 * u, (3.0 * std::f64::consts::PI * u).sin()]
-        })
-        .collect();
-    let path: Arc<dyn Path> = Arc::new(Spline::new(&pts).expect("distinct points"));
-    let f = path.frame(0.0);
-    let at = |offset: f64, heading: f64| Pose {
-        x: f.point.x + offset * f.normal().x,
-        y: f.point.y + offset * f.normal().y,
-        heading,
-    };
-    let along = f.tangent_angle;
-    let starts = vec![
-        ("steady", at(0.0, along + std::f64::consts::PI)),
-        ("facing_along", at(0.0, along + 0.2)),
-        (
-            "facing_across",
-            at(0.0, along + std::f64::consts::FRAC_PI_2),
-        ),
-        ("off_path", at(0.3, along + 0.2)),
-    ];
+    let path: Arc<dyn Path> =
+        Arc::new(Spline::new(&common_starts::points_1001()).expect("distinct points"));
+    let starts = common_starts::user_starts(path.as_ref());
     (path, starts)
 }
 

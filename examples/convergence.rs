@@ -7,6 +7,9 @@
 
 use std::sync::Arc;
 
+#[path = "common/starts.rs"]
+mod starts;
+
 use diffdrive_refine::{
     ClosedLoopGeometry, Grid, Limits, Objective, Path, Pose, RefineSettings, Refiner, Robot,
     Spline, SteeringSettings, Switching,
@@ -19,12 +22,7 @@ fn main() -> Result<(), diffdrive_refine::Error> {
         [2.0, -0.2],
         [3.0, 0.4],
     ])?);
-    let pts: Vec<[f64; 2]> = (0..=1000)
-        .map(|i| {
-            let u = i as f64 / 1000.0;
-            [12.0 * u, (3.0 * std::f64::consts::PI * u).sin()]
-        })
-        .collect();
+    let pts = starts::points_1001();
     let long: Arc<dyn Path> = Arc::new(Spline::new(&pts)?);
     let robot = Robot::table_i();
     let limits = Limits::new(10.0).with_accel(40.0);

@@ -8,31 +8,20 @@
 
 use std::sync::Arc;
 
+#[path = "common/starts.rs"]
+mod starts;
+
 use diffdrive_refine::{
     simulate, ClosedLoopGeometry, GeometryOptions, Limits, Objective, Path, PathFollower, Pose,
     RefineSettings, Refiner, Robot, SimSettings, Spline, SteeringSettings, Switching,
 };
 
 fn main() -> Result<(), diffdrive_refine::Error> {
-    let pts: Vec<[f64; 2]> = (0..=1000)
-        .map(|i| {
-            let u = i as f64 / 1000.0;
-            [12.0 * u, (3.0 * std::f64::consts::PI * u).sin()]
-        })
+    let path: Arc<dyn Path> = Arc::new(Spline::new(&starts::points_1001())?);
+    let starts: Vec<(&str, Pose)> = starts::user_starts(path.as_ref())
+        .into_iter()
+        .filter(|(name, _)| *name != "facing_across")
         .collect();
-    let path: Arc<dyn Path> = Arc::new(Spline::new(&pts)?);
-    let f = path.frame(0.0);
-    let at = |offset: f64, heading: f64| Pose {
-        x: f.point.x + offset * f.normal().x,
-        y: f.point.y + offset * f.normal().y,
-        heading,
-    };
-    let along = f.tangent_angle;
-    let starts = [
-        ("steady", at(0.0, along + std::f64::consts::PI)),
-        ("facing along", at(0.0, along + 0.2)),
-        ("0.3 m off", at(0.3, along + 0.2)),
-    ];
     let robot = Robot::table_i();
     let limits = Limits::new(10.0).with_accel(40.0);
     println!(

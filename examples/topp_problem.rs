@@ -14,9 +14,12 @@ use std::error::Error;
 use std::sync::Arc;
 use std::time::Instant;
 
+#[path = "common/starts.rs"]
+mod starts;
+
 use diffdrive_refine::{
-    ClosedLoopGeometry, Grid, Limits, Objective, Path, Pose, RefineSettings, Refiner, Robot,
-    Spline, SteeringSettings, Switching, TimingLaw,
+    ClosedLoopGeometry, Grid, Limits, Objective, Path, RefineSettings, Refiner, Robot, Spline,
+    SteeringSettings, Switching, TimingLaw,
 };
 
 fn main() -> Result<(), Box<dyn Error>> {
@@ -34,28 +37,17 @@ fn main() -> Result<(), Box<dyn Error>> {
             ])?),
             Switching::BoundaryLayer(0.01),
         ),
-        "points-1001" => {
-            let pts: Vec<[f64; 2]> = (0..=1000)
-                .map(|i| {
-                    let u = i as f64 / 1000.0;
-                    [12.0 * u, (3.0 * std::f64::consts::PI * u).sin()]
-                })
-                .collect();
-            (Arc::new(Spline::new(&pts)?), Switching::Sign)
-        }
+        "points-1001" => (
+            Arc::new(Spline::new(&starts::points_1001())?),
+            Switching::Sign,
+        ),
         other => return Err(format!("path: unknown {other}").into()),
     };
-    let f = path.frame(0.0);
-    let along = f.tangent_angle;
-    let (offset, heading) = match start_name.as_str() {
-        "steady" => (0.0, along + std::f64::consts::PI),
-        "facing-along" => (0.0, along + 0.2),
-        "facing-across" => (0.0, along + std::f64::consts::FRAC_PI_2),
-        "off-path" => (0.3, along + 0.2),
-        other => return Err(format!("start: unknown {other}").into()),
-    };
-    let p0 = f.point + f.normal() * offset;
-    let start = Pose::new(p0.x, p0.y, heading)?;
+    let start = starts::user_starts(path.as_ref())
+        .into_iter()
+        .find(|(name, _)| name.replace('_', "-") == start_name)
+        .map(|(_, pose)| pose)
+        .ok_or_else(|| format!("start: unknown {start_name}"))?;
     let steering = SteeringSettings {
         eta: 0.3,
         switching,
