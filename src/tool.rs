@@ -46,7 +46,7 @@ use crate::reachable::{ReachableSet, SpeedBound};
 use crate::refine::{
     Grid, Objective, RefineSettings, Refined, RefinedTiming, Refiner, SolveStatus,
 };
-use crate::simulation::{simulate_stream, Record, SimSettings, SimSummary, StopReason, MAX_TICKS};
+use crate::simulation::{simulate_stream, Record, SimSettings, SimSummary, StopReason};
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw, Trajectory};
 
@@ -462,18 +462,17 @@ fn expected_duration(p: &Problem, geo: &ClosedLoopGeometry, law: Option<&Refined
     if let Some(l) = law {
         return l.duration();
     }
-    let sigmas: Vec<f64> = geo.node_sigmas().collect();
     let um = p.limits.wheel_speed;
     let mut cursor = 0;
-    sigmas
-        .windows(2)
-        .map(|w| {
-            let smp = geo.sample_near(0.5 * (w[0] + w[1]), &mut cursor);
+    geo.node_sigmas()
+        .zip(geo.node_sigmas().skip(1))
+        .map(|(a, b)| {
+            let smp = geo.sample_near(0.5 * (a + b), &mut cursor);
             let v = p
                 .desired
                 .speed_at(smp.s)
                 .min(um / geo.wheel_path(&smp).max_rate());
-            (w[1] - w[0]) / v
+            (b - a) / v
         })
         .sum()
 }
@@ -486,7 +485,7 @@ fn expected_duration(p: &Problem, geo: &ClosedLoopGeometry, law: Option<&Refined
 /// for the desired law, along the closed loop at the speed gamma leaves it) plus a second.
 ///
 /// # Errors
-/// A time limit over [`MAX_TICKS`] control periods (named `--max-time`, or `timing` when it
+/// A time limit over [`crate::MAX_TICKS`] control periods (named `--max-time`, or `timing` when it
 /// comes from the law), and as [`geometry`].
 pub fn simulate<S: FnMut(&Record)>(
     p: &Problem,
@@ -495,7 +494,6 @@ pub fn simulate<S: FnMut(&Record)>(
     max_time: Option<f64>,
     sink: S,
 ) -> Result<(SimSummary, StopReason), ProblemError> {
-    let defaults = SimSettings::default();
     let (max_time, field) = match max_time {
         Some(t) => (t, "--max-time"),
         None => (
@@ -503,22 +501,23 @@ pub fn simulate<S: FnMut(&Record)>(
             if law.is_some() { "--timing" } else { "timing" },
         ),
     };
-    let ticks = max_time / defaults.period;
-    if !(max_time > 0.0) {
-        return Err(err(
-            field,
-            format!("must be a positive time, got {max_time} s"),
-        ));
-    }
-    if !(ticks <= MAX_TICKS) {
-        return Err(err(
+    let settings = SimSettings {
+        max_time,
+        ..SimSettings::default()
+    };
+    // The settings' own check (positive, at most MAX_TICKS periods), named by what set the
+    // time limit.
+    settings.validate().map_err(|e| {
+        err(
             field,
             format!(
-                "a simulation of {max_time:.3e} s is {ticks:.3e} control periods of {} s; at most {MAX_TICKS:.0e} are run (pass --max-time to simulate a part)",
-                defaults.period
+                "a simulation of {max_time:.3e} s is {:.3e} control periods of {} s: {}; pass --max-time to simulate a part",
+                max_time / settings.period,
+                settings.period,
+                field_error(e).message
             ),
-        ));
-    }
+        )
+    })?;
     let speed_law = match law {
         Some(l) => SpeedLaw::new(Arc::new(l), SpeedSource::Travel),
         None => SpeedLaw::new(p.desired.clone(), SpeedSource::PathArcLength),
@@ -531,9 +530,5 @@ pub fn simulate<S: FnMut(&Record)>(
         Some(p.limits.wheel_speed),
     )
     .map_err(field_error)?;
-    let settings = SimSettings {
-        max_time,
-        ..defaults
-    };
     simulate_stream(&mut follower, p.start, &settings, sink).map_err(field_error)
 }

@@ -295,36 +295,23 @@ fn outputs_are_written_only_when_everything_succeeded() {
 #[test]
 fn degenerate_requests_are_errors_naming_their_field() {
     let line = json!({"line": {"start": [0.0, 0.0], "end": [2.0, 0.0]}});
+    let on_line = |position: Value| {
+        with(
+            with(valid(), &["path"], line.clone()),
+            &["start", "position"],
+            position,
+        )
+    };
     let cases = [
         (
             "grid_one_with_accel",
-            with(
-                with(
-                    with(valid(), &["path"], line.clone()),
-                    &["start", "position"],
-                    json!([0.0, 0.0]),
-                ),
-                &["grid"],
-                json!(1),
-            ),
+            with(on_line(json!([0.0, 0.0])), &["grid"], json!(1)),
             "grid",
         ),
-        (
-            "start_at_end",
-            with(
-                with(valid(), &["path"], line.clone()),
-                &["start", "position"],
-                json!([2.0, 0.0]),
-            ),
-            "start.position",
-        ),
+        ("start_at_end", on_line(json!([2.0, 0.0])), "start.position"),
         (
             "start_beyond_end",
-            with(
-                with(valid(), &["path"], line.clone()),
-                &["start", "position"],
-                json!([5.0, 1.0]),
-            ),
+            on_line(json!([5.0, 1.0])),
             "start.position",
         ),
         (

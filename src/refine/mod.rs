@@ -970,7 +970,6 @@ fn windowed<const R: usize>(
     let mut next = pass.uncertified;
     // The previous window, which a later one may have to swallow.
     let mut last: Option<(usize, usize)> = None;
-    let mut windows = 0;
     // A window solved only to reduced accuracy makes the whole law AlmostSolved.
     let mut almost = false;
     while let Some(i) = next {
@@ -1011,11 +1010,10 @@ fn windowed<const R: usize>(
                 q = (q + grow).min(n);
             }
         }
-        windows += 1;
         last = Some((p, q));
         next = reachability::forward(stages, sigma, am, &sets, &mut x, q, true);
     }
-    let status = if windows == 0 {
+    let status = if last.is_none() {
         SolveStatus::Exact
     } else if almost {
         SolveStatus::AlmostSolved
