@@ -45,7 +45,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::problem::{Ends, Stage};
+use super::problem::{fixed_speeds, speed_scale, Ends, Stage};
 use super::{SolveStatus, SolverInfo};
 use crate::error::{Error, Result};
 
@@ -132,21 +132,6 @@ fn run(
     ))
 }
 
-/// The squared speeds fixed in advance: the given ends, and a stop where the bound is zero
-/// (a corner). Solvers make them equalities: as bounds that they meet with equality they
-/// would leave an interior-point method no interior.
-fn fixed_speeds<const R: usize>(stages: &[Stage<R>], (start, end): Ends) -> Vec<Option<f64>> {
-    let n = stages.len() - 1;
-    (0..=n)
-        .map(|i| match i {
-            _ if stages[i].b_max <= 0.0 => Some(0.0),
-            0 if start.is_some() => start,
-            _ if i == n => end,
-            _ => None,
-        })
-        .collect()
-}
-
 /// An interior point's squared speeds `b` with the bounds it meets only to the solver's
 /// tolerance restored exactly: 0 <= b <= b_max, and the fixed ends (a law that should end at
 /// rest does).
@@ -181,12 +166,7 @@ pub(crate) fn time_optimal_socp<const R: usize>(
     // Solved in b / scale, so that the squared speeds are of order one whatever the units of
     // the parameter (a shared warp's rad^2/s^2 are small): the cones and the objective keep
     // their form, the speed and acceleration bounds divide by the scale.
-    let scale = stages
-        .iter()
-        .map(|st| st.b_max)
-        .filter(|b| b.is_finite())
-        .fold(0.0, f64::max);
-    let scale = if scale > 0.0 { scale } else { 1.0 };
+    let scale = speed_scale(stages);
     let (ib, ia, ic, id) = (0, n + 1, 2 * n + 1, 3 * n + 2);
     let nvar = 4 * n + 2;
     let mut q = vec![0.0; nvar];

@@ -70,10 +70,11 @@
 //! with the current state (the greedy sequence then dominates every feasible one; proof in
 //! the reachability module). Where a wheel nearly stops in a heading transient a falling
 //! bound can decide it; the pass then solves a window of a few dozen nodes around that stage
-//! exactly (a small SOCP whose entry is at most the greedy state and whose exit is in the
-//! controllable set) and splices it in when the window enters at the greedy state and leaves
-//! at the top of the controllable set, which certifies the splice (see `windowed`); the
-//! window grows until it does. The law is the optimum of the discretised problem from any
+//! exactly (the window's time-optimal problem with its entry at most the greedy state and its
+//! exit in the controllable set, by a primal-dual interior-point method on the problem's
+//! tridiagonal structure, `banded`) and splices it in when the window enters at the greedy
+//! state and leaves at the top of the controllable set, which certifies the splice (see
+//! `windowed`); the window grows until it does. The law is the optimum of the discretised problem from any
 //! start, at nearly O(N): status `Exact` when no window was needed, `Solved` otherwise. From a
 //! steady start on the path no wheel stops and the pass certifies itself.
 //!
@@ -83,6 +84,7 @@
 //! H. Pham, Q.-C. Pham, "A new approach to time-optimal path parameterization based on
 //! reachability analysis", IEEE T-RO 34(3), 2018.
 
+mod banded;
 mod convex;
 mod problem;
 mod reachability;
@@ -104,7 +106,7 @@ use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
-use problem::{segment_extremes, tighten, Ends, Point, Stage};
+use problem::{fixed_speeds, segment_extremes, tighten, Ends, Point, Stage};
 
 /// Default safety margin on the limits: 0.5 %.
 pub const DEFAULT_MARGIN: f64 = 0.005;
@@ -218,9 +220,10 @@ pub enum Grid {
 pub enum TimeOptimalSolver {
     /// The O(N) reachability pass (default). Where it cannot certify its greedy choice
     /// optimal (a wheel nearly stopping in a heading transient) it solves a window there
-    /// exactly by the SOCP and splices it in (status `Solved`). A window spans the transient,
-    /// a fixed distance: on fine grids (N = 10^5 through a boundary-layer transient) it holds
-    /// thousands of nodes and its SOCP dominates the solve.
+    /// exactly (an interior-point method on the window's tridiagonal structure) and splices
+    /// it in (status `Solved`). A window spans the transient, a fixed distance: on fine grids
+    /// (N = 10^5 through a boundary-layer transient) it holds thousands of nodes, at O(size)
+    /// per iteration.
     #[default]
     Reachability,
     /// The Verscheure SOCP on Clarabel: the independent reference.
@@ -943,7 +946,7 @@ const WINDOW_PAD: usize = 8;
 /// certified too.
 ///
 /// Where a falling bound decides the greedy choice at stage $i$ (a wheel nearly stopping),
-/// a window $[p, q]$ around it is solved by the SOCP, with $x_p \le x^g_p$ (the greedy state,
+/// a window $[p, q]$ around it is solved exactly, with $x_p \le x^g_p$ (the greedy state,
 /// which dominates every feasible one there) and $x_q$ in the controllable set $K_q$. When the
 /// window's optimum has $x_p = x^g_p$ and $x_q = \max K_q$ the splice is optimal: the greedy
 /// prefix dominates any feasible sequence up to $p$, the greedy pass from the top of $K_q$
@@ -952,10 +955,14 @@ const WINDOW_PAD: usize = 8;
 /// duration falls in every state). Otherwise the window grows on the side that failed (and
 /// swallows an earlier window it reaches; at worst it becomes the whole problem), and the
 /// greedy pass resumes from $q$. The windows span a heading transient, a few dozen to a few
-/// hundred nodes at N = 1000 to 10000, so the solve stays nearly O(N) there. The SOCP's
-/// states are clamped into the pass's own constraints, node by node, so the law is exactly
-/// feasible; the status is `Exact` when no window was needed, else `Solved` (`AlmostSolved`
-/// when a window was solved only to Clarabel's reduced accuracy).
+/// hundred nodes at N = 1000 to 10000, so the solve stays nearly O(N) there.
+///
+/// A window is solved by the interior-point method of `banded` (O(size) per iteration, 8 to
+/// 12 iterations), started from the greedy pass through the window; where that cannot start
+/// (a window at a start with a fixed nonzero speed) or does not converge, by the SOCP. The
+/// window's states are clamped into the pass's own constraints, node by node, so the law is
+/// exactly feasible; the status is `Exact` when no window was needed, else `Solved`
+/// (`AlmostSolved` when a window was solved only to Clarabel's reduced accuracy).
 fn windowed<const R: usize>(
     stages: &[Stage<R>],
     sigma: &[f64],
@@ -972,6 +979,7 @@ fn windowed<const R: usize>(
     let mut last: Option<(usize, usize)> = None;
     // A window solved only to reduced accuracy makes the whole law AlmostSolved.
     let mut almost = false;
+    let mut feasible = Vec::new();
     while let Some(i) = next {
         let (mut p, mut q) = (i.saturating_sub(WINDOW_PAD), (i + 1 + WINDOW_PAD).min(n));
         loop {
@@ -987,8 +995,27 @@ fn windowed<const R: usize>(
             window[q - p].b_max = window[q - p].b_max.min(top);
             let fix_start = if p == 0 { start } else { None };
             let fix_end = if q == n { end } else { None };
-            let (w, info) =
-                convex::time_optimal_socp(&window, &sigma[p..=q], am, fix_start, fix_end)?;
+            // The greedy pass from the window's entry is feasible there: the barrier
+            // method's start.
+            feasible.clear();
+            feasible.resize(q - p + 1, 0.0);
+            feasible[0] = x[p];
+            reachability::forward(
+                &stages[p..=q],
+                &sigma[p..=q],
+                am,
+                &sets[p..=q],
+                &mut feasible,
+                0,
+                false,
+            );
+            let fixed = fixed_speeds(&window, (fix_start, fix_end));
+            let banded =
+                am.and_then(|a| banded::time_optimal(&window, &sigma[p..=q], a, &fixed, &feasible));
+            let (w, info) = match banded {
+                Some(solved) => solved,
+                None => convex::time_optimal_socp(&window, &sigma[p..=q], am, fix_start, fix_end)?,
+            };
             iterations += info.iterations;
             almost |= info.status == SolveStatus::AlmostSolved;
             let close = |a: f64, b: f64| a >= b - 1e-7 * b.abs() - 1e-15;

@@ -142,3 +142,36 @@ pub(crate) fn tighten(scale: &mut f64, peak: f64, limit: f64) -> bool {
     }
     false
 }
+
+/// The squared speeds fixed in advance: the given ends, and a stop where the bound is zero
+/// (a corner). Solvers make them equalities: as bounds that they meet with equality they
+/// would leave an interior-point method no interior.
+pub(crate) fn fixed_speeds<const R: usize>(
+    stages: &[Stage<R>],
+    (start, end): Ends,
+) -> Vec<Option<f64>> {
+    let n = stages.len() - 1;
+    (0..=n)
+        .map(|i| match i {
+            _ if stages[i].b_max <= 0.0 => Some(0.0),
+            0 if start.is_some() => start,
+            _ if i == n => end,
+            _ => None,
+        })
+        .collect()
+}
+
+/// The largest finite speed bound (1 when there is none): solvers work in $b$ divided by it,
+/// so that the squared speeds are of order one whatever the units of the parameter.
+pub(crate) fn speed_scale<const R: usize>(stages: &[Stage<R>]) -> f64 {
+    let scale = stages
+        .iter()
+        .map(|st| st.b_max)
+        .filter(|b| b.is_finite())
+        .fold(0.0, f64::max);
+    if scale > 0.0 {
+        scale
+    } else {
+        1.0
+    }
+}

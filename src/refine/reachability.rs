@@ -254,5 +254,7 @@ pub(crate) fn clamp_next<const R: usize>(
         lo = lo.max(b.slope[k] * x - b.half[k]);
         hi = hi.min(b.slope[k] * x + b.half[k]);
     }
-    y.min(hi).max(lo.min(hi))
+    // Where x is at the top of its set the row bounds meet, and rounding can put hi a unit
+    // under lo, or under zero: the result stays in the next set.
+    y.min(hi).max(lo.min(hi)).clamp(next.0, next.1)
 }
