@@ -605,9 +605,13 @@ fn a_dense_excess_without_strict_is_a_warning() {
             .any(|w| w.contains("dense resampling exceeds"));
         assert_eq!(over, warned, "heading {heading}: {:?}", done.file);
         found |= over;
-        // With strict the same problem ends within the limits, to rounding.
+        // With strict the same problem ends within the limits, to rounding, after one
+        // re-solve at most (the tightening's neighbours and factor two; it took three solves
+        // before them).
         let strict = with(v, &["strict"], json!(true));
         let done = tool::refine(&parse(&strict).expect("valid")).expect("strict");
+        let rounds = done.refined.report.rounds;
+        assert!(rounds <= 2, "heading {heading}: {rounds} solves");
         assert!(done.file.max_wheel_speed <= 10.0 * (1.0 + 1e-12));
         assert!(done
             .file

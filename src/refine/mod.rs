@@ -625,7 +625,7 @@ impl<'g> Refiner<'g> {
                 note: "",
             });
         }
-        let e = self.dense_extremes(law);
+        let e = self.dense_extremes(law, None);
         Ok((
             e.iter().map(|x| x.0).fold(0.0, f64::max),
             e.iter().map(|x| x.1).fold(0.0, f64::max),
@@ -681,6 +681,7 @@ impl<'g> Refiner<'g> {
         let tightens = kind == ObjectiveKind::TimeOptimal || (accel_aware && am.is_some());
         let mut accel_scale = vec![1.0; self.sigma.len() - 1];
         let mut rounds = 0;
+        let mut previous = None;
         loop {
             rounds += 1;
             let mut notes = vec![];
@@ -692,7 +693,7 @@ impl<'g> Refiner<'g> {
                 &accel_scale,
                 &mut notes,
             )?;
-            let per_segment = self.dense_extremes(&law);
+            let per_segment = self.dense_extremes(&law, previous.as_ref());
             let max_u = per_segment.iter().map(|e| e.0).fold(0.0, f64::max);
             let max_a = per_segment.iter().map(|e| e.1).fold(0.0, f64::max);
             let (speed_excess, accel_excess) = self.limits.excess(max_u, max_a);
@@ -707,13 +708,10 @@ impl<'g> Refiner<'g> {
             if self.settings.strict && over && tightens && rounds < MAX_ROUNDS {
                 // Tighten the acceleration limit where the resampling exceeds it, and solve
                 // again; a speed excess alone leaves nothing to tighten.
-                let mut tightened = false;
-                if let Some(a) = self.limits.wheel_accel {
-                    for (scale, e) in accel_scale.iter_mut().zip(&per_segment) {
-                        tightened |= tighten(scale, e.1, a);
-                    }
-                }
-                if tightened {
+                let peaks: Vec<f64> = per_segment.iter().map(|e| e.1).collect();
+                let limit = self.limits.wheel_accel;
+                if limit.is_some_and(|a| tighten(&mut accel_scale, &peaks, a)) {
+                    previous = Some((law, per_segment));
                     continue;
                 }
             }
@@ -916,10 +914,19 @@ impl<'g> Refiner<'g> {
         }
     }
 
-    /// Largest wheel speed and acceleration over the dense samples of each segment.
-    fn dense_extremes(&self, law: &RefinedTiming) -> Vec<(f64, f64)> {
+    /// Largest wheel speed and acceleration over the dense samples of each segment; those of
+    /// `previous` (a law on the same grid and its extremes) where a segment's law is the same
+    /// (its end speeds, bit for bit: a `strict` re-solve changes a few segments).
+    fn dense_extremes(
+        &self,
+        law: &RefinedTiming,
+        previous: Option<&(RefinedTiming, Vec<(f64, f64)>)>,
+    ) -> Vec<(f64, f64)> {
         (0..law.segments())
-            .map(|i| segment_extremes(law, i, self.segment(i)))
+            .map(|i| match previous {
+                Some((old, e)) if old.segment_speeds(i) == law.segment_speeds(i) => e[i],
+                _ => segment_extremes(law, i, self.segment(i)),
+            })
             .collect()
     }
 }

@@ -1,6 +1,7 @@
 //! The discretised refinement problem: per node, the wheel path and the speed bound.
 
 use super::timing::RefinedTiming;
+use super::ROUNDING_EXCESS;
 use crate::geometry::{ClosedLoopGeometry, GeometrySample};
 
 /// One grid node: where it is, and the rows of its wheel constraints.
@@ -133,14 +134,32 @@ pub(crate) fn segment_extremes<'a, const R: usize>(
     })
 }
 
-/// `strict`'s tightening of one segment: shrinks its acceleration scale by the ratio of the
-/// measured peak to the limit (and a hair more); whether it changed.
-pub(crate) fn tighten(scale: &mut f64, peak: f64, limit: f64) -> bool {
-    if peak > limit {
-        *scale /= (peak / limit) * (1.0 + 1e-6);
-        return true;
+/// `strict`'s tightening: shrinks the acceleration scale of every segment where the dense
+/// resampling exceeds `limit` by more than rounding ([`ROUNDING_EXCESS`]), or where a
+/// neighbouring segment does, by twice the relative excess (and a hair more); whether any
+/// changed.
+///
+/// Why neighbours and twice: a segment's peak between its rows does not scale with its
+/// limit (the $q''\dot\sigma^2$ part of the wheel acceleration does not change), so the
+/// ratio alone leaves part of the excess; and slowing a segment's nodes changes its
+/// neighbours' accelerations, which then exceed. Tightened by the ratio alone and on its own,
+/// `strict` needed three solves from transient starts; so it needs two (at 1e-5 to 1e-7 of
+/// the duration, measured on the 1001-point path from four starts).
+pub(crate) fn tighten<'a>(
+    scales: impl IntoIterator<Item = &'a mut f64>,
+    peaks: &[f64],
+    limit: f64,
+) -> bool {
+    let mut changed = false;
+    for (i, scale) in scales.into_iter().enumerate().take(peaks.len()) {
+        let near = &peaks[i.saturating_sub(1)..(i + 2).min(peaks.len())];
+        let excess = near.iter().fold(0.0f64, |m, &p| m.max(p)) / limit - 1.0;
+        if excess > ROUNDING_EXCESS {
+            *scale /= (1.0 + 2.0 * excess) * (1.0 + 1e-6);
+            changed = true;
+        }
     }
-    false
+    changed
 }
 
 /// The squared speeds fixed in advance: the given ends, and a stop where the bound is zero

@@ -20,7 +20,7 @@
 use std::sync::Arc as Shared;
 
 use super::problem::{segment_extremes, tighten, Stage, NODE_ROWS, SHARED_ROWS};
-use super::{time_optimal, Limits, RefinedTiming, TimeOptimalSolver};
+use super::{time_optimal, Limits, RefinedTiming, TimeOptimalSolver, ROUNDING_EXCESS};
 use crate::error::{positive, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
 use crate::timing::TimingLaw;
@@ -330,14 +330,20 @@ pub fn shared_time_optimal(
             .collect();
         let max_u = extremes.iter().map(|e| e.0).fold(0.0, f64::max);
         let max_a = extremes.iter().map(|e| e.1).fold(0.0, f64::max);
-        let Some(limit) = limits.wheel_accel.filter(|&a| max_a > a) else {
+        let Some(limit) = limits
+            .wheel_accel
+            .filter(|&a| max_a > a * (1.0 + ROUNDING_EXCESS))
+        else {
             break (law, max_u, max_a, warnings);
         };
         if settings.strict && rounds < MAX_STRICT_ROUNDS {
             // Tighten the acceleration limit where the resampling exceeds it, and solve again.
-            for (st, e) in stages.iter_mut().zip(&extremes) {
-                tighten(&mut st.accel_scale, e.1, limit);
-            }
+            let peaks: Vec<f64> = extremes.iter().map(|e| e.1).collect();
+            tighten(
+                stages.iter_mut().map(|st| &mut st.accel_scale),
+                &peaks,
+                limit,
+            );
             continue;
         }
         if settings.strict {

@@ -160,6 +160,11 @@ impl RefinedTiming {
 
     /// The squared speed on segment `i` as a function of `sigma` (linear), and the segment's
     /// acceleration: for sweeps over many points of one segment.
+    /// Speeds at the start and the end of segment `i`, which fix its law.
+    pub(crate) fn segment_speeds(&self, i: usize) -> (f64, f64) {
+        (self.v_start[i], self.v_end[i])
+    }
+
     pub(crate) fn segment_law(&self, i: usize) -> (impl Fn(f64) -> f64, f64) {
         let a = self.accel(i);
         let (b0, s0) = (self.v_start[i] * self.v_start[i], self.sigma[i]);
