@@ -43,6 +43,9 @@ pub struct ProblemError {
     pub path: String,
     /// What was wrong with it.
     pub message: String,
+    /// Clarabel's status when a convex solver stopped without a usable solution
+    /// ([`Error::Solver`]); `None` for every other error.
+    pub solver_status: Option<String>,
 }
 
 impl ProblemError {
@@ -50,12 +53,24 @@ impl ProblemError {
         ProblemError {
             path: path.into(),
             message: message.into(),
+            solver_status: None,
         }
     }
 
     /// A library error under `prefix`, unless its field already carries it; an error about no
     /// one field is put at `prefix` (or `(problem)` without one).
     pub(crate) fn from_lib(prefix: &str, err: Error) -> Self {
+        let solver_status = match &err {
+            Error::Solver { status, .. } => Some(status.clone()),
+            _ => None,
+        };
+        ProblemError {
+            solver_status,
+            ..Self::from_lib_text(prefix, &err)
+        }
+    }
+
+    fn from_lib_text(prefix: &str, err: &Error) -> Self {
         let text = err.to_string();
         match err.field() {
             Some(field) => {

@@ -99,6 +99,7 @@ fn err(path: impl Into<String>, message: impl Into<String>) -> ProblemError {
     ProblemError {
         path: path.into(),
         message: message.into(),
+        solver_status: None,
     }
 }
 
@@ -231,22 +232,28 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
             let against = fastest().map_or(String::new(), |f| {
                 format!(" against the fastest admissible {f:.6e} s")
             });
-            err(
-                "timing",
-                format!(
-                    "the {problem} for this desired timing stopped with status {status} after {iterations} iterations (desired duration {:.6e} s{against}); a desired law closer to what the limits allow, or objective \"time_optimal\", avoids it",
-                    p.desired.duration()
-                ),
-            )
+            ProblemError {
+                solver_status: Some(status.clone()),
+                ..err(
+                    "timing",
+                    format!(
+                        "the {problem} for this desired timing stopped with status {status} after {iterations} iterations (desired duration {:.6e} s{against}); a desired law closer to what the limits allow, or objective \"time_optimal\", avoids it",
+                        p.desired.duration()
+                    ),
+                )
+            }
         }
         Error::Solver {
             problem,
             status,
             iterations,
-        } => err(
-            "objective",
-            format!("the {problem} stopped with status {status} after {iterations} iterations"),
-        ),
+        } => ProblemError {
+            solver_status: Some(status.clone()),
+            ..err(
+                "objective",
+                format!("the {problem} stopped with status {status} after {iterations} iterations"),
+            )
+        },
         Error::StrictNotMet {
             rounds,
             speed_excess,

@@ -147,17 +147,9 @@ fn shipped_examples_refine_check_and_simulate() {
     }
 }
 
+/// The problem the malformed-file tests mutate (the Python bindings' tests mutate it too).
 fn valid() -> Value {
-    json!({
-        "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
-        "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
-        "start": {"heading": 0.0, "position": [0.0, 0.05]},
-        "controller": {"eta": 0.3, "switching": "sign"},
-        "path": {"points": [[0.0, 0.0], [0.5, 0.2], [1.0, 0.0], [1.5, -0.1]]},
-        "timing": {"speed": 0.35},
-        "objective": "time_optimal",
-        "grid": 200
-    })
+    serde_json::from_str(include_str!("data/valid_problem.json")).expect("a valid problem file")
 }
 
 fn set(v: &mut Value, path: &[&str], new: Value) {

@@ -1,0 +1,276 @@
+"""The Python bindings against the command-line tool, and their contracts: errors naming the
+field, the interpreter detached and thread-safe, bounded memory."""
+
+import json
+import os
+import resource
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import diffdrive_refine as ddr
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLES = ROOT / "examples" / "data"
+OBJECTIVES = ["time_optimal", "minimal_warp", "global_rescale", "online_gamma"]
+
+
+@pytest.fixture(scope="session")
+def cli():
+    """The CLI binary: `DDR_CLI`, else the workspace's release build (built if missing)."""
+    path = Path(os.environ.get("DDR_CLI", ROOT / "target" / "release" / "diffdrive-refine"))
+    if not path.exists():
+        subprocess.run(
+            ["cargo", "build", "--release", "--bin", "diffdrive-refine"], cwd=ROOT, check=True
+        )
+    return path
+
+
+def valid():
+    """The problem the CLI's malformed-file test mutates (the same file)."""
+    return json.loads((ROOT / "tests" / "data" / "valid_problem.json").read_text())
+
+
+def with_(v, path, new):
+    v = json.loads(json.dumps(v))
+    cur = v
+    for key in path[:-1]:
+        cur = cur[key]
+    cur[path[-1]] = new
+    return json.dumps(v)
+
+
+def close(a, b, tol=1e-12):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return a.shape == b.shape and np.all(np.abs(a - b) <= tol * np.maximum(1.0, np.abs(b)))
+
+
+@pytest.mark.parametrize("objective", OBJECTIVES)
+@pytest.mark.parametrize("name", ["section_v_robot2.json", "figure_eight.json", "composite.json"])
+def test_every_objective_equals_the_cli(cli, tmp_path, name, objective):
+    text = json.loads((EXAMPLES / name).read_text())
+    text["objective"] = objective
+    if objective == "minimal_warp":
+        # A desired law the acceleration limit allows, so that the QPs settle quickly.
+        text["limits"].pop("wheel_accel", None)
+    problem_file = tmp_path / "problem.json"
+    problem_file.write_text(json.dumps(text))
+    out = tmp_path / "out.json"
+    run = subprocess.run(
+        [str(cli), "refine", str(problem_file), "-o", str(out)], capture_output=True, text=True
+    )
+    assert run.returncode == 0, run.stderr
+    want = json.loads(out.read_text())
+    got = ddr.load_problem(problem_file).refine()
+    for key in ["t", "s", "sigma", "speed"]:
+        assert close(getattr(got, key), want[key]), key
+    assert close(got.duration, want["duration"])
+    assert close(got.max_wheel_speed, want["max_wheel_speed"])
+    if want["max_wheel_accel"] is None:
+        assert got.max_wheel_accel is None
+    else:
+        assert close(got.max_wheel_accel, want["max_wheel_accel"])
+    assert got.status == want["status"] and got.objective == want["objective"] == objective
+    assert got.warnings == want["warnings"]
+    assert got.problem_hash == want["problem_hash"]
+    # The law's own file is the CLI's, but for the solve time.
+    mine = json.loads(got.to_json())
+    mine.pop("solve_seconds"), want.pop("solve_seconds")
+    assert mine.keys() == want.keys()
+
+
+def test_keyword_problem_equals_its_file(tmp_path):
+    pts = np.c_[np.linspace(0.0, 2.0, 40), 0.3 * np.sin(np.linspace(0.0, 3.0, 40))]
+    robot = ddr.Robot.table_i()
+    p = ddr.problem(robot, ddr.points(pts), 10.0, wheel_accel=40.0, heading=0.2, speed=0.3)
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps({
+        "robot": {"wheel_radius": robot.wheel_radius, "com_distance": robot.com_distance,
+                  "phi": robot.phi},
+        "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+        "start": {"heading": 0.2},
+        "controller": {},
+        "path": {"points": pts.tolist()},
+        "timing": {"speed": 0.3},
+        "objective": "time_optimal",
+        "strict": True,
+    }))
+    q = ddr.load_problem(f)
+    assert p.hash == q.hash
+    assert close(p.refine().t, q.refine().t, 0.0)
+
+
+MALFORMED = [
+    ("unknown_field", lambda: json.dumps({**valid(), "robot": {**valid()["robot"], "colour": "red"}}), "robot"),
+    ("wrong_type", lambda: with_(valid(), ["limits", "wheel_speed"], "fast"), "limits.wheel_speed"),
+    ("missing_field", lambda: json.dumps({**valid(), "robot": {"wheel_radius": 0.0346, "com_distance": 0.05}}), "robot"),
+    ("nan", lambda: json.dumps(valid()).replace("0.63", "NaN"), "robot.phi"),
+    ("infinite", lambda: json.dumps(valid()).replace("0.0346", "1e999"), "robot.wheel_radius"),
+    ("negative_length", lambda: with_(valid(), ["robot", "com_distance"], -0.05), "robot.com_distance"),
+    ("zero_radius", lambda: with_(valid(), ["robot", "wheel_radius"], 0.0), "robot.wheel_radius"),
+    ("zero_limit", lambda: with_(valid(), ["limits", "wheel_speed"], 0.0), "limits.wheel_speed"),
+    ("negative_accel", lambda: with_(valid(), ["limits", "wheel_accel"], -1.0), "limits.wheel_accel"),
+    ("phi_range", lambda: with_(valid(), ["robot", "phi"], 1.7), "robot.phi"),
+    ("one_point", lambda: with_(valid(), ["path"], {"points": [[0.0, 0.0]]}), "path.points"),
+    ("repeated_points", lambda: with_(valid(), ["path"], {"points": [[0.0, 0.0], [1.0, 0.0], [1.0, 0.0]]}), "path.points"),
+    ("zero_length_line", lambda: with_(valid(), ["path"], {"line": {"start": [1.0, 1.0], "end": [1.0, 1.0]}}), "path.line"),
+    ("negative_arc_radius", lambda: with_(valid(), ["path"], {"arc": {"centre": [0.0, 0.0], "radius": -1.0, "start_angle": 0.0, "sweep": 1.0}}), "path.arc.radius"),
+    ("times_not_increasing", lambda: with_(valid(), ["timing"], {"times": [0.0, 1.0, 1.0, 2.0]}), "timing.times"),
+    ("times_count", lambda: with_(valid(), ["timing"], {"times": [0.0, 1.0]}), "timing.times"),
+    ("zero_speed", lambda: with_(valid(), ["timing"], {"speed": 0.0}), "timing.speed"),
+    ("bad_switching", lambda: with_(valid(), ["controller", "switching"], {"boundary_layer": 0.0}), "controller.switching"),
+    ("bad_eta", lambda: with_(valid(), ["controller", "eta"], 2.0), "controller.eta"),
+    ("bad_objective", lambda: with_(valid(), ["objective"], "fastest"), "objective"),
+    ("composite_gap", lambda: with_(valid(), ["path"], {"composite": [
+        {"line": {"start": [0.0, 0.0], "end": [1.0, 0.0]}},
+        {"line": {"start": [1.5, 0.0], "end": [2.0, 0.0]}}]}), "path.composite[1]"),
+    ("margin", lambda: with_(valid(), ["limits", "margin"], 1.5), "limits.margin"),
+    ("infeasible_start_speed", lambda: with_(valid(), ["boundary"], {"start_speed": 5.0}), "boundary.start_speed"),
+    ("not_json", lambda: '{"robot": ', "robot"),
+    ("not_an_object", lambda: "[1, 2]", "(file)"),
+]
+
+
+@pytest.mark.parametrize("name,text,field", MALFORMED, ids=[m[0] for m in MALFORMED])
+def test_bad_input_raises_the_value_error_naming_the_field(name, text, field):
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.Problem.from_json(text()).refine()
+    err = info.value
+    assert isinstance(err, ValueError)
+    assert err.field.startswith(field), (err.field, str(err))
+    assert str(err).startswith(err.field + ": ")
+
+
+def test_bad_arguments_raise_too():
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.Robot(0.03, 0.05, 2.0)
+    assert info.value.field == "phi"
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.points(np.zeros((3, 3)))
+    assert info.value.field == "path.points"
+    with pytest.raises(TypeError):
+        ddr.Problem.from_json(42)
+    p = ddr.Problem.from_json(json.dumps(valid()))
+    with pytest.raises(ddr.ProblemError) as info:
+        p.simulate(every=0)
+    assert info.value.field == "every"
+    other = ddr.Problem.from_json(with_(valid(), ["grid"], 100)).refine()
+    with pytest.raises(ddr.ProblemError) as info:
+        p.simulate(other)
+    assert info.value.field == "timing"
+    with pytest.raises(TypeError):
+        p.refine().speed_at("soon")
+
+
+def test_a_refined_law_simulated_needs_no_gamma():
+    for name in ["section_v_robot2.json", "composite.json"]:
+        p = ddr.load_problem(EXAMPLES / name)
+        law = p.refine()
+        run = p.simulate(law)
+        assert run.arrived and run.stop_reason == "arrived", (name, run)
+        assert np.all(run.gamma == 1.0) and run.min_gamma == 1.0
+        assert len(run.time) == run.ticks
+        # The log against the law: the run lasts what the law says, to a few ticks.
+        assert abs(run.duration - law.duration) < 0.01 * law.duration
+        # Within the robot's wheel-speed limit (the law keeps the default margin inside it).
+        limit = json.loads((EXAMPLES / name).read_text())["limits"]["wheel_speed"]
+        assert run.max_wheel_speed <= limit, (name, run.max_wheel_speed, limit)
+
+
+def test_evaluation_on_arrays_matches_the_nodes():
+    law = ddr.Problem.from_json(json.dumps(valid())).refine()
+    assert close(law.sigma_of_t(law.t), law.sigma, 1e-9)
+    assert close(law.s_of_t(law.t), law.s, 1e-6)
+    mid = 0.5 * (law.t[1:] + law.t[:-1])
+    v = law.speed_at(mid)
+    assert v.shape == mid.shape and np.all(v >= 0.0)
+    assert law.speed_at(float(law.t[3])) == pytest.approx(law.speed[3], rel=1e-9, abs=1e-12)
+
+
+def test_two_threads_give_what_one_after_the_other_gives():
+    problems = [ddr.load_problem(EXAMPLES / n) for n in ["figure_eight.json", "composite.json"]]
+    alone = [p.refine() for p in problems]
+    out = [None, None]
+
+    def work(i):
+        out[i] = problems[i].refine()
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for a, b in zip(alone, out):
+        assert close(a.t, b.t, 0.0) and close(a.speed, b.speed, 0.0)
+    many = ddr.refine_many(problems * 3, threads=2)
+    for i, r in enumerate(many):
+        assert close(r.t, alone[i % 2].t, 0.0)
+
+
+def test_refine_many_names_the_failing_problem():
+    good = ddr.Problem.from_json(json.dumps(valid()))
+    bad = ddr.Problem.from_json(with_(valid(), ["boundary"], {"start_speed": 5.0}))
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.refine_many([good, bad])
+    assert info.value.field == "problems[1].boundary.start_speed"
+    with pytest.raises(TypeError):
+        ddr.refine_many([good, "not a problem"])
+
+
+def rss_kb():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") // 1024
+
+
+def test_repeated_calls_do_not_grow_memory():
+    p = ddr.Problem.from_json(json.dumps(valid()))
+    for _ in range(50):
+        p.refine().t
+    before = rss_kb()
+    for _ in range(1000):
+        law = p.refine()
+        law.t, law.speed_at(law.t)
+        try:
+            ddr.Problem.from_json(with_(valid(), ["robot", "phi"], 1.7))
+        except ddr.ProblemError:
+            pass
+    grown = rss_kb() - before
+    assert grown < 20_000, f"resident memory grew by {grown} kB over 1000 calls"
+
+
+def test_robot_figures():
+    r = ddr.Robot.table_i()
+    smin, smax = r.singular_values()
+    assert smin < smax
+    t1, t2, tight = r.speed_bounds(10.0)
+    assert tight == pytest.approx(r.wheel_radius * 10.0 * np.sin(r.phi), rel=1e-12)
+    assert t2 <= tight <= t1
+    # The exact set: at its largest speed in a direction the larger wheel is at the limit.
+    v = r.max_speed(10.0, 0.4, 1.0)
+    ul, ur = r.wheel_speeds(0.4, v * np.cos(1.0), v * np.sin(1.0))
+    assert max(abs(ul), abs(ur)) == pytest.approx(10.0, rel=1e-9)
+    verdicts = ddr.check(ddr.Problem.from_json(json.dumps(valid())))
+    assert "tight_disc" in verdicts
+
+
+def test_the_shared_law_is_no_faster_than_its_slowest_robot():
+    robot = ddr.Robot.table_i()
+    kw = dict(wheel_accel=40.0, heading=0.0, grid=400)
+    inner = ddr.problem(robot, ddr.arc((0.0, 0.0), 1.0, -np.pi / 2, 1.5), 10.0, **kw)
+    outer = ddr.problem(robot, ddr.arc((0.0, 0.0), 1.5, -np.pi / 2, 1.5), 10.0, **kw)
+    alone = [p.refine().duration for p in (inner, outer)]
+    law = ddr.shared_time_optimal([inner, outer], segments=400, strict=True)
+    assert law.duration >= max(alone) * (1 - 1e-3), (law.duration, alone)
+    assert law.max_wheel_speed <= 10.0 and law.max_wheel_accel <= 40.0
+    assert law.p[0] == 0.0 and law.p[-1] == pytest.approx(1.0)
+    assert len(law.sigma) == 2 and all(len(s) == len(law.t) for s in law.sigma)
+    # In step: both at the same fraction of their (closed-loop) travel at every node.
+    f0, f1 = law.sigma[0] / law.sigma[0][-1], law.sigma[1] / law.sigma[1][-1]
+    assert np.max(np.abs(f0 - f1)) < 0.02
+    other = ddr.problem(robot, ddr.arc((0.0, 0.0), 1.5, -np.pi / 2, 1.5), 8.0, **kw)
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.shared_time_optimal([inner, other])
+    assert info.value.field == "problems[1].limits"
