@@ -4,9 +4,10 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use diffdrive_refine::paper::section_v_plan;
 use diffdrive_refine::{
-    plan_paths, section_v_plan, shared_gamma, simulate_fleet, Command, PathFollower, Pose, Robot,
-    SimSettings, SpeedLaw, SpeedSource, SteeringSettings,
+    plan_paths, shared_gamma, simulate_fleet, Command, PathFollower, Pose, Robot, SimSettings,
+    SpeedLaw, SpeedSource, SteeringSettings,
 };
 
 fn followers(um: f64) -> (Vec<PathFollower>, [Pose; 2]) {

@@ -10,10 +10,11 @@ use std::error::Error;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::sync::Arc;
 
+use diffdrive_refine::paper::section_v_plan;
 use diffdrive_refine::{
-    plan_paths, section_v_plan, ClosedLoopGeometry, ConstantSpeed, Limits, Objective, Parametric,
-    Path, Pose, ReachableSet, RefineSettings, Refined, Refiner, Robot, SpeedLaw, SpeedSource,
-    SteeringSettings, SufficientBound, Switching, TimingLaw,
+    plan_paths, ClosedLoopGeometry, ConstantSpeed, Limits, Objective, Parametric, Path, Pose,
+    ReachableSet, RefineSettings, Refined, Refiner, Robot, SpeedLaw, SpeedSource, SteeringSettings,
+    SufficientBound, Switching, TimingLaw,
 };
 use plotters::prelude::*;
 

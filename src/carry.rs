@@ -26,7 +26,7 @@
 //! saturates and breaks the rod; [`crate::shared_gamma`] applies the smallest $\gamma$ to
 //! both, which keeps the ratio of eq. (28) and so the rod.
 
-use std::sync::Arc as Shared;
+use std::sync::Arc;
 
 use nalgebra::{Matrix2, Vector2};
 
@@ -309,53 +309,10 @@ pub fn two_rotation_plans(
     Ok([plan(foot + n * h), plan(foot - n * h)])
 }
 
-/// The Section V scenario of the paper: rod 1 m, robot 1 at (2, 1), robot 2 at (3, 1).
-pub fn section_v_start() -> RodPose {
-    RodPose {
-        first: Vector2::new(2.0, 1.0),
-        second: Vector2::new(3.0, 1.0),
-    }
-}
-
-/// Where Section V takes the rod centre, $C_f$.
-pub const SECTION_V_END_CENTRE: [f64; 2] = [-7.4, 2.9];
-/// The two poles of Section V, $P_{12}$ and $P_{23}$.
-pub const SECTION_V_POLES: [[f64; 2]; 2] = [[1.0, -2.0], [-3.5, 3.0]];
-
-/// Both two-rotation plans of Section V (the two switch points).
-///
-/// # Errors
-/// None in practice: the scenario's circles meet.
-pub fn section_v_plans() -> Result<[TwoRotationPlan; 2]> {
-    let v = |p: [f64; 2]| Vector2::new(p[0], p[1]);
-    two_rotation_plans(
-        section_v_start(),
-        v(SECTION_V_END_CENTRE),
-        v(SECTION_V_POLES[0]),
-        v(SECTION_V_POLES[1]),
-    )
-}
-
-/// The Section V plan this library uses: of the two, the one with the smaller total rotation.
-///
-/// # Errors
-/// As [`section_v_plans`].
-pub fn section_v_plan() -> Result<TwoRotationPlan> {
-    let [a, b] = section_v_plans()?;
-    Ok(if a.total_angle() <= b.total_angle() {
-        a
-    } else {
-        b
-    })
-}
-
 /// Shares the robot paths of a plan as trait objects.
 ///
 /// # Errors
 /// As [`TwoRotationPlan::robot_path`].
-pub fn plan_paths(plan: &TwoRotationPlan) -> Result<[Shared<dyn Path>; 2]> {
-    Ok([
-        Shared::new(plan.robot_path(0)?),
-        Shared::new(plan.robot_path(1)?),
-    ])
+pub fn plan_paths(plan: &TwoRotationPlan) -> Result<[Arc<dyn Path>; 2]> {
+    Ok([Arc::new(plan.robot_path(0)?), Arc::new(plan.robot_path(1)?)])
 }

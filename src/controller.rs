@@ -27,7 +27,7 @@
 //! # Ok::<(), diffdrive_refine::Error>(())
 //! ```
 
-use std::sync::Arc as Shared;
+use std::sync::Arc;
 
 use nalgebra::Vector2;
 
@@ -68,7 +68,7 @@ impl Command {
 #[derive(Debug, Clone)]
 pub struct PathFollower {
     robot: Robot,
-    path: Shared<dyn Path>,
+    path: Arc<dyn Path>,
     steering: SteeringSettings,
     law: SpeedLaw,
     limit: Option<f64>,
@@ -84,7 +84,7 @@ impl PathFollower {
     /// Invalid steering settings, or a limit that is not positive.
     pub fn new(
         robot: Robot,
-        path: Shared<dyn Path>,
+        path: Arc<dyn Path>,
         steering: SteeringSettings,
         law: SpeedLaw,
         wheel_limit: Option<f64>,
@@ -162,7 +162,7 @@ impl PathFollower {
     }
 
     /// The path.
-    pub fn path(&self) -> &Shared<dyn Path> {
+    pub fn path(&self) -> &Arc<dyn Path> {
         &self.path
     }
 

@@ -32,7 +32,7 @@
 //! 4. Every node stores the $\sigma$-derivatives of its quantities, so samples between nodes
 //!    are cubic Hermite interpolants (fourth-order accurate, like the integrator).
 
-use std::sync::Arc as Shared;
+use std::sync::Arc;
 
 use nalgebra::Vector2;
 
@@ -381,7 +381,7 @@ impl ClosedLoopGeometry {
     /// As [`compute`](Self::compute).
     pub fn new(
         robot: Robot,
-        path: Shared<dyn Path>,
+        path: Arc<dyn Path>,
         start: Pose,
         steering: SteeringSettings,
     ) -> Result<Self> {
@@ -398,7 +398,7 @@ impl ClosedLoopGeometry {
     /// `max_travel_factor` times the path length without reaching the end.
     pub fn compute(
         robot: Robot,
-        path: Shared<dyn Path>,
+        path: Arc<dyn Path>,
         start: Pose,
         steering: SteeringSettings,
         options: GeometryOptions,

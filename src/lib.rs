@@ -20,6 +20,7 @@ mod compatibility;
 mod controller;
 mod error;
 mod geometry;
+pub mod paper;
 mod path;
 mod problem;
 mod reachable;
@@ -30,11 +31,11 @@ mod simulation;
 mod steering;
 mod timing;
 pub mod tool;
+mod warning;
 
 pub use carry::{
-    max_rod_error, plan_paths, pole, rod_length_error, rotate_about, section_v_plan,
-    section_v_plans, section_v_start, two_rotation_plans, velocity_ratio, PoleRotation, RodPose,
-    TwoRotationPlan, SECTION_V_END_CENTRE, SECTION_V_POLES,
+    max_rod_error, plan_paths, pole, rod_length_error, rotate_about, two_rotation_plans,
+    velocity_ratio, PoleRotation, RodPose, TwoRotationPlan,
 };
 pub use compatibility::{check_compatibility, SufficientBound, Verdict};
 pub use controller::{Command, PathFollower};
@@ -65,3 +66,4 @@ pub use timing::{
     AnalyticTiming, ConstantSpeed, PiecewiseSpeed, SampledTiming, SpeedLaw, SpeedPeak, SpeedSource,
     TimingLaw, Trajectory,
 };
+pub use warning::Warning;

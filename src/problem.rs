@@ -22,18 +22,19 @@
 //! # Ok::<(), diffdrive_refine::ProblemError>(())
 //! ```
 
-use std::sync::Arc as Shared;
+use std::sync::Arc;
 
 use nalgebra::Vector2;
 use serde::Deserialize;
 
 use crate::error::Error;
-use crate::geometry::{ClosedLoopGeometry, UNSTABLE_HEADING_BAND};
+use crate::geometry::ClosedLoopGeometry;
 use crate::path::{CircularArc, Composite, Line, Path, Spline};
 use crate::refine::{Boundary, Limits, DEFAULT_MARGIN};
 use crate::robot::{Robot, RobotSpec};
 use crate::steering::{Pose, SteeringSettings, Switching};
 use crate::timing::{ConstantSpeed, SampledTiming, TimingLaw};
+use crate::warning::Warning;
 
 /// A bad problem file: where (the field's path in the file) and what.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -213,9 +214,9 @@ pub struct Problem {
     /// The direction law.
     pub steering: SteeringSettings,
     /// The path.
-    pub path: Shared<dyn Path>,
+    pub path: Arc<dyn Path>,
     /// The desired timing law along the path.
-    pub desired: Shared<dyn TimingLaw>,
+    pub desired: Arc<dyn TimingLaw>,
     /// Boundary speeds.
     pub boundary: Boundary,
     /// The objective of `refine`.
@@ -225,7 +226,7 @@ pub struct Problem {
     /// Re-solve until the dense resampling shows no excess (default on in files).
     pub strict: bool,
     /// Things the user should know about defaults that were taken.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     /// SHA-256 of the problem as parsed (keys sorted, numbers in shortest form), in hex: a
     /// refined law written for this problem carries it.
     pub hash: String,
@@ -265,14 +266,14 @@ fn count_points(spec: &PathSpec) -> usize {
     }
 }
 
-fn build_path(spec: &PathSpec, at: &str) -> Result<Shared<dyn Path>, ProblemError> {
+fn build_path(spec: &PathSpec, at: &str) -> Result<Arc<dyn Path>, ProblemError> {
     let lib = |e: Error| ProblemError::from_lib(at, e);
     Ok(match spec {
-        PathSpec::Points(pts) => Shared::new(Spline::new(pts).map_err(lib)?),
+        PathSpec::Points(pts) => Arc::new(Spline::new(pts).map_err(lib)?),
         PathSpec::Line { start, end } => {
             let a = finite_pair(&format!("{at}.line.start"), *start)?;
             let b = finite_pair(&format!("{at}.line.end"), *end)?;
-            Shared::new(Line::new(a, b).map_err(lib)?)
+            Arc::new(Line::new(a, b).map_err(lib)?)
         }
         PathSpec::Arc {
             centre,
@@ -281,7 +282,7 @@ fn build_path(spec: &PathSpec, at: &str) -> Result<Shared<dyn Path>, ProblemErro
             sweep,
         } => {
             let c = finite_pair(&format!("{at}.arc.centre"), *centre)?;
-            Shared::new(CircularArc::new(c, *radius, *start_angle, *sweep).map_err(lib)?)
+            Arc::new(CircularArc::new(c, *radius, *start_angle, *sweep).map_err(lib)?)
         }
         PathSpec::Composite(pieces) => {
             if pieces.is_empty() {
@@ -295,7 +296,7 @@ fn build_path(spec: &PathSpec, at: &str) -> Result<Shared<dyn Path>, ProblemErro
                 built.push(Box::new(build_path(p, &format!("{at}.composite[{i}]"))?));
             }
             // Joints are checked to a micrometre: a file holds coordinates to a few digits.
-            Shared::new(Composite::with_tolerance(built, 1e-6).map_err(|e| match e {
+            Arc::new(Composite::with_tolerance(built, 1e-6).map_err(|e| match e {
                 Error::Discontinuous { index, gap, .. } => ProblemError::new(
                     format!("{at}.composite[{}]", index + 1),
                     format!("starts {gap} m away from where piece {index} ends"),
@@ -406,14 +407,14 @@ impl Problem {
             .validate()
             .map_err(|e| ProblemError::from_lib("controller", e))?;
         if let Some(moved) = ClosedLoopGeometry::condition_start(path.as_ref(), start, &steering) {
-            warnings.push(format!(
-                "start.heading: {} rad lies within {UNSTABLE_HEADING_BAND} rad of the heading's unstable equilibrium (facing where the controller sends the robot), where no law can predict where it turns round; moved to {} rad, for the refined law and the simulation alike",
-                start.heading, moved.heading
-            ));
+            warnings.push(Warning::StartHeadingMoved {
+                from: start.heading,
+                to: moved.heading,
+            });
             start = moved;
         }
-        let desired: Shared<dyn TimingLaw> = match (&f.timing, &f.path) {
-            (TimingSpec::Speed(v), _) => Shared::new({
+        let desired: Arc<dyn TimingLaw> = match (&f.timing, &f.path) {
+            (TimingSpec::Speed(v), _) => Arc::new({
                 crate::error::scale("speed", *v)
                     .map_err(|e| ProblemError::from_lib("timing", e))?;
                 ConstantSpeed::new(*v, path.length())
@@ -435,7 +436,7 @@ impl Problem {
                 let mut s = s;
                 // The first knot is at 0 by construction; the last at the length up to rounding.
                 s[0] = 0.0;
-                Shared::new(
+                Arc::new(
                     SampledTiming::new(times.clone(), s)
                         .map_err(|e| ProblemError::from_lib("timing", e))?,
                 )
@@ -478,9 +479,7 @@ impl Problem {
             ));
         }
         if grid < 100 {
-            warnings.push(format!(
-                "grid: {grid} segments make a coarse timing law; set \"grid\" (e.g. 1000) for a finer one"
-            ));
+            warnings.push(Warning::CoarseGrid { segments: grid });
         }
         Ok(Problem {
             robot,

@@ -23,7 +23,7 @@
 //! # Ok::<(), diffdrive_refine::Error>(())
 //! ```
 
-use std::sync::Arc as Shared;
+use std::sync::Arc;
 
 use crate::compatibility::SufficientBound;
 use crate::error::{positive, Result};
@@ -33,7 +33,7 @@ use crate::timing::{SpeedPeak, TimingLaw, Trajectory};
 /// A timing law run $k$ times faster: $S'(t) = S(k t)$.
 #[derive(Debug, Clone)]
 pub struct ScaledTiming {
-    inner: Shared<dyn TimingLaw>,
+    inner: Arc<dyn TimingLaw>,
     k: f64,
 }
 
@@ -42,7 +42,7 @@ impl ScaledTiming {
     ///
     /// # Errors
     /// [`crate::Error::NotFinite`] or [`crate::Error::NotPositive`] for `k`.
-    pub fn new(inner: Shared<dyn TimingLaw>, k: f64) -> Result<Self> {
+    pub fn new(inner: Arc<dyn TimingLaw>, k: f64) -> Result<Self> {
         positive("k", k)?;
         Ok(ScaledTiming { inner, k })
     }
@@ -97,5 +97,5 @@ pub fn rescale_to_bound(
         k = k.next_down();
     }
     let scaled = ScaledTiming::new(trajectory.timing().clone(), k)?;
-    trajectory.with_timing(Shared::new(scaled))
+    trajectory.with_timing(Arc::new(scaled))
 }

@@ -11,7 +11,7 @@
 //! $(x(t), y(t))$ (see [`Trajectory::analytic`]).
 
 use std::fmt::Debug;
-use std::sync::Arc as Shared;
+use std::sync::Arc;
 
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -461,7 +461,7 @@ impl TimingLaw for PiecewiseSpeed {
 /// $v = \|\dot\Sigma\|$.
 #[derive(Debug, Clone)]
 pub struct AnalyticTiming {
-    curve: Shared<Parametric>,
+    curve: Arc<Parametric>,
 }
 
 /// Samples used to locate the peak speed of an analytic law before refining it.
@@ -532,8 +532,8 @@ impl TimingLaw for AnalyticTiming {
 /// ```
 #[derive(Debug, Clone)]
 pub struct Trajectory {
-    path: Shared<dyn Path>,
-    timing: Shared<dyn TimingLaw>,
+    path: Arc<dyn Path>,
+    timing: Arc<dyn TimingLaw>,
 }
 
 /// Relative mismatch allowed between a timing law's final arc length and the path length.
@@ -545,7 +545,7 @@ impl Trajectory {
     /// # Errors
     /// [`Error::TimingPathMismatch`] when the timing law stops short of, or runs past, the end
     /// of the path (relative tolerance 1e-6).
-    pub fn new(path: Shared<dyn Path>, timing: Shared<dyn TimingLaw>) -> Result<Self> {
+    pub fn new(path: Arc<dyn Path>, timing: Arc<dyn TimingLaw>) -> Result<Self> {
         let end = timing.total_arc_length();
         let len = path.length();
         if !((end - len).abs() <= LENGTH_MATCH * len) {
@@ -562,11 +562,11 @@ impl Trajectory {
     ///
     /// # Errors
     /// As [`ConstantSpeed::new`].
-    pub fn constant_speed(path: Shared<dyn Path>, speed: f64) -> Result<Self> {
+    pub fn constant_speed(path: Arc<dyn Path>, speed: f64) -> Result<Self> {
         let timing = ConstantSpeed::new(speed, path.length())?;
         Ok(Trajectory {
             path,
-            timing: Shared::new(timing),
+            timing: Arc::new(timing),
         })
     }
 
@@ -581,20 +581,20 @@ impl Trajectory {
         Y: Fn(f64) -> f64 + Send + Sync + 'static,
     {
         positive("duration", duration)?;
-        let curve = Shared::new(Parametric::new(x, y, 0.0, duration)?);
+        let curve = Arc::new(Parametric::new(x, y, 0.0, duration)?);
         Ok(Trajectory {
             path: curve.clone(),
-            timing: Shared::new(AnalyticTiming { curve }),
+            timing: Arc::new(AnalyticTiming { curve }),
         })
     }
 
     /// The path.
-    pub fn path(&self) -> &Shared<dyn Path> {
+    pub fn path(&self) -> &Arc<dyn Path> {
         &self.path
     }
 
     /// The timing law.
-    pub fn timing(&self) -> &Shared<dyn TimingLaw> {
+    pub fn timing(&self) -> &Arc<dyn TimingLaw> {
         &self.timing
     }
 
@@ -602,7 +602,7 @@ impl Trajectory {
     ///
     /// # Errors
     /// As [`Trajectory::new`].
-    pub fn with_timing(&self, timing: Shared<dyn TimingLaw>) -> Result<Self> {
+    pub fn with_timing(&self, timing: Arc<dyn TimingLaw>) -> Result<Self> {
         Trajectory::new(self.path.clone(), timing)
     }
 
@@ -635,14 +635,14 @@ pub enum SpeedSource {
 #[derive(Debug, Clone)]
 pub struct SpeedLaw {
     /// The timing law.
-    pub timing: Shared<dyn TimingLaw>,
+    pub timing: Arc<dyn TimingLaw>,
     /// The lookup variable.
     pub source: SpeedSource,
 }
 
 impl SpeedLaw {
     /// The law `timing` looked up by `source`.
-    pub fn new(timing: Shared<dyn TimingLaw>, source: SpeedSource) -> Self {
+    pub fn new(timing: Arc<dyn TimingLaw>, source: SpeedSource) -> Self {
         SpeedLaw { timing, source }
     }
 

@@ -49,6 +49,7 @@ use crate::refine::{
 use crate::simulation::{simulate_stream, Record, SimSettings, SimSummary, StopReason};
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw, Trajectory};
+use crate::warning::Warning;
 
 /// The refined-law file that `refine` writes and `simulate --timing` reads.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -79,7 +80,7 @@ pub struct RefinedFile {
     /// Everything after parsing: heading profile, wheel path, solve and report (s).
     pub solve_seconds: f64,
     /// Things the user should know.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     /// [`Problem::hash`] of the problem the law was computed for.
     pub problem_hash: String,
 }
@@ -308,10 +309,9 @@ pub fn refine(p: &Problem) -> Result<Refinement, ProblemError> {
     warnings.extend(r.report.warnings.iter().cloned());
     let end = geometry.sample(geometry.travel());
     if end.offset.abs() > SimSettings::default().arrival_tolerance {
-        warnings.push(format!(
-            "the closed loop reaches the end of the path {} m beside it: the robot will not arrive there (start nearer the path, or a larger controller.eta)",
-            end.offset.abs()
-        ));
+        warnings.push(Warning::EndsBesidePath {
+            offset: end.offset.abs(),
+        });
     }
     let file = RefinedFile {
         status: r.report.solver.status,

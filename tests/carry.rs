@@ -2,6 +2,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
+use diffdrive_refine::paper::*;
 use diffdrive_refine::*;
 use nalgebra::Vector2;
 

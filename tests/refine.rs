@@ -6,6 +6,7 @@ mod common;
 use std::sync::Arc;
 
 use common::{practical_robot, smooth_points};
+use diffdrive_refine::paper::*;
 use diffdrive_refine::*;
 use nalgebra::Vector2;
 use proptest::prelude::*;
@@ -299,7 +300,7 @@ fn minimal_warp_says_when_its_qp_sequence_did_not_settle() {
         warp.report
             .warnings
             .iter()
-            .any(|w| w.contains("used all its") && w.contains("still improving")),
+            .any(|w| matches!(w, Warning::WarpNotSettled { .. })),
         "{:?}",
         warp.report.warnings
     );
@@ -447,7 +448,7 @@ fn dense_excess_is_tiny_and_zero_with_strict() {
                 b.report
                     .warnings
                     .iter()
-                    .any(|w| w.contains("strict does not apply")),
+                    .any(|w| matches!(w, Warning::StrictNotApplicable)),
                 "{:?}",
                 b.report.warnings
             );
@@ -697,7 +698,10 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     };
     let plain = shared_time_optimal(&members, plan.total_angle(), limits, coarse).expect("ok");
     assert!(plain.max_wheel_accel.is_some_and(|a| a > 40.0));
-    assert!(plain.warnings.iter().any(|w| w.contains("exceeds")));
+    assert!(plain
+        .warnings
+        .iter()
+        .any(|w| matches!(w, Warning::DenseExcess { .. })));
     let strict = SharedSettings {
         strict: true,
         ..coarse
@@ -784,7 +788,7 @@ proptest! {
         // No fallback to the whole SOCP (a dense excess between the nodes is the grid's, and
         // strict removes it below).
         prop_assert!(
-            reach.report.warnings.iter().all(|w| w.contains("dense resampling exceeds")),
+            reach.report.warnings.iter().all(|w| matches!(w, Warning::DenseExcess { .. })),
             "{:?}", reach.report.warnings
         );
         let strict = RefineSettings { strict: true, ..settings(400) };

@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
-use diffdrive_refine::{tool, Problem, ProblemError, StopReason, MAX_GRID};
+use diffdrive_refine::{tool, Problem, ProblemError, StopReason, Warning, MAX_GRID};
 use proptest::prelude::*;
 use serde_json::{json, Value};
 
@@ -223,7 +223,9 @@ fn corners_of_axis_aligned_lines_from_several_headings() {
             let p = parse(&v).expect("valid");
             let near_equilibrium = (heading - along).abs() < 0.1;
             assert_eq!(
-                p.warnings.iter().any(|w| w.starts_with("start.heading")),
+                p.warnings
+                    .iter()
+                    .any(|w| matches!(w, Warning::StartHeadingMoved { .. })),
                 near_equilibrium,
                 "{name} {heading}: {:?}",
                 p.warnings
@@ -602,7 +604,7 @@ fn a_dense_excess_without_strict_is_a_warning() {
             .file
             .warnings
             .iter()
-            .any(|w| w.contains("dense resampling exceeds"));
+            .any(|w| matches!(w, Warning::DenseExcess { .. }));
         assert_eq!(over, warned, "heading {heading}: {:?}", done.file);
         found |= over;
         // With strict the same problem ends within the limits, to rounding, after one

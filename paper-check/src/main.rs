@@ -21,7 +21,7 @@ use diffdrive_refine::{
 };
 use serde::Serialize;
 
-use diffdrive_refine::SECTION_V_END_CENTRE;
+use diffdrive_refine::paper::SECTION_V_END_CENTRE;
 use scenario::{plans, run, v, EPS, ETA, PERIOD, SPEED};
 
 /// Reproduce and check the claims of the paper.

@@ -2,10 +2,13 @@
 
 use std::sync::Arc;
 
+use diffdrive_refine::paper::{
+    section_v_plan, section_v_plans, section_v_start, SECTION_V_END_CENTRE,
+};
 use diffdrive_refine::{
-    max_rod_error, plan_paths, section_v_plan, section_v_plans, section_v_start, shared_gamma,
-    simulate_fleet, Command, PathFollower, Pose, Result, Robot, SimLog, SimSettings, SpeedLaw,
-    SpeedSource, SteeringSettings, StopReason, Switching, TwoRotationPlan, SECTION_V_END_CENTRE,
+    max_rod_error, plan_paths, shared_gamma, simulate_fleet, Command, PathFollower, Pose, Result,
+    Robot, SimLog, SimSettings, SpeedLaw, SpeedSource, SteeringSettings, StopReason, Switching,
+    TwoRotationPlan,
 };
 use nalgebra::Vector2;
 

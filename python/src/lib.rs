@@ -15,7 +15,7 @@ use diffdrive_refine::tool::{self, RefinedFile, Refinement};
 use diffdrive_refine::{
     shared_time_optimal as core_shared, ClosedLoopGeometry, Problem as CoreProblem, ProblemError,
     ReachableSet, Record, RefinedTiming, Robot as CoreRobot, SharedMember, SharedRefined,
-    SharedSettings, SimSummary, SpeedBound, StopReason, TimingLaw,
+    SharedSettings, SimSummary, SpeedBound, StopReason, TimingLaw, Warning,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -55,6 +55,24 @@ fn map_values(py: Python<'_>, x: &Bound<'_, PyAny>, f: impl Fn(f64) -> f64) -> P
     let array: PyReadonlyArray1<'_, f64> = x.extract()?;
     let out: Vec<f64> = array.as_array().iter().map(|&v| f(v)).collect();
     Ok(out.into_pyarray(py).into_any().unbind())
+}
+
+/// Warnings as Python dicts: the file's object (`kind` and the figures) and `message`, the
+/// text.
+fn warning_list(py: Python<'_>, warnings: &[Warning]) -> PyResult<Py<PyList>> {
+    let loads = py.import("json")?.getattr("loads")?;
+    let items = warnings
+        .iter()
+        .map(|w| {
+            let mut v = serde_json::to_value(w)
+                .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+            if let Some(o) = v.as_object_mut() {
+                o.insert("message".into(), w.to_string().into());
+            }
+            loads.call1((v.to_string(),))
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    Ok(PyList::new(py, items)?.unbind())
 }
 
 /// An n x 4 numpy array.
@@ -197,8 +215,8 @@ impl Problem {
 
     /// Things the user should know about defaults that were taken.
     #[getter]
-    fn warnings(&self) -> Vec<String> {
-        self.inner.warnings.clone()
+    fn warnings(&self, py: Python<'_>) -> PyResult<Py<PyList>> {
+        warning_list(py, &self.inner.warnings)
     }
 
     /// The compatibility verdicts (Theorems I and II, the exact heading-aware check), as the
@@ -214,8 +232,8 @@ impl Problem {
     fn refine(&self, py: Python<'_>) -> PyResult<Refined> {
         let p = self.inner.clone();
         py.detach(move || tool::refine(&p))
-            .map(|r| Refined::new(py, r))
             .map_err(|e| raise(py, e))
+            .and_then(|r| Refined::new(py, r))
     }
 
     /// Runs the Theorem III follower at 1 kHz, following `timing` (a law refined for this
@@ -257,7 +275,7 @@ impl Problem {
                 let mut tick = 0usize;
                 let (summary, reason) =
                     tool::simulate(&p, &geometry, law, max_time, |r: &Record| {
-                        if tick % every == 0 {
+                        if tick.is_multiple_of(every) {
                             log.push(r);
                         }
                         tick += 1;
@@ -324,9 +342,9 @@ struct Refined {
     /// The objective's name.
     #[pyo3(get)]
     objective: String,
-    /// Things the user should know.
+    /// Things the user should know: dicts with `kind`, `message` and the kind's figures.
     #[pyo3(get)]
-    warnings: Vec<String>,
+    warnings: Py<PyList>,
     /// Heading profile, wheel path, solve and report (s), as the CLI's `solve_seconds`.
     #[pyo3(get)]
     solve_seconds: f64,
@@ -348,9 +366,9 @@ struct Refined {
 }
 
 impl Refined {
-    fn new(py: Python<'_>, r: Refinement) -> Self {
+    fn new(py: Python<'_>, r: Refinement) -> PyResult<Self> {
         let f = &r.file;
-        Refined {
+        Ok(Refined {
             t: array(py, &f.t).unbind(),
             s: array(py, &f.s).unbind(),
             sigma: array(py, &f.sigma).unbind(),
@@ -360,7 +378,7 @@ impl Refined {
             max_wheel_accel: f.max_wheel_accel,
             status: json_name(&f.status),
             objective: json_name(&f.objective),
-            warnings: f.warnings.clone(),
+            warnings: warning_list(py, &f.warnings)?,
             solve_seconds: f.solve_seconds,
             iterations: f.solver_iterations,
             rounds: r.refined.report.rounds,
@@ -369,7 +387,7 @@ impl Refined {
             timing: r.refined.timing.clone(),
             geometry: Arc::new(r.geometry),
             file: r.file,
-        }
+        })
     }
 }
 
@@ -594,7 +612,7 @@ fn refine_many(
         .into_iter()
         .enumerate()
         .map(|(i, r)| match r {
-            Some(Ok(r)) => Ok(Refined::new(py, r)),
+            Some(Ok(r)) => Refined::new(py, r),
             Some(Err(e)) => Err(raise(
                 py,
                 ProblemError {
@@ -707,8 +725,8 @@ struct SharedLaw {
     max_wheel_speed: f64,
     /// Largest wheel acceleration of any robot, when limited (rad/s^2).
     max_wheel_accel: Option<f64>,
-    /// Things the user should know.
-    warnings: Vec<String>,
+    /// Things the user should know: dicts with `kind`, `message` and the kind's figures.
+    warnings: Py<PyList>,
     /// Solves run.
     rounds: usize,
 }
@@ -727,7 +745,7 @@ impl SharedLaw {
             duration: law.duration,
             max_wheel_speed: law.max_wheel_speed,
             max_wheel_accel: law.max_wheel_accel,
-            warnings: law.warnings.clone(),
+            warnings: warning_list(py, &law.warnings)?,
             rounds: law.rounds,
         })
     }

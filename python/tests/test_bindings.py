@@ -74,7 +74,9 @@ def test_every_objective_equals_the_cli(cli, tmp_path, name, objective):
     else:
         assert close(got.max_wheel_accel, want["max_wheel_accel"])
     assert got.status == want["status"] and got.objective == want["objective"] == objective
-    assert got.warnings == want["warnings"]
+    # Warnings: the file's objects, with the text as `message`.
+    assert [{k: v for k, v in w.items() if k != "message"} for w in got.warnings] == want["warnings"]
+    assert all(isinstance(w["message"], str) and w["kind"] for w in got.warnings)
     assert got.problem_hash == want["problem_hash"]
     # The law's own file is the CLI's, but for the solve time.
     mine = json.loads(got.to_json())

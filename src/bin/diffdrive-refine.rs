@@ -319,7 +319,7 @@ impl Log {
             r.t, r.pose.x, r.pose.y, r.pose.heading, c.u.left, c.u.right, c.gamma, c.offset, c.s
         ));
         if self.keep {
-            if self.seen % self.every == 0 {
+            if self.seen.is_multiple_of(self.every) {
                 self.kept.push(*r);
                 if self.kept.len() == PLOT_RECORDS {
                     let mut k = 0;

@@ -5,7 +5,7 @@
 //! quadrature into a table of panels; $u(s)$ is then found by Newton's method inside a panel
 //! ($du/ds = 1/\|c'\|$). Curvature is $\kappa = (c' \times c'')/\|c'\|^3$.
 
-use std::sync::Arc as Shared;
+use std::sync::Arc;
 
 use nalgebra::Vector2;
 
@@ -300,7 +300,7 @@ impl<C: Curve> Path for ArcLength<C> {
 }
 
 /// A scalar function of one variable, shared so that paths stay cheap to clone.
-pub type ScalarFn = Shared<dyn Fn(f64) -> f64 + Send + Sync>;
+pub type ScalarFn = Arc<dyn Fn(f64) -> f64 + Send + Sync>;
 
 /// Derivatives of a closure by five-point finite differences, one-sided near the ends of
 /// the domain so that the closure is never evaluated outside it.
@@ -424,7 +424,7 @@ impl Parametric {
         X: Fn(f64) -> f64 + Send + Sync + 'static,
         Y: Fn(f64) -> f64 + Send + Sync + 'static,
     {
-        Self::from_shared(Shared::new(x), Shared::new(y), t0, t1)
+        Self::from_shared(Arc::new(x), Arc::new(y), t0, t1)
     }
 
     pub(crate) fn from_shared(x: ScalarFn, y: ScalarFn, t0: f64, t1: f64) -> Result<Self> {
@@ -504,9 +504,9 @@ impl GraphPath {
         H: Fn(f64) -> f64 + Send + Sync + 'static,
     {
         check_interval("graph.x0", "graph.x1", x0, x1)?;
-        let h: ScalarFn = Shared::new(h);
+        let h: ScalarFn = Arc::new(h);
         check_fn("graph.h", &h, x0, x1)?;
-        let inner = Parametric::from_shared(Shared::new(|x| x), h.clone(), x0, x1)?;
+        let inner = Parametric::from_shared(Arc::new(|x| x), h.clone(), x0, x1)?;
         Ok(GraphPath { inner, h })
     }
 

@@ -48,6 +48,7 @@ use clarabel::solver::{
 use super::problem::{fixed_speeds, speed_scale, Ends, Stage};
 use super::{SolveStatus, SolverInfo};
 use crate::error::{Error, Result};
+use crate::warning::Warning;
 
 /// Rows of `A x + s = b` as triplets, with the cone of each block.
 #[derive(Default)]
@@ -335,7 +336,7 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
     desired: &[f64],
     smoothness: f64,
     (initial, fastest): (&[f64], &[f64]),
-    notes: &mut Vec<String>,
+    notes: &mut Vec<Warning>,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     let clock = Instant::now();
     let ends = (start, end);
@@ -359,9 +360,9 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
             Ok(r) => r,
             Err(e) => {
                 // The current law is admissible and better than every earlier one: keep it.
-                notes.push(format!(
-                    "minimal warp: a Gauss-Newton QP failed ({e}); the law is the last admissible iterate"
-                ));
+                notes.push(Warning::WarpQpFailed {
+                    reason: e.to_string(),
+                });
                 status = SolveStatus::AlmostSolved;
                 settled = true;
                 break;
@@ -399,9 +400,10 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
         }
     }
     if !settled {
-        notes.push(format!(
-            "minimal warp: the Gauss-Newton sequence used all its {MAX_WARP_ROUNDS} QPs and was still improving (last relative decrease {last_decrease:.1e}); the law is admissible, but a closer one may exist"
-        ));
+        notes.push(Warning::WarpNotSettled {
+            rounds: MAX_WARP_ROUNDS,
+            last_decrease,
+        });
         status = SolveStatus::AlmostSolved;
     }
     Ok((

@@ -92,7 +92,7 @@ mod shared;
 mod timing;
 
 use std::borrow::Cow;
-use std::sync::Arc as Shared;
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
@@ -106,6 +106,7 @@ use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
+use crate::warning::Warning;
 use problem::{fixed_speeds, segment_extremes, tighten, Ends, Point, Stage};
 
 /// Default safety margin on the limits: 0.5 %.
@@ -361,7 +362,7 @@ pub struct Report {
     /// Everything from the grid to the report (s).
     pub total_seconds: f64,
     /// Things the user should know.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 /// A refined timing law and its report.
@@ -370,7 +371,7 @@ pub struct Refined {
     /// The objective.
     pub objective: ObjectiveKind,
     /// The law over the travelled distance.
-    pub timing: Shared<RefinedTiming>,
+    pub timing: Arc<RefinedTiming>,
     /// What it achieves.
     pub report: Report,
     path_s: Vec<f64>,
@@ -668,13 +669,13 @@ impl<'g> Refiner<'g> {
             ObjectiveKind::TimeOptimal | ObjectiveKind::MinimalWarp
         );
         if !accel_aware && self.limits.wheel_accel.is_some() {
-            warnings.push("this baseline holds one speed per segment: its speed jumps at the nodes, so the acceleration limit is not respected".to_string());
+            warnings.push(Warning::AccelerationIgnored);
         }
         if self.limits.wheel_accel.is_none()
             && (self.settings.boundary.start_speed.is_some()
                 || self.settings.boundary.end_speed.is_some())
         {
-            warnings.push("boundary speeds are ignored without an acceleration limit: the speed may jump at the ends".to_string());
+            warnings.push(Warning::BoundaryIgnored);
         }
         let (um, am) = self.limits.margined();
         // Only the laws that hold the acceleration limit can be tightened.
@@ -716,10 +717,10 @@ impl<'g> Refiner<'g> {
                 }
             }
             if over && !self.settings.strict {
-                notes.push(format!(
-                    "the dense resampling exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {:.3e}, relative); strict tightens and re-solves until it does not",
-                    accel_excess.unwrap_or(0.0)
-                ));
+                notes.push(Warning::DenseExcess {
+                    speed_excess,
+                    accel_excess: accel_excess.unwrap_or(0.0),
+                });
             }
             if self.settings.strict && over {
                 if tightens {
@@ -729,10 +730,7 @@ impl<'g> Refiner<'g> {
                         accel_excess: accel_excess.unwrap_or(0.0),
                     });
                 }
-                warnings.push(
-                    "strict does not apply to this baseline: its excess is reported as measured"
-                        .to_string(),
-                );
+                warnings.push(Warning::StrictNotApplicable);
             }
             warnings.extend(notes);
             let schedule_deviation = desired.as_ref().map(|t| deviation(law.node_times(), t));
@@ -750,7 +748,7 @@ impl<'g> Refiner<'g> {
             };
             return Ok(Refined {
                 objective: kind,
-                timing: Shared::new(law),
+                timing: Arc::new(law),
                 report,
                 path_s: self.nodes.iter().map(|n| n.s).collect(),
             });
@@ -827,7 +825,7 @@ impl<'g> Refiner<'g> {
         um: f64,
         am: Option<f64>,
         accel_scale: &[f64],
-        notes: &mut Vec<String>,
+        notes: &mut Vec<Warning>,
     ) -> Result<(RefinedTiming, SolverInfo)> {
         let exact = |t: Instant| SolverInfo {
             status: SolveStatus::Exact,

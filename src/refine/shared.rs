@@ -17,13 +17,14 @@
 //! constrained at its start, middle and end, and the report measures the dense resampling,
 //! ten points per segment and each segment's end.
 
-use std::sync::Arc as Shared;
+use std::sync::Arc;
 
 use super::problem::{segment_extremes, tighten, Stage, NODE_ROWS, SHARED_ROWS};
 use super::{time_optimal, Limits, RefinedTiming, TimeOptimalSolver, ROUNDING_EXCESS};
 use crate::error::{positive, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
 use crate::timing::TimingLaw;
+use crate::warning::Warning;
 
 /// One robot of a shared warp.
 pub struct SharedMember<'g> {
@@ -45,9 +46,9 @@ impl std::fmt::Debug for SharedMember<'_> {
 #[derive(Debug, Clone)]
 pub struct SharedRefined {
     /// The law of the common parameter, $p(t)$.
-    pub parameter: Shared<RefinedTiming>,
+    pub parameter: Arc<RefinedTiming>,
     /// Each robot's law by its own travelled distance, with the same node times.
-    pub members: Vec<Shared<RefinedTiming>>,
+    pub members: Vec<Arc<RefinedTiming>>,
     /// Duration (s).
     pub duration: f64,
     /// Largest wheel speed of any robot on the dense resampling.
@@ -55,7 +56,7 @@ pub struct SharedRefined {
     /// Largest wheel acceleration, when limited.
     pub max_wheel_accel: Option<f64>,
     /// Things the user should know (as [`super::Report::warnings`]).
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     /// Solves run (more than one only with `strict`).
     pub rounds: usize,
 }
@@ -354,10 +355,11 @@ pub fn shared_time_optimal(
                 accel_excess: accel_excess.unwrap_or(0.0),
             });
         }
-        warnings.push(format!(
-            "the dense resampling exceeds the acceleration limit by {:.3e} relative (set strict, or refine the grid)",
-            max_a / limit - 1.0,
-        ));
+        let (speed_excess, accel_excess) = limits.excess(max_u, max_a);
+        warnings.push(Warning::DenseExcess {
+            speed_excess,
+            accel_excess: accel_excess.unwrap_or(0.0),
+        });
         break (law, max_u, max_a, warnings);
     };
     // Each member's law: the same node times, its own distances and speeds.
@@ -367,13 +369,11 @@ pub fn shared_time_optimal(
     for j in 0..members.len() {
         let sigma: Vec<f64> = travels.iter().map(|t| t[j].0).collect();
         let speeds: Vec<f64> = travels.iter().zip(&pdot).map(|(t, v)| t[j].1 * v).collect();
-        out.push(Shared::new(RefinedTiming::from_nodes(
-            sigma, &times, &speeds,
-        )?));
+        out.push(Arc::new(RefinedTiming::from_nodes(sigma, &times, &speeds)?));
     }
     Ok(SharedRefined {
         duration: law.duration(),
-        parameter: Shared::new(law),
+        parameter: Arc::new(law),
         members: out,
         max_wheel_speed: max_u,
         max_wheel_accel: limits.wheel_accel.map(|_| max_a),

@@ -1,0 +1,83 @@
+//! Things the user should know about a result that is still a result: typed, so that programs
+//! (and tests) match on the kind and its figures, with `Display` for the text a person reads.
+//!
+//! In files (the refined law of the CLI) a warning is an object tagged by `kind` with its
+//! figures, e.g. `{"kind": "dense_excess", "speed_excess": 0.0, "accel_excess": 0.0077}`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::UNSTABLE_HEADING_BAND;
+
+/// A warning attached to a problem, a refinement or a shared law.
+///
+/// # Examples
+/// ```
+/// use diffdrive_refine::Warning;
+/// let w = Warning::CoarseGrid { segments: 50 };
+/// assert!(w.to_string().starts_with("grid: 50 segments"));
+/// assert_eq!(serde_json::to_string(&w).unwrap(), r#"{"kind":"coarse_grid","segments":50}"#);
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Warning {
+    /// A baseline that holds one speed per segment (global rescale, online gamma) was asked
+    /// for with an acceleration limit, which its speed jumps at the nodes ignore.
+    AccelerationIgnored,
+    /// Boundary speeds were given without an acceleration limit: the speed may jump there.
+    BoundaryIgnored,
+    /// The dense resampling exceeds a limit (relative excesses), without `strict`.
+    DenseExcess {
+        /// Wheel-speed excess, relative.
+        speed_excess: f64,
+        /// Wheel-acceleration excess, relative.
+        accel_excess: f64,
+    },
+    /// `strict` was asked of a baseline it cannot tighten: the excess is as measured.
+    StrictNotApplicable,
+    /// A Gauss-Newton QP of the minimal warp failed; the law is the last admissible iterate.
+    WarpQpFailed {
+        /// The solver's error.
+        reason: String,
+    },
+    /// The minimal warp's Gauss-Newton sequence used all its QPs while still improving.
+    WarpNotSettled {
+        /// QPs run.
+        rounds: usize,
+        /// Relative decrease of the objective in the last round.
+        last_decrease: f64,
+    },
+    /// The start heading lay in the band about the heading's unstable equilibrium and was
+    /// moved to its edge.
+    StartHeadingMoved {
+        /// The heading given (rad).
+        from: f64,
+        /// The heading used (rad).
+        to: f64,
+    },
+    /// Fewer than 100 grid segments.
+    CoarseGrid {
+        /// Segments.
+        segments: usize,
+    },
+    /// The closed loop reaches the path's end this far beside it: the robot will not arrive.
+    EndsBesidePath {
+        /// Distance from the path's end (m).
+        offset: f64,
+    },
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Warning::AccelerationIgnored => write!(f, "this baseline holds one speed per segment: its speed jumps at the nodes, so the acceleration limit is not respected"),
+            Warning::BoundaryIgnored => write!(f, "boundary speeds are ignored without an acceleration limit: the speed may jump at the ends"),
+            Warning::DenseExcess { speed_excess, accel_excess } => write!(f, "the dense resampling exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); strict tightens and re-solves until it does not"),
+            Warning::StrictNotApplicable => write!(f, "strict does not apply to this baseline: its excess is reported as measured"),
+            Warning::WarpQpFailed { reason } => write!(f, "minimal warp: a Gauss-Newton QP failed ({reason}); the law is the last admissible iterate"),
+            Warning::WarpNotSettled { rounds, last_decrease } => write!(f, "minimal warp: the Gauss-Newton sequence used all its {rounds} QPs and was still improving (last relative decrease {last_decrease:.1e}); the law is admissible, but a closer one may exist"),
+            Warning::StartHeadingMoved { from, to } => write!(f, "start.heading: {from} rad lies within {UNSTABLE_HEADING_BAND} rad of the heading's unstable equilibrium (facing where the controller sends the robot), where no law can predict where it turns round; moved to {to} rad, for the refined law and the simulation alike"),
+            Warning::CoarseGrid { segments } => write!(f, "grid: {segments} segments make a coarse timing law; set \"grid\" (e.g. 1000) for a finer one"),
+            Warning::EndsBesidePath { offset } => write!(f, "the closed loop reaches the end of the path {offset} m beside it: the robot will not arrive there (start nearer the path, or a larger controller.eta)"),
+        }
+    }
+}
