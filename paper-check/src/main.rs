@@ -1,11 +1,14 @@
 //! paper-check: recomputes each claim of Zeiaee, Soltani-Zarrin and Langari with
-//! diffdrive-refine and prints a table (id, claim, the paper's number, ours, tolerance,
-//! PASS/FAIL). Every reproduced number is computed here; only the "paper" column is copied
-//! from the paper. Exits with status 1 when a claim fails.
+//! diffdrive-refine and prints a table (id, the paper's number where it prints one, ours,
+//! tolerance, PASS/FAIL, verdict, claim). Every reproduced number is computed here, and
+//! checked against an independent computation or a bound it can miss; only the "paper" column
+//! is copied from the paper. The verdict says what a row found: `reproduced`, `paper slip`
+//! (the corrected value; the printed one must miss it by more than its printing precision) or
+//! `beyond the paper`. Exits with status 1 when a claim fails.
 //!
 //! Settings of the Section V runs: Table I robot, eta = 0.3 rad, control period 1 ms,
-//! boundary layer eps = 0.01 m where it is compared, speed law by arc length (eq. 18), the
-//! switch point with the smaller total rotation (both are printed).
+//! boundary layer eps = 0.01 m where it is compared, speed law by arc length (eq. 18); both
+//! switch points are run, the rest of Section V on the one with the smaller total rotation.
 
 mod figures;
 mod scenario;
@@ -36,25 +39,29 @@ struct Args {
     json: bool,
 }
 
-/// How a reproduced number is judged.
-#[derive(Debug, Clone, Copy)]
-enum Criterion {
-    /// |reproduced - paper| <= tol.
-    Near(f64),
-    /// reproduced <= tol.
-    AtMost,
-    /// reproduced >= tol.
-    AtLeast,
+/// What a row found, against the paper.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Verdict {
+    /// The paper's claim (and its number, where it prints one) holds.
+    Reproduced,
+    /// The paper's number (or formula) is wrong: the row holds the corrected value, and
+    /// passes only where the printed number differs from it by more than its printing
+    /// precision.
+    Slip,
+    /// A check the paper does not make.
+    Beyond,
 }
 
 #[derive(Debug, Serialize)]
 struct Row {
-    id: &'static str,
+    id: String,
     claim: String,
+    /// The number the paper prints, where it prints one.
     paper: Option<f64>,
     reproduced: f64,
     tolerance: f64,
     criterion: &'static str,
+    verdict: String,
     pass: bool,
 }
 
@@ -63,48 +70,140 @@ struct Table {
     rows: Vec<Row>,
 }
 
+/// One row being described: `t.claim(id, text)` then optionally `.printed(p)`, `.slip(p,
+/// precision)` or `.beyond()`, and one of `.near`, `.at_most`, `.at_least` adds it.
+struct Claim<'t> {
+    table: &'t mut Table,
+    id: String,
+    claim: String,
+    paper: Option<f64>,
+    verdict: Verdict,
+    /// For a slip: the printing precision the printed number must miss the value by.
+    precision: f64,
+}
+
 impl Table {
-    fn add(
-        &mut self,
-        id: &'static str,
-        claim: impl Into<String>,
-        paper: Option<f64>,
-        reproduced: f64,
-        crit: Criterion,
-        tol: f64,
-    ) {
-        let (pass, criterion) = match crit {
-            Criterion::Near(p) => (
-                (reproduced - p).abs() <= tol,
-                "|reproduced - paper| <= tolerance",
-            ),
-            Criterion::AtMost => (reproduced <= tol, "reproduced <= tolerance"),
-            Criterion::AtLeast => (reproduced >= tol, "reproduced >= tolerance"),
-        };
-        self.rows.push(Row {
-            id,
+    fn claim(&mut self, id: impl Into<String>, claim: impl Into<String>) -> Claim<'_> {
+        Claim {
+            table: self,
+            id: id.into(),
             claim: claim.into(),
-            paper,
-            reproduced,
-            tolerance: tol,
+            paper: None,
+            verdict: Verdict::Reproduced,
+            precision: 0.0,
+        }
+    }
+}
+
+impl Claim<'_> {
+    /// The number the paper prints.
+    fn printed(mut self, p: f64) -> Self {
+        self.paper = Some(p);
+        self
+    }
+
+    /// The paper prints `p`, which is off: the value must differ from it by more than
+    /// `precision` (half a unit of its last printed digit).
+    fn slip(mut self, p: f64, precision: f64) -> Self {
+        self.paper = Some(p);
+        self.verdict = Verdict::Slip;
+        self.precision = precision;
+        self
+    }
+
+    /// A slip of a formula, with no number printed.
+    fn slip_formula(mut self) -> Self {
+        self.verdict = Verdict::Slip;
+        self
+    }
+
+    fn beyond(mut self) -> Self {
+        self.verdict = Verdict::Beyond;
+        self
+    }
+
+    /// |value - target| <= tol.
+    fn near(self, value: f64, target: f64, tol: f64) {
+        let ok = (value - target).abs() <= tol;
+        self.push(value, tol, "|reproduced - target| <= tolerance", ok);
+    }
+
+    /// value <= bound.
+    fn at_most(self, value: f64, bound: f64) {
+        self.push(value, bound, "reproduced <= tolerance", value <= bound);
+    }
+
+    /// value >= bound.
+    fn at_least(self, value: f64, bound: f64) {
+        self.push(value, bound, "reproduced >= tolerance", value >= bound);
+    }
+
+    fn push(self, value: f64, tolerance: f64, criterion: &'static str, ok: bool) {
+        let slip_shown = match (self.verdict, self.paper) {
+            (Verdict::Slip, Some(p)) => (value - p).abs() > self.precision,
+            _ => true,
+        };
+        let verdict = match (self.verdict, self.paper) {
+            (Verdict::Reproduced, _) => "reproduced".to_string(),
+            (Verdict::Slip, Some(p)) => format!("paper slip: {value:.6} (printed {p})"),
+            (Verdict::Slip, None) => "paper slip (formula)".to_string(),
+            (Verdict::Beyond, _) => "beyond the paper".to_string(),
+        };
+        self.table.rows.push(Row {
+            id: self.id,
+            claim: self.claim,
+            paper: self.paper,
+            reproduced: value,
+            tolerance,
             criterion,
-            pass: pass && reproduced.is_finite(),
+            verdict,
+            pass: ok && slip_shown && value.is_finite(),
         });
     }
 }
 
-fn numeric_singular_value_spread(robot: &Robot) -> f64 {
+/// $B_V(\beta)$ of eq. (4) as the paper prints it, with $d = 2L\cos\phi$: an independent
+/// transcription against the library's `b_v` (a rotation of the body-frame matrix).
+fn b_v_as_printed(robot: &Robot, beta: f64) -> nalgebra::Matrix2<f64> {
+    let (r, l, phi) = (robot.wheel_radius(), robot.com_distance(), robot.phi());
+    let d = 2.0 * l * phi.cos();
+    let a = r * l * (beta + phi).cos() / d;
+    let b = r * l * (beta - phi).sin() / d;
+    nalgebra::Matrix2::new(a, r * beta.cos() - a, r * beta.sin() - b, b)
+}
+
+/// Over 3600 headings: the largest entry difference between eq. (4) as printed and the
+/// library's `b_v`, and the largest relative spread of the printed matrix's singular values
+/// (numeric SVD) about the closed forms of eq. (10).
+fn eq4_checks(robot: &Robot) -> (f64, f64) {
     let sv = robot.singular_values();
-    let mut worst: f64 = 0.0;
+    let (mut diff, mut spread): (f64, f64) = (0.0, 0.0);
     for k in 0..3600 {
         let beta = k as f64 * std::f64::consts::TAU / 3600.0;
-        let mut s = nalgebra::SVD::new(robot.b_v(beta), false, false).singular_values;
+        let printed = b_v_as_printed(robot, beta);
+        diff = diff.max((printed - robot.b_v(beta)).amax());
+        let mut s = nalgebra::SVD::new(printed, false, false).singular_values;
         if s[0] < s[1] {
             s.swap_rows(0, 1);
         }
-        worst = worst
+        spread = spread
             .max(((s[0] - sv.max) / sv.max).abs())
             .max(((s[1] - sv.min) / sv.min).abs());
+    }
+    (diff, spread)
+}
+
+/// The largest wheel speed `trajectory` needs at any heading (720 headings at 2000 times),
+/// from the wheel speeds of its velocity: whether it is admissible everywhere.
+fn largest_wheel_speed_needed(robot: &Robot, trajectory: &Trajectory) -> f64 {
+    let t_end = trajectory.timing().duration();
+    let mut worst: f64 = 0.0;
+    for i in 0..=2000 {
+        let v = trajectory.velocity(t_end * i as f64 / 2000.0);
+        for k in 0..720 {
+            let beta = k as f64 * std::f64::consts::TAU / 720.0;
+            worst = worst.max(robot.wheel_speeds(beta, v).max_abs());
+        }
     }
     worst
 }
@@ -139,18 +238,19 @@ fn main() -> ExitCode {
 
 fn print_table(t: &Table) {
     println!(
-        "{:<40} {:>12} {:>14} {:>11}  {:<4}  claim",
-        "id", "paper", "reproduced", "tolerance", ""
+        "{:<48} {:>12} {:>14} {:>11}  {:<4}  {:<38} claim",
+        "id", "paper", "reproduced", "tolerance", "", "verdict"
     );
     for r in &t.rows {
         let paper = r.paper.map_or("-".to_string(), |p| format!("{p:.6}"));
         println!(
-            "{:<40} {:>12} {:>14.6} {:>11.3e}  {:<4}  {}",
+            "{:<48} {:>12} {:>14.6} {:>11.3e}  {:<4}  {:<38} {}",
             r.id,
             paper,
             r.reproduced,
             r.tolerance,
             if r.pass { "PASS" } else { "FAIL" },
+            r.verdict,
             r.claim
         );
     }
@@ -162,65 +262,48 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
     let sv = robot.singular_values();
     let at20 = ReachableSet::new(robot, 20.0)?;
     let at10 = ReachableSet::new(robot, 10.0)?;
-    use Criterion::*;
+    let (r, phi) = (robot.wheel_radius(), robot.phi());
 
-    t.add(
-        "d_table_i",
-        "Table I: d = 2 L cos(phi), phi = 0.63 rad",
-        Some(0.0808),
-        robot.wheel_separation(),
-        Near(0.0808),
-        5e-5,
-    );
-    t.add(
-        "sigma_max",
-        "eq. (10): sigma_max = r / sqrt(2)",
-        Some(0.0244659),
-        sv.max,
-        Near(0.0244659),
-        1e-7,
-    );
-    t.add(
+    // Table I and eqs. (4), (10).
+    t.claim("d_table_i", "Table I: d = 2 L cos(phi), phi = 0.63 rad")
+        .printed(0.0808)
+        .near(robot.wheel_separation(), 0.0808, 5e-5);
+    let (eq4_gap, spread) = eq4_checks(&robot);
+    t.claim("eq4_as_printed", "eq. (4) as printed (with d = 2 L cos phi) is the library's B_V: largest entry difference over 3600 headings")
+        .at_most(eq4_gap, 1e-15);
+    let at_07 = nalgebra::SVD::new(b_v_as_printed(&robot, 0.7), false, false).singular_values;
+    t.claim("sigma_max", "eq. (10): sigma_max = r / sqrt(2), against the numeric SVD of eq. (4) as printed at beta = 0.7")
+        .near(sv.max, at_07.max(), 1e-12 * sv.max);
+    t.claim(
         "sigma_min",
-        "eq. (10): sigma_min = r tan(phi) / sqrt(2)",
-        Some(0.0178384),
-        sv.min,
-        Near(0.0178384),
-        1e-7,
-    );
-    t.add("sigma_beta_independence", "singular values do not depend on beta: largest relative gap, numeric SVD over 3600 headings", None, numeric_singular_value_spread(&robot), AtMost, 1e-12);
+        "eq. (10): sigma_min = r tan(phi) / sqrt(2), against the same SVD",
+    )
+    .near(sv.min, at_07.min(), 1e-12 * sv.min);
+    t.claim("sigma_beta_independence", "the singular values of eq. (4) as printed do not depend on beta: largest relative gap to eq. (10), numeric SVD over 3600 headings")
+        .at_most(spread, 1e-12);
+
+    // Theorems I and II, against closed forms computed here.
     let b2 = at20.bound(SpeedBound::TheoremII);
-    t.add(
-        "thm2_bound_um20",
-        "Theorem II: Um sigma_min at Um = 20",
-        Some(0.356),
-        b2,
-        Near(0.356),
-        1e-3,
-    );
-    t.add(
-        "thm2_vd_compatible",
-        "V_d = 0.35 is compatible at Um = 20: margin Um sigma_min - V_d",
-        Some(0.006),
-        b2 - SPEED,
-        AtLeast,
-        0.0,
-    );
+    t.claim("thm2_bound_um20", "Theorem II: Um sigma_min at Um = 20 is 20 r tan(phi) / sqrt(2) = 0.35677; the printed 0.356 truncates it")
+        .slip(0.356, 5e-4)
+        .near(b2, 20.0 * r * phi.tan() / std::f64::consts::SQRT_2, 1e-12);
+    t.claim("thm2_vd_compatible", "V_d = 0.35 is compatible at Um = 20: margin Um sigma_min - V_d (the printed 0.006 follows the truncated bound)")
+        .printed(0.006)
+        .at_least(b2 - SPEED, 0.0);
     let b1 = at10.bound(SpeedBound::TheoremI);
-    t.add("thm1_bound_um10", "Theorem I: sqrt(2) Um sigma_max at Um = 10; it equals r Um = 0.346 exactly, the paper's 0.3465 would need r = 0.03465", Some(0.3465), b1, Near(0.3465), 1e-3);
-    t.add(
-        "thm1_vd_incompatible",
-        "V_d = 0.35 is incompatible at Um = 10: excess V_d - sqrt(2) Um sigma_max",
-        Some(0.0035),
-        SPEED - b1,
-        AtLeast,
-        0.0,
-    );
+    t.claim("thm1_bound_um10", "Theorem I: sqrt(2) Um sigma_max at Um = 10 is r Um = 0.346 exactly; the printed 0.3465 would need r = 0.03465")
+        .slip(0.3465, 5e-5)
+        .near(b1, r * 10.0, 1e-15);
+    t.claim("thm1_vd_incompatible", "V_d = 0.35 is incompatible at Um = 10: excess V_d - sqrt(2) Um sigma_max (0.004; the printed 0.0035 follows the slip above)")
+        .printed(0.0035)
+        .at_least(SPEED - b1, 0.0);
     let disc = at20.bound(SpeedBound::TightDisc);
     let numeric_disc = (0..36000)
         .map(|k| at20.max_speed(0.3, k as f64 * std::f64::consts::TAU / 36000.0))
         .fold(f64::INFINITY, f64::min);
-    t.add("tight_disc_um20", "beyond the paper: largest disc in the reachable rhombus, r Um sin(phi), against the rhombus's numeric inradius (36000 directions)", None, disc, Near(numeric_disc), 1e-6);
+    t.claim("tight_disc_um20", "largest disc in the reachable rhombus, r Um sin(phi), against the rhombus's numeric inradius (36000 directions)")
+        .beyond()
+        .near(disc, numeric_disc, 1e-6);
 
     // Eq. (15): as printed it scales positions; as intended, time.
     let (plans, used) = plans()?;
@@ -233,165 +316,161 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
     let traj = Trajectory::constant_speed(Arc::new(centre_path), SPEED)?;
     let k = b1.min(at10.bound(SpeedBound::TheoremII)) / SPEED;
     let printed_end = v(SECTION_V_END_CENTRE) * k;
-    t.add("eq15_printed_moves_the_path", "eq. (15) as printed (positions times k = Um sigma_min / V_d at Um = 10) moves the rod centre's end point by (m)", None, (printed_end - v(SECTION_V_END_CENTRE)).norm(), AtLeast, 1e-3);
+    t.claim("eq15_printed_moves_the_path", "eq. (15) as printed (positions times k = Um sigma_min / V_d at Um = 10) moves the rod centre's end point by (m)")
+        .slip_formula()
+        .at_least((printed_end - v(SECTION_V_END_CENTRE)).norm(), 1e-3);
     let scaled = rescale_to_bound(&traj, &at10, SufficientBound::TheoremII)?;
-    let end_gap = (scaled.position(scaled.timing().duration()) - v(SECTION_V_END_CENTRE)).norm();
-    t.add(
-        "eq15_time_scaling_end_point",
-        "eq. (15) as a time scaling keeps the path: end-point error (m)",
-        None,
-        end_gap,
-        AtMost,
-        1e-9,
-    );
-    t.add(
-        "eq15_time_scaling_peak_speed",
-        "eq. (15) as a time scaling: new peak speed equals Um sigma_min at Um = 10",
-        None,
-        scaled.timing().max_speed().speed,
-        Near(at10.bound(SpeedBound::TheoremII)),
-        1e-12,
-    );
+    t.claim("eq15_time_scaling_admissible", "eq. (15) as a time scaling at Um = 10: the largest wheel speed the rescaled trajectory needs at any heading (2000 times x 720 headings), at most Um")
+        .at_most(largest_wheel_speed_needed(&robot, &scaled), 10.0);
+    t.claim("eq15_unscaled_inadmissible", "and the trajectory before rescaling needs more than Um = 10 at some heading (so the rescaling is needed)")
+        .at_least(largest_wheel_speed_needed(&robot, &traj), 10.0);
 
-    // Section V.
+    // Section V, both switch points.
     let sw = Switching::Sign;
     let bl = Switching::BoundaryLayer(EPS);
     for (i, p) in plans.iter().enumerate() {
         let sp = p.switch_point();
-        t.add(if i == 0 { "sec5_switch_point_a_residual" } else { "sec5_switch_point_b_residual" },
-              format!("switch point {} ({:.4}, {:.4}), rotations {:.4} and {:.4} rad{}: end-centre error (m)", i + 1, sp.x, sp.y, p.rotations[0].angle, p.rotations[1].angle, if i == used { ", used (smaller total rotation)" } else { "" }),
-              None, (p.rods[2].centre() - v(SECTION_V_END_CENTRE)).norm(), AtMost, 1e-12);
+        let tag = if i == 0 { "a" } else { "b" };
+        let name = |what: &str| format!("sec5_plan_{tag}_{what}");
+        let head = format!(
+            "switch point {} ({:.4}, {:.4}), rotations {:.4} and {:.4} rad{}",
+            i + 1,
+            sp.x,
+            sp.y,
+            p.rotations[0].angle,
+            p.rotations[1].angle,
+            if i == used {
+                ", the library's (smaller total rotation)"
+            } else {
+                ""
+            }
+        );
+        t.claim(
+            name("residual"),
+            format!("{head}: end-centre error of the plan (m)"),
+        )
+        .at_most((p.rods[2].centre() - v(SECTION_V_END_CENTRE)).norm(), 1e-12);
+        let a = run(p, 20.0, sw, false, PERIOD)?;
+        let b = run(p, 10.0, sw, false, PERIOD)?;
+        let c = run(p, 10.0, sw, true, PERIOD)?;
+        t.claim(name("um20_arrives"), format!("{head}, Um = 20: both robots arrive and the rod centre ends at (-7.4, 2.9): final error (m)"))
+            .at_most(if a.arrived { a.centre_error } else { f64::INFINITY }, 1e-3);
+        t.claim(name("um20_duration"), format!("{head}, Um = 20: duration (s), the nominal {:.3} s / cos(eta) within 0.1 % (sliding progresses at cos(eta) v)", p.speed_laws(SPEED)?[0].duration()))
+            .near(a.duration, p.speed_laws(SPEED)?[0].duration() / ETA.cos(), 1e-3 * a.duration);
+        t.claim(name("um20_switch_wait"), format!("{head}, Um = 20: time between the robots reaching the switch point (s): neither waits for the other"))
+            .at_most(a.switch_wait, 0.05);
+        t.claim(name("um10_rod_error_per_robot_gamma"), format!("{head}, Um = 10: gamma per robot (the paper's) lets the rod length drift: largest error (m)"))
+            .beyond()
+            .at_least(b.max_rod_error, 1e-2);
+        t.claim(name("um10_rod_error_shared_gamma"), format!("{head}, Um = 10: the smallest gamma shared by both robots keeps the rod: largest error (m)"))
+            .beyond()
+            .at_most(c.max_rod_error, 1e-3);
+        t.claim(
+            name("um10_duration_shared_gamma"),
+            format!("{head}, Um = 10, shared gamma: duration (s), longer than at Um = 20"),
+        )
+        .at_least(c.duration, a.duration);
     }
-    let r20 = run(&plan, 20.0, sw, false)?;
-    let r10 = run(&plan, 10.0, sw, false)?;
-    let r10s = run(&plan, 10.0, sw, true)?;
-    let r20b = run(&plan, 20.0, bl, false)?;
-    let r10b = run(&plan, 10.0, bl, true)?;
-    let settings = format!("(sign, eta = {ETA}, period {} ms)", PERIOD * 1e3);
+    let r20 = run(&plan, 20.0, sw, false, PERIOD)?;
+    let r10 = run(&plan, 10.0, sw, false, PERIOD)?;
+    let r10s = run(&plan, 10.0, sw, true, PERIOD)?;
+    let r20b = run(&plan, 20.0, bl, false, PERIOD)?;
+    let r10b = run(&plan, 10.0, bl, true, PERIOD)?;
     let arrived = [&r20, &r10, &r10s, &r20b, &r10b]
         .iter()
         .filter(|r| r.arrived)
         .count();
-    t.add(
-        "sec5_all_runs_arrive",
-        "every Section V run brings both robots to the end of their paths (runs arrived, of 5)",
-        None,
-        arrived as f64,
-        AtLeast,
-        5.0,
-    );
-    t.add(
-        "sec5_um20_max_wheel_speed",
-        format!("Um = 20: the wheel speeds stay below 20 {settings}"),
-        Some(20.0),
-        r20.max_wheel_speed,
-        AtMost,
-        20.0,
-    );
-    t.add(
+    t.claim("sec5_all_runs_arrive", "every Section V run (the library's plan) brings both robots to the end of their paths (runs arrived, of 5)")
+        .at_least(arrived as f64, 5.0);
+    t.claim("sec5_um20_max_unscaled_wheel_speed", format!("Um = 20: the wheel speeds the law asks (the command before gamma) stay below 20 (sign, eta = {ETA}, period {} ms)", PERIOD * 1e3))
+        .at_most(r20.max_unscaled, 20.0);
+    t.claim(
         "sec5_um20_min_gamma",
         "Um = 20: the scaling never acts (smallest gamma)",
-        Some(1.0),
-        r20.min_gamma,
-        Near(1.0),
-        0.0,
-    );
-    t.add(
-        "sec5_um20_max_rod_error",
-        "Um = 20: the distance between the robots stays 1 m: largest error (m)",
-        Some(0.0),
-        r20.max_rod_error,
-        AtMost,
-        1e-3,
-    );
-    t.add(
-        "sec5_um20_centre_arrival",
-        "Um = 20: the rod centre arrives at (-7.4, 2.9): final error (m)",
-        Some(0.0),
-        r20.centre_error,
-        AtMost,
-        1e-3,
-    );
-    t.add(
-        "sec5_um10_max_wheel_speed",
-        "Um = 10: the wheel speeds reach the limit 10 and never exceed it",
-        Some(10.0),
-        r10.max_wheel_speed,
-        Near(10.0),
-        1e-9,
-    );
-    t.add(
+    )
+    .near(r20.min_gamma, 1.0, 0.0);
+    // The rod error comes from the sign law's chattering under the zero-order hold, so it
+    // depends on the control period, which the paper does not give.
+    let mut errors = vec![];
+    for (id, period) in [
+        ("sec5_um20_rod_error_period_0.1ms", 1e-4),
+        ("sec5_um20_rod_error_period_1ms", 1e-3),
+        ("sec5_um20_rod_error_period_2ms", 2e-3),
+    ] {
+        let e = if period == PERIOD {
+            r20.max_rod_error
+        } else {
+            run(&plan, 20.0, sw, false, period)?.max_rod_error
+        };
+        errors.push(e);
+        t.claim(id, format!("Um = 20: the distance between the robots stays 1 m at a control period of {} ms: largest error (m), at most 1 mm per ms of period", period * 1e3))
+            .at_most(e, 1.0 * period);
+    }
+    t.claim("sec5_um20_rod_error_grows_with_period", "Um = 20: the rod error grows with the control period: ratio of the error at 2 ms to that at 0.1 ms")
+        .beyond()
+        .at_least(errors[2] / errors[0], 10.0);
+    t.claim("sec5_um10_max_unscaled_wheel_speed", "Um = 10: the law asks more than 10 of the wheels (the command before gamma), so gamma must act")
+        .at_least(r10.max_unscaled, 10.0);
+    t.claim(
         "sec5_um10_min_gamma",
         "Um = 10: gamma of eq. (18) acts (smallest gamma)",
-        None,
-        r10.min_gamma,
-        AtMost,
-        0.99,
-    );
-    t.add(
+    )
+    .at_most(r10.min_gamma, 0.99);
+    t.claim(
         "sec5_um10_tracking_error",
         "Um = 10: the path is still tracked: largest |G| after 5 s (m)",
-        Some(0.0),
-        r10.tracking_error.max(r10s.tracking_error),
-        AtMost,
-        1e-2,
-    );
-    t.add(
+    )
+    .at_most(r10.tracking_error.max(r10s.tracking_error), 1e-2);
+    t.claim(
         "sec5_um10_centre_arrival",
         "Um = 10 (shared gamma): the rod centre arrives: final error (m)",
-        Some(0.0),
-        r10s.centre_error,
-        AtMost,
-        1e-3,
-    );
-    t.add("sec5_um10_rod_error_per_robot_gamma", "beyond the paper: gamma per robot (the paper's) lets the rod length drift: largest error (m)", None, r10.max_rod_error, AtLeast, 1e-2);
-    t.add("sec5_um10_rod_error_shared_gamma", "beyond the paper: the smallest gamma shared by both robots keeps the rod: largest error (m)", None, r10s.max_rod_error, AtMost, 1e-3);
-    let nominal = plan.speed_laws(SPEED)?[0].duration();
-    t.add("sec5_um20_duration_sign", format!("Um = 20, sign law: duration (s), at least the speed law's nominal {nominal:.3} s (sliding progresses at cos(eta) v)"), None, r20.duration, AtLeast, nominal);
-    t.add("sec5_um10_duration_sign", "Um = 10 takes longer than Um = 20 (shared gamma, sign law): duration (s) against the Um = 20 duration", None, r10s.duration, AtLeast, r20.duration);
-    t.add("sec5_um10_duration_boundary_layer", format!("beyond the paper: at Um = 10 the boundary layer (eps = {EPS} m) is faster than the sign law: duration (s) against the sign law's"), None, r10b.duration, AtMost, r10s.duration);
-    t.add("sec5_um20_duration_boundary_layer", "beyond the paper: at Um = 20 the boundary layer is faster than the sign law (chattering costs cos(eta)): duration (s)", None, r20b.duration, AtMost, r20.duration);
-    t.add("sec5_um20_chattering_sign", "Um = 20, sign law: sum of |delta u| over both robots, as a fraction of the steady-sliding theory sum 4 gamma v sin(eta) / (r tan(phi)) per tick", None, r20.chattering / r20.chattering_theory, Near(1.0), 0.1);
-    t.add("sec5_um20_chattering_boundary_layer", "beyond the paper: the boundary layer removes chattering at Um = 20: sum |delta u| against 1 % of the sign law's", None, r20b.chattering, AtMost, 0.01 * r20.chattering);
-    t.add("sec5_um10_chattering_sign", "Um = 10, sign law, shared gamma: sum of |delta u| as a fraction of the steady-sliding theory", None, r10s.chattering / r10s.chattering_theory, Near(1.0), 0.1);
-    t.add("sec5_um10_chattering_boundary_layer", "beyond the paper: the boundary layer removes chattering at Um = 10: sum |delta u| against 1 % of the sign law's", None, r10b.chattering, AtMost, 0.01 * r10s.chattering);
+    )
+    .at_most(r10s.centre_error, 1e-3);
+    t.claim("sec5_um10_duration_boundary_layer", format!("at Um = 10 the boundary layer (eps = {EPS} m) is faster than the sign law: duration (s) against the sign law's"))
+        .beyond()
+        .at_most(r10b.duration, r10s.duration);
+    t.claim("sec5_um20_duration_boundary_layer", "at Um = 20 the boundary layer is faster than the sign law (chattering costs cos(eta)): duration (s)")
+        .beyond()
+        .at_most(r20b.duration, r20.duration);
+    t.claim("sec5_um20_chattering_sign", "Um = 20, sign law: sum of |delta u| over both robots, as a fraction of the steady-sliding theory sum 4 gamma v sin(eta) / (r tan(phi)) per tick")
+        .near(r20.chattering / r20.chattering_theory, 1.0, 0.1);
+    t.claim("sec5_um20_chattering_boundary_layer", "the boundary layer removes chattering at Um = 20: sum |delta u| against 1 % of the sign law's")
+        .beyond()
+        .at_most(r20b.chattering, 0.01 * r20.chattering);
+    t.claim("sec5_um10_chattering_sign", "Um = 10, sign law, shared gamma: sum of |delta u| as a fraction of the steady-sliding theory")
+        .near(r10s.chattering / r10s.chattering_theory, 1.0, 0.1);
+    t.claim("sec5_um10_chattering_boundary_layer", "the boundary layer removes chattering at Um = 10: sum |delta u| against 1 % of the sign law's")
+        .beyond()
+        .at_most(r10b.chattering, 0.01 * r10s.chattering);
     let rw = scenario::run_shared_warp(&plan, 10.0, None)?;
-    t.add("sec5_um10_shared_warp_min_gamma", "beyond the paper: one refined law shared by both robots (time-optimal in the rotation angle) needs no online scaling at Um = 10: smallest gamma", None, rw.min_gamma, Near(1.0), 0.0);
-    t.add(
-        "sec5_um10_shared_warp_max_wheel_speed",
-        "beyond the paper: shared warp at Um = 10: largest wheel speed over the simulation",
-        Some(10.0),
-        rw.max_wheel_speed,
-        AtMost,
-        10.0,
-    );
-    t.add(
+    t.claim("sec5_um10_shared_warp_min_gamma", "one refined law shared by both robots (time-optimal in the rotation angle) needs no online scaling at Um = 10: smallest gamma")
+        .beyond()
+        .near(rw.min_gamma, 1.0, 0.0);
+    t.claim("sec5_um10_shared_warp_max_unscaled_wheel_speed", "shared warp at Um = 10: the largest wheel speed the law asks (the command before gamma) over the simulation")
+        .beyond()
+        .at_most(rw.max_unscaled, 10.0);
+    t.claim(
         "sec5_um10_shared_warp_rod_error",
-        "beyond the paper: shared warp at Um = 10 keeps the rod: largest error (m)",
-        None,
-        rw.max_rod_error,
-        AtMost,
-        1e-3,
-    );
-    t.add(
-        "sec5_um10_shared_warp_duration",
-        "beyond the paper: shared warp at Um = 10, duration (s): within 2 % of the online shared gamma (it keeps the 0.5 % margin)",
-        None,
-        rw.duration,
-        AtMost,
-        r10s.duration * 1.02,
-    );
+        "shared warp at Um = 10 keeps the rod: largest error (m)",
+    )
+    .beyond()
+    .at_most(rw.max_rod_error, 1e-3);
+    t.claim("sec5_um10_shared_warp_duration", "shared warp at Um = 10, duration (s): within 2 % of the online shared gamma (it keeps the 0.5 % margin)")
+        .beyond()
+        .at_most(rw.duration, r10s.duration * 1.02);
     let ra = scenario::run_shared_warp(&plan, 10.0, Some(40.0))?;
-    t.add("sec5_um10_shared_warp_am40_min_gamma", "beyond the paper: the shared warp with wheel accelerations limited to 40 rad/s^2 (a stop at the switch) needs no online scaling either: smallest gamma", None, ra.min_gamma, Near(1.0), 0.0);
-    t.add(
+    t.claim("sec5_um10_shared_warp_am40_min_gamma", "the shared warp with wheel accelerations limited to 40 rad/s^2 (a stop at the switch) needs no online scaling either: smallest gamma")
+        .beyond()
+        .near(ra.min_gamma, 1.0, 0.0);
+    t.claim(
         "sec5_um10_shared_warp_am40_rod_error",
-        "beyond the paper: shared warp at Um = 10, Am = 40 keeps the rod: largest error (m)",
-        None,
-        ra.max_rod_error,
-        AtMost,
-        1e-3,
-    );
-    t.add("sec5_um10_shared_warp_am40_duration", "beyond the paper: shared warp at Um = 10, Am = 40, duration (s): the acceleration limit and the stop cost time against the speed-limited warp", None, ra.duration, AtLeast, rw.duration);
+        "shared warp at Um = 10, Am = 40 keeps the rod: largest error (m)",
+    )
+    .beyond()
+    .at_most(ra.max_rod_error, 1e-3);
+    t.claim("sec5_um10_shared_warp_am40_duration", "shared warp at Um = 10, Am = 40, duration (s): the acceleration limit and the stop cost time against the speed-limited warp")
+        .beyond()
+        .at_least(ra.duration, rw.duration);
 
     figures::write_all(&args.out, &at20, &r20, &r10s)?;
     Ok(t)

@@ -35,7 +35,9 @@ pub struct Run {
     pub logs: Vec<SimLog>,
     /// Whether both robots arrived before the time limit.
     pub arrived: bool,
-    pub max_wheel_speed: f64,
+    /// Largest wheel speed of the command before the gamma of eq. (18) scales it: what the
+    /// law asks of the wheels (the applied command is clamped to the limit).
+    pub max_unscaled: f64,
     pub min_gamma: f64,
     pub max_rod_error: f64,
     pub centre_error: f64,
@@ -47,9 +49,20 @@ pub struct Run {
     pub chattering_theory: f64,
     /// Largest |G| after the first 5 s.
     pub tracking_error: f64,
+    /// Time between the two robots' projections reaching their switch points (s): how long
+    /// one waits for the other there.
+    pub switch_wait: f64,
 }
 
-pub fn run(plan: &TwoRotationPlan, um: f64, switching: Switching, shared: bool) -> Result<Run> {
+/// The paper's scenario: each robot follows its speed law by arc length with the gamma of
+/// eq. (18) (its own, or the smallest of the two when `shared`), at control period `period`.
+pub fn run(
+    plan: &TwoRotationPlan,
+    um: f64,
+    switching: Switching,
+    shared: bool,
+    period: f64,
+) -> Result<Run> {
     let robot = Robot::table_i();
     let paths = plan_paths(plan)?;
     let laws = plan.speed_laws(SPEED)?;
@@ -74,7 +87,7 @@ pub fn run(plan: &TwoRotationPlan, um: f64, switching: Switching, shared: bool) 
         Pose::new(start.second.x, start.second.y, std::f64::consts::FRAC_PI_2)?,
     ];
     let settings = SimSettings {
-        period: PERIOD,
+        period,
         ..SimSettings::default()
     };
     let (logs, reason) =
@@ -83,13 +96,26 @@ pub fn run(plan: &TwoRotationPlan, um: f64, switching: Switching, shared: bool) 
                 shared_gamma(c)
             }
         })?;
-    Ok(measure(logs, reason))
+    Ok(measure(plan, logs, reason))
 }
 
 /// The measurements of a run.
-fn measure(logs: Vec<SimLog>, reason: StopReason) -> Run {
+fn measure(plan: &TwoRotationPlan, logs: Vec<SimLog>, reason: StopReason) -> Run {
     let all = || logs.iter().flat_map(|l| l.records.iter());
-    let max_wheel_speed = all().map(|r| r.command.u.max_abs()).fold(0.0, f64::max);
+    let max_unscaled = all()
+        .map(|r| r.command.unscaled.max_abs())
+        .fold(0.0, f64::max);
+    // Each robot at its switch point: its path arc length after the first rotation.
+    let first = plan.rotations[0].angle.abs();
+    let at_switch = |i: usize| {
+        let s = plan.arc_length_at_angle(i, first).0;
+        logs[i]
+            .records
+            .iter()
+            .find(|r| r.command.s >= s)
+            .map_or(f64::NAN, |r| r.t)
+    };
+    let switch_wait = (at_switch(0) - at_switch(1)).abs();
     let min_gamma = all().map(|r| r.command.gamma).fold(1.0, f64::min);
     let max_rod_error = max_rod_error(&logs[0], &logs[1], 1.0);
     let centre = 0.5 * (logs[0].final_pose.position() + logs[1].final_pose.position());
@@ -125,7 +151,8 @@ fn measure(logs: Vec<SimLog>, reason: StopReason) -> Run {
         .map(|r| r.command.offset.abs())
         .fold(0.0, f64::max);
     Run {
-        max_wheel_speed,
+        max_unscaled,
+        switch_wait,
         min_gamma,
         max_rod_error,
         centre_error: (centre - v(SECTION_V_END_CENTRE)).norm(),
@@ -196,5 +223,5 @@ pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64, am: Option<f64>) -> Resu
     };
     let (logs, reason) =
         simulate_fleet(&mut followers, &starts, &settings, |_: &mut [Command]| {})?;
-    Ok(measure(logs, reason))
+    Ok(measure(&plan, logs, reason))
 }

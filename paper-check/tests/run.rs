@@ -2,19 +2,21 @@
 
 use std::process::Command;
 
-const REQUIRED: [&str; 12] = [
+const REQUIRED: [&str; 14] = [
+    "eq4_as_printed",
     "sigma_max",
     "sigma_min",
     "thm2_bound_um20",
     "thm1_bound_um10",
     "tight_disc_um20",
-    "sec5_um20_max_wheel_speed",
-    "sec5_um20_max_rod_error",
-    "sec5_um10_max_wheel_speed",
-    "sec5_um10_rod_error_per_robot_gamma",
-    "sec5_um10_rod_error_shared_gamma",
-    "sec5_um10_duration_sign",
+    "sec5_um20_max_unscaled_wheel_speed",
+    "sec5_um20_rod_error_period_1ms",
+    "sec5_um10_max_unscaled_wheel_speed",
+    "sec5_plan_a_um10_rod_error_per_robot_gamma",
+    "sec5_plan_b_um10_rod_error_shared_gamma",
+    "sec5_plan_a_um20_switch_wait",
     "sec5_um10_duration_boundary_layer",
+    "sec5_um20_rod_error_grows_with_period",
 ];
 
 #[test]
@@ -37,13 +39,36 @@ fn json_has_every_required_row_and_all_pass() {
             .iter()
             .find(|r| r["id"] == id)
             .unwrap_or_else(|| panic!("row {id} missing"));
-        for key in ["claim", "paper", "reproduced", "tolerance", "pass"] {
+        for key in [
+            "claim",
+            "paper",
+            "reproduced",
+            "tolerance",
+            "verdict",
+            "pass",
+        ] {
             assert!(row.get(key).is_some(), "{id} lacks {key}");
         }
         assert!(
             row["reproduced"].as_f64().is_some_and(f64::is_finite),
             "{id}"
         );
+    }
+    // The two printed numbers that are off are reported as slips, with the corrected value.
+    for id in ["thm2_bound_um20", "thm1_bound_um10"] {
+        let row = rows.iter().find(|r| r["id"] == id).expect("row");
+        assert!(
+            row["verdict"]
+                .as_str()
+                .is_some_and(|v| v.starts_with("paper slip")),
+            "{id}: {}",
+            row["verdict"]
+        );
+    }
+    // Rows with no number in the paper show none.
+    for id in ["sigma_max", "sigma_min", "sec5_um20_min_gamma"] {
+        let row = rows.iter().find(|r| r["id"] == id).expect("row");
+        assert!(row["paper"].is_null(), "{id}: {}", row["paper"]);
     }
     let failed: Vec<_> = rows
         .iter()
