@@ -48,12 +48,12 @@ pub use path::{
     wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, Parametric, Path, Projection,
     Spline,
 };
-pub use problem::{ObjectiveName, Problem, ProblemError, MAX_GRID, MAX_POINTS};
+pub use problem::{Problem, ProblemError, MAX_POINTS};
 pub use reachable::{ReachableSet, SpeedBound};
 pub use refine::{
     shared_time_optimal, Boundary, Grid, Limits, Objective, ObjectiveKind, RefineSettings, Refined,
     RefinedTiming, Refiner, Report, ScheduleDeviation, SharedMember, SharedRefined, SharedSettings,
-    SolveStatus, SolverInfo, TimeOptimalSolver, DEFAULT_MARGIN, ROUNDING_EXCESS,
+    SolveStatus, SolverInfo, TimeOptimalSolver, DEFAULT_MARGIN, MAX_GRID, ROUNDING_EXCESS,
 };
 pub use rescale::{rescale_to_bound, ScaledTiming};
 pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};

@@ -30,7 +30,7 @@ use serde::Deserialize;
 use crate::error::Error;
 use crate::geometry::ClosedLoopGeometry;
 use crate::path::{CircularArc, Composite, Line, Path, Spline};
-use crate::refine::{Boundary, Limits, DEFAULT_MARGIN};
+use crate::refine::{Boundary, Grid, Limits, ObjectiveKind, RefineSettings, DEFAULT_MARGIN};
 use crate::robot::{Robot, RobotSpec};
 use crate::steering::{Pose, SteeringSettings, Switching};
 use crate::timing::{ConstantSpeed, SampledTiming, TimingLaw};
@@ -111,7 +111,7 @@ struct File {
     #[serde(default)]
     boundary: Option<Boundary>,
     #[serde(default)]
-    objective: ObjectiveName,
+    objective: ObjectiveKind,
     #[serde(default)]
     grid: Option<usize>,
     #[serde(default = "default_strict")]
@@ -187,21 +187,6 @@ enum TimingSpec {
     Times(Vec<f64>),
 }
 
-/// What the `refine` command optimises.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ObjectiveName {
-    /// Minimum time.
-    #[default]
-    TimeOptimal,
-    /// Closest to the desired schedule.
-    MinimalWarp,
-    /// Eq. (15) as a time scaling to the tight disc bound.
-    GlobalRescale,
-    /// The online scaling of eq. (18).
-    OnlineGamma,
-}
-
 /// A validated problem: everything the tool needs, as library objects.
 #[derive(Debug, Clone)]
 pub struct Problem {
@@ -220,7 +205,7 @@ pub struct Problem {
     /// Boundary speeds.
     pub boundary: Boundary,
     /// The objective of `refine`.
-    pub objective: ObjectiveName,
+    pub objective: ObjectiveKind,
     /// Grid segments.
     pub grid: usize,
     /// Re-solve until the dense resampling shows no excess (default on in files).
@@ -234,10 +219,6 @@ pub struct Problem {
 
 /// Segments used when the path is not given by points and `grid` is absent.
 const DEFAULT_GRID: usize = 1000;
-
-/// Most grid segments a file may ask for: the refiner keeps about 1.4 KB per segment (ten
-/// dense samples and the node's rows), so this bounds it near 300 MB.
-pub const MAX_GRID: usize = 200_000;
 
 /// Largest start heading accepted (rad).
 const MAX_HEADING: f64 = 1e6;
@@ -449,35 +430,19 @@ impl Problem {
             }
         };
         let boundary = f.boundary.unwrap_or_default();
-        for (name, v) in [
-            ("boundary.start_speed", boundary.start_speed),
-            ("boundary.end_speed", boundary.end_speed),
-        ] {
-            if let Some(v) = v {
-                if !v.is_finite() || v < 0.0 {
-                    return Err(ProblemError::new(
-                        name,
-                        format!("must be a finite speed >= 0, got {v}"),
-                    ));
-                }
-            }
-        }
         let grid = match (f.grid, &f.path) {
             (Some(n), _) => n,
             (None, PathSpec::Points(pts)) => pts.len(),
             (None, _) => DEFAULT_GRID,
         };
-        if grid < 1 {
-            return Err(ProblemError::new("grid", "needs at least 1 segment, got 0"));
+        // The refiner's own checks of the grid and the boundary speeds, named as in the file.
+        RefineSettings {
+            grid: Grid::Uniform(grid),
+            boundary,
+            ..RefineSettings::default()
         }
-        if grid > MAX_GRID {
-            return Err(ProblemError::new(
-                "grid",
-                format!(
-                    "must be at most {MAX_GRID} segments (about 1.4 KB of memory each), got {grid}"
-                ),
-            ));
-        }
+        .validate()
+        .map_err(|e| ProblemError::from_lib("", e))?;
         if grid < 100 {
             warnings.push(Warning::CoarseGrid { segments: grid });
         }

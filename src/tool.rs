@@ -41,10 +41,10 @@ use crate::compatibility::{check_compatibility, SufficientBound, Verdict};
 use crate::controller::PathFollower;
 use crate::error::Error;
 use crate::geometry::ClosedLoopGeometry;
-use crate::problem::{ObjectiveName, Problem, ProblemError};
+use crate::problem::{Problem, ProblemError};
 use crate::reachable::{ReachableSet, SpeedBound};
 use crate::refine::{
-    Grid, Objective, RefineSettings, Refined, RefinedTiming, Refiner, SolveStatus,
+    Grid, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming, Refiner, SolveStatus,
 };
 use crate::simulation::{simulate_stream, Record, SimSettings, SimSummary, StopReason};
 use crate::steering::Switching;
@@ -58,7 +58,7 @@ pub struct RefinedFile {
     /// How the solver finished.
     pub status: SolveStatus,
     /// The objective.
-    pub objective: ObjectiveName,
+    pub objective: ObjectiveKind,
     /// Duration of the law (s).
     pub duration: f64,
     /// Path arc length of the robot's projection at each node.
@@ -293,10 +293,10 @@ pub fn refine(p: &Problem) -> Result<Refinement, ProblemError> {
         Refiner::new(&geometry, p.limits, settings).map_err(|e| refine_error(p, e, || None))?;
     let d: &dyn TimingLaw = p.desired.as_ref();
     let objective = match p.objective {
-        ObjectiveName::TimeOptimal => Objective::TimeOptimal,
-        ObjectiveName::MinimalWarp => Objective::MinimalWarp(d),
-        ObjectiveName::GlobalRescale => Objective::GlobalRescale(d, SufficientBound::TightDisc),
-        ObjectiveName::OnlineGamma => Objective::OnlineGamma(d),
+        ObjectiveKind::TimeOptimal => Objective::TimeOptimal,
+        ObjectiveKind::MinimalWarp => Objective::MinimalWarp(d),
+        ObjectiveKind::GlobalRescale => Objective::GlobalRescale(d, SufficientBound::TightDisc),
+        ObjectiveKind::OnlineGamma => Objective::OnlineGamma(d),
     };
     let refined = refiner.solve(objective).map_err(|e| {
         refine_error(p, e, || {

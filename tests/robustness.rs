@@ -795,8 +795,8 @@ fn check_mutated(place: &[&str], m: &Mutation) -> Result<(), TestCaseError> {
             for x in f.s.iter().chain(&f.sigma).chain(&f.t).chain(&f.speed) {
                 prop_assert!(x.is_finite(), "{field} {m:?}");
             }
-            let tightened = matches!(f.objective, diffdrive_refine::ObjectiveName::TimeOptimal)
-                || (matches!(f.objective, diffdrive_refine::ObjectiveName::MinimalWarp)
+            let tightened = matches!(f.objective, diffdrive_refine::ObjectiveKind::TimeOptimal)
+                || (matches!(f.objective, diffdrive_refine::ObjectiveKind::MinimalWarp)
                     && p.limits.wheel_accel.is_some());
             if p.strict && tightened {
                 let um = p.limits.wheel_speed;

@@ -264,6 +264,84 @@ pub struct RefineSettings {
     pub between_nodes: bool,
 }
 
+/// Most grid segments: the refiner keeps about 1.4 KB per segment (ten dense samples and the
+/// node's rows), so this bounds it near 300 MB.
+pub const MAX_GRID: usize = 200_000;
+// The errors below state it in words.
+const _: () = assert!(MAX_GRID == 200_000);
+
+impl RefineSettings {
+    /// Checks the settings that do not depend on the geometry (the caller's nodes are checked
+    /// against its travel by [`Refiner::new`]).
+    ///
+    /// # Errors
+    /// A uniform grid of no segment or more than [`MAX_GRID`], `oversample` below 10, a
+    /// smoothness or a boundary speed that is negative or not finite; each names its field.
+    ///
+    /// # Examples
+    /// ```
+    /// use diffdrive_refine::{Grid, RefineSettings};
+    /// assert!(RefineSettings::default().validate().is_ok());
+    /// let bad = RefineSettings { grid: Grid::Uniform(0), ..RefineSettings::default() };
+    /// assert_eq!(bad.validate().unwrap_err().field(), Some("grid"));
+    /// ```
+    pub fn validate(&self) -> Result<()> {
+        match &self.grid {
+            Grid::Uniform(n) if *n < 1 => {
+                return Err(Error::TooFewPoints {
+                    field: "grid",
+                    required: 2,
+                    got: n + 1,
+                })
+            }
+            Grid::Uniform(n) if *n > MAX_GRID => {
+                return Err(Error::OutOfRange {
+                    field: "grid",
+                    range: "[1, 200000] segments",
+                    value: *n as f64,
+                    note: " (the refiner keeps about 1.4 KB of memory per segment)",
+                })
+            }
+            Grid::Nodes(nodes) if nodes.len() > MAX_GRID + 1 => {
+                return Err(Error::OutOfRange {
+                    field: "grid",
+                    range: "[2, 200001] nodes",
+                    value: nodes.len() as f64,
+                    note: " (the refiner keeps about 1.4 KB of memory per segment)",
+                })
+            }
+            _ => {}
+        }
+        if self.oversample < 10 {
+            return Err(Error::OutOfRange {
+                field: "oversample",
+                range: "[10, inf)",
+                value: self.oversample as f64,
+                note: " (the report resamples at least ten points per segment)",
+            });
+        }
+        finite("smoothness", self.smoothness)?;
+        if self.smoothness < 0.0 {
+            return Err(Error::NotPositive {
+                field: "smoothness",
+                value: self.smoothness,
+            });
+        }
+        for (field, v) in [
+            ("boundary.start_speed", self.boundary.start_speed),
+            ("boundary.end_speed", self.boundary.end_speed),
+        ] {
+            if let Some(v) = v {
+                finite(field, v)?;
+                if v < 0.0 {
+                    return Err(Error::NotPositive { field, value: v });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for RefineSettings {
     fn default() -> Self {
         RefineSettings {
@@ -292,18 +370,40 @@ pub enum Objective<'a> {
     OnlineGamma(&'a dyn TimingLaw),
 }
 
-/// The objective a law was computed for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// Which objective: what a law was computed for, and what a problem file asks for (its
+/// `objective` key, in snake case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ObjectiveKind {
     /// Minimum time.
+    #[default]
     TimeOptimal,
     /// Closest to the desired schedule.
     MinimalWarp,
-    /// Eq. (15) with the given bound.
-    GlobalRescale(SufficientBound),
+    /// Eq. (15) as a time scaling (a problem file uses the tight disc bound).
+    GlobalRescale,
     /// The online scaling of eq. (18).
     OnlineGamma,
+}
+
+impl Objective<'_> {
+    /// Its kind.
+    pub fn kind(&self) -> ObjectiveKind {
+        match self {
+            Objective::TimeOptimal => ObjectiveKind::TimeOptimal,
+            Objective::MinimalWarp(_) => ObjectiveKind::MinimalWarp,
+            Objective::GlobalRescale(..) => ObjectiveKind::GlobalRescale,
+            Objective::OnlineGamma(_) => ObjectiveKind::OnlineGamma,
+        }
+    }
+}
+
+/// What one solve computes: the objective with the desired node times it needs.
+enum Job<'d> {
+    Fastest,
+    Warp(&'d [f64]),
+    Rescale(&'d [f64], SufficientBound),
+    Gamma(&'d [f64]),
 }
 
 /// How the solver finished.
@@ -434,42 +534,10 @@ impl<'g> Refiner<'g> {
     ) -> Result<Self> {
         let start = Instant::now();
         limits.validate()?;
-        if settings.oversample < 10 {
-            return Err(Error::OutOfRange {
-                field: "oversample",
-                range: "[10, inf)",
-                value: settings.oversample as f64,
-                note: " (the report resamples at least ten points per segment)",
-            });
-        }
-        finite("smoothness", settings.smoothness)?;
-        if settings.smoothness < 0.0 {
-            return Err(Error::NotPositive {
-                field: "smoothness",
-                value: settings.smoothness,
-            });
-        }
-        for (field, v) in [
-            ("boundary.start_speed", settings.boundary.start_speed),
-            ("boundary.end_speed", settings.boundary.end_speed),
-        ] {
-            if let Some(v) = v {
-                finite(field, v)?;
-                if v < 0.0 {
-                    return Err(Error::NotPositive { field, value: v });
-                }
-            }
-        }
+        settings.validate()?;
         let travel = geometry.travel();
         let mut sigma = match &settings.grid {
             Grid::Uniform(n) => {
-                if *n < 1 {
-                    return Err(Error::TooFewPoints {
-                        field: "grid",
-                        required: 2,
-                        got: n + 1,
-                    });
-                }
                 let mut s: Vec<f64> = (0..=*n).map(|i| travel * i as f64 / *n as f64).collect();
                 s[*n] = travel;
                 s
@@ -651,17 +719,18 @@ impl<'g> Refiner<'g> {
     /// a solution.
     pub fn solve(&self, objective: Objective<'_>) -> Result<Refined> {
         let start = Instant::now();
-        let kind = match objective {
-            Objective::TimeOptimal => ObjectiveKind::TimeOptimal,
-            Objective::MinimalWarp(_) => ObjectiveKind::MinimalWarp,
-            Objective::GlobalRescale(_, b) => ObjectiveKind::GlobalRescale(b),
-            Objective::OnlineGamma(_) => ObjectiveKind::OnlineGamma,
-        };
+        let kind = objective.kind();
         let desired = match objective {
             Objective::TimeOptimal => None,
             Objective::MinimalWarp(d)
             | Objective::GlobalRescale(d, _)
             | Objective::OnlineGamma(d) => Some(self.desired_times(d)?),
+        };
+        let job = match (objective, desired.as_deref()) {
+            (Objective::MinimalWarp(_), Some(t)) => Job::Warp(t),
+            (Objective::GlobalRescale(_, b), Some(t)) => Job::Rescale(t, b),
+            (Objective::OnlineGamma(_), Some(t)) => Job::Gamma(t),
+            _ => Job::Fastest,
         };
         let mut warnings = vec![];
         let accel_aware = matches!(
@@ -686,14 +755,7 @@ impl<'g> Refiner<'g> {
         loop {
             rounds += 1;
             let mut notes = vec![];
-            let (law, info) = self.solve_once(
-                &objective,
-                desired.as_deref(),
-                um,
-                am,
-                &accel_scale,
-                &mut notes,
-            )?;
+            let (law, info) = self.solve_once(&job, um, am, &accel_scale, &mut notes)?;
             let per_segment = self.dense_extremes(&law, previous.as_ref());
             let max_u = per_segment.iter().map(|e| e.0).fold(0.0, f64::max);
             let max_a = per_segment.iter().map(|e| e.1).fold(0.0, f64::max);
@@ -820,96 +882,118 @@ impl<'g> Refiner<'g> {
 
     fn solve_once(
         &self,
-        objective: &Objective<'_>,
-        desired: Option<&[f64]>,
+        job: &Job<'_>,
         um: f64,
         am: Option<f64>,
         accel_scale: &[f64],
         notes: &mut Vec<Warning>,
     ) -> Result<(RefinedTiming, SolverInfo)> {
-        let exact = |t: Instant| SolverInfo {
+        let t0 = Instant::now();
+        let exact = || SolverInfo {
             status: SolveStatus::Exact,
             iterations: 0,
-            seconds: t.elapsed().as_secs_f64(),
+            seconds: t0.elapsed().as_secs_f64(),
         };
-        let t0 = Instant::now();
         let sigma = self.sigma.clone();
-        match (objective, desired) {
-            (Objective::TimeOptimal, _) if am.is_none() => {
+        match (job, am) {
+            (Job::Fastest, Some(am)) => self.fastest_law(am, accel_scale),
+            (Job::Fastest, None) => {
                 // Speed limits only: the speed may jump, so each segment runs at its bound.
                 let v = self.segment_vmax(um);
-                Ok((RefinedTiming::new(sigma, v.clone(), v), exact(t0)))
+                Ok((RefinedTiming::new(sigma, v.clone(), v), exact()))
             }
-            (Objective::TimeOptimal, _) => {
-                let (stages, ends) = self.accel_problem(accel_scale)?;
-                let (b, info) = time_optimal(&stages, &sigma, am, ends, self.settings.solver)?;
-                Ok((RefinedTiming::from_squared_speeds(sigma, &b), info))
-            }
-            (Objective::MinimalWarp(_), Some(t)) if am.is_some() => {
-                let (stages, ends) = self.accel_problem(accel_scale)?;
-                let fastest = time_optimal(&stages, &sigma, am, ends, self.settings.solver)?.0;
-                // Start from the desired speeds, clipped to the fastest law (which bounds every
-                // admissible one when the pass is exact).
-                let seg_speed = |i: usize| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]);
-                let n = sigma.len() - 1;
-                let initial: Vec<f64> = (0..=n)
-                    .map(|i| {
-                        let v = match i {
-                            0 => seg_speed(0),
-                            _ if i == n => seg_speed(n - 1),
-                            _ => 0.5 * (seg_speed(i - 1) + seg_speed(i)),
-                        };
-                        (v * v).min(fastest[i])
-                    })
-                    .collect();
-                let accel = am.unwrap_or(f64::INFINITY);
-                let smooth = self.settings.smoothness;
-                let points = (&initial[..], &fastest[..]);
-                let (b, info) = convex::minimal_warp_accel(
-                    &stages, &sigma, accel, ends, t, smooth, points, notes,
-                )?;
-                Ok((RefinedTiming::from_squared_speeds(sigma, &b), info))
-            }
-            (Objective::MinimalWarp(_), Some(t)) => {
-                let vmax = self.segment_vmax(um);
-                let min_dt: Vec<f64> = (0..vmax.len())
-                    .map(|i| (sigma[i + 1] - sigma[i]) / vmax[i])
-                    .collect();
-                let (tau, info) = convex::minimal_warp_qp(t, &min_dt, self.settings.smoothness)?;
-                Ok((RefinedTiming::from_node_times(sigma, &tau), info))
-            }
-            (Objective::OnlineGamma(_), Some(t)) => {
-                let vmax = self.segment_vmax(um);
-                let mut tau = vec![0.0; sigma.len()];
-                for i in 0..vmax.len() {
-                    let d = sigma[i + 1] - sigma[i];
-                    tau[i + 1] = tau[i] + (t[i + 1] - t[i]).max(d / vmax[i]);
-                }
-                Ok((RefinedTiming::from_node_times(sigma, &tau), exact(t0)))
-            }
-            (Objective::GlobalRescale(_, bound), Some(t)) => {
-                let set = ReachableSet::new(*self.geometry.robot(), um)?;
-                let limit = set.bound((*bound).into());
-                // Segments the desired law crosses in no time (the robot reaching the path's
-                // start from behind it) have no desired speed and do not count.
-                let peak = (0..sigma.len() - 1)
-                    .filter(|&i| t[i + 1] > t[i])
-                    .map(|i| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]))
-                    .fold(0.0, f64::max);
-                let k = limit / positive("desired peak speed", peak)?;
-                // Where the desired law stands still the robot moves at the bound.
-                let mut tau = vec![0.0; t.len()];
-                for i in 0..t.len() - 1 {
-                    let d = sigma[i + 1] - sigma[i];
-                    tau[i + 1] = tau[i] + ((t[i + 1] - t[i]) / k).max(d / limit);
-                }
-                Ok((RefinedTiming::from_node_times(sigma, &tau), exact(t0)))
-            }
-            _ => Err(Error::Unsupported {
-                field: "objective",
-                reason: "needs a desired timing law",
-            }),
+            (Job::Warp(t), Some(am)) => self.warp_law_accel(t, am, accel_scale, notes),
+            (Job::Warp(t), None) => self.warp_law(t, um),
+            (Job::Gamma(t), _) => Ok((self.online_gamma_law(t, um), exact())),
+            (Job::Rescale(t, bound), _) => Ok((self.rescale_law(t, um, *bound)?, exact())),
         }
+    }
+
+    /// The time-optimal law under the acceleration limit `am`.
+    fn fastest_law(&self, am: f64, accel_scale: &[f64]) -> Result<(RefinedTiming, SolverInfo)> {
+        let (stages, ends) = self.accel_problem(accel_scale)?;
+        let (b, info) = time_optimal(&stages, &self.sigma, Some(am), ends, self.settings.solver)?;
+        Ok((
+            RefinedTiming::from_squared_speeds(self.sigma.clone(), &b),
+            info,
+        ))
+    }
+
+    /// The minimal warp of the desired node times `t` under the acceleration limit `am`.
+    fn warp_law_accel(
+        &self,
+        t: &[f64],
+        am: f64,
+        accel_scale: &[f64],
+        notes: &mut Vec<Warning>,
+    ) -> Result<(RefinedTiming, SolverInfo)> {
+        let sigma = &self.sigma;
+        let (stages, ends) = self.accel_problem(accel_scale)?;
+        let fastest = time_optimal(&stages, sigma, Some(am), ends, self.settings.solver)?.0;
+        // Start from the desired speeds, clipped to the fastest law (which bounds every
+        // admissible one when the pass is exact).
+        let seg_speed = |i: usize| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]);
+        let n = sigma.len() - 1;
+        let initial: Vec<f64> = (0..=n)
+            .map(|i| {
+                let v = match i {
+                    0 => seg_speed(0),
+                    _ if i == n => seg_speed(n - 1),
+                    _ => 0.5 * (seg_speed(i - 1) + seg_speed(i)),
+                };
+                (v * v).min(fastest[i])
+            })
+            .collect();
+        let smooth = self.settings.smoothness;
+        let points = (&initial[..], &fastest[..]);
+        let (b, info) =
+            convex::minimal_warp_accel(&stages, sigma, am, ends, t, smooth, points, notes)?;
+        Ok((RefinedTiming::from_squared_speeds(sigma.clone(), &b), info))
+    }
+
+    /// The minimal warp of the desired node times `t` under speed limits only: one QP.
+    fn warp_law(&self, t: &[f64], um: f64) -> Result<(RefinedTiming, SolverInfo)> {
+        let sigma = &self.sigma;
+        let vmax = self.segment_vmax(um);
+        let min_dt: Vec<f64> = (0..vmax.len())
+            .map(|i| (sigma[i + 1] - sigma[i]) / vmax[i])
+            .collect();
+        let (tau, info) = convex::minimal_warp_qp(t, &min_dt, self.settings.smoothness)?;
+        Ok((RefinedTiming::from_node_times(sigma.clone(), &tau), info))
+    }
+
+    /// What the online gamma of eq. (18) does: each segment at the slower of the desired
+    /// speed and its bound.
+    fn online_gamma_law(&self, t: &[f64], um: f64) -> RefinedTiming {
+        let sigma = &self.sigma;
+        let vmax = self.segment_vmax(um);
+        let mut tau = vec![0.0; sigma.len()];
+        for i in 0..vmax.len() {
+            let d = sigma[i + 1] - sigma[i];
+            tau[i + 1] = tau[i] + (t[i + 1] - t[i]).max(d / vmax[i]);
+        }
+        RefinedTiming::from_node_times(sigma.clone(), &tau)
+    }
+
+    /// Eq. (15) as a time scaling of the desired node times `t` to `bound`.
+    fn rescale_law(&self, t: &[f64], um: f64, bound: SufficientBound) -> Result<RefinedTiming> {
+        let sigma = &self.sigma;
+        let set = ReachableSet::new(*self.geometry.robot(), um)?;
+        let limit = set.bound(bound.into());
+        // Segments the desired law crosses in no time (the robot reaching the path's start
+        // from behind it) have no desired speed and do not count.
+        let peak = (0..sigma.len() - 1)
+            .filter(|&i| t[i + 1] > t[i])
+            .map(|i| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]))
+            .fold(0.0, f64::max);
+        let k = limit / positive("desired peak speed", peak)?;
+        // Where the desired law stands still the robot moves at the bound.
+        let mut tau = vec![0.0; t.len()];
+        for i in 0..t.len() - 1 {
+            let d = sigma[i + 1] - sigma[i];
+            tau[i + 1] = tau[i] + ((t[i + 1] - t[i]) / k).max(d / limit);
+        }
+        Ok(RefinedTiming::from_node_times(sigma.clone(), &tau))
     }
 
     /// Largest wheel speed and acceleration over the dense samples of each segment; those of
