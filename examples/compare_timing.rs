@@ -11,12 +11,12 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use std::sync::Arc;
 
 use diffdrive_refine::paper::section_v_plan;
+use diffdrive_refine::plot::{svg, Panel};
 use diffdrive_refine::{
     plan_paths, ClosedLoopGeometry, ConstantSpeed, Limits, Objective, Parametric, Path, Pose,
     ReachableSet, RefineSettings, Refined, Refiner, Robot, SpeedLaw, SpeedSource, SteeringSettings,
     SufficientBound, Switching, TimingLaw,
 };
-use plotters::prelude::*;
 
 const UM: f64 = 10.0;
 const AM: f64 = 40.0;
@@ -155,60 +155,29 @@ fn plot(
     len: f64,
     runs: &[(&str, Refined)],
 ) -> Result<(), Box<dyn Error>> {
-    let root = SVGBackend::new(file, (1000, 600)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let vmax = runs
-        .iter()
-        .map(|(_, r)| r.timing.max_speed().speed)
-        .fold(desired.max_speed().speed, f64::max);
-    let mut ch = ChartBuilder::on(&root)
-        .caption(
-            format!("{title}: CoM speed along the path, Um = {UM}"),
-            ("sans-serif", 22),
-        )
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..len, 0.0..vmax * 1.1)?;
-    ch.configure_mesh()
-        .x_desc("path arc length s (m)")
-        .y_desc("speed (m/s)")
-        .draw()?;
-    let colors = [
-        BLACK,
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-    ];
     let desired_pts: Vec<(f64, f64)> = (0..=1000)
         .map(|k| {
             let s = len * k as f64 / 1000.0;
             (s, desired.speed_at(s))
         })
         .collect();
-    ch.draw_series(LineSeries::new(desired_pts, colors[0].stroke_width(2)))?
-        .label("desired")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-    for (i, (name, r)) in runs.iter().enumerate() {
-        let c = colors[(i + 1) % colors.len()];
-        let pts: Vec<(f64, f64)> = r
-            .path_arc_lengths()
-            .iter()
-            .copied()
-            .zip(r.timing.node_speeds())
-            .collect();
-        ch.draw_series(LineSeries::new(pts, c.stroke_width(1)))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
-    }
-    ch.configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
-    root.present()?;
+    let panel = runs.iter().fold(
+        Panel::new(
+            format!("{title}: CoM speed along the path, Um = {UM}"),
+            "path arc length s (m)",
+            "speed (m/s)",
+        )
+        .series("desired", desired_pts),
+        |panel, (name, r)| {
+            let pts = r
+                .path_arc_lengths()
+                .iter()
+                .copied()
+                .zip(r.timing.node_speeds())
+                .collect();
+            panel.series(*name, pts)
+        },
+    );
+    std::fs::write(file, svg(&[panel], (1000, 600))?)?;
     Ok(())
 }

@@ -22,6 +22,8 @@ mod error;
 mod geometry;
 pub mod paper;
 mod path;
+#[cfg(feature = "cli")]
+pub mod plot;
 mod problem;
 mod reachable;
 mod refine;

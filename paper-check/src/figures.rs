@@ -2,98 +2,26 @@
 
 use std::path::Path as FsPath;
 
+use diffdrive_refine::plot::{svg, Panel};
 use diffdrive_refine::{ReachableSet, SimLog, SpeedBound};
-use plotters::prelude::*;
 
 use crate::scenario::Run;
 
 type Res = Result<(), Box<dyn std::error::Error>>;
 
-const COLORS: [RGBColor; 4] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-];
 /// Every how many ticks a point is plotted (the logs run at 1 kHz).
 const DECIMATE: usize = 10;
 
-fn bounds(
-    points: impl Iterator<Item = (f64, f64)>,
-) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for (x, y) in points {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    }
-    let px = 0.05 * (x1 - x0).max(1e-9);
-    let py = 0.05 * (y1 - y0).max(1e-9);
-    (x0 - px..x1 + px, y0 - py..y1 + py)
+/// `panel` with every named series of `series` added.
+fn with(panel: Panel, series: impl IntoIterator<Item = (String, Vec<(f64, f64)>)>) -> Panel {
+    series
+        .into_iter()
+        .fold(panel, |p, (name, pts)| p.series(name, pts))
 }
 
-/// A chart of named (x, y) series; `hlines` are drawn dashed-grey (limits).
-fn chart(
-    file: &FsPath,
-    title: &str,
-    xl: &str,
-    yl: &str,
-    series: &[(String, Vec<(f64, f64)>)],
-    hlines: &[f64],
-    equal: bool,
-) -> Res {
-    let root = SVGBackend::new(file, (900, 600)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (mut xr, mut yr) = bounds(series.iter().flat_map(|s| s.1.iter().copied()));
-    for &h in hlines {
-        let pad = 0.05 * (yr.end - yr.start);
-        yr = yr.start.min(h - pad)..yr.end.max(h + pad);
-    }
-    if equal {
-        // Same scale on both axes, so circles look like circles.
-        let (w, h) = (xr.end - xr.start, yr.end - yr.start);
-        let k = (w / 800.0).max(h / 520.0);
-        let (cx, cy) = (0.5 * (xr.start + xr.end), 0.5 * (yr.start + yr.end));
-        xr = cx - 400.0 * k..cx + 400.0 * k;
-        yr = cy - 260.0 * k..cy + 260.0 * k;
-    }
-    let mut ch = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(xr.clone(), yr)?;
-    ch.configure_mesh().x_desc(xl).y_desc(yl).draw()?;
-    for &h in hlines {
-        ch.draw_series(LineSeries::new(
-            vec![(xr.start, h), (xr.end, h)],
-            ShapeStyle::from(&RGBColor(120, 120, 120)).stroke_width(2),
-        ))?;
-    }
-    for (i, (name, pts)) in series.iter().enumerate() {
-        let c = COLORS[i % COLORS.len()];
-        let drawn = ch.draw_series(LineSeries::new(
-            pts.iter().copied(),
-            ShapeStyle::from(&c).stroke_width(1),
-        ))?;
-        // Unnamed series (the repeated rod positions) stay out of the legend.
-        if !name.is_empty() {
-            drawn
-                .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
-        }
-    }
-    ch.configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
-    root.present()?;
+/// One panel as an SVG file.
+fn write(file: &FsPath, panel: Panel) -> Res {
+    std::fs::write(file, svg(&[panel], (900, 600))?)?;
     Ok(())
 }
 
@@ -141,28 +69,31 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
             (v * a.cos(), v * a.sin())
         })
         .collect();
-    chart(
+    write(
         &dir.join("fig2_reachable_set.svg"),
-        "Reachable CoM velocities, Um = 20, heading 0.3 rad",
-        "vx (m/s)",
-        "vy (m/s)",
-        &[
-            ("exact set (rhombus)".into(), rhombus),
-            (
-                "Theorem I bound".into(),
-                circle(set20.bound(SpeedBound::TheoremI)),
+        with(
+            Panel::new(
+                "Reachable CoM velocities, Um = 20, heading 0.3 rad",
+                "vx (m/s)",
+                "vy (m/s)",
             ),
-            (
-                "Theorem II bound".into(),
-                circle(set20.bound(SpeedBound::TheoremII)),
-            ),
-            (
-                "tight disc".into(),
-                circle(set20.bound(SpeedBound::TightDisc)),
-            ),
-        ],
-        &[],
-        true,
+            [
+                ("exact set (rhombus)".into(), rhombus),
+                (
+                    "Theorem I bound".into(),
+                    circle(set20.bound(SpeedBound::TheoremI)),
+                ),
+                (
+                    "Theorem II bound".into(),
+                    circle(set20.bound(SpeedBound::TheoremII)),
+                ),
+                (
+                    "tight disc".into(),
+                    circle(set20.bound(SpeedBound::TightDisc)),
+                ),
+            ],
+        )
+        .equal_axes(),
     )?;
     // Fig. 4: the rod every 2 s, and its centre.
     let (a, b) = (&um20.logs[0].records, &um20.logs[1].records);
@@ -184,14 +115,13 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
         ));
     }
     // Only the first few rod positions get a legend entry; the rest share the colour cycle.
-    chart(
+    write(
         &dir.join("fig4_rod.svg"),
-        "Rod during load carrying (Um = 20)",
-        "X (m)",
-        "Y (m)",
-        &rod,
-        &[],
-        true,
+        with(
+            Panel::new("Rod during load carrying (Um = 20)", "X (m)", "Y (m)"),
+            rod,
+        )
+        .equal_axes(),
     )?;
     // Fig. 5: robot trajectories.
     let traj = |run: &Run, tag: &str| -> Vec<(String, Vec<(f64, f64)>)> {
@@ -210,45 +140,47 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
             })
             .collect()
     };
-    chart(
+    write(
         &dir.join("fig5_robots.svg"),
-        "Robot trajectories (Um = 20)",
-        "X (m)",
-        "Y (m)",
-        &traj(um20, ""),
-        &[],
-        true,
+        with(
+            Panel::new("Robot trajectories (Um = 20)", "X (m)", "Y (m)"),
+            traj(um20, ""),
+        )
+        .equal_axes(),
     )?;
     // Figs. 6 and 7: wheel speeds with the limits.
-    chart(
+    write(
         &dir.join("fig6_wheel_speeds_um20.svg"),
-        "Wheel speeds, Um = 20",
-        "t (s)",
-        "u (rad/s)",
-        &wheel_series(&um20.logs),
-        &[20.0, -20.0],
-        false,
+        with(
+            Panel::new("Wheel speeds, Um = 20", "t (s)", "u (rad/s)"),
+            wheel_series(&um20.logs),
+        )
+        .limit(20.0)
+        .limit(-20.0),
     )?;
-    chart(
+    write(
         &dir.join("fig7_wheel_speeds_um10.svg"),
-        "Wheel speeds, Um = 10 (gamma of eq. 18 acting)",
-        "t (s)",
-        "u (rad/s)",
-        &wheel_series(&um10.logs),
-        &[10.0, -10.0],
-        false,
+        with(
+            Panel::new(
+                "Wheel speeds, Um = 10 (gamma of eq. 18 acting)",
+                "t (s)",
+                "u (rad/s)",
+            ),
+            wheel_series(&um10.logs),
+        )
+        .limit(10.0)
+        .limit(-10.0),
     )?;
     // Fig. 8: the two limits compared.
     let mut both = traj(um20, "Um = 20");
     both.extend(traj(um10, "Um = 10"));
-    chart(
+    write(
         &dir.join("fig8_limits_compared.svg"),
-        "Trajectories at Um = 20 and Um = 10",
-        "X (m)",
-        "Y (m)",
-        &both,
-        &[],
-        true,
+        with(
+            Panel::new("Trajectories at Um = 20 and Um = 10", "X (m)", "Y (m)"),
+            both,
+        )
+        .equal_axes(),
     )?;
     let xt = |run: &Run, tag: &str| {
         (
@@ -261,14 +193,12 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
                 .collect::<Vec<_>>(),
         )
     };
-    chart(
+    write(
         &dir.join("fig8_x_of_t.svg"),
-        "Robot 2: X against time at both limits",
-        "t (s)",
-        "X (m)",
-        &[xt(um20, "Um = 20"), xt(um10, "Um = 10")],
-        &[],
-        false,
+        with(
+            Panel::new("Robot 2: X against time at both limits", "t (s)", "X (m)"),
+            [xt(um20, "Um = 20"), xt(um10, "Um = 10")],
+        ),
     )?;
     Ok(())
 }

@@ -358,98 +358,11 @@ fn refined_csv(f: &tool::RefinedFile) -> String {
 }
 
 mod plots {
+    use diffdrive_refine::plot::{svg, Panel};
     use diffdrive_refine::{tool::Refinement, Path, Problem, Record};
-    use plotters::prelude::*;
 
-    type Series = Vec<(String, Vec<(f64, f64)>, RGBColor)>;
-
-    const BLUE: RGBColor = RGBColor(31, 119, 180);
-    const ORANGE: RGBColor = RGBColor(255, 127, 14);
-    const GREY: RGBColor = RGBColor(120, 120, 120);
-
-    fn range(series: &Series, extra_y: &[f64]) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
-        let pts = series.iter().flat_map(|s| s.1.iter());
-        let (mut x0, mut x1, mut y0, mut y1) = (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        );
-        for &(x, y) in pts {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-            y0 = y0.min(y);
-            y1 = y1.max(y);
-        }
-        for &y in extra_y {
-            y0 = y0.min(y);
-            y1 = y1.max(y);
-        }
-        let (px, py) = (0.03 * (x1 - x0).max(1e-9), 0.05 * (y1 - y0).max(1e-9));
-        (x0 - px..x1 + px, y0 - py..y1 + py)
-    }
-
-    fn panel<DB: DrawingBackend>(
-        area: &DrawingArea<DB, plotters::coord::Shift>,
-        title: &str,
-        labels: (&str, &str),
-        series: &Series,
-        limits: &[f64],
-    ) -> Result<(), String>
-    where
-        DB::ErrorType: 'static,
-    {
-        let err = |e: &dyn std::fmt::Display| format!("plot: {e}");
-        let (xr, yr) = range(series, limits);
-        let mut ch = ChartBuilder::on(area)
-            .caption(title, ("sans-serif", 20))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(55)
-            .build_cartesian_2d(xr.clone(), yr)
-            .map_err(|e| err(&e))?;
-        ch.configure_mesh()
-            .x_desc(labels.0)
-            .y_desc(labels.1)
-            .draw()
-            .map_err(|e| err(&e))?;
-        for &l in limits {
-            ch.draw_series(LineSeries::new(
-                vec![(xr.start, l), (xr.end, l)],
-                GREY.stroke_width(2),
-            ))
-            .map_err(|e| err(&e))?;
-        }
-        for (name, pts, color) in series {
-            let c = *color;
-            ch.draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(1)))
-                .map_err(|e| err(&e))?
-                .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
-        }
-        ch.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| err(&e))?;
-        Ok(())
-    }
-
-    fn two_panels(
-        top: (&str, (&str, &str), Series, Vec<f64>),
-        bottom: (&str, (&str, &str), Series, Vec<f64>),
-    ) -> Result<String, String> {
-        let mut svg = String::new();
-        {
-            let root = SVGBackend::with_string(&mut svg, (1000, 900)).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| format!("plot: {e}"))?;
-            let (a, b) = root.split_vertically(450);
-            panel(&a, top.0, top.1, &top.2, &top.3)?;
-            panel(&b, bottom.0, bottom.1, &bottom.2, &bottom.3)?;
-            root.present().map_err(|e| format!("plot: {e}"))?;
-        }
-        Ok(svg)
-    }
+    /// Size of the two-panel figures.
+    const SIZE: (u32, u32) = (1000, 900);
 
     pub fn refined(p: &Problem, done: &Refinement) -> Result<String, String> {
         let (geo, r) = (&done.geometry, &done.refined);
@@ -482,23 +395,23 @@ mod plots {
             ur.push((t, v * pick(wp.first[0].right, wp.first[1].right)));
         }
         let um = p.limits.wheel_speed;
-        two_panels(
-            (
-                "CoM speed along the path",
-                ("path arc length s (m)", "speed (m/s)"),
-                vec![
-                    ("desired".into(), desired, GREY),
-                    ("refined".into(), refined, BLUE),
-                ],
-                vec![],
-            ),
-            (
-                "Wheel speeds of the refined law (limits in grey)",
-                ("t (s)", "rad/s"),
-                vec![("uL".into(), ul, BLUE), ("uR".into(), ur, ORANGE)],
-                vec![um, -um],
-            ),
+        let speed = Panel::new(
+            "CoM speed along the path",
+            "path arc length s (m)",
+            "speed (m/s)",
         )
+        .series("desired", desired)
+        .series("refined", refined);
+        let wheels = Panel::new(
+            "Wheel speeds of the refined law (limits in grey)",
+            "t (s)",
+            "rad/s",
+        )
+        .series("uL", ul)
+        .series("uR", ur)
+        .limit(um)
+        .limit(-um);
+        svg(&[speed, wheels], SIZE)
     }
 
     pub fn simulation(p: &Problem, records: &[Record]) -> Result<String, String> {
@@ -513,19 +426,15 @@ mod plots {
         let ul = records.iter().map(|r| (r.t, r.command.u.left)).collect();
         let ur = records.iter().map(|r| (r.t, r.command.u.right)).collect();
         let um = p.limits.wheel_speed;
-        two_panels(
-            (
-                "Path and CoM trajectory",
-                ("X (m)", "Y (m)"),
-                vec![("path".into(), path, GREY), ("robot".into(), robot, BLUE)],
-                vec![],
-            ),
-            (
-                "Wheel speeds (limits in grey)",
-                ("t (s)", "rad/s"),
-                vec![("uL".into(), ul, BLUE), ("uR".into(), ur, ORANGE)],
-                vec![um, -um],
-            ),
-        )
+        let track = Panel::new("Path and CoM trajectory", "X (m)", "Y (m)")
+            .series("path", path)
+            .series("robot", robot)
+            .equal_axes();
+        let wheels = Panel::new("Wheel speeds (limits in grey)", "t (s)", "rad/s")
+            .series("uL", ul)
+            .series("uR", ur)
+            .limit(um)
+            .limit(-um);
+        svg(&[track, wheels], SIZE)
     }
 }

@@ -325,22 +325,34 @@ fn segment_time(x: f64, y: f64, delta: f64) -> f64 {
     2.0 * delta / (x.max(0.0).sqrt() + y.max(0.0).sqrt())
 }
 
+/// The minimal-warp problem under an acceleration limit: node stages and distances, the
+/// limit, the fixed ends, the desired node times and the smoothness weight.
+#[derive(Clone, Copy)]
+pub(crate) struct WarpProblem<'a, const R: usize> {
+    pub stages: &'a [Stage<R>],
+    pub sigma: &'a [f64],
+    pub accel: f64,
+    pub ends: Ends,
+    pub desired: &'a [f64],
+    pub smoothness: f64,
+}
+
 /// Squared node speeds of the minimal-warp law under an acceleration limit: the Gauss-Newton
-/// sequence of the module docs from `initial` (positive where the speed may be).
-#[allow(clippy::too_many_arguments)]
+/// sequence of the module docs from `initial` (positive where the speed may be), with
+/// `fastest` (the time-optimal law, admissible) as the fallback first point.
 pub(crate) fn minimal_warp_accel<const R: usize>(
-    stages: &[Stage<R>],
-    sigma: &[f64],
-    accel: f64,
-    (start, end): Ends,
-    desired: &[f64],
-    smoothness: f64,
+    problem: WarpProblem<'_, R>,
     (initial, fastest): (&[f64], &[f64]),
     notes: &mut Vec<Warning>,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     let clock = Instant::now();
-    let ends = (start, end);
-    let round = |bar: &[f64]| gn_round(stages, sigma, accel, ends, desired, smoothness, bar);
+    let WarpProblem {
+        sigma,
+        desired,
+        smoothness,
+        ..
+    } = problem;
+    let round = |bar: &[f64]| problem.round(bar);
     // The start need not be admissible (desired speeds clipped to the fastest law may break an
     // acceleration row): it is only the first linearisation point. The first QP's answer is
     // admissible, and from it every step stays so. Should that QP fail, the fastest law (an
@@ -420,107 +432,110 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
 /// exact (linear) constraints, with a light damping. Its variables are the step
 /// $\delta = b - \bar b$ and the deviations $E_k = L_k - t_k$ themselves, so that the solver's
 /// tolerances act on the quantities that are small at the answer.
-fn gn_round<const R: usize>(
-    stages: &[Stage<R>],
-    sigma: &[f64],
-    accel: f64,
-    (start, end): Ends,
-    desired: &[f64],
-    smoothness: f64,
-    bar: &[f64],
-) -> Result<(Vec<f64>, SolverInfo)> {
-    let n = stages.len() - 1;
-    let smooth = smoothness > 0.0;
-    let (ib, ie, ir) = (0, n + 1, 2 * n + 2);
-    let nvar = if smooth { 3 * n + 2 } else { 2 * n + 2 };
-    let floor = 1e-12 * bar.iter().copied().fold(0.0, f64::max).max(1e-300);
-    let values = fixed_speeds(stages, (start, end));
-    let fixed = |i: usize| values[i].is_some();
-    let mut zero = Builder::default();
-    zero.row(&[(ie, 1.0)], -desired[0]);
-    let mut weight = vec![0.0; n + 1];
-    for i in 0..n {
-        let delta = sigma[i + 1] - sigma[i];
-        let (x, y) = (bar[i].max(floor), bar[i + 1].max(floor));
-        let (rx, ry) = (x.sqrt(), y.sqrt());
-        let h = 2.0 * delta / (rx + ry);
-        // dh/dx = -delta / (sqrt(x) (sqrt(x) + sqrt(y))^2), and the same in y.
-        let gx = if fixed(i) {
-            0.0
-        } else {
-            -delta / (rx * (rx + ry).powi(2))
-        };
-        let gy = if fixed(i + 1) {
-            0.0
-        } else {
-            -delta / (ry * (rx + ry).powi(2))
-        };
-        weight[i] += gx * gx;
-        weight[i + 1] += gy * gy;
-        let excess = h - (desired[i + 1] - desired[i]);
-        zero.row(
-            &[
-                (ie + i + 1, 1.0),
-                (ie + i, -1.0),
-                (ib + i, -gx),
-                (ib + i + 1, -gy),
-            ],
-            excess,
-        );
-        if smooth {
-            zero.row(&[(ir + i, 1.0), (ib + i, -gx), (ib + i + 1, -gy)], excess);
-        }
-    }
-    for (i, v) in values.iter().enumerate() {
-        if let Some(v) = v {
-            zero.row(&[(ib + i, 1.0)], v - bar[i]);
-        }
-    }
-    let nzero = zero.rhs.len();
-    let mut a = zero;
-    for (i, st) in stages.iter().enumerate() {
-        if !fixed(i) {
-            a.row(&[(ib + i, 1.0)], st.b_max - bar[i]);
-            a.row(&[(ib + i, -1.0)], bar[i]);
-        }
-        if i < n {
-            let am = accel * st.accel_scale;
+impl<const R: usize> WarpProblem<'_, R> {
+    /// One Gauss-Newton round about `bar`: the QP of the module docs, and its squared speeds.
+    fn round(&self, bar: &[f64]) -> Result<(Vec<f64>, SolverInfo)> {
+        let WarpProblem {
+            stages,
+            sigma,
+            accel,
+            ends: (start, end),
+            desired,
+            smoothness,
+        } = *self;
+        let n = stages.len() - 1;
+        let smooth = smoothness > 0.0;
+        let (ib, ie, ir) = (0, n + 1, 2 * n + 2);
+        let nvar = if smooth { 3 * n + 2 } else { 2 * n + 2 };
+        let floor = 1e-12 * bar.iter().copied().fold(0.0, f64::max).max(1e-300);
+        let values = fixed_speeds(stages, (start, end));
+        let fixed = |i: usize| values[i].is_some();
+        let mut zero = Builder::default();
+        zero.row(&[(ie, 1.0)], -desired[0]);
+        let mut weight = vec![0.0; n + 1];
+        for i in 0..n {
             let delta = sigma[i + 1] - sigma[i];
-            for k in 0..st.rows {
-                // a_i = (b_{i+1} - b_i) / (2 delta); the row on b = bar + step.
-                // Divided by its largest coefficient, as in the SOCP.
-                let (ak, ck) = (st.a[k] / (2.0 * delta), st.c[k]);
-                let w = ak.abs().max((ck - ak).abs()).max(f64::MIN_POSITIVE);
-                let (ak, ck, am) = (ak / w, ck / w, am / w);
-                let now = ak * bar[i + 1] + (ck - ak) * bar[i];
-                a.row(&[(ib + i + 1, ak), (ib + i, ck - ak)], am - now);
-                a.row(&[(ib + i + 1, -ak), (ib + i, ak - ck)], am + now);
+            let (x, y) = (bar[i].max(floor), bar[i + 1].max(floor));
+            let (rx, ry) = (x.sqrt(), y.sqrt());
+            let h = 2.0 * delta / (rx + ry);
+            // dh/dx = -delta / (sqrt(x) (sqrt(x) + sqrt(y))^2), and the same in y.
+            let gx = if fixed(i) {
+                0.0
+            } else {
+                -delta / (rx * (rx + ry).powi(2))
+            };
+            let gy = if fixed(i + 1) {
+                0.0
+            } else {
+                -delta / (ry * (rx + ry).powi(2))
+            };
+            weight[i] += gx * gx;
+            weight[i + 1] += gy * gy;
+            let excess = h - (desired[i + 1] - desired[i]);
+            zero.row(
+                &[
+                    (ie + i + 1, 1.0),
+                    (ie + i, -1.0),
+                    (ib + i, -gx),
+                    (ib + i + 1, -gy),
+                ],
+                excess,
+            );
+            if smooth {
+                zero.row(&[(ir + i, 1.0), (ib + i, -gx), (ib + i + 1, -gy)], excess);
             }
         }
-    }
-    let nnon = a.rhs.len() - nzero;
-    let cones = vec![
-        SupportedConeT::ZeroConeT(nzero),
-        SupportedConeT::NonnegativeConeT(nnon),
-    ];
-    // sum E^2 + smoothness sum r^2 + damping sum w step^2, w the squared sensitivity of the
-    // times to each b (the scale of its step).
-    let mut diag = vec![];
-    for (i, w) in weight.iter().enumerate() {
-        diag.push((ib + i, 2.0 * GN_DAMPING * w));
-    }
-    for i in 0..=n {
-        diag.push((ie + i, 2.0));
-    }
-    if smooth {
-        for i in 0..n {
-            diag.push((ir + i, 2.0 * smoothness));
+        for (i, v) in values.iter().enumerate() {
+            if let Some(v) = v {
+                zero.row(&[(ib + i, 1.0)], v - bar[i]);
+            }
         }
+        let nzero = zero.rhs.len();
+        let mut a = zero;
+        for (i, st) in stages.iter().enumerate() {
+            if !fixed(i) {
+                a.row(&[(ib + i, 1.0)], st.b_max - bar[i]);
+                a.row(&[(ib + i, -1.0)], bar[i]);
+            }
+            if i < n {
+                let am = accel * st.accel_scale;
+                let delta = sigma[i + 1] - sigma[i];
+                for k in 0..st.rows {
+                    // a_i = (b_{i+1} - b_i) / (2 delta); the row on b = bar + step.
+                    // Divided by its largest coefficient, as in the SOCP.
+                    let (ak, ck) = (st.a[k] / (2.0 * delta), st.c[k]);
+                    let w = ak.abs().max((ck - ak).abs()).max(f64::MIN_POSITIVE);
+                    let (ak, ck, am) = (ak / w, ck / w, am / w);
+                    let now = ak * bar[i + 1] + (ck - ak) * bar[i];
+                    a.row(&[(ib + i + 1, ak), (ib + i, ck - ak)], am - now);
+                    a.row(&[(ib + i + 1, -ak), (ib + i, ak - ck)], am + now);
+                }
+            }
+        }
+        let nnon = a.rhs.len() - nzero;
+        let cones = vec![
+            SupportedConeT::ZeroConeT(nzero),
+            SupportedConeT::NonnegativeConeT(nnon),
+        ];
+        // sum E^2 + smoothness sum r^2 + damping sum w step^2, w the squared sensitivity of the
+        // times to each b (the scale of its step).
+        let mut diag = vec![];
+        for (i, w) in weight.iter().enumerate() {
+            diag.push((ib + i, 2.0 * GN_DAMPING * w));
+        }
+        for i in 0..=n {
+            diag.push((ie + i, 2.0));
+        }
+        if smooth {
+            for i in 0..n {
+                diag.push((ir + i, 2.0 * smoothness));
+            }
+        }
+        let (pi, pv): (Vec<usize>, Vec<f64>) = diag.into_iter().unzip();
+        let p = CscMatrix::new_from_triplets(nvar, nvar, pi.clone(), pi, pv);
+        let q = vec![0.0; nvar];
+        let (x, info) = run("minimal-warp QP (Gauss-Newton)", p, q, a, cones)?;
+        let b = (0..=n).map(|i| bar[i] + x[ib + i]);
+        Ok((restore(b, stages, (start, end)), info))
     }
-    let (pi, pv): (Vec<usize>, Vec<f64>) = diag.into_iter().unzip();
-    let p = CscMatrix::new_from_triplets(nvar, nvar, pi.clone(), pi, pv);
-    let q = vec![0.0; nvar];
-    let (x, info) = run("minimal-warp QP (Gauss-Newton)", p, q, a, cones)?;
-    let b = (0..=n).map(|i| bar[i] + x[ib + i]);
-    Ok((restore(b, stages, (start, end)), info))
 }

@@ -944,10 +944,15 @@ impl<'g> Refiner<'g> {
                 (v * v).min(fastest[i])
             })
             .collect();
-        let smooth = self.settings.smoothness;
-        let points = (&initial[..], &fastest[..]);
-        let (b, info) =
-            convex::minimal_warp_accel(&stages, sigma, am, ends, t, smooth, points, notes)?;
+        let problem = convex::WarpProblem {
+            stages: &stages,
+            sigma,
+            accel: am,
+            ends,
+            desired: t,
+            smoothness: self.settings.smoothness,
+        };
+        let (b, info) = convex::minimal_warp_accel(problem, (&initial, &fastest), notes)?;
         Ok((RefinedTiming::from_squared_speeds(sigma.clone(), &b), info))
     }
 
