@@ -148,8 +148,8 @@ pub enum Error {
     Solver {
         /// Which problem (`"time-optimal SOCP"`, `"minimal-warp QP"`).
         problem: &'static str,
-        /// Clarabel's status, as text.
-        status: String,
+        /// How Clarabel stopped.
+        status: SolverStatus,
         /// Iterations run.
         iterations: u32,
     },
@@ -215,6 +215,50 @@ impl Error {
             | Error::Infeasible { .. }
             | Error::Solver { .. }
             | Error::StrictNotMet { .. } => None,
+        }
+    }
+}
+
+/// How a convex solve (Clarabel) stopped without a usable solution.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum SolverStatus {
+    /// The constraints admit no point (Clarabel's certificate).
+    PrimalInfeasible,
+    /// The objective is unbounded below.
+    DualInfeasible,
+    /// Infeasible to reduced accuracy.
+    AlmostPrimalInfeasible,
+    /// Unbounded to reduced accuracy.
+    AlmostDualInfeasible,
+    /// The iteration limit.
+    MaxIterations,
+    /// The time limit.
+    MaxTime,
+    /// A numerical failure (a factorisation).
+    NumericalError,
+    /// Steps stopped reducing the residuals.
+    InsufficientProgress,
+    /// The problem could not be set up (settings or data): the reason.
+    Setup(String),
+    /// A status Clarabel added after this version, or a solution that is not finite.
+    Other(String),
+}
+
+impl std::fmt::Display for SolverStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SolverStatus::PrimalInfeasible => write!(f, "primal infeasible"),
+            SolverStatus::DualInfeasible => write!(f, "dual infeasible"),
+            SolverStatus::AlmostPrimalInfeasible => write!(f, "almost primal infeasible"),
+            SolverStatus::AlmostDualInfeasible => write!(f, "almost dual infeasible"),
+            SolverStatus::MaxIterations => write!(f, "iteration limit"),
+            SolverStatus::MaxTime => write!(f, "time limit"),
+            SolverStatus::NumericalError => write!(f, "numerical error"),
+            SolverStatus::InsufficientProgress => write!(f, "insufficient progress"),
+            SolverStatus::Setup(why) => write!(f, "setup failed: {why}"),
+            SolverStatus::Other(what) => write!(f, "{what}"),
         }
     }
 }

@@ -41,7 +41,7 @@ pub use carry::{
 };
 pub use compatibility::{check_compatibility, SufficientBound, Verdict};
 pub use controller::{Command, PathFollower};
-pub use error::{Error, Result};
+pub use error::{Error, Result, SolverStatus};
 pub use geometry::{
     ClosedLoopGeometry, GeometryOptions, GeometrySample, HeadingAwareVerdict, WheelPath,
     UNSTABLE_HEADING_BAND,

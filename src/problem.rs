@@ -62,7 +62,7 @@ impl ProblemError {
     /// one field is put at `prefix` (or `(problem)` without one).
     pub(crate) fn from_lib(prefix: &str, err: Error) -> Self {
         let solver_status = match &err {
-            Error::Solver { status, .. } => Some(status.clone()),
+            Error::Solver { status, .. } => Some(status.to_string()),
             _ => None,
         };
         ProblemError {

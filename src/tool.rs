@@ -234,7 +234,7 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
                 format!(" against the fastest admissible {f:.6e} s")
             });
             ProblemError {
-                solver_status: Some(status.clone()),
+                solver_status: Some(status.to_string()),
                 ..err(
                     "timing",
                     format!(
@@ -249,7 +249,7 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
             status,
             iterations,
         } => ProblemError {
-            solver_status: Some(status.clone()),
+            solver_status: Some(status.to_string()),
             ..err(
                 "objective",
                 format!("the {problem} stopped with status {status} after {iterations} iterations"),

@@ -882,3 +882,42 @@ fn duration_converges_to_the_optimum() {
         }
     }
 }
+
+/// An end speed no law can reach: the SOCP's infeasibility certificate becomes the exact
+/// pass's error, naming the boundary speed and the largest admissible one, as with the
+/// default solver.
+#[test]
+fn an_infeasible_socp_names_the_boundary_speed() {
+    let path: Arc<dyn Path> =
+        Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 0.0)).expect("a line"));
+    let geo = ClosedLoopGeometry::new(
+        Robot::table_i(),
+        path,
+        Pose::new(0.0, 0.0, 0.0).expect("finite"),
+        SteeringSettings::default(),
+    )
+    .expect("reaches the end");
+    let limits = Limits::new(10.0).with_accel(40.0);
+    for solver in [TimeOptimalSolver::Reachability, TimeOptimalSolver::Socp] {
+        let settings = RefineSettings {
+            grid: Grid::Uniform(100),
+            boundary: Boundary {
+                start_speed: None,
+                end_speed: Some(0.3),
+            },
+            solver,
+            ..RefineSettings::default()
+        };
+        let err = Refiner::new(&geo, limits, settings)
+            .expect("valid")
+            .solve(Objective::TimeOptimal)
+            .expect_err("0.3 m/s is above what the wheels allow at the end");
+        match err {
+            Error::BoundaryTooFast { field, largest, .. } => {
+                assert_eq!(field, "boundary.end_speed", "{solver:?}");
+                assert!(largest < 0.3, "{solver:?}: {largest}");
+            }
+            other => panic!("{solver:?}: {other}"),
+        }
+    }
+}

@@ -690,7 +690,7 @@ fn shared_time_optimal(
 /// A library error as a `ProblemError` (its field, or `(problem)`).
 fn lib_problem_error(e: diffdrive_refine::Error) -> ProblemError {
     let solver_status = match &e {
-        diffdrive_refine::Error::Solver { status, .. } => Some(status.clone()),
+        diffdrive_refine::Error::Solver { status, .. } => Some(status.to_string()),
         _ => None,
     };
     let field = e.field().unwrap_or("(problem)").to_string();

@@ -42,12 +42,12 @@ use std::time::Instant;
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus as ClarabelStatus, SupportedConeT,
 };
 
 use super::problem::{fixed_speeds, speed_scale, Ends, Stage};
 use super::{SolveStatus, SolverInfo};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, SolverStatus};
 use crate::warning::Warning;
 
 /// Rows of `A x + s = b` as triplets, with the cone of each block.
@@ -93,25 +93,35 @@ fn run(
         .build()
         .map_err(|_| Error::Solver {
             problem,
-            status: "invalid settings".into(),
+            status: SolverStatus::Setup("invalid settings".into()),
             iterations: 0,
         })?;
     let start = Instant::now();
     let mut solver =
         DefaultSolver::new(&p, &q, &amat, &a.rhs, &cones, settings).map_err(|e| Error::Solver {
             problem,
-            status: format!("setup failed: {e}"),
+            status: SolverStatus::Setup(e.to_string()),
             iterations: 0,
         })?;
     solver.solve();
     let sol = &solver.solution;
     let status = match sol.status {
-        SolverStatus::Solved => SolveStatus::Solved,
-        SolverStatus::AlmostSolved => SolveStatus::AlmostSolved,
+        ClarabelStatus::Solved => SolveStatus::Solved,
+        ClarabelStatus::AlmostSolved => SolveStatus::AlmostSolved,
         other => {
             return Err(Error::Solver {
                 problem,
-                status: format!("{other:?}"),
+                status: match other {
+                    ClarabelStatus::PrimalInfeasible => SolverStatus::PrimalInfeasible,
+                    ClarabelStatus::DualInfeasible => SolverStatus::DualInfeasible,
+                    ClarabelStatus::AlmostPrimalInfeasible => SolverStatus::AlmostPrimalInfeasible,
+                    ClarabelStatus::AlmostDualInfeasible => SolverStatus::AlmostDualInfeasible,
+                    ClarabelStatus::MaxIterations => SolverStatus::MaxIterations,
+                    ClarabelStatus::MaxTime => SolverStatus::MaxTime,
+                    ClarabelStatus::NumericalError => SolverStatus::NumericalError,
+                    ClarabelStatus::InsufficientProgress => SolverStatus::InsufficientProgress,
+                    other => SolverStatus::Other(format!("{other:?}")),
+                },
                 iterations: sol.iterations,
             })
         }
@@ -119,7 +129,7 @@ fn run(
     if sol.x.iter().any(|v| !v.is_finite()) {
         return Err(Error::Solver {
             problem,
-            status: "non-finite solution".into(),
+            status: SolverStatus::Other("non-finite solution".into()),
             iterations: sol.iterations,
         });
     }

@@ -101,7 +101,7 @@ pub use shared::{shared_time_optimal, SharedMember, SharedRefined, SharedSetting
 pub use timing::RefinedTiming;
 
 use crate::compatibility::SufficientBound;
-use crate::error::{finite, positive, Error, Result};
+use crate::error::{finite, positive, Error, Result, SolverStatus};
 use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::ReachableSet;
 use crate::steering::Switching;
@@ -1030,7 +1030,20 @@ pub(super) fn time_optimal<const R: usize>(
     if solver == TimeOptimalSolver::Reachability {
         return windowed(stages, sigma, am, (start, end));
     }
-    convex::time_optimal_socp(stages, sigma, am, start, end)
+    match convex::time_optimal_socp(stages, sigma, am, start, end) {
+        Err(
+            e @ Error::Solver {
+                status: SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible,
+                ..
+            },
+        ) => {
+            // Clarabel's certificate says no law exists but not where: the exact pass names
+            // the boundary speed that cannot be met and the largest that can.
+            reachability::solve(stages, sigma, am, start, end, false)?;
+            Err(e)
+        }
+        other => other,
+    }
 }
 
 /// Nodes a window of the windowed solve starts with on each side of the stage it repairs.
