@@ -5,14 +5,11 @@
 //! Field names are the library's parameter names; the command-line tool prefixes them with
 //! the path in the problem file.
 
-use thiserror::Error;
-
 /// What went wrong, and where.
-#[derive(Debug, Clone, PartialEq, Error)]
+#[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum Error {
     /// A number that must be finite is NaN or infinite.
-    #[error("{field}: must be a finite number, got {value}")]
     NotFinite {
         /// The input's name.
         field: &'static str,
@@ -20,7 +17,6 @@ pub enum Error {
         value: f64,
     },
     /// A number that must be strictly positive is not.
-    #[error("{field}: must be positive, got {value}")]
     NotPositive {
         /// The input's name.
         field: &'static str,
@@ -28,7 +24,6 @@ pub enum Error {
         value: f64,
     },
     /// A number lies outside its open or closed interval.
-    #[error("{field}: must lie in {range}, got {value}{note}")]
     OutOfRange {
         /// The input's name.
         field: &'static str,
@@ -40,7 +35,6 @@ pub enum Error {
         note: &'static str,
     },
     /// Too few points (or samples) to define the object.
-    #[error("{field}: needs at least {required} points, got {got}")]
     TooFewPoints {
         /// The input's name.
         field: &'static str,
@@ -50,7 +44,6 @@ pub enum Error {
         got: usize,
     },
     /// Two consecutive points coincide, so the curve has no direction there.
-    #[error("{field}: points {index} and {} coincide at ({x}, {y})", index + 1)]
     RepeatedPoint {
         /// The input's name.
         field: &'static str,
@@ -62,13 +55,11 @@ pub enum Error {
         y: f64,
     },
     /// A curve or interval has zero length.
-    #[error("{field}: has zero length")]
     ZeroLength {
         /// The input's name.
         field: &'static str,
     },
     /// A sequence that must increase strictly does not.
-    #[error("{field}: must increase strictly, but entry {index} is {value} after {previous}")]
     NotIncreasing {
         /// The input's name.
         field: &'static str,
@@ -80,7 +71,6 @@ pub enum Error {
         value: f64,
     },
     /// Two sequences that must have the same length do not.
-    #[error("{field}: has {got} entries, expected {expected}")]
     LengthMismatch {
         /// The input's name.
         field: &'static str,
@@ -90,7 +80,6 @@ pub enum Error {
         got: usize,
     },
     /// Consecutive pieces of a composite path do not meet.
-    #[error("{field}: piece {index} ends {gap} m away from where piece {} starts (tolerance {tolerance} m)", index + 1)]
     Discontinuous {
         /// The input's name.
         field: &'static str,
@@ -102,9 +91,6 @@ pub enum Error {
         tolerance: f64,
     },
     /// A timing law does not cover the path it is paired with.
-    #[error(
-        "{field}: the timing law ends at s = {timing_end} but the path is {path_length} m long"
-    )]
     TimingPathMismatch {
         /// The input's name.
         field: &'static str,
@@ -114,7 +100,6 @@ pub enum Error {
         path_length: f64,
     },
     /// A user-supplied function returned a non-finite value.
-    #[error("{field}: returned {value} at parameter {at}")]
     FunctionNotFinite {
         /// The function's name.
         field: &'static str,
@@ -124,7 +109,6 @@ pub enum Error {
         value: f64,
     },
     /// The closed loop did not bring the robot to the end of the path.
-    #[error("the robot travelled {travelled} m without reaching the end of the path (projection at s = {s} of {length} m)")]
     EndNotReached {
         /// Distance travelled when the integration gave up.
         travelled: f64,
@@ -134,7 +118,6 @@ pub enum Error {
         length: f64,
     },
     /// The limits cannot be met: no timing law exists.
-    #[error("infeasible at travelled distance {sigma} m (path arc length {s} m): {reason}")]
     Infeasible {
         /// Travelled distance where it binds.
         sigma: f64,
@@ -144,7 +127,6 @@ pub enum Error {
         reason: &'static str,
     },
     /// The convex solver stopped without a usable solution.
-    #[error("the {problem} solver stopped with status {status} after {iterations} iterations")]
     Solver {
         /// Which problem (`"time-optimal SOCP"`, `"minimal-warp QP"`).
         problem: &'static str,
@@ -154,7 +136,6 @@ pub enum Error {
         iterations: u32,
     },
     /// `strict` could not remove the excess on the dense resampling within its solves.
-    #[error("strict: after {rounds} solves the dense resampling still exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); refine the grid")]
     StrictNotMet {
         /// Solves run.
         rounds: usize,
@@ -164,7 +145,6 @@ pub enum Error {
         accel_excess: f64,
     },
     /// A boundary speed that no admissible law reaches.
-    #[error("{field}: {value} m/s cannot be met: the largest admissible is {largest} m/s{note}")]
     BoundaryTooFast {
         /// `boundary.start_speed` or `boundary.end_speed`.
         field: &'static str,
@@ -176,13 +156,11 @@ pub enum Error {
         note: &'static str,
     },
     /// The start pose projects onto the end of the path, so the robot would stop at once.
-    #[error("start.position: projects onto the end of the path, {distance} m from it: the robot would stop at once; start before the end")]
     StartAtEnd {
         /// Distance from the start position to the path's end point (m).
         distance: f64,
     },
     /// A combination of options that is not supported.
-    #[error("{field}: {reason}")]
     Unsupported {
         /// The input's name.
         field: &'static str,
@@ -191,7 +169,62 @@ pub enum Error {
     },
 }
 
+/// `field: message` where the error is about one input, else the message.
+impl std::fmt::Display for Error {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.field() {
+            Some(field) => write!(f, "{field}: {}", Message(self)),
+            None => write!(f, "{}", Message(self)),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+/// What an error says, without its field.
+struct Message<'a>(&'a Error);
+
+impl std::fmt::Display for Message<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Error::NotFinite { value, .. } => write!(f, "must be a finite number, got {value}"),
+            Error::NotPositive { value, .. } => write!(f, "must be positive, got {value}"),
+            Error::OutOfRange { range, value, note, .. } => write!(f, "must lie in {range}, got {value}{note}"),
+            Error::TooFewPoints { required, got, .. } => write!(f, "needs at least {required} points, got {got}"),
+            Error::RepeatedPoint { index, x, y, .. } => write!(f, "points {index} and {} coincide at ({x}, {y})", index + 1),
+            Error::ZeroLength { .. } => write!(f, "has zero length"),
+            Error::NotIncreasing { index, previous, value, .. } => write!(f, "must increase strictly, but entry {index} is {value} after {previous}"),
+            Error::LengthMismatch { expected, got, .. } => write!(f, "has {got} entries, expected {expected}"),
+            Error::Discontinuous { index, gap, tolerance, .. } => write!(f, "piece {index} ends {gap} m away from where piece {} starts (tolerance {tolerance} m)", index + 1),
+            Error::TimingPathMismatch { timing_end, path_length, .. } => write!(f, "the timing law ends at s = {timing_end} but the path is {path_length} m long"),
+            Error::FunctionNotFinite { at, value, .. } => write!(f, "returned {value} at parameter {at}"),
+            Error::EndNotReached { travelled, s, length } => write!(f, "the robot travelled {travelled} m without reaching the end of the path (projection at s = {s} of {length} m)"),
+            Error::Infeasible { sigma, s, reason } => write!(f, "infeasible at travelled distance {sigma} m (path arc length {s} m): {reason}"),
+            Error::Solver { problem, status, iterations } => write!(f, "the {problem} solver stopped with status {status} after {iterations} iterations"),
+            Error::StrictNotMet { rounds, speed_excess, accel_excess } => write!(f, "strict: after {rounds} solves the dense resampling still exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); refine the grid"),
+            Error::BoundaryTooFast { value, largest, note, .. } => write!(f, "{value} m/s cannot be met: the largest admissible is {largest} m/s{note}"),
+            Error::StartAtEnd { distance } => write!(f, "projects onto the end of the path, {distance} m from it: the robot would stop at once; start before the end"),
+            Error::Unsupported { reason, .. } => write!(f, "{reason}"),
+        }
+    }
+}
+
 impl Error {
+    /// What is wrong, without the field ([`Error::field`]): `Display` is `field: message`
+    /// where there is a field, so a front end can name the field its own way (a problem
+    /// file's path) and keep the message.
+    ///
+    /// # Examples
+    /// ```
+    /// use diffdrive_refine::Robot;
+    /// let e = Robot::new(0.0346, 0.05, 1.7).unwrap_err();
+    /// assert_eq!(e.field(), Some("phi"));
+    /// assert_eq!(e.to_string(), format!("phi: {}", e.message()));
+    /// ```
+    pub fn message(&self) -> String {
+        Message(self).to_string()
+    }
+
     /// The input an error is about, as the library names it (`phi`, `limits.wheel_speed`,
     /// `boundary.end_speed`), or `None` where the cause is the whole problem (a closed loop
     /// that does not reach the end, a solver's status, an infeasible limit).
@@ -303,4 +336,111 @@ pub(crate) fn scale(field: &'static str, value: f64) -> Result<f64> {
         });
     }
     Ok(value)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One error of each kind: `Display` is `field: message` where there is a field, the
+    /// message alone where there is none, and the message never starts with the field.
+    #[test]
+    fn display_is_the_field_and_the_message() {
+        let all = [
+            Error::NotFinite {
+                field: "a",
+                value: f64::NAN,
+            },
+            Error::NotPositive {
+                field: "a",
+                value: -1.0,
+            },
+            Error::OutOfRange {
+                field: "a",
+                range: "(0, 1)",
+                value: 2.0,
+                note: "",
+            },
+            Error::TooFewPoints {
+                field: "a",
+                required: 2,
+                got: 1,
+            },
+            Error::RepeatedPoint {
+                field: "a",
+                index: 1,
+                x: 0.0,
+                y: 0.0,
+            },
+            Error::ZeroLength { field: "a" },
+            Error::NotIncreasing {
+                field: "a",
+                index: 2,
+                value: 1.0,
+                previous: 2.0,
+            },
+            Error::LengthMismatch {
+                field: "a",
+                expected: 3,
+                got: 2,
+            },
+            Error::Discontinuous {
+                field: "a",
+                index: 0,
+                gap: 1.0,
+                tolerance: 1e-9,
+            },
+            Error::TimingPathMismatch {
+                field: "a",
+                timing_end: 1.0,
+                path_length: 2.0,
+            },
+            Error::FunctionNotFinite {
+                field: "a",
+                at: 0.5,
+                value: f64::INFINITY,
+            },
+            Error::EndNotReached {
+                travelled: 1.0,
+                s: 0.5,
+                length: 1.0,
+            },
+            Error::Infeasible {
+                sigma: 1.0,
+                s: 1.0,
+                reason: "why",
+            },
+            Error::Solver {
+                problem: "p",
+                status: SolverStatus::MaxIterations,
+                iterations: 9,
+            },
+            Error::StrictNotMet {
+                rounds: 3,
+                speed_excess: 0.0,
+                accel_excess: 1e-3,
+            },
+            Error::BoundaryTooFast {
+                field: "a",
+                value: 2.0,
+                largest: 1.0,
+                note: "",
+            },
+            Error::StartAtEnd { distance: 0.1 },
+            Error::Unsupported {
+                field: "a",
+                reason: "why",
+            },
+        ];
+        for e in all {
+            let (text, message) = (e.to_string(), e.message());
+            match e.field() {
+                Some(field) => {
+                    assert_eq!(text, format!("{field}: {message}"));
+                    assert!(!message.starts_with(field), "{text}");
+                }
+                None => assert_eq!(text, message),
+            }
+        }
+    }
 }

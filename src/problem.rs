@@ -72,13 +72,8 @@ impl ProblemError {
     }
 
     fn from_lib_text(prefix: &str, err: &Error) -> Self {
-        let text = err.to_string();
         match err.field() {
             Some(field) => {
-                let rest = text
-                    .strip_prefix(field)
-                    .and_then(|r| r.strip_prefix(": "))
-                    .unwrap_or(&text);
                 // The geometry names the layer as the steering settings do, without the
                 // file's section.
                 let field = match field {
@@ -90,10 +85,10 @@ impl ProblemError {
                 } else {
                     format!("{prefix}.{field}")
                 };
-                ProblemError::new(path, rest)
+                ProblemError::new(path, err.message())
             }
-            None if prefix.is_empty() => ProblemError::new("(problem)", text),
-            None => ProblemError::new(prefix, text),
+            None if prefix.is_empty() => ProblemError::new("(problem)", err.message()),
+            None => ProblemError::new(prefix, err.message()),
         }
     }
 }

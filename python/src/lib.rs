@@ -694,12 +694,7 @@ fn lib_problem_error(e: diffdrive_refine::Error) -> ProblemError {
         _ => None,
     };
     let field = e.field().unwrap_or("(problem)").to_string();
-    let text = e.to_string();
-    let message = text
-        .strip_prefix(&field)
-        .and_then(|r| r.strip_prefix(": "))
-        .unwrap_or(&text)
-        .to_string();
+    let message = e.message();
     ProblemError {
         path: field,
         message,
