@@ -1,5 +1,6 @@
-//! Heading-independent compatibility of a trajectory with the wheel-speed limit:
-//! Theorems I and II (eqs. 3 and 14).
+//! Compatibility of a trajectory with the wheel-speed limit: heading-independent, by
+//! Theorems I and II (eqs. 3 and 14), and exact along a closed loop
+//! ([`ClosedLoopGeometry::check`]).
 //!
 //! With peak speed $\hat v = \max_t \|(\dot x_d, \dot y_d)\|$:
 //! - $\hat v$ below the sufficient bound (Theorem II's $U_m\sigma_{\min}$, strict as printed, or
@@ -28,8 +29,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::{ReachableSet, SpeedBound};
-use crate::timing::{SpeedPeak, Trajectory};
+use crate::timing::{SpeedLaw, SpeedPeak, Trajectory};
 
 /// A sufficient, heading-independent speed bound.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -115,4 +117,51 @@ pub fn check_compatibility(
             necessary,
         }
     }
+}
+
+/// The heading-aware check lives with the other compatibility tests; it needs the heading the
+/// robot will have, which only the closed loop knows.
+impl ClosedLoopGeometry {
+    /// The exact, heading-aware compatibility of a speed law with the wheel limit along this
+    /// closed loop: the largest wheel speed over the integration nodes and the midpoints
+    /// between them.
+    pub fn check(&self, law: &SpeedLaw, set: &ReachableSet) -> HeadingAwareVerdict {
+        let mut worst = HeadingAwareVerdict {
+            admissible: true,
+            sigma: 0.0,
+            s: 0.0,
+            max_wheel_speed: 0.0,
+            margin: set.wheel_speed_limit(),
+        };
+        let nodes: Vec<f64> = self.node_distances().collect();
+        for w in nodes.windows(2) {
+            for sigma in [w[0], 0.5 * (w[0] + w[1]), w[1]] {
+                let smp = self.sample(sigma);
+                let u = law.open_loop_speed(smp.s, smp.sigma) * self.wheel_path(&smp).max_rate();
+                if u > worst.max_wheel_speed {
+                    worst.max_wheel_speed = u;
+                    worst.sigma = sigma;
+                    worst.s = smp.s;
+                }
+            }
+        }
+        worst.margin = set.wheel_speed_limit() - worst.max_wheel_speed;
+        worst.admissible = worst.margin >= 0.0;
+        worst
+    }
+}
+
+/// The heading-aware verdict of [`ClosedLoopGeometry::check`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingAwareVerdict {
+    /// Whether every wheel speed stays within the limit.
+    pub admissible: bool,
+    /// Travelled distance of the worst point.
+    pub sigma: f64,
+    /// Path arc length (of the projection) at the worst point.
+    pub s: f64,
+    /// The largest wheel speed $\max|u_i|$ along the closed loop.
+    pub max_wheel_speed: f64,
+    /// $U_m - \max|u_i|$: negative when the limit is exceeded.
+    pub margin: f64,
 }

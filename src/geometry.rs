@@ -38,10 +38,8 @@ use nalgebra::Vector2;
 
 use crate::error::{positive, Error, Result};
 use crate::path::{Path, Projection};
-use crate::reachable::ReachableSet;
 use crate::robot::{Robot, WheelSpeeds};
 use crate::steering::{Pose, SteeringSettings, Switching};
-use crate::timing::SpeedLaw;
 
 /// Options of the geometry integration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -671,6 +669,11 @@ impl ClosedLoopGeometry {
         &self.corners
     }
 
+    /// The travelled distances of the integration nodes, in order.
+    pub(crate) fn node_distances(&self) -> impl Iterator<Item = f64> + '_ {
+        self.nodes.iter().map(|n| n.sigma)
+    }
+
     /// Total distance travelled by the CoM until its projection reaches the end, $\sigma_{end}$.
     pub fn travel(&self) -> f64 {
         self.nodes[self.nodes.len() - 1].sigma
@@ -847,46 +850,4 @@ impl ClosedLoopGeometry {
             count,
         }
     }
-
-    /// The exact, heading-aware compatibility of a speed law with the wheel limit along this
-    /// closed loop: the largest wheel speed over the integration nodes and the midpoints
-    /// between them.
-    pub fn check(&self, law: &SpeedLaw, set: &ReachableSet) -> HeadingAwareVerdict {
-        let mut worst = HeadingAwareVerdict {
-            admissible: true,
-            sigma: 0.0,
-            s: 0.0,
-            max_wheel_speed: 0.0,
-            margin: set.wheel_speed_limit(),
-        };
-        for w in self.nodes.windows(2) {
-            for sigma in [w[0].sigma, 0.5 * (w[0].sigma + w[1].sigma), w[1].sigma] {
-                let smp = self.sample(sigma);
-                let u = law.open_loop_speed(smp.s, smp.sigma) * self.wheel_path(&smp).max_rate();
-                if u > worst.max_wheel_speed {
-                    worst.max_wheel_speed = u;
-                    worst.sigma = sigma;
-                    worst.s = smp.s;
-                }
-            }
-        }
-        worst.margin = set.wheel_speed_limit() - worst.max_wheel_speed;
-        worst.admissible = worst.margin >= 0.0;
-        worst
-    }
-}
-
-/// The heading-aware verdict of [`ClosedLoopGeometry::check`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HeadingAwareVerdict {
-    /// Whether every wheel speed stays within the limit.
-    pub admissible: bool,
-    /// Travelled distance of the worst point.
-    pub sigma: f64,
-    /// Path arc length (of the projection) at the worst point.
-    pub s: f64,
-    /// The largest wheel speed $\max|u_i|$ along the closed loop.
-    pub max_wheel_speed: f64,
-    /// $U_m - \max|u_i|$: negative when the limit is exceeded.
-    pub margin: f64,
 }

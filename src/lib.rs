@@ -39,12 +39,11 @@ pub use carry::{
     max_rod_error, plan_paths, pole, rod_length_error, rotate_about, two_rotation_plans,
     velocity_ratio, PoleRotation, RodPose, TwoRotationPlan,
 };
-pub use compatibility::{check_compatibility, SufficientBound, Verdict};
+pub use compatibility::{check_compatibility, HeadingAwareVerdict, SufficientBound, Verdict};
 pub use controller::{Command, PathFollower};
 pub use error::{Error, Result, SolverStatus};
 pub use geometry::{
-    ClosedLoopGeometry, GeometryOptions, GeometrySample, HeadingAwareVerdict, WheelPath,
-    UNSTABLE_HEADING_BAND,
+    ClosedLoopGeometry, GeometryOptions, GeometrySample, WheelPath, UNSTABLE_HEADING_BAND,
 };
 pub use path::{
     wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, Parametric, Path, Projection,
