@@ -680,7 +680,11 @@ fn shared_time_optimal(
                 }
             })
             .collect();
-        let settings = SharedSettings { segments, strict };
+        let settings = SharedSettings {
+            segments,
+            strict,
+            ..SharedSettings::default()
+        };
         core_shared(&members, 1.0, limits, settings).map_err(lib_problem_error)
     })
     .map_err(|e| raise(py, e))

@@ -86,6 +86,7 @@
 
 mod banded;
 mod convex;
+mod discretise;
 mod problem;
 mod reachability;
 mod shared;
@@ -107,12 +108,13 @@ use crate::reachable::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
 use crate::warning::Warning;
-use problem::{fixed_speeds, segment_extremes, tighten, Ends, Point, Stage};
+use discretise::discretise;
+use problem::{fixed_speeds, segment_extremes, tighten, Ends, Point, Stage, NODE_ROWS};
 
 /// Default safety margin on the limits: 0.5 %.
 pub const DEFAULT_MARGIN: f64 = 0.005;
 
-/// Most solves `strict` runs.
+/// Most solves `strict` runs (one robot or a shared warp).
 const MAX_ROUNDS: usize = 30;
 
 /// A relative excess over a limit at or below this is rounding, not an excess: the dense
@@ -312,14 +314,7 @@ impl RefineSettings {
             }
             _ => {}
         }
-        if self.oversample < 10 {
-            return Err(Error::OutOfRange {
-                field: "oversample",
-                range: "[10, inf)",
-                value: self.oversample as f64,
-                note: " (the report resamples at least ten points per segment)",
-            });
-        }
+        check_oversample(self.oversample)?;
         finite("smoothness", self.smoothness)?;
         if self.smoothness < 0.0 {
             return Err(Error::NotPositive {
@@ -340,6 +335,19 @@ impl RefineSettings {
         }
         Ok(())
     }
+}
+
+/// The dense resampling's points per segment: at least ten.
+pub(crate) fn check_oversample(m: usize) -> Result<()> {
+    if m < 10 {
+        return Err(Error::OutOfRange {
+            field: "oversample",
+            range: "[10, inf)",
+            value: m as f64,
+            note: " (the report resamples at least ten points per segment)",
+        });
+    }
+    Ok(())
 }
 
 impl Default for RefineSettings {
@@ -513,10 +521,9 @@ pub struct Refiner<'g> {
     sigma: Vec<f64>,
     /// Node stages, with the speed bound for the margined limit $U_m (1 - \text{margin})$.
     nodes: Vec<Stage>,
-    /// Dense samples: `oversample` per segment from its start.
+    /// Dense samples: `oversample` per segment from its start, then its end approached from
+    /// inside the segment.
     dense: Vec<Point>,
-    /// Each segment's end, approached from inside the segment.
-    ends: Vec<Point>,
     setup_seconds: f64,
 }
 
@@ -565,80 +572,44 @@ impl<'g> Refiner<'g> {
         };
         let eta = geometry.steering().eta;
         let mut cursor = 0;
-        let mut stage = |x: f64| {
+        let sample = |x: f64, (a, b): (f64, f64)| {
+            // The segment's end from inside it (the left limit at a corner).
+            let x = x.min(b - 1e-9 * (b - a));
             let mut smp = geometry.sample_near(x, &mut cursor);
             if chatter_from.is_some_and(|c| x >= c) && !smp.sliding {
                 smp.direction += eta * smp.offset.signum();
                 smp.sliding = true;
             }
-            Point::at(geometry, &smp)
+            Ok(Point::at(geometry, &smp))
         };
-        let mut dense = Vec::with_capacity(n * m);
-        let mut ends = Vec::with_capacity(n);
-        // Each segment's bounds for its two end nodes (see `segment_corner`), taken while its
-        // samples are at hand.
-        let mut corner_bounds = Vec::with_capacity(n);
-        for i in 0..n {
-            for j in 0..m {
-                let x = sigma[i] + (sigma[i + 1] - sigma[i]) * j as f64 / m as f64;
-                dense.push(stage(x));
-            }
-            // The end of a segment as seen from inside it (the left limit at a corner).
-            let mut st = stage(sigma[i + 1] - 1e-9 * (sigma[i + 1] - sigma[i]));
-            st.sigma = sigma[i + 1];
-            corner_bounds.push(segment_corner(&dense[i * m..(i + 1) * m], st.b_max));
-            ends.push(st);
+        let stops: Vec<bool> = sigma
+            .iter()
+            .map(|&x| {
+                limits.wheel_accel.is_some()
+                    && geometry.corners().iter().any(|&c| (c - x).abs() <= gap)
+            })
+            .collect();
+        let grid = discretise::<NODE_ROWS, 4>(&sigma, &stops, m, settings.between_nodes, sample)?;
+        // The solvers take the node bounds for the margined limit.
+        let um = limits.margined().0;
+        let mut nodes = grid.nodes;
+        for st in &mut nodes {
+            st.b_max *= um * um;
         }
-        let mut refiner = Refiner {
+        let refiner = Refiner {
             geometry,
             limits,
             settings,
             sigma,
-            nodes: vec![],
-            dense,
-            ends,
+            nodes,
+            dense: grid.dense,
             setup_seconds: 0.0,
         };
-        // A node's speed bound is the lower of the two its segments allow it, so that b,
-        // linear between nodes, stays under the bound at every dense sample.
-        let corners: Vec<f64> = geometry.corners().to_vec();
-        let um = limits.margined().0;
-        for i in 0..=n {
-            let mut st = if i < n {
-                refiner.dense[i * m].widen()
-            } else {
-                refiner.ends[n - 1].widen()
-            };
-            if refiner.settings.between_nodes {
-                let right = corner_bounds
-                    .get(i)
-                    .map_or(f64::INFINITY, |c: &(f64, f64)| c.0);
-                let left = if i > 0 {
-                    corner_bounds[i - 1].1
-                } else {
-                    f64::INFINITY
-                };
-                st.b_max = left.min(right);
-            }
-            let at_corner = corners.iter().any(|&c| (c - refiner.sigma[i]).abs() <= gap);
-            if at_corner && refiner.limits.wheel_accel.is_some() {
-                // Only a stop turns the velocity through a corner at bounded acceleration.
-                st.b_max = 0.0;
-            }
-            if i < n && refiner.settings.between_nodes {
-                // The acceleration of segment i acts over all of it: constrain it at the
-                // middle and at the end as well as at the node.
-                let delta = refiner.sigma[i + 1] - refiner.sigma[i];
-                st.add_segment_point(&refiner.dense[i * m + m / 2], 0.5, delta);
-                st.add_segment_point(&refiner.ends[i], 1.0, delta);
-            }
-            // The solvers take the bound for the margined limit.
-            st.b_max = st.b_max * um * um;
-            refiner.nodes.push(st);
-        }
         refiner.check_no_segment_between_stops()?;
-        refiner.setup_seconds = start.elapsed().as_secs_f64();
-        Ok(refiner)
+        Ok(Refiner {
+            setup_seconds: start.elapsed().as_secs_f64(),
+            ..refiner
+        })
     }
 
     /// Under an acceleration limit the law stops at the ends (unless given boundary speeds)
@@ -666,10 +637,8 @@ impl<'g> Refiner<'g> {
 
     /// The dense samples of segment `i`, from its start to its (left) end.
     fn segment(&self, i: usize) -> impl Iterator<Item = &Point> {
-        let m = self.settings.oversample;
-        self.dense[i * m..(i + 1) * m]
-            .iter()
-            .chain(std::iter::once(&self.ends[i]))
+        let m = self.settings.oversample + 1;
+        self.dense[i * m..(i + 1) * m].iter()
     }
 
     /// The largest wheel speed and wheel acceleration of `law` on the dense resampling, as the
@@ -1162,39 +1131,6 @@ fn windowed<const R: usize>(
             seconds: t0.elapsed().as_secs_f64(),
         },
     ))
-}
-
-/// The bounds $(B_L, B_R)$ a segment allows its two end nodes on the squared speed, given
-/// the bounds $\bar b_j$ at its dense samples (`samples`, from its start, at fractions
-/// $t_j = j/m$) and `end` at its end: any $b_L \le B_L$, $b_R \le B_R$ keep the linear
-/// $b = (1-t) b_L + t b_R$ under every $\bar b_j$.
-///
-/// One end is held at the least sample bound $\ell$ and the other raised as far as the samples
-/// allow, $B_L = \min_{j<m} (\bar b_j - t_j \ell)/(1 - t_j)$ (or the mirror image); of the two
-/// the one with the larger sum is kept. Both are at least $\ell$ at each end, which bounding
-/// both ends by $\ell$ would give, and where $\bar b$ slopes smoothly the raised end falls
-/// short of its own bound by $O(\Delta^2)$ only, not $O(\Delta)$: the speed-limited stretches
-/// converge at second order.
-fn segment_corner(samples: &[Point], end: f64) -> (f64, f64) {
-    let m = samples.len() as f64;
-    let least = samples.iter().map(|s| s.b_max).fold(end, f64::min);
-    let t = |j: usize| j as f64 / m;
-    let raised_left = samples
-        .iter()
-        .enumerate()
-        .map(|(j, s)| (s.b_max - t(j) * least) / (1.0 - t(j)))
-        .fold(f64::INFINITY, f64::min);
-    let raised_right = samples
-        .iter()
-        .enumerate()
-        .skip(1)
-        .map(|(j, s)| (s.b_max - (1.0 - t(j)) * least) / t(j))
-        .fold(end, f64::min);
-    if raised_left >= raised_right {
-        (raised_left, least)
-    } else {
-        (least, raised_right)
-    }
 }
 
 fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {

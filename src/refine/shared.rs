@@ -13,14 +13,20 @@
 //!
 //! The grid is uniform in $p$ plus a node wherever a member passes a corner of its path or a
 //! break of its closed loop (where $q''$ jumps); with an acceleration limit the law stops at
-//! the corners, as for one robot. As for one robot, each segment's acceleration is
-//! constrained at its start, middle and end, and the report measures the dense resampling,
-//! ten points per segment and each segment's end.
+//! the corners, as for one robot. The grid is discretised by the one robot's discretisation
+//! (`discretise`: node bounds from the dense samples of both adjacent segments, each
+//! segment's acceleration constrained at its start, middle and end), with every member's
+//! rows at each sample, and the report measures the same dense resampling
+//! (`SharedSettings::oversample` points per segment and each segment's end).
 
 use std::sync::Arc;
 
+use super::discretise::{discretise, Discretisation};
 use super::problem::{segment_extremes, tighten, Stage, NODE_ROWS, SHARED_ROWS};
-use super::{time_optimal, Limits, RefinedTiming, TimeOptimalSolver, ROUNDING_EXCESS};
+use super::{
+    check_oversample, time_optimal, Limits, RefinedTiming, TimeOptimalSolver, MAX_ROUNDS,
+    ROUNDING_EXCESS,
+};
 use crate::error::{positive, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
 use crate::timing::TimingLaw;
@@ -61,19 +67,13 @@ pub struct SharedRefined {
     pub rounds: usize,
 }
 
-/// Points per segment in the dense check.
-const DENSE: usize = 10;
-
-/// Most solves `strict` runs.
-const MAX_STRICT_ROUNDS: usize = 30;
-
 /// Settings of the shared warp.
 ///
 /// # Examples
 /// ```
 /// use diffdrive_refine::SharedSettings;
 /// let s = SharedSettings::default();
-/// assert_eq!((s.segments, s.strict), (1000, false));
+/// assert_eq!((s.segments, s.strict, s.oversample), (1000, false, 10));
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SharedSettings {
@@ -84,6 +84,9 @@ pub struct SharedSettings {
     /// until it does not, or fail with [`crate::Error::StrictNotMet`]. Default off (an excess
     /// is then reported in the warnings).
     pub strict: bool,
+    /// Dense resampling points per segment for the node bounds and the report (at least 10),
+    /// as [`super::RefineSettings::oversample`]. Default 10.
+    pub oversample: usize,
 }
 
 impl Default for SharedSettings {
@@ -91,6 +94,7 @@ impl Default for SharedSettings {
         SharedSettings {
             segments: 1000,
             strict: false,
+            oversample: 10,
         }
     }
 }
@@ -253,55 +257,26 @@ pub fn shared_time_optimal(
             reason: "at most six robots share one warp (four constraint rows each)",
         });
     }
+    check_oversample(settings.oversample)?;
     let (um, am) = limits.margined();
     let h = 1e-7 * p_end;
     let (grid, corner) = shared_grid(members, p_end, n);
     let n = grid.len() - 1;
-    let mut stages = Vec::with_capacity(n + 1);
+    // Each member's travelled distance and rate at the nodes (for its own law).
     let mut travels = Vec::with_capacity(n + 1);
     for (i, &p) in grid.iter().enumerate() {
         let window = (grid[i.min(n - 1)], grid[(i + 1).min(n)]);
-        let (st, at) = rows_at(members, p.min(p_end), window, h, um)?;
-        stages.push(st);
-        travels.push(at);
+        travels.push(rows_at(members, p.min(p_end), window, h, um)?.1);
     }
     check_smooth(members, &travels, &grid)?;
-    // Dense samples per segment, its end approached from inside (the left limit at a corner):
-    // the node bound is the least over the adjacent segments.
-    let mut dense = Vec::with_capacity(n * (DENSE + 1));
-    for i in 0..n {
-        let delta = grid[i + 1] - grid[i];
-        let window = (grid[i], grid[i + 1]);
-        for k in 0..DENSE {
-            let p = grid[i] + delta * k as f64 / DENSE as f64;
-            dense.push(rows_at(members, p, window, h, um)?.0);
-        }
-        let mut end = rows_at(members, grid[i + 1], window, h, um)?.0;
-        end.sigma = grid[i + 1];
-        dense.push(end);
-    }
-    let segment = |i: usize| &dense[i * (DENSE + 1)..(i + 1) * (DENSE + 1)];
-    let seg_min: Vec<f64> = (0..n)
-        .map(|i| {
-            segment(i)
-                .iter()
-                .map(|s| s.b_max)
-                .fold(f64::INFINITY, f64::min)
-        })
-        .collect();
-    for i in 0..=n {
-        stages[i].b_max = seg_min[i.min(n - 1)].min(seg_min[i.saturating_sub(1)]);
-        if corner[i] && am.is_some() {
-            // Only a stop turns the velocity through a corner at bounded acceleration.
-            stages[i].b_max = 0.0;
-        }
-        if i < n {
-            // The acceleration of segment i acts over all of it: its middle and end too.
-            let delta = grid[i + 1] - grid[i];
-            stages[i].add_segment_point(&segment(i)[DENSE / 2], 0.5, delta);
-            stages[i].add_segment_point(&segment(i)[DENSE], 1.0, delta);
-        }
-    }
+    let stops: Vec<bool> = corner.iter().map(|&c| c && am.is_some()).collect();
+    let sample = |p: f64, window: (f64, f64)| Ok(rows_at(members, p, window, h, um)?.0);
+    let Discretisation {
+        nodes: mut stages,
+        dense,
+        m,
+    } = discretise::<SHARED_ROWS, SHARED_ROWS>(&grid, &stops, settings.oversample, true, sample)?;
+    let segment = |i: usize| &dense[i * (m + 1)..(i + 1) * (m + 1)];
     let mut rounds = 0;
     let (law, max_u, max_a, warnings) = loop {
         rounds += 1;
@@ -337,7 +312,7 @@ pub fn shared_time_optimal(
         else {
             break (law, max_u, max_a, warnings);
         };
-        if settings.strict && rounds < MAX_STRICT_ROUNDS {
+        if settings.strict && rounds < MAX_ROUNDS {
             // Tighten the acceleration limit where the resampling exceeds it, and solve again.
             let peaks: Vec<f64> = extremes.iter().map(|e| e.1).collect();
             tighten(
