@@ -109,7 +109,7 @@ use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
 use crate::warning::Warning;
 use discretise::discretise;
-use problem::{fixed_speeds, segment_extremes, tighten, Ends, Point, Stage, NODE_ROWS};
+use problem::{fixed_speeds, segment_extremes, until_within, Ends, Point, Stage, NODE_ROWS};
 
 /// Default safety margin on the limits: 0.5 %.
 pub const DEFAULT_MARGIN: f64 = 0.005;
@@ -719,34 +719,35 @@ impl<'g> Refiner<'g> {
         // Only the laws that hold the acceleration limit can be tightened.
         let tightens = kind == ObjectiveKind::TimeOptimal || (accel_aware && am.is_some());
         let mut accel_scale = vec![1.0; self.sigma.len() - 1];
-        let mut rounds = 0;
-        let mut previous = None;
-        loop {
-            rounds += 1;
-            let mut notes = vec![];
-            let (law, info) = self.solve_once(&job, um, am, &accel_scale, &mut notes)?;
-            let per_segment = self.dense_extremes(&law, previous.as_ref());
+        // The previous round's law and extremes: a re-solve re-measures only what changed.
+        let mut previous: Option<(RefinedTiming, Vec<(f64, f64)>)> = None;
+        let measured = until_within(
+            self.settings.strict && tightens,
+            self.limits.wheel_accel,
+            MAX_ROUNDS,
+            &mut accel_scale,
+            |scales| {
+                let mut notes = vec![];
+                let (law, info) = self.solve_once(&job, um, am, scales, &mut notes)?;
+                if !law.duration().is_finite() {
+                    return Err(Error::Unsupported {
+                        field: "grid",
+                        reason: "gives a law that stands still on a segment (two stops in a row): use more segments",
+                    });
+                }
+                let per_segment = self.dense_extremes(&law, previous.as_ref());
+                previous = Some((law.clone(), per_segment.clone()));
+                Ok(((law, info, notes), per_segment))
+            },
+        )?;
+        let ((law, info, mut notes), per_segment, rounds) =
+            (measured.law, measured.extremes, measured.rounds);
+        {
             let max_u = per_segment.iter().map(|e| e.0).fold(0.0, f64::max);
             let max_a = per_segment.iter().map(|e| e.1).fold(0.0, f64::max);
             let (speed_excess, accel_excess) = self.limits.excess(max_u, max_a);
             let over =
                 speed_excess > ROUNDING_EXCESS || accel_excess.is_some_and(|e| e > ROUNDING_EXCESS);
-            if !law.duration().is_finite() {
-                return Err(Error::Unsupported {
-                    field: "grid",
-                    reason: "gives a law that stands still on a segment (two stops in a row): use more segments",
-                });
-            }
-            if self.settings.strict && over && tightens && rounds < MAX_ROUNDS {
-                // Tighten the acceleration limit where the resampling exceeds it, and solve
-                // again; a speed excess alone leaves nothing to tighten.
-                let peaks: Vec<f64> = per_segment.iter().map(|e| e.1).collect();
-                let limit = self.limits.wheel_accel;
-                if limit.is_some_and(|a| tighten(&mut accel_scale, &peaks, a)) {
-                    previous = Some((law, per_segment));
-                    continue;
-                }
-            }
             if over && !self.settings.strict {
                 notes.push(Warning::DenseExcess {
                     speed_excess,
@@ -777,12 +778,12 @@ impl<'g> Refiner<'g> {
                 total_seconds: self.setup_seconds + start.elapsed().as_secs_f64(),
                 warnings,
             };
-            return Ok(Refined {
+            Ok(Refined {
                 objective: kind,
                 timing: Arc::new(law),
                 report,
                 path_s: self.nodes.iter().map(|n| n.s).collect(),
-            });
+            })
         }
     }
 

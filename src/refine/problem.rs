@@ -194,3 +194,41 @@ pub(crate) fn speed_scale<const R: usize>(stages: &[Stage<R>]) -> f64 {
         1.0
     }
 }
+
+/// A law and its dense extremes per segment (largest wheel speed, largest acceleration), with
+/// the solves `strict` ran for it.
+pub(crate) struct Measured<L> {
+    pub law: L,
+    pub extremes: Vec<(f64, f64)>,
+    pub rounds: usize,
+}
+
+/// `strict`'s loop, for one robot and for a shared warp alike: solve with the acceleration
+/// scales per segment, measure the dense resampling, and while `strict` is on and some
+/// segment exceeds `accel_limit` by more than rounding, [`tighten`] and solve again, at most
+/// `max_rounds` solves. The caller judges what is left (an error under `strict`, else a
+/// warning): a speed excess alone, or one at the round limit.
+pub(crate) fn until_within<L>(
+    strict: bool,
+    accel_limit: Option<f64>,
+    max_rounds: usize,
+    scales: &mut [f64],
+    mut solve: impl FnMut(&[f64]) -> crate::error::Result<(L, Vec<(f64, f64)>)>,
+) -> crate::error::Result<Measured<L>> {
+    let mut rounds = 0;
+    loop {
+        rounds += 1;
+        let (law, extremes) = solve(scales)?;
+        if strict && rounds < max_rounds {
+            let peaks: Vec<f64> = extremes.iter().map(|e| e.1).collect();
+            if accel_limit.is_some_and(|a| tighten(scales.iter_mut(), &peaks, a)) {
+                continue;
+            }
+        }
+        return Ok(Measured {
+            law,
+            extremes,
+            rounds,
+        });
+    }
+}

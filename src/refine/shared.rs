@@ -22,7 +22,7 @@
 use std::sync::Arc;
 
 use super::discretise::{discretise, Discretisation};
-use super::problem::{segment_extremes, tighten, Stage, NODE_ROWS, SHARED_ROWS};
+use super::problem::{segment_extremes, until_within, Stage, NODE_ROWS, SHARED_ROWS};
 use super::{
     check_oversample, time_optimal, Limits, RefinedTiming, TimeOptimalSolver, MAX_ROUNDS,
     ROUNDING_EXCESS,
@@ -277,66 +277,63 @@ pub fn shared_time_optimal(
         m,
     } = discretise::<SHARED_ROWS, SHARED_ROWS>(&grid, &stops, settings.oversample, true, sample)?;
     let segment = |i: usize| &dense[i * (m + 1)..(i + 1) * (m + 1)];
-    let mut rounds = 0;
-    let (law, max_u, max_a, warnings) = loop {
-        rounds += 1;
-        let mut warnings = vec![];
-        let b = match am {
-            Some(_) => {
-                let ends = (Some(0.0), Some(0.0));
-                let solver = TimeOptimalSolver::Reachability;
-                time_optimal(&stages, &grid, am, ends, solver)?.0
+    let mut scales = vec![1.0; n];
+    let measured = until_within(
+        settings.strict,
+        limits.wheel_accel,
+        MAX_ROUNDS,
+        &mut scales,
+        |scales| {
+            for (st, &k) in stages.iter_mut().zip(scales) {
+                st.accel_scale = k;
             }
-            None => stages.iter().map(|s| s.b_max).collect(),
-        };
-        let law = RefinedTiming::from_squared_speeds(grid.clone(), &b);
-        if !law.duration().is_finite() {
-            let i = (0..n)
-                .find(|&i| b[i] <= 0.0 && b[i + 1] <= 0.0)
-                .unwrap_or(0);
-            return Err(Error::Infeasible {
-                sigma: grid[i],
-                s: grid[i],
-                reason: "the shared law must stand still here: a member's loop does not advance with the common parameter (its projection waits at a corner while it turns off the path); the sign law slides through corners",
-            });
-        }
-        // Largest wheel speed and acceleration of each segment on the dense resampling.
-        let extremes: Vec<(f64, f64)> = (0..n)
-            .map(|i| segment_extremes(&law, i, segment(i)))
-            .collect();
-        let max_u = extremes.iter().map(|e| e.0).fold(0.0, f64::max);
-        let max_a = extremes.iter().map(|e| e.1).fold(0.0, f64::max);
-        let Some(limit) = limits
-            .wheel_accel
-            .filter(|&a| max_a > a * (1.0 + ROUNDING_EXCESS))
-        else {
-            break (law, max_u, max_a, warnings);
-        };
-        if settings.strict && rounds < MAX_ROUNDS {
-            // Tighten the acceleration limit where the resampling exceeds it, and solve again.
-            let peaks: Vec<f64> = extremes.iter().map(|e| e.1).collect();
-            tighten(
-                stages.iter_mut().map(|st| &mut st.accel_scale),
-                &peaks,
-                limit,
-            );
-            continue;
-        }
+            let b = match am {
+                Some(_) => {
+                    let ends = (Some(0.0), Some(0.0));
+                    let solver = TimeOptimalSolver::Reachability;
+                    time_optimal(&stages, &grid, am, ends, solver)?.0
+                }
+                None => stages.iter().map(|s| s.b_max).collect(),
+            };
+            let law = RefinedTiming::from_squared_speeds(grid.clone(), &b);
+            if !law.duration().is_finite() {
+                let i = (0..n)
+                    .find(|&i| b[i] <= 0.0 && b[i + 1] <= 0.0)
+                    .unwrap_or(0);
+                return Err(Error::Infeasible {
+                    sigma: grid[i],
+                    s: grid[i],
+                    reason: "the shared law must stand still here: a member's loop does not advance with the common parameter (its projection waits at a corner while it turns off the path); the sign law slides through corners",
+                });
+            }
+            // Largest wheel speed and acceleration of each segment on the dense resampling.
+            let extremes: Vec<(f64, f64)> = (0..n)
+                .map(|i| segment_extremes(&law, i, segment(i)))
+                .collect();
+            Ok((law, extremes))
+        },
+    )?;
+    let (law, rounds) = (measured.law, measured.rounds);
+    let max_u = measured.extremes.iter().map(|e| e.0).fold(0.0, f64::max);
+    let max_a = measured.extremes.iter().map(|e| e.1).fold(0.0, f64::max);
+    let mut warnings = vec![];
+    if limits
+        .wheel_accel
+        .is_some_and(|a| max_a > a * (1.0 + ROUNDING_EXCESS))
+    {
+        let (speed_excess, accel_excess) = limits.excess(max_u, max_a);
         if settings.strict {
-            let (speed_excess, accel_excess) = limits.excess(max_u, max_a);
             return Err(Error::StrictNotMet {
                 rounds,
                 speed_excess,
                 accel_excess: accel_excess.unwrap_or(0.0),
             });
         }
-        let (speed_excess, accel_excess) = limits.excess(max_u, max_a);
         warnings.push(Warning::DenseExcess {
             speed_excess,
             accel_excess: accel_excess.unwrap_or(0.0),
         });
-        break (law, max_u, max_a, warnings);
-    };
+    }
     // Each member's law: the same node times, its own distances and speeds.
     let times = law.node_times().to_vec();
     let pdot = law.node_speeds();
