@@ -114,8 +114,8 @@ use problem::{fixed_speeds, segment_extremes, until_within, Ends, Point, Stage, 
 /// Default safety margin on the limits: 0.5 %.
 pub const DEFAULT_MARGIN: f64 = 0.005;
 
-/// Most solves `strict` runs (one robot or a shared warp).
-const MAX_ROUNDS: usize = 30;
+/// Most solves `strict` runs by default (one robot or a shared warp).
+pub(crate) const DEFAULT_MAX_ROUNDS: usize = 30;
 
 /// A relative excess over a limit at or below this is rounding, not an excess: the dense
 /// report evaluates the law at points other than the nodes the solver held, and a quantity
@@ -255,6 +255,9 @@ pub struct RefineSettings {
     pub strict: bool,
     /// Dense resampling points per segment for the report (at least 10). Default 10.
     pub oversample: usize,
+    /// Most solves `strict` runs before it gives up with [`Error::StrictNotMet`] (at least 1).
+    /// Default 30; one re-solve is what the measured cases need.
+    pub max_rounds: usize,
     /// Solver of the time-optimal objective. Default the reachability pass.
     pub solver: TimeOptimalSolver,
     /// Weight of the warp-rate smoothness term of the minimal-warp objective. Default 0.
@@ -277,8 +280,9 @@ impl RefineSettings {
     /// against its travel by [`Refiner::new`]).
     ///
     /// # Errors
-    /// A uniform grid of no segment or more than [`MAX_GRID`], `oversample` below 10, a
-    /// smoothness or a boundary speed that is negative or not finite; each names its field.
+    /// A uniform grid of no segment or more than [`MAX_GRID`], `oversample` below 10,
+    /// `max_rounds` of 0, a smoothness or a boundary speed that is negative or not finite; each
+    /// names its field.
     ///
     /// # Examples
     /// ```
@@ -286,6 +290,8 @@ impl RefineSettings {
     /// assert!(RefineSettings::default().validate().is_ok());
     /// let bad = RefineSettings { grid: Grid::Uniform(0), ..RefineSettings::default() };
     /// assert_eq!(bad.validate().unwrap_err().field(), Some("grid"));
+    /// let bad = RefineSettings { max_rounds: 0, ..RefineSettings::default() };
+    /// assert_eq!(bad.validate().unwrap_err().field(), Some("max_rounds"));
     /// ```
     pub fn validate(&self) -> Result<()> {
         match &self.grid {
@@ -315,6 +321,7 @@ impl RefineSettings {
             _ => {}
         }
         check_oversample(self.oversample)?;
+        check_rounds(self.max_rounds)?;
         finite("smoothness", self.smoothness)?;
         if self.smoothness < 0.0 {
             return Err(Error::NotPositive {
@@ -337,17 +344,39 @@ impl RefineSettings {
     }
 }
 
-/// The dense resampling's points per segment: at least ten.
-pub(crate) fn check_oversample(m: usize) -> Result<()> {
-    if m < 10 {
+/// A count setting's least value: `value` of `field` at least `least`, `why` saying so.
+fn at_least(
+    field: &'static str,
+    value: usize,
+    least: usize,
+    range: &'static str,
+    why: &'static str,
+) -> Result<()> {
+    if value < least {
         return Err(Error::OutOfRange {
-            field: "oversample",
-            range: "[10, inf)",
-            value: m as f64,
-            note: " (the report resamples at least ten points per segment)",
+            field,
+            range,
+            value: value as f64,
+            note: why,
         });
     }
     Ok(())
+}
+
+/// `strict`'s solves: at least one.
+pub(crate) fn check_rounds(n: usize) -> Result<()> {
+    at_least("max_rounds", n, 1, "[1, inf)", " (the first solve is one)")
+}
+
+/// The dense resampling's points per segment: at least ten.
+pub(crate) fn check_oversample(m: usize) -> Result<()> {
+    at_least(
+        "oversample",
+        m,
+        10,
+        "[10, inf)",
+        " (the report resamples at least ten points per segment)",
+    )
 }
 
 impl Default for RefineSettings {
@@ -357,6 +386,7 @@ impl Default for RefineSettings {
             boundary: Boundary::default(),
             strict: false,
             oversample: 10,
+            max_rounds: DEFAULT_MAX_ROUNDS,
             solver: TimeOptimalSolver::Reachability,
             smoothness: 0.0,
             between_nodes: true,
@@ -724,7 +754,7 @@ impl<'g> Refiner<'g> {
         let measured = until_within(
             self.settings.strict && tightens,
             self.limits.wheel_accel,
-            MAX_ROUNDS,
+            self.settings.max_rounds,
             &mut accel_scale,
             |scales| {
                 let mut notes = vec![];

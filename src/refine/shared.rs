@@ -24,8 +24,8 @@ use std::sync::Arc;
 use super::discretise::{discretise, Discretisation};
 use super::problem::{segment_extremes, until_within, Stage, NODE_ROWS, SHARED_ROWS};
 use super::{
-    check_oversample, time_optimal, Limits, RefinedTiming, TimeOptimalSolver, MAX_ROUNDS,
-    ROUNDING_EXCESS,
+    check_oversample, check_rounds, time_optimal, Limits, RefinedTiming, TimeOptimalSolver,
+    DEFAULT_MAX_ROUNDS, ROUNDING_EXCESS,
 };
 use crate::error::{positive, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
@@ -87,6 +87,8 @@ pub struct SharedSettings {
     /// Dense resampling points per segment for the node bounds and the report (at least 10),
     /// as [`super::RefineSettings::oversample`]. Default 10.
     pub oversample: usize,
+    /// Most solves `strict` runs, as [`super::RefineSettings::max_rounds`]. Default 30.
+    pub max_rounds: usize,
 }
 
 impl Default for SharedSettings {
@@ -95,6 +97,7 @@ impl Default for SharedSettings {
             segments: 1000,
             strict: false,
             oversample: 10,
+            max_rounds: DEFAULT_MAX_ROUNDS,
         }
     }
 }
@@ -258,6 +261,7 @@ pub fn shared_time_optimal(
         });
     }
     check_oversample(settings.oversample)?;
+    check_rounds(settings.max_rounds)?;
     let (um, am) = limits.margined();
     let h = 1e-7 * p_end;
     let (grid, corner) = shared_grid(members, p_end, n);
@@ -281,7 +285,7 @@ pub fn shared_time_optimal(
     let measured = until_within(
         settings.strict,
         limits.wheel_accel,
-        MAX_ROUNDS,
+        settings.max_rounds,
         &mut scales,
         |scales| {
             for (st, &k) in stages.iter_mut().zip(scales) {
