@@ -225,6 +225,14 @@ impl Error {
         Message(self).to_string()
     }
 
+    /// How the convex solver stopped, for [`Error::Solver`].
+    pub fn solver_status(&self) -> Option<&SolverStatus> {
+        match self {
+            Error::Solver { status, .. } => Some(status),
+            _ => None,
+        }
+    }
+
     /// The input an error is about, as the library names it (`phi`, `limits.wheel_speed`,
     /// `boundary.end_speed`), or `None` where the cause is the whole problem (a closed loop
     /// that does not reach the end, a solver's status, an infeasible limit).

@@ -27,7 +27,7 @@ use std::sync::Arc;
 use nalgebra::Vector2;
 use serde::Deserialize;
 
-use crate::error::Error;
+use crate::error::{Error, SolverStatus};
 use crate::geometry::ClosedLoopGeometry;
 use crate::path::{CircularArc, Composite, Line, Path, Spline};
 use crate::refine::{Boundary, Grid, Limits, ObjectiveKind, RefineSettings, DEFAULT_MARGIN};
@@ -46,11 +46,12 @@ pub struct ProblemError {
     pub message: String,
     /// Clarabel's status when a convex solver stopped without a usable solution
     /// ([`Error::Solver`]); `None` for every other error.
-    pub solver_status: Option<String>,
+    pub solver_status: Option<SolverStatus>,
 }
 
 impl ProblemError {
-    fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
+    /// The error `message` about the field at `path`.
+    pub fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
         ProblemError {
             path: path.into(),
             message: message.into(),
@@ -61,18 +62,7 @@ impl ProblemError {
     /// A library error under `prefix`, unless its field already carries it; an error about no
     /// one field is put at `prefix` (or `(problem)` without one).
     pub(crate) fn from_lib(prefix: &str, err: Error) -> Self {
-        let solver_status = match &err {
-            Error::Solver { status, .. } => Some(status.to_string()),
-            _ => None,
-        };
-        ProblemError {
-            solver_status,
-            ..Self::from_lib_text(prefix, &err)
-        }
-    }
-
-    fn from_lib_text(prefix: &str, err: &Error) -> Self {
-        match err.field() {
+        let path = match err.field() {
             Some(field) => {
                 // The geometry names the layer as the steering settings do, without the
                 // file's section.
@@ -80,16 +70,27 @@ impl ProblemError {
                     "switching.boundary_layer" => "controller.switching.boundary_layer",
                     f => f,
                 };
-                let path = if prefix.is_empty() || field.starts_with(prefix) {
+                if prefix.is_empty() || field.starts_with(prefix) {
                     field.to_string()
                 } else {
                     format!("{prefix}.{field}")
-                };
-                ProblemError::new(path, err.message())
+                }
             }
-            None if prefix.is_empty() => ProblemError::new("(problem)", err.message()),
-            None => ProblemError::new(prefix, err.message()),
+            None if prefix.is_empty() => "(problem)".to_string(),
+            None => prefix.to_string(),
+        };
+        ProblemError {
+            path,
+            message: err.message(),
+            solver_status: err.solver_status().cloned(),
         }
+    }
+}
+
+/// A library error with its own field as the path (`(problem)` when it has none).
+impl From<Error> for ProblemError {
+    fn from(err: Error) -> Self {
+        ProblemError::from_lib("", err)
     }
 }
 

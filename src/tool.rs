@@ -96,19 +96,6 @@ pub struct Refinement {
     pub file: RefinedFile,
 }
 
-fn err(path: impl Into<String>, message: impl Into<String>) -> ProblemError {
-    ProblemError {
-        path: path.into(),
-        message: message.into(),
-        solver_status: None,
-    }
-}
-
-/// A library error as the tool reports it: the library's field as the file's path.
-fn field_error(e: Error) -> ProblemError {
-    ProblemError::from_lib("", e)
-}
-
 /// The closed loop of the problem.
 ///
 /// # Errors
@@ -127,7 +114,7 @@ pub fn geometry(p: &Problem) -> Result<ClosedLoopGeometry, ProblemError> {
                 Switching::Sign => "the sign law".to_string(),
                 Switching::BoundaryLayer(eps) => format!("a boundary layer of {eps} m"),
             };
-            err(
+            ProblemError::new(
                 "controller.eta",
                 format!(
                     "with eta = {} rad and {switching} the robot travelled {travelled} m without reaching the end of the path (projection at s = {s} of {length} m); a smaller eta makes more progress along the path (cos(eta) per metre once on it)",
@@ -135,7 +122,7 @@ pub fn geometry(p: &Problem) -> Result<ClosedLoopGeometry, ProblemError> {
                 ),
             )
         }
-        other => field_error(other),
+        other => ProblemError::from(other),
     })
 }
 
@@ -169,8 +156,8 @@ fn verdict_json(v: &Verdict) -> Value {
 /// # Errors
 /// As [`geometry`], and a non-finite figure (named by its key).
 pub fn check(p: &Problem) -> Result<Value, ProblemError> {
-    let set = ReachableSet::new(p.robot, p.limits.wheel_speed).map_err(field_error)?;
-    let traj = Trajectory::new(p.path.clone(), p.desired.clone()).map_err(field_error)?;
+    let set = ReachableSet::new(p.robot, p.limits.wheel_speed).map_err(ProblemError::from)?;
+    let traj = Trajectory::new(p.path.clone(), p.desired.clone()).map_err(ProblemError::from)?;
     let geo = geometry(p)?;
     let law = SpeedLaw::new(p.desired.clone(), SpeedSource::PathArcLength);
     let exact = geo.check(&law, &set);
@@ -193,7 +180,7 @@ pub fn check(p: &Problem) -> Result<Value, ProblemError> {
     });
     // serde_json writes a NaN or an infinity as null: refuse rather than print one.
     if let Some(key) = first_null(&v, String::new()) {
-        return Err(err(
+        return Err(ProblemError::new(
             key,
             "is not a finite number for this problem (the scales of robot, limits and path are too far apart)",
         ));
@@ -234,8 +221,8 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
                 format!(" against the fastest admissible {f:.6e} s")
             });
             ProblemError {
-                solver_status: Some(status.to_string()),
-                ..err(
+                solver_status: Some(status.clone()),
+                ..ProblemError::new(
                     "timing",
                     format!(
                         "the {problem} for this desired timing stopped with status {status} after {iterations} iterations (desired duration {:.6e} s{against}); a desired law closer to what the limits allow, or objective \"time_optimal\", avoids it",
@@ -249,8 +236,8 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
             status,
             iterations,
         } => ProblemError {
-            solver_status: Some(status.to_string()),
-            ..err(
+            solver_status: Some(status.clone()),
+            ..ProblemError::new(
                 "objective",
                 format!("the {problem} stopped with status {status} after {iterations} iterations"),
             )
@@ -259,17 +246,17 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
             rounds,
             speed_excess,
             accel_excess,
-        } => err(
+        } => ProblemError::new(
             "strict",
             format!(
                 "after {rounds} solves the dense resampling still exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); set \"strict\": false to accept the law with a warning, or a finer \"grid\""
             ),
         ),
-        Error::Infeasible { sigma, s, reason } => err(
+        Error::Infeasible { sigma, s, reason } => ProblemError::new(
             "limits",
             format!("no timing law exists: at travelled distance {sigma} m (path arc length {s} m) {reason}"),
         ),
-        other => field_error(other),
+        other => ProblemError::from(other),
     }
 }
 
@@ -363,7 +350,7 @@ fn finite_file(f: &RefinedFile) -> Result<(), ProblemError> {
             })
         });
     match bad {
-        Some(key) => Err(err(
+        Some(key) => Err(ProblemError::new(
             "(problem)",
             format!("the refined law's {key} is not finite: the scales of robot, limits and path are too far apart for this grid"),
         )),
@@ -393,12 +380,12 @@ pub fn read_timing(
         } else {
             format!("{AT}.{path}")
         };
-        err(path, e.into_inner().to_string())
+        ProblemError::new(path, e.into_inner().to_string())
     })?;
     de.end()
-        .map_err(|e| err(AT, format!("after the law: {e}")))?;
+        .map_err(|e| ProblemError::new(AT, format!("after the law: {e}")))?;
     if file.problem_hash != p.hash {
-        return Err(err(
+        return Err(ProblemError::new(
             format!("{AT}.problem_hash"),
             format!(
                 "{} is not this problem's {}: the law was refined for another problem (run refine on this file)",
@@ -411,7 +398,7 @@ pub fn read_timing(
         .iter()
         .position(|v| !(*v >= 0.0 && v.is_finite()))
     {
-        return Err(err(
+        return Err(ProblemError::new(
             format!("{AT}.speed[{i}]"),
             format!("must be a finite speed >= 0, got {}", file.speed[i]),
         ));
@@ -421,17 +408,17 @@ pub fn read_timing(
         .windows(2)
         .position(|w| w[0] == 0.0 && w[1] == 0.0)
     {
-        return Err(err(
+        return Err(ProblemError::new(
             format!("{AT}.speed[{i}]"),
             format!("segment {i} starts and ends at rest: the law would never cross it"),
         ));
     }
     let law = RefinedTiming::from_nodes(file.sigma.clone(), &file.t, &file.speed)
-        .map_err(field_error)
-        .map_err(|e| err(format!("{AT}.{}", e.path), e.message))?;
+        .map_err(ProblemError::from)
+        .map_err(|e| ProblemError::new(format!("{AT}.{}", e.path), e.message))?;
     let (end, travel) = (law.total_arc_length(), geo.travel());
     if (end - travel).abs() > 1e-6 * (1.0 + travel) {
-        return Err(err(
+        return Err(ProblemError::new(
             format!("{AT}.sigma"),
             format!("ends at {end} m but this problem's robot travels {travel} m: refined for another problem"),
         ));
@@ -443,19 +430,19 @@ pub fn read_timing(
         ..RefineSettings::default()
     };
     let refiner = Refiner::new(geo, p.limits, settings)
-        .map_err(|e| err(format!("{AT}.sigma"), e.to_string()))?;
+        .map_err(|e| ProblemError::new(format!("{AT}.sigma"), e.to_string()))?;
     let (max_u, max_a) = refiner
         .measure(&law)
-        .map_err(|e| err(format!("{AT}.sigma"), e.to_string()))?;
+        .map_err(|e| ProblemError::new(format!("{AT}.sigma"), e.to_string()))?;
     let above = |measured: f64, reported: f64| measured > reported * (1.0 + 1e-9) + 1e-12;
     if above(max_u, file.max_wheel_speed) {
-        return Err(err(
+        return Err(ProblemError::new(
             format!("{AT}.t"),
             format!("the node times and speeds reach wheel speed {max_u} rad/s on this problem, above the {} the file reports: the law was edited", file.max_wheel_speed),
         ));
     }
     if let Some(reported) = file.max_wheel_accel.filter(|&a| above(max_a, a)) {
-        return Err(err(
+        return Err(ProblemError::new(
             format!("{AT}.t"),
             format!("the node times and speeds reach wheel acceleration {max_a} rad/s^2 on this problem, above the {reported} the file reports: the law was edited"),
         ));
@@ -515,13 +502,13 @@ pub fn simulate<S: FnMut(&Record)>(
     // The settings' own check (positive, at most MAX_TICKS periods), named by what set the
     // time limit.
     settings.validate().map_err(|e| {
-        err(
+        ProblemError::new(
             field,
             format!(
                 "a simulation of {max_time:.3e} s is {:.3e} control periods of {} s: {}; pass --max-time to simulate a part",
                 max_time / settings.period,
                 settings.period,
-                field_error(e).message
+                ProblemError::from(e).message
             ),
         )
     })?;
@@ -536,6 +523,6 @@ pub fn simulate<S: FnMut(&Record)>(
         speed_law,
         Some(p.limits.wheel_speed),
     )
-    .map_err(field_error)?;
-    simulate_stream(&mut follower, p.start, &settings, sink).map_err(field_error)
+    .map_err(ProblemError::from)?;
+    simulate_stream(&mut follower, p.start, &settings, sink).map_err(ProblemError::from)
 }

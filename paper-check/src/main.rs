@@ -284,17 +284,19 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
 
     // Theorems I and II, against closed forms computed here.
     let b2 = at20.bound(SpeedBound::TheoremII);
-    t.claim("thm2_bound_um20", "Theorem II: Um sigma_min at Um = 20 is 20 r tan(phi) / sqrt(2) = 0.35677; the printed 0.356 truncates it")
+    let thm2_closed = 20.0 * r * phi.tan() / std::f64::consts::SQRT_2;
+    t.claim("thm2_bound_um20", format!("Theorem II: Um sigma_min at Um = 20 is 20 r tan(phi) / sqrt(2) = {thm2_closed:.5}; the printed 0.356 truncates it"))
         .slip(0.356, 5e-4)
-        .near(b2, 20.0 * r * phi.tan() / std::f64::consts::SQRT_2, 1e-12);
+        .near(b2, thm2_closed, 1e-12);
     t.claim("thm2_vd_compatible", "V_d = 0.35 is compatible at Um = 20: margin Um sigma_min - V_d (the printed 0.006 follows the truncated bound)")
         .printed(0.006)
         .at_least(b2 - SPEED, 0.0);
     let b1 = at10.bound(SpeedBound::TheoremI);
-    t.claim("thm1_bound_um10", "Theorem I: sqrt(2) Um sigma_max at Um = 10 is r Um = 0.346 exactly; the printed 0.3465 would need r = 0.03465")
-        .slip(0.3465, 5e-5)
-        .near(b1, r * 10.0, 1e-15);
-    t.claim("thm1_vd_incompatible", "V_d = 0.35 is incompatible at Um = 10: excess V_d - sqrt(2) Um sigma_max (0.004; the printed 0.0035 follows the slip above)")
+    let (thm1_printed, thm1_closed) = (0.3465, r * 10.0);
+    t.claim("thm1_bound_um10", format!("Theorem I: sqrt(2) Um sigma_max at Um = 10 is r Um = {thm1_closed} exactly; the printed {thm1_printed} would need r = {}", thm1_printed / 10.0))
+        .slip(thm1_printed, 5e-5)
+        .near(b1, thm1_closed, 1e-15);
+    t.claim("thm1_vd_incompatible", "V_d = 0.35 is incompatible at Um = 10: excess V_d - sqrt(2) Um sigma_max (the printed 0.0035 follows the slip above)")
         .printed(0.0035)
         .at_least(SPEED - b1, 0.0);
     let disc = at20.bound(SpeedBound::TightDisc);
@@ -328,6 +330,7 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
     // Section V, both switch points.
     let sw = Switching::Sign;
     let bl = Switching::BoundaryLayer(EPS);
+    let mut runs = vec![];
     for (i, p) in plans.iter().enumerate() {
         let sp = p.switch_point();
         let tag = if i == 0 { "a" } else { "b" };
@@ -353,10 +356,12 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
         let a = run(p, 20.0, sw, false, PERIOD)?;
         let b = run(p, 10.0, sw, false, PERIOD)?;
         let c = run(p, 10.0, sw, true, PERIOD)?;
-        t.claim(name("um20_arrives"), format!("{head}, Um = 20: both robots arrive and the rod centre ends at (-7.4, 2.9): final error (m)"))
+        let [cx, cy] = SECTION_V_END_CENTRE;
+        t.claim(name("um20_arrives"), format!("{head}, Um = 20: both robots arrive and the rod centre ends at ({cx}, {cy}): final error (m)"))
             .at_most(if a.arrived { a.centre_error } else { f64::INFINITY }, 1e-3);
-        t.claim(name("um20_duration"), format!("{head}, Um = 20: duration (s), the nominal {:.3} s / cos(eta) within 0.1 % (sliding progresses at cos(eta) v)", p.speed_laws(SPEED)?[0].duration()))
-            .near(a.duration, p.speed_laws(SPEED)?[0].duration() / ETA.cos(), 1e-3 * a.duration);
+        let nominal = p.speed_laws(SPEED)?[0].duration();
+        t.claim(name("um20_duration"), format!("{head}, Um = 20: duration (s), the nominal {nominal:.3} s / cos(eta) within 0.1 % (sliding progresses at cos(eta) v)"))
+            .near(a.duration, nominal / ETA.cos(), 1e-3 * a.duration);
         t.claim(name("um20_switch_wait"), format!("{head}, Um = 20: time between the robots reaching the switch point (s): neither waits for the other"))
             .at_most(a.switch_wait, 0.05);
         t.claim(name("um10_rod_error_per_robot_gamma"), format!("{head}, Um = 10: gamma per robot (the paper's) lets the rod length drift: largest error (m)"))
@@ -370,10 +375,10 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
             format!("{head}, Um = 10, shared gamma: duration (s), longer than at Um = 20"),
         )
         .at_least(c.duration, a.duration);
+        runs.push((a, b, c));
     }
-    let r20 = run(&plan, 20.0, sw, false, PERIOD)?;
-    let r10 = run(&plan, 10.0, sw, false, PERIOD)?;
-    let r10s = run(&plan, 10.0, sw, true, PERIOD)?;
+    // The rest of Section V on the library's plan, whose three sign-law runs are above.
+    let (r20, r10, r10s) = runs.swap_remove(used);
     let r20b = run(&plan, 20.0, bl, false, PERIOD)?;
     let r10b = run(&plan, 10.0, bl, true, PERIOD)?;
     let arrived = [&r20, &r10, &r10s, &r20b, &r10b]

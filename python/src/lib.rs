@@ -31,7 +31,7 @@ fn raise(py: Python<'_>, e: ProblemError) -> PyErr {
             Some(status) => package.getattr("SolverError")?.call1((
                 e.message.clone(),
                 e.path.clone(),
-                status.clone(),
+                status.to_string(),
             ))?,
             None => package
                 .getattr("ProblemError")?
@@ -44,7 +44,7 @@ fn raise(py: Python<'_>, e: ProblemError) -> PyErr {
 
 /// A library error outside a problem file (a constructor's argument).
 fn raise_lib(py: Python<'_>, e: diffdrive_refine::Error) -> PyErr {
-    raise(py, lib_problem_error(e))
+    raise(py, ProblemError::from(e))
 }
 
 /// `f` on a float or on each element of a 1-D array: a float or a new array.
@@ -249,14 +249,14 @@ impl Problem {
         every: usize,
     ) -> PyResult<SimResult> {
         if every == 0 {
-            return Err(raise(py, field_error("every", "must be at least 1")));
+            return Err(raise(py, ProblemError::new("every", "must be at least 1")));
         }
         let p = self.inner.clone();
         let (law, geometry) = match &timing {
             Some(r) if r.file.problem_hash != p.hash => {
                 return Err(raise(
                     py,
-                    field_error(
+                    ProblemError::new(
                         "timing",
                         "was refined for another problem (its problem_hash differs)",
                     ),
@@ -293,14 +293,6 @@ impl Problem {
             self.inner.grid,
             &self.inner.hash[..12]
         )
-    }
-}
-
-fn field_error(path: &str, message: &str) -> ProblemError {
-    ProblemError {
-        path: path.to_string(),
-        message: message.to_string(),
-        solver_status: None,
     }
 }
 
@@ -645,15 +637,15 @@ fn shared_time_optimal(
     let Some(first) = list.first() else {
         return Err(raise(
             py,
-            field_error("problems", "needs at least two problems"),
+            ProblemError::new("problems", "needs at least two problems"),
         ));
     };
     let limits = first.limits;
     if let Some(i) = list.iter().position(|p| p.limits != limits) {
         return Err(raise(
             py,
-            field_error(
-                &format!("problems[{i}].limits"),
+            ProblemError::new(
+                format!("problems[{i}].limits"),
                 "differ from problems[0].limits: the shared law takes one set of limits",
             ),
         ));
@@ -685,25 +677,10 @@ fn shared_time_optimal(
             strict,
             ..SharedSettings::default()
         };
-        core_shared(&members, 1.0, limits, settings).map_err(lib_problem_error)
+        core_shared(&members, 1.0, limits, settings).map_err(ProblemError::from)
     })
     .map_err(|e| raise(py, e))
     .and_then(|law| SharedLaw::new(py, law))
-}
-
-/// A library error as a `ProblemError` (its field, or `(problem)`).
-fn lib_problem_error(e: diffdrive_refine::Error) -> ProblemError {
-    let solver_status = match &e {
-        diffdrive_refine::Error::Solver { status, .. } => Some(status.to_string()),
-        _ => None,
-    };
-    let field = e.field().unwrap_or("(problem)").to_string();
-    let message = e.message();
-    ProblemError {
-        path: field,
-        message,
-        solver_status,
-    }
 }
 
 /// The shared law of several robots: node times, the common parameter, and per robot its

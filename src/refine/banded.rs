@@ -40,7 +40,7 @@
 //! With a fixed nonzero speed (a window at a moving start) it cannot, and the function returns
 //! `None`; so it does when the iterations run out. The caller then uses the SOCP.
 
-use super::problem::{speed_scale, Stage};
+use super::problem::{fixed_speeds, restore, speed_scale, Ends, Stage};
 use super::{SolveStatus, SolverInfo};
 
 /// Certified excess over the optimal duration, relative to it, at which the method stops.
@@ -398,16 +398,17 @@ pub(crate) fn time_optimal<const R: usize>(
     stages: &[Stage<R>],
     sigma: &[f64],
     accel: f64,
-    fixed: &[Option<f64>],
+    ends: Ends,
     feasible: &[f64],
 ) -> Option<(Vec<f64>, SolverInfo)> {
     let t0 = std::time::Instant::now();
     let n = stages.len();
+    let fixed = fixed_speeds(stages, ends);
     if fixed.iter().flatten().any(|&v| v != 0.0) {
         return None;
     }
     let scale = speed_scale(stages);
-    let chain = Chain::new(stages, sigma, accel, fixed, scale);
+    let chain = Chain::new(stages, sigma, accel, &fixed, scale);
     let rows = chain.rows.len();
     let mut z = chain.interior(feasible, scale);
     let mut s = Sides::zeros(rows, n);
@@ -550,20 +551,8 @@ pub(crate) fn time_optimal<const R: usize>(
             *l += a * d;
         }
     }
-    let x = z
-        .iter()
-        .zip(stages)
-        .zip(&chain.fixed)
-        .map(|((&zk, st), &f)| {
-            if f {
-                0.0
-            } else {
-                (zk * scale).clamp(0.0, st.b_max)
-            }
-        })
-        .collect();
     Some((
-        x,
+        restore(z.iter().map(|zk| zk * scale), stages, ends),
         SolverInfo {
             status: SolveStatus::Solved,
             iterations,
@@ -575,7 +564,6 @@ pub(crate) fn time_optimal<const R: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::refine::problem::fixed_speeds;
     use crate::refine::{convex, reachability};
     use proptest::prelude::*;
 
@@ -644,8 +632,7 @@ mod tests {
             let ends = (Some(0.0), rest_end.then_some(0.0));
             let greedy = reachability::solve(&stages, &sigma, Some(1.0), ends.0, ends.1, false)
                 .expect("rest is feasible");
-            let fixed = fixed_speeds(&stages, ends);
-            let (x, _) = time_optimal(&stages, &sigma, 1.0, &fixed, &greedy.b)
+            let (x, _) = time_optimal(&stages, &sigma, 1.0, ends, &greedy.b)
                 .expect("the greedy law gives a start");
             let (y, _) = convex::time_optimal_socp(&stages, &sigma, Some(1.0), ends.0, ends.1)
                 .expect("the SOCP solves");

@@ -45,7 +45,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus as ClarabelStatus, SupportedConeT,
 };
 
-use super::problem::{fixed_speeds, speed_scale, Ends, Stage};
+use super::problem::{fixed_speeds, restore, speed_scale, Ends, Stage};
 use super::{SolveStatus, SolverInfo};
 use crate::error::{Error, Result, SolverStatus};
 use crate::warning::Warning;
@@ -141,28 +141,6 @@ fn run(
             seconds: start.elapsed().as_secs_f64(),
         },
     ))
-}
-
-/// An interior point's squared speeds `b` with the bounds it meets only to the solver's
-/// tolerance restored exactly: 0 <= b <= b_max, and the fixed ends (a law that should end at
-/// rest does).
-fn restore<const R: usize>(
-    b: impl Iterator<Item = f64>,
-    stages: &[Stage<R>],
-    (start, end): Ends,
-) -> Vec<f64> {
-    let mut b: Vec<f64> = b
-        .zip(stages)
-        .map(|(x, st)| x.clamp(0.0, st.b_max))
-        .collect();
-    let n = b.len() - 1;
-    if let Some(b0) = start {
-        b[0] = b0;
-    }
-    if let Some(bn) = end {
-        b[n] = bn;
-    }
-    b
 }
 
 /// Squared node speeds of the time-optimal law, by the Verscheure SOCP.

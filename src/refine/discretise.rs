@@ -21,6 +21,7 @@ use super::problem::Stage;
 use crate::error::Result;
 
 /// Node stages and dense samples of a grid.
+#[derive(Debug, Clone)]
 pub(crate) struct Discretisation<const R: usize, const Q: usize> {
     /// One stage per node, with the bounds and rows above.
     pub nodes: Vec<Stage<R>>,

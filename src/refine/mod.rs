@@ -108,8 +108,8 @@ use crate::reachable::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
 use crate::warning::Warning;
-use discretise::discretise;
-use problem::{fixed_speeds, segment_extremes, until_within, Ends, Point, Stage, NODE_ROWS};
+use discretise::{discretise, Discretisation};
+use problem::{segment_extremes, until_within, Ends, Point, Stage, NODE_ROWS};
 
 /// Default safety margin on the limits: 0.5 %.
 pub const DEFAULT_MARGIN: f64 = 0.005;
@@ -549,11 +549,9 @@ pub struct Refiner<'g> {
     limits: Limits,
     settings: RefineSettings,
     sigma: Vec<f64>,
-    /// Node stages, with the speed bound for the margined limit $U_m (1 - \text{margin})$.
-    nodes: Vec<Stage>,
-    /// Dense samples: `oversample` per segment from its start, then its end approached from
-    /// inside the segment.
-    dense: Vec<Point>,
+    /// Node stages, with the speed bound for the margined limit $U_m (1 - \text{margin})$,
+    /// and the dense samples.
+    grid: Discretisation<NODE_ROWS, 4>,
     setup_seconds: f64,
 }
 
@@ -619,11 +617,10 @@ impl<'g> Refiner<'g> {
                     && geometry.corners().iter().any(|&c| (c - x).abs() <= gap)
             })
             .collect();
-        let grid = discretise::<NODE_ROWS, 4>(&sigma, &stops, m, settings.between_nodes, sample)?;
+        let mut grid = discretise(&sigma, &stops, m, settings.between_nodes, sample)?;
         // The solvers take the node bounds for the margined limit.
         let um = limits.margined().0;
-        let mut nodes = grid.nodes;
-        for st in &mut nodes {
+        for st in &mut grid.nodes {
             st.b_max *= um * um;
         }
         let refiner = Refiner {
@@ -631,8 +628,7 @@ impl<'g> Refiner<'g> {
             limits,
             settings,
             sigma,
-            nodes,
-            dense: grid.dense,
+            grid,
             setup_seconds: 0.0,
         };
         refiner.check_no_segment_between_stops()?;
@@ -649,10 +645,10 @@ impl<'g> Refiner<'g> {
         if self.limits.wheel_accel.is_none() {
             return Ok(());
         }
-        let n = self.nodes.len() - 1;
+        let n = self.grid.nodes.len() - 1;
         let rest = |v: Option<f64>| v.is_none_or(|v| v == 0.0);
         let stops = |i: usize| {
-            self.nodes[i].b_max == 0.0
+            self.grid.nodes[i].b_max == 0.0
                 || (i == 0 && rest(self.settings.boundary.start_speed))
                 || (i == n && rest(self.settings.boundary.end_speed))
         };
@@ -667,8 +663,7 @@ impl<'g> Refiner<'g> {
 
     /// The dense samples of segment `i`, from its start to its (left) end.
     fn segment(&self, i: usize) -> impl Iterator<Item = &Point> {
-        let m = self.settings.oversample + 1;
-        self.dense[i * m..(i + 1) * m].iter()
+        self.grid.segment(i).iter()
     }
 
     /// The largest wheel speed and wheel acceleration of `law` on the dense resampling, as the
@@ -725,11 +720,12 @@ impl<'g> Refiner<'g> {
             | Objective::GlobalRescale(d, _)
             | Objective::OnlineGamma(d) => Some(self.desired_times(d)?),
         };
-        let job = match (objective, desired.as_deref()) {
-            (Objective::MinimalWarp(_), Some(t)) => Job::Warp(t),
-            (Objective::GlobalRescale(_, b), Some(t)) => Job::Rescale(t, b),
-            (Objective::OnlineGamma(_), Some(t)) => Job::Gamma(t),
-            _ => Job::Fastest,
+        let t = desired.as_deref().unwrap_or_default();
+        let job = match objective {
+            Objective::TimeOptimal => Job::Fastest,
+            Objective::MinimalWarp(_) => Job::Warp(t),
+            Objective::GlobalRescale(_, b) => Job::Rescale(t, b),
+            Objective::OnlineGamma(_) => Job::Gamma(t),
         };
         let mut warnings = vec![];
         let accel_aware = matches!(
@@ -770,57 +766,58 @@ impl<'g> Refiner<'g> {
                 Ok(((law, info, notes), per_segment))
             },
         )?;
-        let ((law, info, mut notes), per_segment, rounds) =
-            (measured.law, measured.extremes, measured.rounds);
-        {
-            let max_u = per_segment.iter().map(|e| e.0).fold(0.0, f64::max);
-            let max_a = per_segment.iter().map(|e| e.1).fold(0.0, f64::max);
-            let (speed_excess, accel_excess) = self.limits.excess(max_u, max_a);
-            let over =
-                speed_excess > ROUNDING_EXCESS || accel_excess.is_some_and(|e| e > ROUNDING_EXCESS);
-            if over && !self.settings.strict {
-                notes.push(Warning::DenseExcess {
+        let (max_u, max_a) = measured.peaks();
+        let ((law, info, mut notes), rounds) = (measured.law, measured.rounds);
+        let (speed_excess, accel_excess) = self.limits.excess(max_u, max_a);
+        let over =
+            speed_excess > ROUNDING_EXCESS || accel_excess.is_some_and(|e| e > ROUNDING_EXCESS);
+        if over && !self.settings.strict {
+            notes.push(Warning::DenseExcess {
+                speed_excess,
+                accel_excess: accel_excess.unwrap_or(0.0),
+            });
+        }
+        if self.settings.strict && over {
+            if tightens {
+                return Err(Error::StrictNotMet {
+                    rounds,
                     speed_excess,
                     accel_excess: accel_excess.unwrap_or(0.0),
                 });
             }
-            if self.settings.strict && over {
-                if tightens {
-                    return Err(Error::StrictNotMet {
-                        rounds,
-                        speed_excess,
-                        accel_excess: accel_excess.unwrap_or(0.0),
-                    });
-                }
-                warnings.push(Warning::StrictNotApplicable);
-            }
-            warnings.extend(notes);
-            let schedule_deviation = desired.as_ref().map(|t| deviation(law.node_times(), t));
-            let report = Report {
-                duration: law.duration(),
-                max_wheel_speed: max_u,
-                max_wheel_accel: self.limits.wheel_accel.map(|_| max_a),
-                speed_excess,
-                accel_excess,
-                schedule_deviation,
-                solver: info,
-                rounds,
-                total_seconds: self.setup_seconds + start.elapsed().as_secs_f64(),
-                warnings,
-            };
-            Ok(Refined {
-                objective: kind,
-                timing: Arc::new(law),
-                report,
-                path_s: self.nodes.iter().map(|n| n.s).collect(),
-            })
+            warnings.push(Warning::StrictNotApplicable);
         }
+        warnings.extend(notes);
+        let schedule_deviation = desired.as_ref().map(|t| deviation(law.node_times(), t));
+        let report = Report {
+            duration: law.duration(),
+            max_wheel_speed: max_u,
+            max_wheel_accel: self.limits.wheel_accel.map(|_| max_a),
+            speed_excess,
+            accel_excess,
+            schedule_deviation,
+            solver: info,
+            rounds,
+            total_seconds: self.setup_seconds + start.elapsed().as_secs_f64(),
+            warnings,
+        };
+        Ok(Refined {
+            objective: kind,
+            timing: Arc::new(law),
+            report,
+            path_s: self.grid.nodes.iter().map(|n| n.s).collect(),
+        })
     }
 
     /// Desired node times: the desired law's time at each node's path arc length (never
     /// decreasing, should the projection step back by rounding).
     fn desired_times(&self, desired: &dyn TimingLaw) -> Result<Vec<f64>> {
-        let mut t: Vec<f64> = self.nodes.iter().map(|n| desired.time_at(n.s)).collect();
+        let mut t: Vec<f64> = self
+            .grid
+            .nodes
+            .iter()
+            .map(|n| desired.time_at(n.s))
+            .collect();
         for i in 1..t.len() {
             t[i] = t[i].max(t[i - 1]);
         }
@@ -837,10 +834,11 @@ impl<'g> Refiner<'g> {
     /// tightened some (a copy of every stage per solve costs as much as a pass).
     fn stages(&self, accel_scale: &[f64]) -> Cow<'_, [Stage]> {
         if accel_scale.iter().all(|&k| k == 1.0) {
-            return Cow::Borrowed(&self.nodes);
+            return Cow::Borrowed(&self.grid.nodes);
         }
         Cow::Owned(
-            self.nodes
+            self.grid
+                .nodes
                 .iter()
                 .zip(accel_scale.iter().chain(std::iter::repeat(&1.0)))
                 .map(|(s, &k)| Stage {
@@ -1095,34 +1093,19 @@ fn windowed<const R: usize>(
                     p = p.min(lp);
                 }
             }
-            let mut window = stages[p..=q].to_vec();
-            // Entering at most the greedy state, leaving within the controllable set.
-            window[0].b_max = window[0].b_max.min(x[p]);
             let top = sets[q].1;
-            window[q - p].b_max = window[q - p].b_max.min(top);
-            let fix_start = if p == 0 { start } else { None };
-            let fix_end = if q == n { end } else { None };
-            // The greedy pass from the window's entry is feasible there: the barrier
-            // method's start.
-            feasible.clear();
-            feasible.resize(q - p + 1, 0.0);
-            feasible[0] = x[p];
-            reachability::forward(
+            let ends = (
+                if p == 0 { start } else { None },
+                if q == n { end } else { None },
+            );
+            let (w, info) = solve_window(
                 &stages[p..=q],
                 &sigma[p..=q],
                 am,
-                &sets[p..=q],
+                ends,
+                (x[p], &sets[p..=q]),
                 &mut feasible,
-                0,
-                false,
-            );
-            let fixed = fixed_speeds(&window, (fix_start, fix_end));
-            let banded =
-                am.and_then(|a| banded::time_optimal(&window, &sigma[p..=q], a, &fixed, &feasible));
-            let (w, info) = match banded {
-                Some(solved) => solved,
-                None => convex::time_optimal_socp(&window, &sigma[p..=q], am, fix_start, fix_end)?,
-            };
+            )?;
             iterations += info.iterations;
             almost |= info.status == SolveStatus::AlmostSolved;
             let close = |a: f64, b: f64| a >= b - 1e-7 * b.abs() - 1e-15;
@@ -1162,6 +1145,32 @@ fn windowed<const R: usize>(
             seconds: t0.elapsed().as_secs_f64(),
         },
     ))
+}
+
+/// Squared node speeds of the time-optimal law on a window of `stages`, entering at most at
+/// the greedy state `x0` and leaving within the last of the controllable `sets`: by the banded
+/// interior-point method started from the greedy pass through the window (`feasible` is its
+/// buffer), or by the SOCP where that method cannot start or converge.
+fn solve_window<const R: usize>(
+    stages: &[Stage<R>],
+    sigma: &[f64],
+    am: Option<f64>,
+    ends: Ends,
+    (x0, sets): (f64, &[(f64, f64)]),
+    feasible: &mut Vec<f64>,
+) -> Result<(Vec<f64>, SolverInfo)> {
+    let m = stages.len() - 1;
+    let mut window = stages.to_vec();
+    window[0].b_max = window[0].b_max.min(x0);
+    window[m].b_max = window[m].b_max.min(sets[m].1);
+    feasible.clear();
+    feasible.resize(m + 1, 0.0);
+    feasible[0] = x0;
+    reachability::forward(stages, sigma, am, sets, feasible, 0, false);
+    match am.and_then(|a| banded::time_optimal(&window, sigma, a, ends, feasible)) {
+        Some(solved) => Ok(solved),
+        None => convex::time_optimal_socp(&window, sigma, am, ends.0, ends.1),
+    }
 }
 
 fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {

@@ -203,6 +203,15 @@ pub(crate) struct Measured<L> {
     pub rounds: usize,
 }
 
+impl<L> Measured<L> {
+    /// The largest wheel speed and acceleration over all segments.
+    pub fn peaks(&self) -> (f64, f64) {
+        self.extremes
+            .iter()
+            .fold((0.0, 0.0), |(u, a), e| (f64::max(u, e.0), f64::max(a, e.1)))
+    }
+}
+
 /// `strict`'s loop, for one robot and for a shared warp alike: solve with the acceleration
 /// scales per segment, measure the dense resampling, and while `strict` is on and some
 /// segment exceeds `accel_limit` by more than rounding, [`tighten`] and solve again, at most
@@ -231,4 +240,26 @@ pub(crate) fn until_within<L>(
             rounds,
         });
     }
+}
+
+/// An interior point's squared speeds `b` with the bounds it meets only to the solver's
+/// tolerance restored exactly: 0 <= b <= b_max, and the fixed ends (a law that should end at
+/// rest does).
+pub(crate) fn restore<const R: usize>(
+    b: impl Iterator<Item = f64>,
+    stages: &[Stage<R>],
+    (start, end): Ends,
+) -> Vec<f64> {
+    let mut b: Vec<f64> = b
+        .zip(stages)
+        .map(|(x, st)| x.clamp(0.0, st.b_max))
+        .collect();
+    let n = b.len() - 1;
+    if let Some(b0) = start {
+        b[0] = b0;
+    }
+    if let Some(bn) = end {
+        b[n] = bn;
+    }
+    b
 }

@@ -275,12 +275,9 @@ pub fn shared_time_optimal(
     check_smooth(members, &travels, &grid)?;
     let stops: Vec<bool> = corner.iter().map(|&c| c && am.is_some()).collect();
     let sample = |p: f64, window: (f64, f64)| Ok(rows_at(members, p, window, h, um)?.0);
-    let Discretisation {
-        nodes: mut stages,
-        dense,
-        m,
-    } = discretise::<SHARED_ROWS, SHARED_ROWS>(&grid, &stops, settings.oversample, true, sample)?;
-    let segment = |i: usize| &dense[i * (m + 1)..(i + 1) * (m + 1)];
+    let mut disc: Discretisation<SHARED_ROWS, SHARED_ROWS> =
+        discretise(&grid, &stops, settings.oversample, true, sample)?;
+    let mut stages = std::mem::take(&mut disc.nodes);
     let mut scales = vec![1.0; n];
     let measured = until_within(
         settings.strict,
@@ -312,14 +309,13 @@ pub fn shared_time_optimal(
             }
             // Largest wheel speed and acceleration of each segment on the dense resampling.
             let extremes: Vec<(f64, f64)> = (0..n)
-                .map(|i| segment_extremes(&law, i, segment(i)))
+                .map(|i| segment_extremes(&law, i, disc.segment(i)))
                 .collect();
             Ok((law, extremes))
         },
     )?;
+    let (max_u, max_a) = measured.peaks();
     let (law, rounds) = (measured.law, measured.rounds);
-    let max_u = measured.extremes.iter().map(|e| e.0).fold(0.0, f64::max);
-    let max_a = measured.extremes.iter().map(|e| e.1).fold(0.0, f64::max);
     let mut warnings = vec![];
     if limits
         .wheel_accel
