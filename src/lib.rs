@@ -52,9 +52,10 @@ pub use path::{
 pub use problem::{Problem, ProblemError, MAX_POINTS};
 pub use reachable::{ReachableSet, SpeedBound};
 pub use refine::{
-    shared_time_optimal, Boundary, Grid, Limits, Objective, ObjectiveKind, RefineSettings, Refined,
-    RefinedTiming, Refiner, Report, ScheduleDeviation, SharedMember, SharedRefined, SharedSettings,
-    SolveStatus, SolverInfo, TimeOptimalSolver, DEFAULT_MARGIN, MAX_GRID, ROUNDING_EXCESS,
+    shared_time_optimal, Boundary, Changes, Grid, LimitChange, Limits, Objective, ObjectiveKind,
+    Placement, RefineSettings, Refined, RefinedTiming, Refiner, Report, RetimeState, Retimed,
+    Retimer, ScheduleDeviation, SharedMember, SharedRefined, SharedSettings, SolveStatus,
+    SolverInfo, SpeedZone, TimeOptimalSolver, DEFAULT_MARGIN, MAX_GRID, ROUNDING_EXCESS,
 };
 pub use rescale::{rescale_to_bound, ScaledTiming};
 pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};

@@ -630,9 +630,11 @@ mod tests {
                 })
                 .collect();
             let ends = (Some(0.0), rest_end.then_some(0.0));
-            let greedy = reachability::solve(&stages, &sigma, Some(1.0), ends.0, ends.1, false)
+            let mut greedy = reachability::Workspace::default();
+            let leans = reachability::leans(&stages, &sigma);
+            reachability::solve(&stages, &leans, Some(1.0), ends, false, &mut greedy)
                 .expect("rest is feasible");
-            let (x, _) = time_optimal(&stages, &sigma, 1.0, ends, &greedy.b)
+            let (x, _) = time_optimal(&stages, &sigma, 1.0, ends, &greedy.x)
                 .expect("the greedy law gives a start");
             let (y, _) = convex::time_optimal_socp(&stages, &sigma, Some(1.0), ends.0, ends.1)
                 .expect("the SOCP solves");
@@ -644,8 +646,8 @@ mod tests {
             // check is a sanity bound.
             let mut z = y.clone();
             for k in 1..nodes {
-                let d = sigma[k] - sigma[k - 1];
-                z[k] = reachability::clamp_next(&stages[k - 1], d, Some(1.0), greedy.sets[k], z[k - 1], y[k]);
+                let (st, lean) = (&stages[k - 1], &leans[k - 1]);
+                z[k] = reachability::clamp_next(st, lean, Some(1.0), greedy.sets[k], z[k - 1], y[k]);
             }
             prop_assert!(violation(&x, &stages, &sigma, 1.0) <= 1e-12);
             let (tx, ty, tz) = (duration(&x, &sigma), duration(&y, &sigma), duration(&z, &sigma));
@@ -654,7 +656,7 @@ mod tests {
                 "barrier {tx}, SOCP {ty}, SOCP made feasible {tz}"
             );
             // And never slower than the greedy law, which is feasible.
-            prop_assert!(tx <= duration(&greedy.b, &sigma) * (1.0 + 1e-9));
+            prop_assert!(tx <= duration(&greedy.x, &sigma) * (1.0 + 1e-9));
         }
     }
 }

@@ -89,6 +89,7 @@ mod convex;
 mod discretise;
 mod problem;
 mod reachability;
+mod retime;
 mod shared;
 mod timing;
 
@@ -98,6 +99,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+pub use retime::{Changes, LimitChange, Placement, RetimeState, Retimed, Retimer, SpeedZone};
 pub use shared::{shared_time_optimal, SharedMember, SharedRefined, SharedSettings};
 pub use timing::RefinedTiming;
 
@@ -110,6 +112,7 @@ use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
 use crate::warning::Warning;
 use discretise::{discretise, Discretisation};
 use problem::{segment_extremes, until_within, Ends, Point, Stage, NODE_ROWS};
+use reachability::{Lean, Workspace};
 
 /// Default safety margin on the limits: 0.5 %.
 pub const DEFAULT_MARGIN: f64 = 0.005;
@@ -552,6 +555,10 @@ pub struct Refiner<'g> {
     /// Node stages, with the speed bound for the margined limit $U_m (1 - \text{margin})$,
     /// and the dense samples.
     grid: Discretisation<NODE_ROWS, 4>,
+    /// The node stages' rows for the reachability pass.
+    leans: Vec<Lean<NODE_ROWS>>,
+    /// Where both chattering directions are constrained (the sign law), see [`sample_point`].
+    chatter_from: Option<f64>,
     setup_seconds: f64,
 }
 
@@ -598,17 +605,9 @@ impl<'g> Refiner<'g> {
             Switching::Sign => geometry.breaks().first().map(|b| b - guard),
             Switching::BoundaryLayer(_) => None,
         };
-        let eta = geometry.steering().eta;
         let mut cursor = 0;
-        let sample = |x: f64, (a, b): (f64, f64)| {
-            // The segment's end from inside it (the left limit at a corner).
-            let x = x.min(b - 1e-9 * (b - a));
-            let mut smp = geometry.sample_near(x, &mut cursor);
-            if chatter_from.is_some_and(|c| x >= c) && !smp.sliding {
-                smp.direction += eta * smp.offset.signum();
-                smp.sliding = true;
-            }
-            Ok(Point::at(geometry, &smp))
+        let sample = |x: f64, window: (f64, f64)| {
+            Ok(sample_point(geometry, chatter_from, x, window, &mut cursor))
         };
         let stops: Vec<bool> = sigma
             .iter()
@@ -618,6 +617,7 @@ impl<'g> Refiner<'g> {
             })
             .collect();
         let mut grid = discretise(&sigma, &stops, m, settings.between_nodes, sample)?;
+        let leans = reachability::leans(&grid.nodes, &sigma);
         // The solvers take the node bounds for the margined limit.
         let um = limits.margined().0;
         for st in &mut grid.nodes {
@@ -629,6 +629,8 @@ impl<'g> Refiner<'g> {
             settings,
             sigma,
             grid,
+            leans,
+            chatter_from,
             setup_seconds: 0.0,
         };
         refiner.check_no_segment_between_stops()?;
@@ -712,6 +714,12 @@ impl<'g> Refiner<'g> {
     /// law meets the limits and boundary speeds; [`Error::Solver`] when Clarabel stops without
     /// a solution.
     pub fn solve(&self, objective: Objective<'_>) -> Result<Refined> {
+        Ok(self.solve_scaled(objective)?.0)
+    }
+
+    /// [`solve`](Self::solve), with the acceleration scales per segment that `strict` ended
+    /// with (1 where it tightened nothing).
+    pub(crate) fn solve_scaled(&self, objective: Objective<'_>) -> Result<(Refined, Vec<f64>)> {
         let start = Instant::now();
         let kind = objective.kind();
         let desired = match objective {
@@ -801,12 +809,38 @@ impl<'g> Refiner<'g> {
             total_seconds: self.setup_seconds + start.elapsed().as_secs_f64(),
             warnings,
         };
-        Ok(Refined {
+        let refined = Refined {
             objective: kind,
             timing: Arc::new(law),
             report,
             path_s: self.grid.nodes.iter().map(|n| n.s).collect(),
-        })
+        };
+        Ok((refined, accel_scale))
+    }
+
+    /// The node stages, with the speed bound for the margined limit.
+    pub(crate) fn stages_unscaled(&self) -> &[Stage] {
+        &self.grid.nodes
+    }
+
+    /// The node stages' rows for the reachability pass.
+    pub(crate) fn leans(&self) -> &[Lean<NODE_ROWS>] {
+        &self.leans
+    }
+
+    /// The limits.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &RefineSettings {
+        &self.settings
+    }
+
+    /// Where both chattering directions of the sign law are constrained.
+    pub(crate) fn chatter_from(&self) -> Option<f64> {
+        self.chatter_from
     }
 
     /// Desired node times: the desired law's time at each node's path arc length (never
@@ -910,7 +944,8 @@ impl<'g> Refiner<'g> {
     /// The time-optimal law under the acceleration limit `am`.
     fn fastest_law(&self, am: f64, accel_scale: &[f64]) -> Result<(RefinedTiming, SolverInfo)> {
         let (stages, ends) = self.accel_problem(accel_scale)?;
-        let (b, info) = time_optimal(&stages, &self.sigma, Some(am), ends, self.settings.solver)?;
+        let solver = self.settings.solver;
+        let (b, info) = time_optimal(&stages, &self.leans, &self.sigma, Some(am), ends, solver)?;
         Ok((
             RefinedTiming::from_squared_speeds(self.sigma.clone(), &b),
             info,
@@ -927,7 +962,8 @@ impl<'g> Refiner<'g> {
     ) -> Result<(RefinedTiming, SolverInfo)> {
         let sigma = &self.sigma;
         let (stages, ends) = self.accel_problem(accel_scale)?;
-        let fastest = time_optimal(&stages, sigma, Some(am), ends, self.settings.solver)?.0;
+        let solver = self.settings.solver;
+        let fastest = time_optimal(&stages, &self.leans, sigma, Some(am), ends, solver)?.0;
         // Start from the desired speeds, clipped to the fastest law (which bounds every
         // admissible one when the pass is exact).
         let seg_speed = |i: usize| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]);
@@ -1018,15 +1054,21 @@ impl<'g> Refiner<'g> {
 
 /// Squared node speeds of the time-optimal law by `solver`: the reachability pass, exact
 /// everywhere (see [`windowed`]), or the SOCP.
+///
+/// `leans` are the stages' rows for the pass ([`reachability::leans`]), which do not depend
+/// on the limits or the stages' acceleration scales.
 pub(super) fn time_optimal<const R: usize>(
     stages: &[Stage<R>],
+    leans: &[Lean<R>],
     sigma: &[f64],
     am: Option<f64>,
     (start, end): Ends,
     solver: TimeOptimalSolver,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     if solver == TimeOptimalSolver::Reachability {
-        return windowed(stages, sigma, am, (start, end));
+        let mut ws = Workspace::default();
+        let info = windowed(stages, leans, sigma, am, (start, end), &mut ws)?;
+        return Ok((ws.x, info));
     }
     match convex::time_optimal_socp(stages, sigma, am, start, end) {
         Err(
@@ -1037,7 +1079,14 @@ pub(super) fn time_optimal<const R: usize>(
         ) => {
             // Clarabel's certificate says no law exists but not where: the exact pass names
             // the boundary speed that cannot be met and the largest that can.
-            reachability::solve(stages, sigma, am, start, end, false)?;
+            reachability::solve(
+                stages,
+                leans,
+                am,
+                (start, end),
+                false,
+                &mut Workspace::default(),
+            )?;
             Err(e)
         }
         other => other,
@@ -1068,23 +1117,28 @@ const WINDOW_PAD: usize = 8;
 /// window's states are clamped into the pass's own constraints, node by node, so the law is
 /// exactly feasible; the status is `Exact` when no window was needed, else `Solved`
 /// (`AlmostSolved` when a window was solved only to Clarabel's reduced accuracy).
-fn windowed<const R: usize>(
+///
+/// The squared speeds are left in `ws.x`. With no window the solve allocates nothing once
+/// `ws` has grown to the problem's size; a window allocates its own small problem.
+pub(crate) fn windowed<const R: usize>(
     stages: &[Stage<R>],
+    leans: &[Lean<R>],
     sigma: &[f64],
     am: Option<f64>,
     (start, end): Ends,
-) -> Result<(Vec<f64>, SolverInfo)> {
+    ws: &mut Workspace,
+) -> Result<SolverInfo> {
     let t0 = Instant::now();
     let n = stages.len() - 1;
-    let pass = reachability::solve(stages, sigma, am, start, end, true)?;
-    let (mut x, sets) = (pass.b, pass.sets);
+    let mut next = reachability::solve(stages, leans, am, (start, end), true, ws)?;
+    let Workspace {
+        x, sets, feasible, ..
+    } = ws;
     let mut iterations = 0;
-    let mut next = pass.uncertified;
     // The previous window, which a later one may have to swallow.
     let mut last: Option<(usize, usize)> = None;
     // A window solved only to reduced accuracy makes the whole law AlmostSolved.
     let mut almost = false;
-    let mut feasible = Vec::new();
     while let Some(i) = next {
         let (mut p, mut q) = (i.saturating_sub(WINDOW_PAD), (i + 1 + WINDOW_PAD).min(n));
         loop {
@@ -1100,11 +1154,12 @@ fn windowed<const R: usize>(
             );
             let (w, info) = solve_window(
                 &stages[p..=q],
+                &leans[p..=q],
                 &sigma[p..=q],
                 am,
                 ends,
                 (x[p], &sets[p..=q]),
-                &mut feasible,
+                feasible,
             )?;
             iterations += info.iterations;
             almost |= info.status == SolveStatus::AlmostSolved;
@@ -1114,8 +1169,8 @@ fn windowed<const R: usize>(
             if left && right {
                 for k in p + 1..=q {
                     let want = if k == q && q < n { top } else { w[k - p] };
-                    let d = sigma[k] - sigma[k - 1];
-                    x[k] = reachability::clamp_next(&stages[k - 1], d, am, sets[k], x[k - 1], want);
+                    let (st, lean) = (&stages[k - 1], &leans[k - 1]);
+                    x[k] = reachability::clamp_next(st, lean, am, sets[k], x[k - 1], want);
                 }
                 break;
             }
@@ -1128,7 +1183,7 @@ fn windowed<const R: usize>(
             }
         }
         last = Some((p, q));
-        next = reachability::forward(stages, sigma, am, &sets, &mut x, q, true);
+        next = reachability::forward(stages, leans, am, sets, x, q, true);
     }
     let status = if last.is_none() {
         SolveStatus::Exact
@@ -1137,14 +1192,11 @@ fn windowed<const R: usize>(
     } else {
         SolveStatus::Solved
     };
-    Ok((
-        x,
-        SolverInfo {
-            status,
-            iterations,
-            seconds: t0.elapsed().as_secs_f64(),
-        },
-    ))
+    Ok(SolverInfo {
+        status,
+        iterations,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
 }
 
 /// Squared node speeds of the time-optimal law on a window of `stages`, entering at most at
@@ -1153,6 +1205,7 @@ fn windowed<const R: usize>(
 /// buffer), or by the SOCP where that method cannot start or converge.
 fn solve_window<const R: usize>(
     stages: &[Stage<R>],
+    leans: &[Lean<R>],
     sigma: &[f64],
     am: Option<f64>,
     ends: Ends,
@@ -1166,11 +1219,31 @@ fn solve_window<const R: usize>(
     feasible.clear();
     feasible.resize(m + 1, 0.0);
     feasible[0] = x0;
-    reachability::forward(stages, sigma, am, sets, feasible, 0, false);
+    reachability::forward(stages, leans, am, sets, feasible, 0, false);
     match am.and_then(|a| banded::time_optimal(&window, sigma, a, ends, feasible)) {
         Some(solved) => Ok(solved),
         None => convex::time_optimal_socp(&window, sigma, am, ends.0, ends.1),
     }
+}
+
+/// The rows at `x` of the segment `window` of the closed loop: its end taken from inside (the
+/// left limit at a corner), and from `chatter_from` on both chattering directions of the sign
+/// law (a sampled controller may start chattering a little before the geometry's switch).
+/// `cursor` warm-starts the geometry lookup.
+pub(crate) fn sample_point(
+    geometry: &ClosedLoopGeometry,
+    chatter_from: Option<f64>,
+    x: f64,
+    (a, b): (f64, f64),
+    cursor: &mut usize,
+) -> Point {
+    let x = x.min(b - 1e-9 * (b - a));
+    let mut smp = geometry.sample_near(x, cursor);
+    if chatter_from.is_some_and(|c| x >= c) && !smp.sliding {
+        smp.direction += geometry.steering().eta * smp.offset.signum();
+        smp.sliding = true;
+    }
+    Point::at(geometry, &smp)
 }
 
 fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {

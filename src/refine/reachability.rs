@@ -25,63 +25,181 @@
 use super::problem::Stage;
 use crate::error::{Error, Result};
 
-/// Bounds on $y = x_{i+1}$ as functions of $x = x_i$: the next controllable set
-/// $[\ell, h]$, and per row $|y - \alpha_k x| \le \beta_k$; and the bound on $x$ alone.
-struct StageBounds<const R: usize> {
-    next: (f64, f64),
+/// A stage's acceleration rows in the pass's terms, for a unit limit: with $y = x_{i+1}$,
+/// row $k$ is $|y - s_k x| \le A h_k$ ($s_k = 1 - 2\Delta c_k/a_k$, $h_k = 2\Delta/|a_k|$), and
+/// $x \le A\,\kappa$ gathers the rows without a lever on $u$ ($x \le A/|c_k|$) and the pairwise
+/// comparisons of the rows' lower and upper bounds ($|s_j - s_k|\,x \le A(h_j + h_k)$).
+///
+/// All of this is linear in $A$ (the limit times the stage's scale), so it is computed once
+/// per grid and serves every limit: the pass then costs O(rows) per stage, not O(rows^2),
+/// and a re-time with new limits reuses it. Rows whose two bounds are dominated by the
+/// others' on all of $0 \le x \le A\kappa$ (the node, middle and end rows of a smooth
+/// segment mostly are) are dropped: they bind nowhere, for any $A$.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Lean<const R: usize> {
     slope: [f64; R],
     half: [f64; R],
     count: usize,
-    x_max: f64,
+    cap: f64,
 }
 
-impl<const R: usize> StageBounds<R> {
-    /// The upper bounds on y at x: the next set's top and every row's (slope, value).
-    fn uppers(&self, x: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
-        std::iter::once((0.0, self.next.1))
-            .chain((0..self.count).map(move |k| (self.slope[k], self.slope[k] * x + self.half[k])))
-    }
-}
-
-fn stage_bounds<const R: usize>(
-    stage: &Stage<R>,
-    delta: f64,
-    accel: Option<f64>,
-    next: (f64, f64),
-) -> StageBounds<R> {
-    let mut b = StageBounds {
-        next,
-        slope: [0.0; R],
-        half: [0.0; R],
-        count: 0,
-        x_max: stage.b_max,
-    };
-    if let Some(am) = accel {
-        let am = am * stage.accel_scale;
+impl<const R: usize> Lean<R> {
+    /// The rows of `stage`, whose segment has length `delta`.
+    pub(crate) fn new(stage: &Stage<R>, delta: f64) -> Self {
+        let mut l = Lean {
+            slope: [0.0; R],
+            half: [0.0; R],
+            count: 0,
+            cap: f64::INFINITY,
+        };
         for k in 0..stage.rows {
             let (a, c) = (stage.a[k], stage.c[k]);
             if a.abs() <= 1e-12 * (c.abs() * delta).max(1e-300) {
                 // No lever on u: the row bounds x alone.
                 if c != 0.0 {
-                    b.x_max = b.x_max.min(am / c.abs());
+                    l.cap = l.cap.min(1.0 / c.abs());
                 }
                 continue;
             }
-            b.slope[b.count] = 1.0 - 2.0 * delta * c / a;
-            b.half[b.count] = 2.0 * delta * am / a.abs();
-            b.count += 1;
+            l.slope[l.count] = 1.0 - 2.0 * delta * c / a;
+            l.half[l.count] = 2.0 * delta / a.abs();
+            l.count += 1;
+        }
+        for k in 0..l.count {
+            for j in k + 1..l.count {
+                // Row j's lower bound under row k's upper one, and k's under j's: the cut with
+                // the positive coefficient is the one that can bind.
+                let d = (l.slope[j] - l.slope[k]).abs();
+                let rhs = l.half[j] + l.half[k];
+                if rhs < l.cap * d {
+                    l.cap = rhs / d;
+                }
+            }
+        }
+        let mut keep = [false; R];
+        for (k, kept) in keep.iter_mut().enumerate().take(l.count) {
+            *kept = l.alone(k, 1.0) || l.alone(k, -1.0);
+        }
+        let mut m = 0;
+        for (k, _) in keep
+            .iter()
+            .enumerate()
+            .take(l.count)
+            .filter(|(_, &kept)| kept)
+        {
+            l.slope[m] = l.slope[k];
+            l.half[m] = l.half[k];
+            m += 1;
+        }
+        l.count = m;
+        l
+    }
+
+    /// No rows: a stage without a segment (the last node).
+    pub(crate) fn empty() -> Self {
+        Lean {
+            slope: [0.0; R],
+            half: [0.0; R],
+            count: 0,
+            cap: f64::INFINITY,
         }
     }
-    b
+
+    /// Whether row k's upper bound (`side` 1) or lower bound (`side` -1) is strictly the
+    /// tightest somewhere on $0 \le x \le \kappa$: the bound is $s_k x + $ `side` $h_k$.
+    /// Of identical rows the first is kept.
+    fn alone(&self, k: usize, side: f64) -> bool {
+        let (mut lo, mut hi) = (0.0f64, self.cap);
+        let (sk, hk) = (side * self.slope[k], self.half[k]);
+        for j in 0..self.count {
+            if j == k {
+                continue;
+            }
+            // Tighter than row j: side (s_k - s_j) x < h_j - h_k.
+            let (coef, rhs) = (sk - side * self.slope[j], self.half[j] - hk);
+            if coef > 0.0 {
+                hi = hi.min(rhs / coef);
+            } else if coef < 0.0 {
+                lo = lo.max(rhs / coef);
+            } else if rhs < 0.0 || (rhs == 0.0 && j < k) {
+                return false;
+            }
+        }
+        lo < hi || (lo == hi && self.cap == 0.0)
+    }
+}
+
+/// The rows of every stage of a chain (the last, which has no segment, none).
+pub(crate) fn leans<const R: usize>(stages: &[Stage<R>], sigma: &[f64]) -> Vec<Lean<R>> {
+    let n = stages.len() - 1;
+    (0..=n)
+        .map(|i| match i < n {
+            true => Lean::new(&stages[i], sigma[i + 1] - sigma[i]),
+            false => Lean::empty(),
+        })
+        .collect()
+}
+
+/// Bounds on $y = x_{i+1}$ as functions of $x = x_i$: the next controllable set
+/// $[\ell, h]$, and per row $|y - s_k x| \le A h_k$; and the bound on $x$ alone.
+struct StageBounds<'a, const R: usize> {
+    next: (f64, f64),
+    lean: &'a Lean<R>,
+    am: f64,
+    count: usize,
+    x_max: f64,
+}
+
+impl<const R: usize> StageBounds<'_, R> {
+    fn slope(&self, k: usize) -> f64 {
+        self.lean.slope[k]
+    }
+
+    fn half(&self, k: usize) -> f64 {
+        self.am * self.lean.half[k]
+    }
+
+    /// The upper bounds on y at x: the next set's top and every row's (slope, value).
+    fn uppers(&self, x: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+        std::iter::once((0.0, self.next.1))
+            .chain((0..self.count).map(move |k| (self.slope(k), self.slope(k) * x + self.half(k))))
+    }
+}
+
+fn stage_bounds<'a, const R: usize>(
+    stage: &Stage<R>,
+    lean: &'a Lean<R>,
+    accel: Option<f64>,
+    next: (f64, f64),
+) -> StageBounds<'a, R> {
+    match accel {
+        Some(am) => {
+            let am = am * stage.accel_scale;
+            StageBounds {
+                next,
+                lean,
+                am,
+                count: lean.count,
+                x_max: stage.b_max.min(am * lean.cap),
+            }
+        }
+        None => StageBounds {
+            next,
+            lean,
+            am: 0.0,
+            count: 0,
+            x_max: stage.b_max,
+        },
+    }
 }
 
 /// The interval of x in [0, x_max] where every lower bound on y stays below every upper one.
-fn feasible_x<const R: usize>(b: &StageBounds<R>) -> Option<(f64, f64)> {
+fn feasible_x<const R: usize>(b: &StageBounds<'_, R>) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (0.0f64, b.x_max);
     let mut empty = false;
-    // Intersects [lo, hi] with {x : coef x <= rhs}. A stage has up to R^2 of these and few
-    // tighten anything: the comparison multiplies, and only a tightening cut divides (the
-    // plain min/max with a division per cut made the whole solve 17-20 % slower).
+    // Intersects [lo, hi] with {x : coef x <= rhs}. Few cuts tighten anything: the comparison
+    // multiplies, and only a tightening cut divides (the plain min/max with a division per
+    // cut made the whole solve 17-20 % slower). The rows' pairwise cuts are in x_max.
     let mut cut = |coef: f64, rhs: f64| {
         if coef > 0.0 {
             if rhs < hi * coef {
@@ -98,17 +216,10 @@ fn feasible_x<const R: usize>(b: &StageBounds<R>) -> Option<(f64, f64)> {
     let (l, h) = b.next;
     cut(0.0, h - l);
     for k in 0..b.count {
-        let (sk, hk) = (b.slope[k], b.half[k]);
+        let (sk, hk) = (b.slope(k), b.half(k));
         // Row k's lower bound under the next set's top, and its upper bound over its bottom.
         cut(sk, h + hk);
         cut(-sk, hk - l);
-        for j in k + 1..b.count {
-            // Row j's lower bound under row k's upper one, and k's under j's: the two cuts
-            // have opposite coefficients and the same right side (halves are >= 0), so only
-            // the one with the positive coefficient can bind (the other asks x >= a negative
-            // number).
-            cut((b.slope[j] - sk).abs(), b.half[j] + hk);
-        }
     }
     let tol = 1e-12 * (1.0 + hi.abs());
     if !empty && lo <= hi + tol {
@@ -118,65 +229,94 @@ fn feasible_x<const R: usize>(b: &StageBounds<R>) -> Option<(f64, f64)> {
     }
 }
 
-/// The forward pass's result.
-pub(crate) struct Pass {
+/// The buffers of a pass, kept by a caller that solves many times (the re-timer) so that a
+/// solve allocates nothing.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Workspace {
     /// Squared speeds at the nodes.
-    pub b: Vec<f64>,
-    /// The first stage where a decreasing bound decided the choice: the states after it are
-    /// not set (they are zero).
-    pub uncertified: Option<usize>,
+    pub x: Vec<f64>,
     /// The controllable sets $[\ell_i, h_i]$: the states from which the end can be reached.
     pub sets: Vec<(f64, f64)>,
+    /// A window's feasible start (see the windowed solve).
+    pub feasible: Vec<f64>,
+    /// Set by a caller that has computed `sets` for the chain of the next solve, which uses
+    /// them instead of computing them again (and clears the flag).
+    pub sets_ready: bool,
 }
 
-/// Squared speeds at the nodes of the time-optimal law.
+/// The controllable sets backwards from the end (`end` fixes $b_N$; otherwise it is free),
+/// into `sets`. `Err(i)`: the set of node `i` is empty (`n + 1` when the end speed exceeds
+/// the bound there). Rest is always admissible, so only a fixed end speed can empty a set.
+pub(crate) fn backward<const R: usize>(
+    stages: &[Stage<R>],
+    leans: &[Lean<R>],
+    accel: Option<f64>,
+    end: Option<f64>,
+    sets: &mut Vec<(f64, f64)>,
+) -> std::result::Result<(), usize> {
+    let n = stages.len() - 1;
+    sets.clear();
+    sets.resize(n + 1, (0.0, 0.0));
+    let last = &stages[n];
+    sets[n] = match end {
+        Some(b) if b <= last.b_max * (1.0 + 1e-12) => (b, b),
+        Some(_) => return Err(n + 1),
+        None => (0.0, last.b_max),
+    };
+    sets_before(stages, leans, accel, sets)
+}
+
+/// The controllable sets of every node but the last, whose set `sets[n]` is given (the
+/// sets of a longer chain from there on, say): `Err(i)` as in [`backward`].
+pub(crate) fn sets_before<const R: usize>(
+    stages: &[Stage<R>],
+    leans: &[Lean<R>],
+    accel: Option<f64>,
+    sets: &mut [(f64, f64)],
+) -> std::result::Result<(), usize> {
+    for i in (0..stages.len() - 1).rev() {
+        let b = stage_bounds(&stages[i], &leans[i], accel, sets[i + 1]);
+        sets[i] = feasible_x(&b).ok_or(i)?;
+    }
+    Ok(())
+}
+
+/// Squared speeds at the nodes of the time-optimal law, into `ws.x` (the sets into
+/// `ws.sets`); returns the first uncertified stage.
 ///
 /// `start` and `end` fix $b_0$ and $b_N$ when given; otherwise the end is free. `stop` as in
 /// [`forward`].
 pub(crate) fn solve<const R: usize>(
     stages: &[Stage<R>],
-    sigma: &[f64],
+    leans: &[Lean<R>],
     accel: Option<f64>,
-    start: Option<f64>,
-    end: Option<f64>,
+    (start, end): (Option<f64>, Option<f64>),
     stop: bool,
-) -> Result<Pass> {
+    ws: &mut Workspace,
+) -> Result<Option<usize>> {
     let n = stages.len() - 1;
-    let mut sets = vec![(0.0, 0.0); n + 1];
-    let last = &stages[n];
-    // Rest is always admissible, so only a fixed end speed can empty a controllable set; the
-    // error then gives the fastest end the start can reach (the pass with a free end).
-    let end_too_fast = |b: f64, note: &'static str| -> Error {
-        match solve(stages, sigma, accel, start, None, false) {
-            Ok(free) => Error::BoundaryTooFast {
-                field: "boundary.end_speed",
-                value: b.sqrt(),
-                largest: free.b[n].max(0.0).sqrt(),
-                note,
+    let ready = std::mem::take(&mut ws.sets_ready) && ws.sets.len() == n + 1;
+    if ready {
+        // The caller's sets for this chain.
+    } else if let Err(i) = backward(stages, leans, accel, end, &mut ws.sets) {
+        // The error gives the fastest end the start can reach: the pass with a free end.
+        let mut free = Workspace::default();
+        solve(stages, leans, accel, (start, None), false, &mut free)?;
+        return Err(Error::BoundaryTooFast {
+            field: "boundary.end_speed",
+            value: end.unwrap_or(0.0).sqrt(),
+            largest: free.x[n].max(0.0).sqrt(),
+            note: if i > n {
+                " (the wheel-speed limit at the end)"
+            } else {
+                " (the wheels cannot reach it from the start within the acceleration limit)"
             },
-            Err(e) => e,
-        }
-    };
-    sets[n] = match end {
-        Some(b) if b <= last.b_max * (1.0 + 1e-12) => (b, b),
-        Some(b) => return Err(end_too_fast(b, " (the wheel-speed limit at the end)")),
-        None => (0.0, last.b_max),
-    };
-    for i in (0..n).rev() {
-        let b = stage_bounds(&stages[i], sigma[i + 1] - sigma[i], accel, sets[i + 1]);
-        match feasible_x(&b) {
-            Some(set) => sets[i] = set,
-            None => {
-                let b = end.unwrap_or(0.0);
-                return Err(end_too_fast(
-                    b,
-                    " (the wheels cannot reach it from the start within the acceleration limit)",
-                ));
-            }
-        }
+        });
     }
-    let mut x = vec![0.0; n + 1];
-    x[0] = match start {
+    let sets = &ws.sets;
+    ws.x.clear();
+    ws.x.resize(n + 1, 0.0);
+    ws.x[0] = match start {
         Some(b) if b <= sets[0].1 * (1.0 + 1e-9) + 1e-15 => b.min(sets[0].1),
         Some(b) => {
             return Err(Error::BoundaryTooFast {
@@ -192,12 +332,7 @@ pub(crate) fn solve<const R: usize>(
         }
         None => sets[0].1,
     };
-    let uncertified = forward(stages, sigma, accel, &sets, &mut x, 0, stop);
-    Ok(Pass {
-        b: x,
-        uncertified,
-        sets,
-    })
+    Ok(forward(stages, leans, accel, sets, &mut ws.x, 0, stop))
 }
 
 /// The greedy forward pass from node `from` (whose state `x[from]` is set): each next state
@@ -206,7 +341,7 @@ pub(crate) fn solve<const R: usize>(
 /// the end and returns that first stage (a feasible sequence, not certified optimal).
 pub(crate) fn forward<const R: usize>(
     stages: &[Stage<R>],
-    sigma: &[f64],
+    leans: &[Lean<R>],
     accel: Option<f64>,
     sets: &[(f64, f64)],
     x: &mut [f64],
@@ -216,7 +351,7 @@ pub(crate) fn forward<const R: usize>(
     let mut first = None;
     let n = stages.len() - 1;
     for i in from..n {
-        let b = stage_bounds(&stages[i], sigma[i + 1] - sigma[i], accel, sets[i + 1]);
+        let b = stage_bounds(&stages[i], &leans[i], accel, sets[i + 1]);
         let (mut rising, mut falling) = (f64::INFINITY, f64::INFINITY);
         for (slope, y) in b.uppers(x[i]) {
             if slope >= 0.0 {
@@ -242,19 +377,80 @@ pub(crate) fn forward<const R: usize>(
 /// tolerances) exactly feasible for the pass's own constraints.
 pub(crate) fn clamp_next<const R: usize>(
     stage: &Stage<R>,
-    delta: f64,
+    lean: &Lean<R>,
     accel: Option<f64>,
     next: (f64, f64),
     x: f64,
     y: f64,
 ) -> f64 {
-    let b = stage_bounds(stage, delta, accel, next);
+    let b = stage_bounds(stage, lean, accel, next);
     let (mut lo, mut hi) = next;
     for k in 0..b.count {
-        lo = lo.max(b.slope[k] * x - b.half[k]);
-        hi = hi.min(b.slope[k] * x + b.half[k]);
+        lo = lo.max(b.slope(k) * x - b.half(k));
+        hi = hi.min(b.slope(k) * x + b.half(k));
     }
     // Where x is at the top of its set the row bounds meet, and rounding can put hi a unit
     // under lo, or under zero: the result stays in the next set.
     y.min(hi).max(lo.min(hi)).clamp(next.0, next.1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// The lean rows admit exactly the (x, y) that all the stage's rows admit: a point
+        /// inside every row by a margin is inside the lean rows and under their cap, and a
+        /// point outside some row by a margin is outside a lean row or over the cap. Rows of
+        /// a smooth segment are alike (three points of each wheel), so half the cases perturb
+        /// one row slightly. (Seen: 3.1 of 6 rows kept on average, 14 of 64 probes inside
+        /// and 50 outside per case.)
+        #[test]
+        fn lean_rows_admit_what_all_rows_admit(
+            rows in prop::collection::vec((-3.0f64..3.0, -30.0f64..30.0), 2..12),
+            alike in any::<bool>(),
+            delta in 1e-3f64..0.1,
+            am in 0.1f64..100.0,
+            probes in prop::collection::vec((0.0f64..1.0, -1.0f64..1.0), 64),
+        ) {
+            let mut st: Stage<12> = Stage {
+                sigma: 0.0, s: 0.0, b_max: f64::INFINITY, a: [0.0; 12], c: [0.0; 12],
+                rows: 0, accel_scale: 1.0,
+            };
+            for (k, &(a, c)) in rows.iter().enumerate() {
+                let (a, c) = if alike && k > 0 { (rows[0].0 * (1.0 + 0.01 * a), rows[0].1 + 0.1 * c) } else { (a, c) };
+                st.a[k] = a;
+                st.c[k] = c;
+                st.rows += 1;
+            }
+            let lean = Lean::new(&st, delta);
+            prop_assert!(lean.count <= st.rows);
+            // Scale of the region: x up to the cap (or a few units of A where there is none).
+            let x_top = (am * lean.cap).min(10.0 * am);
+            // Path accelerations up to twice what the most sensitive row allows.
+            let lever = (0..st.rows).map(|k| st.a[k].abs()).fold(1e-3, f64::max);
+            for &(fx, fy) in &probes {
+                let x = fx * x_top;
+                let u = fy * 2.0 * am / lever;
+                let y = x + 2.0 * delta * u;
+                // Slack of every row: A - |a u + c x|, relative to A.
+                let slack = (0..st.rows)
+                    .map(|k| (am - (st.a[k] * u + st.c[k] * x).abs()) / am)
+                    .fold(f64::INFINITY, f64::min);
+                let lean_ok = x <= am * lean.cap * (1.0 + 1e-12)
+                    && (0..lean.count).all(|k| {
+                        (y - lean.slope[k] * x).abs() <= am * lean.half[k] * (1.0 + 1e-9) + 1e-12
+                    });
+                if slack > 1e-6 {
+                    prop_assert!(lean_ok, "inside all rows, outside the lean ones: {x} {y}");
+                }
+                if slack < -1e-6 {
+                    prop_assert!(!lean_ok, "outside a row, inside the lean ones: {x} {y}");
+                }
+            }
+        }
+    }
 }

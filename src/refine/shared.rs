@@ -278,6 +278,8 @@ pub fn shared_time_optimal(
     let mut disc: Discretisation<SHARED_ROWS, SHARED_ROWS> =
         discretise(&grid, &stops, settings.oversample, true, sample)?;
     let mut stages = std::mem::take(&mut disc.nodes);
+    // The rows for the pass do not depend on the acceleration scales strict changes.
+    let leans = super::reachability::leans(&stages, &grid);
     let mut scales = vec![1.0; n];
     let measured = until_within(
         settings.strict,
@@ -292,7 +294,7 @@ pub fn shared_time_optimal(
                 Some(_) => {
                     let ends = (Some(0.0), Some(0.0));
                     let solver = TimeOptimalSolver::Reachability;
-                    time_optimal(&stages, &grid, am, ends, solver)?.0
+                    time_optimal(&stages, &leans, &grid, am, ends, solver)?.0
                 }
                 None => stages.iter().map(|s| s.b_max).collect(),
             };

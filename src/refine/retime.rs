@@ -1,0 +1,905 @@
+//! Online re-timing: the time-optimal law for the rest of the path, from the robot's current
+//! travelled distance and speed, under changed limits, speed zones and stop requests, at
+//! control rate.
+//!
+//! # Why it is cheap
+//! The closed-loop geometry does not depend on the timing, so neither do the wheel path
+//! $q'(\sigma)$, $q''(\sigma)$ at the grid nodes nor the rows of the stages: a [`Retimer`]
+//! keeps them from its [`Refiner`]. A change alters only numbers the stages are scaled by:
+//! - a wheel-speed limit $U'_m$ scales the node bound $\bar b_i = (U'_m / \max_k |q'_k|)^2$,
+//!   an acceleration limit $A'_m$ the stage's row bound (the rows $|a_k u + c_k x| \le A$ are
+//!   linear in $A$);
+//! - a speed zone $\dot\sigma \le v_z$ caps $\bar b_i$ at $v_z^2$;
+//! - a stop at node $k$ is the end condition $b_k = 0$ of the problem truncated at $k$;
+//! - the current state is a fixed start $b_0 = \dot\sigma^2$ at the current distance, a node
+//!   whose stage is sampled from the geometry (its rows at the start, the middle and the end
+//!   of the partial segment up to the next grid node).
+//!
+//! The law is then the reachability pass of the refiner (backward controllable sets, greedy
+//! forward pass, exact windows where a wheel nearly stops), so a re-time costs one O(N) pass
+//! over the remaining nodes, into buffers allocated when the re-timer is built. A window
+//! (a heading transient ahead) allocates its small problem.
+//!
+//! # Where a change takes effect
+//! Each node's bound is the lowest that any limit in force on its two adjacent segments
+//! gives, and each segment's acceleration bound the lowest in force on it, so a change that
+//! falls between nodes is met on the whole segment it falls in (a raise waits for the next
+//! node, a drop starts a node early).
+//!
+//! When the robot cannot meet a change where it is asked for (it is too fast to get under a
+//! lowered limit in time, or to stop at the requested point within $A_m$), the re-timer does
+//! not fail: it moves the change to the earliest node from which the robot can meet it, found
+//! by bisection on that node (meeting a lowered limit later, or stopping later, is never
+//! harder: the state that stopped at node $k$ can stay at rest at $k + 1$), and says so in
+//! [`Retimed::limits_from`] and [`Retimed::stop`]. Limit changes and speed zones are moved
+//! together (to one distance); the stop is placed after them.
+//!
+//! # Examples
+//! ```
+//! use std::sync::Arc;
+//! use diffdrive_refine::*;
+//! use nalgebra::Vector2;
+//! let path: Arc<dyn Path> = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(4.0, 0.0))?);
+//! let geo = ClosedLoopGeometry::new(Robot::table_i(), path, Pose::new(0.0, 0.0, 0.0)?,
+//!                                   SteeringSettings::default())?;
+//! let refiner = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), RefineSettings::default())?;
+//! let mut retimer = Retimer::new(&refiner)?;
+//! let law = retimer.original().timing.clone();
+//! // Halfway, the battery sags: the wheel-speed limit drops to 6 rad/s from there on.
+//! let here = 2.0;
+//! let state = RetimeState { travel: here, speed: law.speed_at(here) };
+//! let drop = [LimitChange { from: here, wheel_speed: 6.0, wheel_accel: None }];
+//! let changes = Changes::default().with_limits(&drop);
+//! let retimed = retimer.retime(state, &changes)?;
+//! assert_eq!(retimed.nodes[0], here);
+//! assert!(retimed.duration() > law.duration() - law.time_at(here));
+//! // Or an operator asks for a stop at 3 m.
+//! let stop = Changes::default().with_stop(3.0);
+//! let retimed = retimer.retime(state, &stop)?;
+//! assert!(retimed.stop.is_some_and(|s| s.at <= 3.0));
+//! # Ok::<(), diffdrive_refine::Error>(())
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+use super::problem::{Stage, NODE_ROWS};
+use super::reachability::{self, Lean, Workspace};
+use super::timing::RefinedTiming;
+use super::{sample_point, windowed, Objective, Refined, Refiner, SolverInfo};
+use crate::error::{finite, scale, Error, Result};
+
+/// Where the robot is on its law: the distance it has travelled (the geometry's $\sigma$, the
+/// follower's odometer) and its speed $\dot\sigma$ there.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RetimeState {
+    /// Travelled distance $\sigma$ (m).
+    pub travel: f64,
+    /// Speed $\dot\sigma$ (m/s), at least 0.
+    pub speed: f64,
+}
+
+/// New wheel limits from a travelled distance on (the margin of the refiner's limits applies
+/// to them too).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitChange {
+    /// Travelled distance from which the limits hold (m).
+    pub from: f64,
+    /// $U_m$ from there on (rad/s).
+    pub wheel_speed: f64,
+    /// $A_m$ from there on (rad/s^2); `None` keeps the one in force.
+    #[serde(default)]
+    pub wheel_accel: Option<f64>,
+}
+
+/// A largest CoM speed over a range of travelled distance.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedZone {
+    /// Start of the zone (travelled distance, m).
+    pub from: f64,
+    /// End of the zone (m), above `from`.
+    pub to: f64,
+    /// Largest speed $\dot\sigma$ in the zone (m/s).
+    pub speed: f64,
+}
+
+/// What has changed since the re-timer's problem, all by travelled distance. Borrowed slices,
+/// so a control loop keeps its own buffers and a re-time allocates nothing.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Changes<'a> {
+    /// Limit changes, in increasing order of `from`; each holds until the next.
+    pub limits: &'a [LimitChange],
+    /// Speed zones (they may overlap: the lowest speed holds).
+    pub zones: &'a [SpeedZone],
+    /// Be at rest at or before this travelled distance (at once, as early as the
+    /// acceleration limit allows, if it is behind the robot). The law ends there.
+    pub stop: Option<f64>,
+}
+
+impl<'a> Changes<'a> {
+    /// These changes with the limit changes `limits`.
+    pub fn with_limits(self, limits: &'a [LimitChange]) -> Self {
+        Changes { limits, ..self }
+    }
+
+    /// These changes with the speed zones `zones`.
+    pub fn with_zones(self, zones: &'a [SpeedZone]) -> Self {
+        Changes { zones, ..self }
+    }
+
+    /// These changes with a stop at or before travelled distance `at`.
+    pub fn with_stop(self, at: f64) -> Self {
+        Changes {
+            stop: Some(at),
+            ..self
+        }
+    }
+}
+
+/// A request and where it was met.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Placement {
+    /// The travelled distance asked for (m).
+    pub requested: f64,
+    /// Where it holds in the law (m): at or before `requested` when it could be met there.
+    pub at: f64,
+}
+
+impl Placement {
+    /// Whether the request was met where it was asked for.
+    pub fn honoured(&self) -> bool {
+        self.at <= self.requested
+    }
+}
+
+/// A re-timed law for the rest of the path, borrowed from the [`Retimer`]'s buffers.
+#[derive(Debug, Clone, Copy)]
+pub struct Retimed<'r> {
+    /// Nodes: the current travelled distance, then the grid's nodes ahead (m).
+    pub nodes: &'r [f64],
+    /// Squared speeds $\dot\sigma^2$ at the nodes; the path acceleration is constant between.
+    pub squared_speeds: &'r [f64],
+    /// Times at the nodes from now (s).
+    pub times: &'r [f64],
+    /// The stop asked for and where the law stops (its last node), if one was asked.
+    pub stop: Option<Placement>,
+    /// Where the earliest limit change or zone was asked to start and where it starts, when
+    /// the robot could not meet it there.
+    pub limits_from: Option<Placement>,
+    /// The pass's status, iterations and time.
+    pub solver: SolverInfo,
+}
+
+impl Retimed<'_> {
+    /// Time from now to the law's end (s).
+    pub fn duration(&self) -> f64 {
+        self.times[self.times.len() - 1]
+    }
+
+    /// The speed $\dot\sigma$ at travelled distance `travel`, within the law's nodes.
+    pub fn speed_at(&self, travel: f64) -> f64 {
+        let n = self.nodes.len() - 1;
+        let i = self
+            .nodes
+            .partition_point(|&x| x <= travel)
+            .saturating_sub(1)
+            .min(n - 1);
+        let f = ((travel - self.nodes[i]) / (self.nodes[i + 1] - self.nodes[i])).clamp(0.0, 1.0);
+        let b = (1.0 - f) * self.squared_speeds[i] + f * self.squared_speeds[i + 1];
+        b.max(0.0).sqrt()
+    }
+
+    /// The law as a [`RefinedTiming`] over absolute travelled distance, for the path follower
+    /// ([`crate::SpeedSource::Travel`]). Allocates: call it outside the control loop's hot
+    /// path, or read the slices.
+    pub fn to_timing(&self) -> RefinedTiming {
+        RefinedTiming::from_squared_speeds(self.nodes.to_vec(), self.squared_speeds)
+    }
+}
+
+/// Re-times the rest of a refinement problem's path from the robot's current state.
+///
+/// Built once from a [`Refiner`] (an acceleration limit is required: without one the speed
+/// may jump and there is nothing to re-time): it solves the time-optimal law once
+/// ([`Retimer::original`], with `strict`'s tightening if the settings ask for it, which every
+/// re-time keeps), and keeps the stages and every buffer a re-time needs.
+#[derive(Debug, Clone)]
+pub struct Retimer<'g> {
+    refiner: Refiner<'g>,
+    original: Refined,
+    /// Per node the speed bound at a unit wheel-speed limit and `strict`'s acceleration scale.
+    unit: Vec<(f64, f64)>,
+    /// The stages a re-time solves: the refiner's, rescaled. Index `i + 1` holds grid node
+    /// `i`, so that the start (and a middle node, see [`Retimer::retime`]) fit before it.
+    work: Vec<Stage>,
+    /// The work stages' rows for the pass, aligned with `work`.
+    leans: Vec<Lean<NODE_ROWS>>,
+    sigma: Vec<f64>,
+    ws: Workspace,
+    times: Vec<f64>,
+    /// Margined $(U_m, A_m)$ of the refiner.
+    base: (f64, f64),
+    /// The factor the margin leaves of a limit.
+    keep: f64,
+    /// Squared end speed of the problem.
+    end: f64,
+    /// `strict`'s acceleration scale of the grid segment the start is in.
+    start_scale: f64,
+    /// The unit speed bound of the middle node, when the start has one.
+    middle: Option<f64>,
+    /// The work slots the last start overwrote, which hold grid nodes again before the next.
+    dirty: (usize, usize),
+    /// The controllable sets under the changes from the robot on (see `moved_to`).
+    spare: Vec<(f64, f64)>,
+    /// The work index of this re-time's start.
+    first: usize,
+}
+
+/// Where a re-time solves: the slice of the work arrays and its end condition.
+#[derive(Debug, Clone, Copy)]
+struct Span {
+    first: usize,
+    last: usize,
+    end: f64,
+}
+
+impl<'g> Retimer<'g> {
+    /// Solves the refiner's time-optimal law and keeps what re-timing needs.
+    ///
+    /// # Errors
+    /// [`Error::Unsupported`] without an acceleration limit; the refiner's errors for its
+    /// time-optimal law.
+    pub fn new(refiner: &Refiner<'g>) -> Result<Self> {
+        let limits = *refiner.limits();
+        let (um, am) = limits.margined();
+        let Some(am) = am else {
+            return Err(Error::Unsupported {
+                field: "limits.wheel_accel",
+                reason: "is needed to re-time: without an acceleration limit the speed may jump, so the time-optimal law is each segment at its bound",
+            });
+        };
+        let (original, scales) = refiner.solve_scaled(Objective::TimeOptimal)?;
+        let stages = refiner.stages_unscaled();
+        let unit = stages
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.b_max / (um * um), scales.get(i).copied().unwrap_or(1.0)))
+            .collect();
+        let mut work = Vec::with_capacity(stages.len() + 1);
+        work.push(stages[0]);
+        work.extend_from_slice(stages);
+        let mut sigma = Vec::with_capacity(stages.len() + 1);
+        sigma.push(0.0);
+        sigma.extend_from_slice(refiner.nodes());
+        let mut leans = Vec::with_capacity(stages.len() + 1);
+        leans.push(Lean::empty());
+        leans.extend_from_slice(refiner.leans());
+        let n = work.len();
+        let ws = Workspace {
+            x: Vec::with_capacity(n),
+            sets: Vec::with_capacity(n),
+            feasible: Vec::with_capacity(n),
+            sets_ready: false,
+        };
+        let end = refiner.settings().boundary.end_speed.map_or(0.0, |v| v * v);
+        Ok(Retimer {
+            refiner: refiner.clone(),
+            original,
+            unit,
+            work,
+            leans,
+            sigma,
+            ws,
+            times: Vec::with_capacity(n),
+            base: (um, am),
+            keep: 1.0 - limits.margin,
+            end,
+            start_scale: 1.0,
+            middle: None,
+            dirty: (0, 0),
+            spare: Vec::with_capacity(n),
+            first: 0,
+        })
+    }
+
+    /// The time-optimal law of the refiner's problem, as [`Refiner::solve`] gives it.
+    pub fn original(&self) -> &Refined {
+        &self.original
+    }
+
+    /// The refiner.
+    pub fn refiner(&self) -> &Refiner<'g> {
+        &self.refiner
+    }
+
+    /// The time-optimal law from `state` to the end of the path (or to the stop), under
+    /// `changes`.
+    ///
+    /// A state exactly at a grid node reproduces the original law's remainder when nothing
+    /// changed; between nodes the first segment runs from the state to the next node. A robot
+    /// at rest just before a stop (a corner under the acceleration limit) gets a middle node
+    /// on its partial segment, which it could not cross at one path acceleration.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] or [`Error::NotFinite`] for a state or change off the path or
+    /// not finite, [`Error::NotIncreasing`] for limit changes out of order or a zone that
+    /// ends before it starts, [`Error::BoundaryTooFast`] (field `state.speed`) when the robot
+    /// is too fast for the problem's own limits ahead (it cannot slow down in time even if
+    /// nothing changed), and [`Error::StartAtEnd`] at the path's end.
+    pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
+        let solver_start = std::time::Instant::now();
+        let travel = self.check(state, changes)?;
+        let x0 = state.speed * state.speed;
+        // The grid node at or before the state, and whether the state is that node.
+        let nodes = self.refiner.nodes();
+        let n = nodes.len() - 1;
+        let span_of = |i: usize| nodes[i + 1] - nodes[i];
+        let mut j = nodes
+            .partition_point(|&x| x <= travel)
+            .saturating_sub(1)
+            .min(n - 1);
+        if nodes[j + 1] - travel <= 1e-9 * span_of(j) {
+            j += 1;
+        }
+        if j == n {
+            return Err(Error::StartAtEnd { distance: 0.0 });
+        }
+        let at_node = travel - nodes[j] <= 1e-9 * span_of(j);
+        let travel = if at_node { nodes[j] } else { travel };
+        // Work index of grid node j is j + 1; the start goes there (or one before, with a
+        // middle node after it).
+        let needs_middle = x0 == 0.0 && self.unit[j + 1].0 == 0.0 && !at_node;
+        let first = if needs_middle { j } else { j + 1 };
+        self.first = first;
+        self.place_start(j, travel, at_node, needs_middle);
+        // The limits and zones as asked; where the robot cannot meet them, from the earliest
+        // node it can.
+        let requested = first_change(changes, travel);
+        let mut shift = travel;
+        let mut limits_from = None;
+        let full = Span {
+            first,
+            last: n + 1,
+            end: self.end,
+        };
+        if !self.feasible(full, x0, changes, travel) {
+            // The sets under the changes from the robot on: from any node after p on they are
+            // those of the changes moved to node p too, so a probe at p recomputes only the
+            // sets up to p (see `moved_to`).
+            self.spare.clear();
+            self.spare.extend_from_slice(&self.ws.sets);
+            let found = gallop(self, first + 1, n + 1, |me, p| me.moved_to(p, x0, changes));
+            let p = found.ok_or_else(|| Error::BoundaryTooFast {
+                field: "state.speed",
+                value: state.speed,
+                largest: self.spare.first().map_or(0.0, |s| s.1).max(0.0).sqrt(),
+                note: " (the wheels cannot slow down in time for the limits ahead)",
+            })?;
+            shift = self.sigma[p];
+            // The probe at p leaves the sets of the law's problem; the stages after p may
+            // hold a later probe's, so they are filled again.
+            self.moved_to(p, x0, changes);
+            self.fill(full, changes, shift, x0);
+            limits_from = requested.map(|r| Placement {
+                requested: r,
+                at: shift,
+            });
+        }
+        // The stop: at the last grid node at or before the request, or the earliest after it.
+        let mut span = full;
+        let mut stop = None;
+        if let Some(want) = changes.stop {
+            let asked = self.sigma[first + 1..=n + 1]
+                .partition_point(|&x| x <= want * (1.0 + 1e-12) + 1e-12)
+                + first;
+            let asked = asked.max(first + 1);
+            let stop_at = |me: &mut Self, k: usize| {
+                let s = Span {
+                    first,
+                    last: k,
+                    end: 0.0,
+                };
+                me.feasible(s, x0, changes, shift)
+            };
+            // Rest is admissible at every node, so the path's end is always a stop.
+            let k = gallop(self, asked, n + 1, stop_at).unwrap_or(n + 1);
+            stop_at(self, k);
+            span = Span {
+                first,
+                last: k,
+                end: 0.0,
+            };
+            stop = Some(Placement {
+                requested: want,
+                at: self.sigma[k],
+            });
+        }
+        // The last probe computed the sets of exactly this problem.
+        self.ws.sets_ready = true;
+        let (first, last) = (span.first, span.last);
+        let mut solver = windowed(
+            &self.work[first..=last],
+            &self.leans[first..=last],
+            &self.sigma[first..=last],
+            Some(self.base.1),
+            (Some(x0), Some(span.end)),
+            &mut self.ws,
+        )?;
+        let x = &self.ws.x;
+        self.times.clear();
+        self.times.push(0.0);
+        for i in 1..x.len() {
+            let d = self.sigma[first + i] - self.sigma[first + i - 1];
+            let v = x[i - 1].max(0.0).sqrt() + x[i].max(0.0).sqrt();
+            let t = self.times[i - 1] + 2.0 * d / v;
+            self.times.push(t);
+        }
+        solver.seconds = solver_start.elapsed().as_secs_f64();
+        Ok(Retimed {
+            nodes: &self.sigma[first..=last],
+            squared_speeds: &self.ws.x,
+            times: &self.times,
+            stop,
+            limits_from,
+            solver,
+        })
+    }
+
+    /// Validates the state and the changes; returns the travelled distance.
+    fn check(&self, state: RetimeState, changes: &Changes<'_>) -> Result<f64> {
+        let total = self.refiner.geometry().travel();
+        let travel = finite("state.travel", state.travel)?;
+        if !(0.0..=total).contains(&travel) {
+            return Err(Error::OutOfRange {
+                field: "state.travel",
+                range: "[0, the geometry's travel]",
+                value: travel,
+                note: "",
+            });
+        }
+        if !(finite("state.speed", state.speed)? >= 0.0) {
+            return Err(Error::OutOfRange {
+                field: "state.speed",
+                range: "[0, inf)",
+                value: state.speed,
+                note: "",
+            });
+        }
+        for (i, c) in changes.limits.iter().enumerate() {
+            finite("changes.limits.from", c.from)?;
+            scale("changes.limits.wheel_speed", c.wheel_speed)?;
+            if let Some(a) = c.wheel_accel {
+                scale("changes.limits.wheel_accel", a)?;
+            }
+            if i > 0 && c.from < changes.limits[i - 1].from {
+                return Err(Error::NotIncreasing {
+                    field: "changes.limits.from",
+                    index: i,
+                    previous: changes.limits[i - 1].from,
+                    value: c.from,
+                });
+            }
+        }
+        for (i, z) in changes.zones.iter().enumerate() {
+            finite("changes.zones.from", z.from)?;
+            finite("changes.zones.to", z.to)?;
+            scale("changes.zones.speed", z.speed)?;
+            if !(z.to > z.from) {
+                return Err(Error::NotIncreasing {
+                    field: "changes.zones.to",
+                    index: i,
+                    previous: z.from,
+                    value: z.to,
+                });
+            }
+        }
+        if let Some(s) = changes.stop {
+            finite("changes.stop", s)?;
+        }
+        Ok(travel)
+    }
+
+    /// Writes the start stage (and a middle node) into the work arrays before grid node
+    /// `j + 1`: `travel` is in grid segment `j` (at its start node when `at_node`).
+    fn place_start(&mut self, j: usize, travel: f64, at_node: bool, middle: bool) {
+        let stages = self.refiner.stages_unscaled();
+        for w in self.dirty.0.max(1)..self.dirty.1 {
+            self.work[w] = stages[w - 1];
+            self.leans[w] = self.refiner.leans()[w - 1];
+            self.sigma[w] = self.refiner.nodes()[w - 1];
+        }
+        let w = j + 1;
+        self.dirty = (w - 1, w + 1);
+        self.start_scale = self.unit[j].1;
+        self.middle = None;
+        if at_node {
+            self.work[w] = self.refiner.stages_unscaled()[j];
+            self.leans[w] = self.refiner.leans()[j];
+            self.sigma[w] = travel;
+            return;
+        }
+        let next = self.sigma[w + 1];
+        let geometry = self.refiner.geometry();
+        let chatter = self.refiner.chatter_from();
+        let mut cursor = 0;
+        // The stage of a partial segment: its rows at the start, the middle and the end (from
+        // inside), as the refiner's stages have them.
+        let mut stage_over = |from: f64, to: f64| {
+            let window = (from, to);
+            let mut point = |x: f64| sample_point(geometry, chatter, x, window, &mut cursor);
+            let mut st: Stage = point(from).widen();
+            let delta = to - from;
+            st.add_segment_point(&point(0.5 * (from + to)), 0.5, delta);
+            st.add_segment_point(&point(to), 1.0, delta);
+            st
+        };
+        if middle {
+            let mid = 0.5 * (travel + next);
+            self.work[w - 1] = stage_over(travel, mid);
+            self.work[w] = stage_over(mid, next);
+            self.leans[w - 1] = Lean::new(&self.work[w - 1], mid - travel);
+            self.leans[w] = Lean::new(&self.work[w], next - mid);
+            self.sigma[w - 1] = travel;
+            self.sigma[w] = mid;
+            // The middle node's unit bound: the least of the samples around it and of the
+            // grid segment's start node, which the linear law between the three nodes stays
+            // under.
+            let least = [self.work[w - 1].b_max, self.work[w].b_max, self.unit[j].0]
+                .into_iter()
+                .fold(f64::INFINITY, f64::min);
+            self.middle = Some(least);
+        } else {
+            self.work[w] = stage_over(travel, next);
+            self.leans[w] = Lean::new(&self.work[w], next - travel);
+            self.sigma[w] = travel;
+        }
+    }
+
+    /// Whether the robot at `x0` can meet `changes` (limits and zones from `shift` on) on
+    /// `span`: the controllable set of its first node holds `x0`. Leaves the span's stages
+    /// filled and its sets in `ws.sets`.
+    fn feasible(&mut self, span: Span, x0: f64, changes: &Changes<'_>, shift: f64) -> bool {
+        self.fill(span, changes, shift, x0);
+        let (first, last) = (span.first, span.last);
+        let ok = reachability::backward(
+            &self.work[first..=last],
+            &self.leans[first..=last],
+            Some(self.base.1),
+            Some(span.end),
+            &mut self.ws.sets,
+        )
+        .is_ok();
+        ok && x0 <= self.ws.sets[0].1 * (1.0 + 1e-9) + 1e-15
+    }
+
+    /// Whether the robot at `x0` meets the changes ahead moved to work node `p`, on the whole
+    /// path; leaves that problem's stages and sets.
+    ///
+    /// With the changes from the robot on, `spare` holds the sets. Moving the changes ahead
+    /// to $\sigma_p$ alters no node after `p` (each such node's bound is the lowest limit
+    /// on its adjacent segments, which lie after $\sigma_p$ where both problems have the same
+    /// limits) nor segment `p`'s acceleration, so the sets from `p + 1` on are `spare`'s and
+    /// only those up to `p` are computed again: a probe costs O(p - first).
+    fn moved_to(&mut self, p: usize, x0: f64, changes: &Changes<'_>) -> bool {
+        let first = self.first;
+        let last = self.sigma.len() - 1;
+        let shift = self.sigma[p];
+        let span = Span {
+            first,
+            last,
+            end: self.end,
+        };
+        if p >= last || self.spare.len() != last - first + 1 {
+            return self.feasible(span, x0, changes, shift);
+        }
+        let prefix = Span {
+            first,
+            last: p,
+            end: 0.0,
+        };
+        self.fill(prefix, changes, shift, x0);
+        let sets = &mut self.ws.sets;
+        sets.clear();
+        sets.extend_from_slice(&self.spare);
+        let ok = reachability::sets_before(
+            &self.work[first..=p + 1],
+            &self.leans[first..=p + 1],
+            Some(self.base.1),
+            &mut sets[..=p + 1 - first],
+        )
+        .is_ok();
+        ok && x0 <= sets[0].1 * (1.0 + 1e-9) + 1e-15
+    }
+
+    /// Rescales the stages of `span` for `changes` (those ahead of the start taking effect
+    /// from `shift` on at the earliest) and fixes the start's bound at its state `x0`.
+    fn fill(&mut self, span: Span, changes: &Changes<'_>, shift: f64, x0: f64) {
+        let am0 = self.base.1;
+        let travel = self.sigma[span.first];
+        let regime = Regimes {
+            limits: changes.limits,
+            travel,
+            shift,
+            base: self.base,
+            keep: self.keep,
+        };
+        for w in span.first..=span.last {
+            let here = self.sigma[w];
+            let prev = if w > span.first {
+                self.sigma[w - 1]
+            } else {
+                here
+            };
+            // The segment after a stop counts too: a probe's last node is not always the end.
+            let next = self.sigma.get(w + 1).copied().unwrap_or(here);
+            // Grid node w - 1, or the start and the middle node of its segment.
+            let (unit, strict) = match w - span.first {
+                0 => (x0, self.start_scale),
+                1 if self.middle.is_some() => (self.middle.unwrap_or(0.0), self.start_scale),
+                _ => self.unit[w - 1],
+            };
+            let b = if w == span.first {
+                x0
+            } else {
+                let u = regime.lowest(prev, next).0;
+                let mut b = unit * u * u;
+                for z in changes.zones {
+                    let from = if z.from >= travel {
+                        z.from.max(shift)
+                    } else {
+                        z.from
+                    };
+                    if from <= next && z.to >= prev {
+                        b = b.min(z.speed * z.speed);
+                    }
+                }
+                b
+            };
+            let a = regime.lowest(here, next).1;
+            let st = &mut self.work[w];
+            st.b_max = b;
+            st.accel_scale = strict * a / am0;
+        }
+    }
+}
+
+/// The limit regimes of a re-time: the refiner's margined limits, then each change from its
+/// `from` on (moved to `shift` if it lies ahead of the robot at `travel`).
+struct Regimes<'a> {
+    limits: &'a [LimitChange],
+    travel: f64,
+    shift: f64,
+    base: (f64, f64),
+    keep: f64,
+}
+
+impl Regimes<'_> {
+    /// The lowest margined $(U_m, A_m)$ in force anywhere on `[lo, hi]`.
+    fn lowest(&self, lo: f64, hi: f64) -> (f64, f64) {
+        let (mut u, mut a) = (f64::INFINITY, f64::INFINITY);
+        let mut current = self.base;
+        let mut start = f64::NEG_INFINITY;
+        for c in self.limits {
+            let from = if c.from >= self.travel {
+                c.from.max(self.shift)
+            } else {
+                c.from
+            };
+            // The regime before this change, [start, from), where it is not empty.
+            if from > start && start <= hi && from > lo {
+                u = u.min(current.0);
+                a = a.min(current.1);
+            }
+            current = (
+                c.wheel_speed * self.keep,
+                c.wheel_accel.map_or(current.1, |x| x * self.keep),
+            );
+            start = start.max(from);
+        }
+        if start <= hi {
+            u = u.min(current.0);
+            a = a.min(current.1);
+        }
+        (u, a)
+    }
+}
+
+/// The least `k` in `[lo, hi]` with `ok(k)`, if `ok(hi)`: probes at `lo`, `lo + 1`,
+/// `lo + 3`, `lo + 7`, ... and then by bisection within the last step, so that probes whose
+/// cost grows with `k - lo` cost a small multiple of the answer's.
+fn gallop<T>(
+    me: &mut T,
+    lo: usize,
+    hi: usize,
+    mut ok: impl FnMut(&mut T, usize) -> bool,
+) -> Option<usize> {
+    if lo > hi {
+        return None;
+    }
+    let (mut below, mut at, mut step) = (lo, lo, 1);
+    while !ok(me, at) {
+        if at == hi {
+            return None;
+        }
+        below = at + 1;
+        at = (at + step).min(hi);
+        step *= 2;
+    }
+    // ok(at), and every probe below `below` failed.
+    let (mut a, mut b) = (below, at);
+    while a < b {
+        let mid = a + (b - a) / 2;
+        if ok(me, mid) {
+            b = mid;
+        } else {
+            a = mid + 1;
+        }
+    }
+    Some(b)
+}
+
+/// The earliest distance a limit change or zone asks to start at.
+fn first_change(changes: &Changes<'_>, travel: f64) -> Option<f64> {
+    let limits = changes.limits.iter().map(|c| c.from);
+    let zones = changes.zones.iter().map(|z| z.from);
+    limits
+        .chain(zones)
+        .filter(|&f| f >= travel)
+        .reduce(f64::min)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use nalgebra::Vector2;
+
+    use super::*;
+    use crate::refine::convex::time_optimal_socp;
+    use crate::{CircularArc, SteeringSettings};
+    use crate::{ClosedLoopGeometry, Grid, Limits, Line, Path, Pose, RefineSettings, Robot};
+
+    /// From a state at a grid node under lowered limits, the re-time equals the SOCP on the
+    /// stages a fresh refiner builds for those limits (an independent discretisation: the
+    /// re-timer rescales the old one), from the same state to rest.
+    #[test]
+    fn lowered_limits_from_a_moving_state_equal_the_socp_of_a_fresh_problem() {
+        let line: Arc<dyn Path> =
+            Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(4.0, 0.0)).expect("valid"));
+        let arc: Arc<dyn Path> =
+            Arc::new(CircularArc::new(Vector2::new(0.0, 0.0), 1.0, 0.0, 3.0).expect("valid"));
+        let starts = [
+            (line, Pose::new(0.0, 0.0, 1.5).expect("valid")),
+            (arc, Pose::new(1.05, 0.0, 2.0).expect("valid")),
+        ];
+        let mut compared = 0;
+        for (path, start) in starts {
+            let robot = Robot::table_i();
+            let geo = ClosedLoopGeometry::new(robot, path, start, SteeringSettings::default())
+                .expect("reaches the end");
+            let settings = RefineSettings {
+                grid: Grid::Uniform(300),
+                ..RefineSettings::default()
+            };
+            let limits = Limits::new(10.0).with_accel(40.0);
+            let refiner = Refiner::new(&geo, limits, settings.clone()).expect("valid");
+            let mut retimer = Retimer::new(&refiner).expect("valid");
+            let law = retimer.original().timing.clone();
+            let (sigma, v) = (law.nodes().to_vec(), law.node_speeds());
+            for (j, um, am) in [(40, 7.0, 30.0), (150, 9.0, 20.0), (220, 10.0, 40.0)] {
+                let state = RetimeState {
+                    travel: sigma[j],
+                    speed: (v[j] * 0.9).min(1.0),
+                };
+                let change = [LimitChange {
+                    from: sigma[j],
+                    wheel_speed: um,
+                    wheel_accel: Some(am),
+                }];
+                let changes = Changes::default().with_limits(&change);
+                let r = retimer.retime(state, &changes).expect("feasible");
+                let (duration, limits_from) = (r.duration(), r.limits_from);
+                let fresh = Refiner::new(&geo, Limits::new(um).with_accel(am), settings.clone())
+                    .expect("valid");
+                let stages = &fresh.stages_unscaled()[j..];
+                let x0 = state.speed * state.speed;
+                let Ok((b, _)) = time_optimal_socp(
+                    stages,
+                    &sigma[j..],
+                    Some(am * (1.0 - limits.margin)),
+                    Some(x0),
+                    Some(0.0),
+                ) else {
+                    // Too fast for the lowered limits here: the re-time moved them.
+                    assert!(limits_from.is_some_and(|p| p.at > sigma[j]));
+                    continue;
+                };
+                let t = RefinedTiming::from_squared_speeds(sigma[j..].to_vec(), &b);
+                use crate::TimingLaw;
+                let gap = (duration - t.duration()) / t.duration();
+                assert!(gap.abs() < 1e-9, "node {j}: gap {gap:e}");
+                assert!(limits_from.is_none());
+                compared += 1;
+            }
+        }
+        assert!(compared >= 4, "{compared}");
+    }
+
+    /// The earliest node from which the robot meets changes it cannot meet at once, found by
+    /// galloping with probes that reuse the sets after the probe, equals a scan that solves
+    /// the whole problem again for each node: limits that drop and rise again, and a zone.
+    #[test]
+    fn moved_changes_start_where_a_full_scan_says() {
+        use crate::TimingLaw;
+        let path: Arc<dyn Path> =
+            Arc::new(CircularArc::new(Vector2::new(0.0, 0.0), 1.0, 0.0, 3.0).expect("valid"));
+        let start = Pose::new(1.05, 0.0, 2.0).expect("valid");
+        let geo =
+            ClosedLoopGeometry::new(Robot::table_i(), path, start, SteeringSettings::default())
+                .expect("reaches the end");
+        let settings = RefineSettings {
+            grid: Grid::Uniform(400),
+            ..RefineSettings::default()
+        };
+        let refiner =
+            Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), settings).expect("valid");
+        let mut retimer = Retimer::new(&refiner).expect("valid");
+        let law = retimer.original().timing.clone();
+        let mut moved = 0;
+        for f in [0.2, 0.45, 0.6] {
+            let here = f * geo.travel();
+            let state = RetimeState {
+                travel: here,
+                speed: law.speed_at(here),
+            };
+            let drops = [
+                LimitChange {
+                    from: here,
+                    wheel_speed: 6.0,
+                    wheel_accel: Some(30.0),
+                },
+                LimitChange {
+                    from: here + 0.3,
+                    wheel_speed: 9.0,
+                    wheel_accel: None,
+                },
+            ];
+            let zone = [SpeedZone {
+                from: here + 0.05,
+                to: here + 0.5,
+                speed: 0.3,
+            }];
+            let changes = Changes {
+                limits: &drops,
+                zones: &zone,
+                stop: None,
+            };
+            let r = retimer.retime(state, &changes).expect("feasible");
+            let at = r.limits_from.map(|p| p.at);
+            let x0 = state.speed * state.speed;
+            let first = retimer.first;
+            let last = retimer.sigma.len() - 1;
+            let span = Span {
+                first,
+                last,
+                end: 0.0,
+            };
+            let scan = (first..=last)
+                .find(|&p| {
+                    let shift = if p == first { here } else { retimer.sigma[p] };
+                    retimer.feasible(span, x0, &changes, shift)
+                })
+                .map(|p| retimer.sigma[p]);
+            match at {
+                Some(a) => {
+                    moved += 1;
+                    assert_eq!(Some(a), scan, "at {f}");
+                }
+                None => assert_eq!(scan, Some(here), "at {f}"),
+            }
+        }
+        assert!(moved >= 2, "{moved}");
+    }
+}

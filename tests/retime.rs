@@ -1,0 +1,365 @@
+//! Online re-timing: the re-timer against the refiner's own law and fresh solves, stops,
+//! zones, limits the robot cannot meet at once, and bad input.
+
+mod common;
+
+use std::sync::Arc;
+
+use common::rel;
+use diffdrive_refine::*;
+use nalgebra::Vector2;
+
+fn spline(pts: &[[f64; 2]]) -> Arc<dyn Path> {
+    Arc::new(Spline::new(pts).expect("distinct points"))
+}
+
+/// A line from a start facing across it, a spline from its steady heading, an arc from a
+/// start off the path: the heading transients the pass solves windows in.
+fn cases() -> Vec<ClosedLoopGeometry> {
+    let line: Arc<dyn Path> =
+        Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(4.0, 0.0)).expect("valid"));
+    let curvy = spline(&[[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.4], [4.0, 0.0]]);
+    let arc: Arc<dyn Path> =
+        Arc::new(CircularArc::new(Vector2::new(0.0, 0.0), 1.0, 0.0, 3.0).expect("valid"));
+    let steering = SteeringSettings::default();
+    let robot = Robot::table_i();
+    vec![
+        ClosedLoopGeometry::new(
+            robot,
+            line,
+            Pose::new(0.0, 0.0, 1.5).expect("valid"),
+            steering,
+        ),
+        ClosedLoopGeometry::new(
+            robot,
+            curvy,
+            Pose::new(0.0, 0.0, 0.3).expect("valid"),
+            steering,
+        ),
+        ClosedLoopGeometry::new(
+            robot,
+            arc,
+            Pose::new(1.05, 0.0, 2.0).expect("valid"),
+            steering,
+        ),
+    ]
+    .into_iter()
+    .map(|g| g.expect("reaches the end"))
+    .collect()
+}
+
+fn limits() -> Limits {
+    Limits::new(10.0).with_accel(40.0)
+}
+
+fn settings(n: usize) -> RefineSettings {
+    RefineSettings {
+        grid: Grid::Uniform(n),
+        ..RefineSettings::default()
+    }
+}
+
+/// Largest relative difference of two squared-speed sequences, against their peak.
+fn gap(a: &[f64], b: &[f64]) -> f64 {
+    let peak = a.iter().chain(b).fold(0.0f64, |m, &x| m.max(x));
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs() / peak)
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_retime_with_no_change_is_the_original_remainder() {
+    for geo in cases() {
+        let refiner = Refiner::new(&geo, limits(), settings(400)).expect("valid");
+        let mut retimer = Retimer::new(&refiner).expect("has an acceleration limit");
+        let law = retimer.original().timing.clone();
+        let (sigma, v) = (law.nodes().to_vec(), law.node_speeds());
+        // Back and forth: a re-time leaves the grid as it found it.
+        for j in [0, 1, 57, 200, 399, 58, 0, 200] {
+            let state = RetimeState {
+                travel: sigma[j],
+                speed: v[j],
+            };
+            let r = retimer
+                .retime(state, &Changes::default())
+                .expect("feasible");
+            let want: Vec<f64> = v[j..].iter().map(|x| x * x).collect();
+            assert_eq!(r.nodes, &sigma[j..]);
+            assert!(gap(r.squared_speeds, &want) < 1e-9, "node {j}");
+            let remainder = law.duration() - law.node_times()[j];
+            assert!(rel(r.duration(), remainder) < 1e-9, "node {j}");
+        }
+    }
+}
+
+#[test]
+fn a_retime_between_nodes_is_the_remainder_up_to_its_first_segment() {
+    for geo in cases() {
+        let refiner = Refiner::new(&geo, limits(), settings(400)).expect("valid");
+        let mut retimer = Retimer::new(&refiner).expect("valid");
+        let law = retimer.original().timing.clone();
+        for f in [0.013, 0.31, 0.5, 0.77, 0.3101, 0.012] {
+            let travel = f * geo.travel();
+            let state = RetimeState {
+                travel,
+                speed: law.speed_at(travel),
+            };
+            let r = retimer
+                .retime(state, &Changes::default())
+                .expect("feasible");
+            // A state within 1e-9 of a segment of a node is taken at the node.
+            assert!((r.nodes[0] - travel).abs() <= 1e-9 * geo.travel() / 400.0);
+            assert!(r.squared_speeds[0] == state.speed * state.speed);
+            // The first segment runs from the state, with its rows at the state, the middle and
+            // the next node; the original law's segment had them at its own nodes, so the two
+            // differ by what the rows between nodes differ by (relative 2e-6 seen here).
+            let remainder = law.duration() - law.time_at(travel);
+            assert!(
+                rel(r.duration(), remainder) < 1e-4,
+                "{} vs {remainder}",
+                r.duration()
+            );
+        }
+    }
+}
+
+#[test]
+fn lowered_limits_from_the_start_equal_a_fresh_solve() {
+    for geo in cases() {
+        for strict in [false, true] {
+            let base = RefineSettings {
+                strict,
+                ..settings(300)
+            };
+            let refiner = Refiner::new(&geo, limits(), base.clone()).expect("valid");
+            let mut retimer = Retimer::new(&refiner).expect("valid");
+            for (um, am) in [(7.0, 40.0), (10.0, 25.0), (6.0, 18.0)] {
+                let lowered = Limits::new(um).with_accel(am);
+                let change = [LimitChange {
+                    from: 0.0,
+                    wheel_speed: um,
+                    wheel_accel: Some(am),
+                }];
+                let changes = Changes::default().with_limits(&change);
+                let state = RetimeState {
+                    travel: 0.0,
+                    speed: 0.0,
+                };
+                let r = retimer.retime(state, &changes).expect("feasible");
+                let fresh = Refiner::new(&geo, lowered, base.clone())
+                    .expect("valid")
+                    .solve(Objective::TimeOptimal)
+                    .expect("feasible");
+                if !strict {
+                    let want: Vec<f64> = fresh.timing.node_speeds().iter().map(|v| v * v).collect();
+                    assert!(gap(r.squared_speeds, &want) < 1e-9, "{um} {am}");
+                    assert!(rel(r.duration(), fresh.report.duration) < 1e-9);
+                }
+                // With strict the re-time keeps the original's tightening and does not measure
+                // the dense resampling again, where the lower limits' own solve tightens
+                // elsewhere: the two differ at the level of the dense excess (up to 1.6e-4 seen).
+                assert!(
+                    rel(r.duration(), fresh.report.duration) < 1e-3,
+                    "{strict} {um} {am}: {} vs {}",
+                    r.duration(),
+                    fresh.report.duration
+                );
+                assert!(r.limits_from.is_none() && r.stop.is_none());
+            }
+        }
+    }
+}
+
+/// On a straight line in the steady heading the wheel path is constant, so no law stops from
+/// speed v in less than v^2 |q'|_max / (2 A): the earliest stop is that far, within a segment.
+#[test]
+fn a_stop_is_honoured_where_it_can_be_and_is_the_earliest_where_not() {
+    let line: Arc<dyn Path> =
+        Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(6.0, 0.0)).expect("valid"));
+    let robot = Robot::table_i();
+    let steering = SteeringSettings::default();
+    let start = ClosedLoopGeometry::condition_start(
+        &*line,
+        Pose::new(0.0, 0.0, 0.0).expect("valid"),
+        &steering,
+    )
+    .expect("a steady heading");
+    let geo = ClosedLoopGeometry::new(robot, line, start, steering).expect("valid");
+    let refiner = Refiner::new(&geo, limits(), settings(600)).expect("valid");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let law = retimer.original().timing.clone();
+    let here = 0.5 * geo.travel();
+    let speed = law.speed_at(here);
+    assert!(speed > 0.1);
+    let rate = geo.wheel_path(&geo.sample(here)).max_rate();
+    let am = 40.0 * (1.0 - limits().margin);
+    let braking = speed * speed * rate / (2.0 * am);
+    let segment = geo.travel() / 600.0;
+    let state = RetimeState {
+        travel: here,
+        speed,
+    };
+    // Ahead of the braking distance: honoured, at the node at or before the request.
+    let want = here + 3.0 * braking;
+    let r = retimer
+        .retime(state, &Changes::default().with_stop(want))
+        .expect("feasible");
+    let stop = r.stop.expect("asked");
+    assert!(stop.honoured() && stop.at <= want && stop.at > want - segment * 1.000001);
+    assert_eq!(*r.nodes.last().expect("nodes"), stop.at);
+    assert_eq!(*r.squared_speeds.last().expect("speeds"), 0.0);
+    // Within it, and at once: the earliest the wheels allow.
+    for want in [here + 0.5 * braking, here, 0.0] {
+        let r = retimer
+            .retime(state, &Changes::default().with_stop(want))
+            .expect("feasible");
+        let stop = r.stop.expect("asked");
+        assert!(!stop.honoured(), "{stop:?}");
+        let distance = stop.at - here;
+        assert!(distance >= braking * (1.0 - 1e-6), "{distance} < {braking}");
+        assert!(
+            distance <= braking + 2.0 * segment,
+            "{distance} > {braking}"
+        );
+    }
+}
+
+#[test]
+fn a_speed_zone_caps_the_law() {
+    for geo in cases() {
+        let refiner = Refiner::new(&geo, limits(), settings(400)).expect("valid");
+        let mut retimer = Retimer::new(&refiner).expect("valid");
+        let law = retimer.original().timing.clone();
+        let (a, b) = (0.4 * geo.travel(), 0.6 * geo.travel());
+        let cap = 0.5 * law.speed_at(0.5 * geo.travel());
+        let zone = [SpeedZone {
+            from: a,
+            to: b,
+            speed: cap,
+        }];
+        let state = RetimeState {
+            travel: 0.1 * geo.travel(),
+            speed: law.speed_at(0.1 * geo.travel()),
+        };
+        let r = retimer
+            .retime(state, &Changes::default().with_zones(&zone))
+            .expect("feasible");
+        for k in 0..=1000 {
+            let x = a + (b - a) * k as f64 / 1000.0;
+            assert!(
+                r.speed_at(x) <= cap * (1.0 + 1e-12),
+                "{} > {cap}",
+                r.speed_at(x)
+            );
+        }
+        let remainder = law.duration() - law.time_at(state.travel);
+        assert!(r.duration() > remainder);
+    }
+}
+
+#[test]
+fn a_limit_the_robot_cannot_meet_at_once_starts_where_it_can() {
+    let geo = &cases()[1];
+    let refiner = Refiner::new(geo, limits(), settings(400)).expect("valid");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let law = retimer.original().timing.clone();
+    let peak = law.max_speed();
+    let state = RetimeState {
+        travel: peak.s,
+        speed: peak.speed,
+    };
+    // The limit halves right here: the robot is over it and needs some way to slow down.
+    let change = [LimitChange {
+        from: peak.s,
+        wheel_speed: 5.0,
+        wheel_accel: None,
+    }];
+    let r = retimer
+        .retime(state, &Changes::default().with_limits(&change))
+        .expect("feasible");
+    let moved = r.limits_from.expect("moved");
+    assert_eq!(moved.requested, peak.s);
+    assert!(moved.at > peak.s && !moved.honoured());
+    // From there on the wheels are within the new limit (with the margin).
+    let keep = 1.0 - limits().margin;
+    for (k, &x) in r.nodes.iter().enumerate().filter(|(_, &x)| x > moved.at) {
+        let rate = geo.wheel_path(&geo.sample(x)).max_rate();
+        let u = r.squared_speeds[k].sqrt() * rate;
+        assert!(u <= 5.0 * keep * (1.0 + 1e-6), "{u} at {x}");
+    }
+    // A node earlier the robot could not have met it.
+    let earlier = r.nodes[r.nodes.iter().position(|&x| x == moved.at).expect("a node") - 1];
+    let change = [LimitChange {
+        from: earlier,
+        ..change[0]
+    }];
+    let again = retimer
+        .retime(state, &Changes::default().with_limits(&change))
+        .expect("feasible");
+    assert_eq!(again.limits_from.map(|p| p.at), Some(moved.at));
+}
+
+#[test]
+fn bad_states_and_changes_name_their_field() {
+    let geo = &cases()[0];
+    let refiner = Refiner::new(geo, limits(), settings(100)).expect("valid");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let ok = RetimeState {
+        travel: 1.0,
+        speed: 0.2,
+    };
+    let field = |r: Result<Retimed<'_>>| r.err().and_then(|e| e.field());
+    let bad = |travel, speed| RetimeState { travel, speed };
+    let none = Changes::default();
+    assert_eq!(
+        field(retimer.retime(bad(f64::NAN, 0.0), &none)),
+        Some("state.travel")
+    );
+    assert_eq!(
+        field(retimer.retime(bad(-1.0, 0.0), &none)),
+        Some("state.travel")
+    );
+    assert_eq!(
+        field(retimer.retime(bad(1e9, 0.0), &none)),
+        Some("state.travel")
+    );
+    assert_eq!(
+        field(retimer.retime(bad(1.0, -0.1), &none)),
+        Some("state.speed")
+    );
+    // Faster than anything that can slow down before the end.
+    assert_eq!(
+        field(retimer.retime(bad(geo.travel() - 0.01, 50.0), &none)),
+        Some("state.speed")
+    );
+    let limit = |from, wheel_speed| LimitChange {
+        from,
+        wheel_speed,
+        wheel_accel: None,
+    };
+    let unsorted = [limit(2.0, 8.0), limit(1.5, 9.0)];
+    let c = none.with_limits(&unsorted);
+    assert_eq!(field(retimer.retime(ok, &c)), Some("changes.limits.from"));
+    let zero = [limit(2.0, 0.0)];
+    let c = none.with_limits(&zero);
+    assert_eq!(
+        field(retimer.retime(ok, &c)),
+        Some("changes.limits.wheel_speed")
+    );
+    let backwards = [SpeedZone {
+        from: 2.0,
+        to: 1.0,
+        speed: 0.2,
+    }];
+    let c = none.with_zones(&backwards);
+    assert_eq!(field(retimer.retime(ok, &c)), Some("changes.zones.to"));
+    let c = none.with_stop(f64::INFINITY);
+    assert_eq!(field(retimer.retime(ok, &c)), Some("changes.stop"));
+    // No acceleration limit: nothing to re-time, said so.
+    let speed_only = Refiner::new(geo, Limits::new(10.0), settings(100)).expect("valid");
+    assert_eq!(
+        Retimer::new(&speed_only).err().and_then(|e| e.field()),
+        Some("limits.wheel_accel")
+    );
+}
