@@ -150,6 +150,29 @@ impl PathFollower {
         self.law.is_over(t, cmd.s, self.travel, dt)
     }
 
+    /// Replaces the speed law between ticks (a re-timed law, say). The odometer and the
+    /// projection hint stay: a law by distance travelled goes on from where the robot is.
+    pub fn set_law(&mut self, law: SpeedLaw) {
+        self.law = law;
+    }
+
+    /// The speed law.
+    pub fn law(&self) -> &SpeedLaw {
+        &self.law
+    }
+
+    /// Replaces the wheel limit that $\gamma$ scales to (`None`: no scaling).
+    ///
+    /// # Errors
+    /// A limit that is not positive.
+    pub fn set_wheel_limit(&mut self, wheel_limit: Option<f64>) -> Result<()> {
+        if let Some(um) = wheel_limit {
+            positive("wheel_speed", um)?;
+        }
+        self.limit = wheel_limit;
+        Ok(())
+    }
+
     /// Forgets the projection hint and the odometer (a new run).
     pub fn reset(&mut self) {
         self.hint = None;

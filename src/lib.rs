@@ -7,7 +7,9 @@
 //! steering law [`SteeringSettings`]) -> controller ([`PathFollower`]) -> simulation
 //! ([`simulate`], [`simulate_fleet`]). The time-warp ([`Refiner`]) sits between the
 //! geometry and the controller: it turns the closed loop and the wheel limits into a timing
-//! law the controller follows without its wheels ever saturating.
+//! law the controller follows without its wheels ever saturating, and the re-timer
+//! ([`Retimer`]) gives the time-optimal law for the rest of the path when limits, stops or
+//! speed zones change while the robot runs ([`simulate_events`] runs such scenarios).
 //!
 //! # References
 //! A. Zeiaee, R. Soltani-Zarrin, R. Langari, "A Novel Approach for Tracking Control of
@@ -19,6 +21,7 @@ mod carry;
 mod compatibility;
 mod controller;
 mod error;
+mod events;
 mod geometry;
 pub mod paper;
 mod path;
@@ -42,6 +45,9 @@ pub use carry::{
 pub use compatibility::{check_compatibility, HeadingAwareVerdict, SufficientBound, Verdict};
 pub use controller::{Command, PathFollower};
 pub use error::{Error, Result, SolverStatus};
+pub use events::{
+    simulate_events, validate_events, Event, EventRun, EventSettings, RetimeRecord, MAX_EVENTS,
+};
 pub use geometry::{
     ClosedLoopGeometry, GeometryOptions, GeometrySample, WheelPath, UNSTABLE_HEADING_BAND,
 };

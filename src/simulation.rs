@@ -24,6 +24,7 @@
 
 use crate::controller::{Command, PathFollower};
 use crate::error::{positive, Error, Result};
+use crate::path::Path;
 use crate::robot::{Robot, WheelSpeeds};
 use crate::steering::Pose;
 
@@ -88,6 +89,8 @@ pub struct Record {
     pub t: f64,
     /// The pose at `t`.
     pub pose: Pose,
+    /// The distance travelled by the follower's odometer at `t` (m).
+    pub travel: f64,
     /// The command applied over $[t, t + \delta t)$.
     pub command: Command,
 }
@@ -129,7 +132,7 @@ pub struct SimSummary {
 }
 
 impl SimSummary {
-    fn new() -> Self {
+    pub(crate) fn new() -> Self {
         SimSummary {
             arrived: false,
             distance_to_end: f64::NAN,
@@ -142,7 +145,22 @@ impl SimSummary {
         }
     }
 
-    fn add(&mut self, cmd: &Command, previous: Option<&Command>, period: f64) {
+    /// Closes a run that ended at `pose`, stopped at time `stopped` (or at `end_time`, the
+    /// time limit): the distance to the path's end and whether the robot arrived there.
+    pub(crate) fn finish(
+        &mut self,
+        path: &dyn Path,
+        pose: &Pose,
+        stopped: Option<f64>,
+        end_time: f64,
+        settings: &SimSettings,
+    ) {
+        self.distance_to_end = (pose.position() - path.point(path.length())).norm();
+        self.arrived = stopped.is_some() && self.distance_to_end <= settings.arrival_tolerance;
+        self.duration = stopped.unwrap_or(end_time);
+    }
+
+    pub(crate) fn add(&mut self, cmd: &Command, previous: Option<&Command>, period: f64) {
         self.ticks += 1;
         self.max_lateral_error = self.max_lateral_error.max(cmd.offset.abs());
         self.min_gamma = self.min_gamma.min(cmd.gamma);
@@ -367,6 +385,7 @@ where
                 &Record {
                     t,
                     pose: poses[i],
+                    travel: followers[i].travel(),
                     command: cmd,
                 },
             );
@@ -380,12 +399,14 @@ where
     let mut all_arrived = true;
     let ends = (0..n)
         .map(|i| {
-            let path = followers[i].path();
             let mut summary = summaries[i];
-            summary.distance_to_end = (poses[i].position() - path.point(path.length())).norm();
-            summary.arrived =
-                stopped[i].is_some() && summary.distance_to_end <= settings.arrival_tolerance;
-            summary.duration = stopped[i].unwrap_or(end_time);
+            summary.finish(
+                followers[i].path().as_ref(),
+                &poses[i],
+                stopped[i],
+                end_time,
+                settings,
+            );
             all_arrived &= summary.arrived;
             (
                 End {

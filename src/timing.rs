@@ -649,21 +649,21 @@ impl SpeedLaw {
     /// The commanded speed at time `t`, projection arc length `s` and travelled distance
     /// `sigma`, for a command held over the next `dt`.
     ///
-    /// By [`SpeedSource::Travel`] the speed is the law's at `sigma`, which a refined law keeps
-    /// admissible there; where that is zero (a law that starts at rest, or stops at a corner)
-    /// it is the law's speed half a period later in time, which gets the robot moving.
+    /// By [`SpeedSource::Travel`] the speed is the law's mean over the coming period from
+    /// where the robot is: the distance the law covers in `dt` from $\sigma$, over `dt`. The
+    /// odometer then advances exactly as the law does, the commands change by the law's
+    /// acceleration (the law's speed at the current distance would fall up to twice as fast
+    /// in the last periods before a stop, where the remaining distance shrinks by the held
+    /// speed), and a law that starts at rest gets the robot moving.
     pub fn speed(&self, t: f64, s: f64, sigma: f64, dt: f64) -> f64 {
         match self.source {
             SpeedSource::Time => self.timing.speed(t),
             SpeedSource::PathArcLength => self.timing.speed_at(s),
-            SpeedSource::Travel => {
-                let v = self.timing.speed_at(sigma);
-                if v > 0.0 {
-                    v
-                } else {
-                    self.timing.speed(self.timing.time_at(sigma) + 0.5 * dt)
-                }
+            SpeedSource::Travel if dt > 0.0 => {
+                let ahead = self.timing.arc_length(self.timing.time_at(sigma) + dt);
+                ((ahead - sigma) / dt).max(0.0)
             }
+            SpeedSource::Travel => self.timing.speed_at(sigma),
         }
     }
 

@@ -40,11 +40,13 @@ use serde_json::{json, Value};
 use crate::compatibility::{check_compatibility, SufficientBound, Verdict};
 use crate::controller::PathFollower;
 use crate::error::Error;
+use crate::events::{validate_events, Event, EventRun, EventSettings};
 use crate::geometry::ClosedLoopGeometry;
 use crate::problem::{Problem, ProblemError};
 use crate::reachable::{ReachableSet, SpeedBound};
 use crate::refine::{
-    Grid, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming, Refiner, SolveStatus,
+    Grid, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming, Refiner, Retimer,
+    SolveStatus,
 };
 use crate::simulation::{simulate_stream, Record, SimSettings, SimSummary, StopReason};
 use crate::steering::Switching;
@@ -469,6 +471,86 @@ fn expected_duration(p: &Problem, geo: &ClosedLoopGeometry, law: Option<&Refined
             (b - a) / v
         })
         .sum()
+}
+
+/// Reads an events file (see [`crate::Event`]): a JSON list, checked by
+/// [`crate::validate_events`].
+///
+/// # Errors
+/// Named `--events` (with the index of the event where it helps): a file that does not
+/// parse, an unknown kind or field, events out of time order or out of range.
+pub fn read_events(text: &str) -> Result<Vec<Event>, ProblemError> {
+    let events: Vec<Event> = serde_json::from_str(text)
+        .map_err(|e| ProblemError::new("--events", format!("does not parse: {e}")))?;
+    validate_events(&events).map_err(|e| {
+        let e = ProblemError::from(e);
+        ProblemError::new(format!("--{}", e.path), e.message)
+    })?;
+    Ok(events)
+}
+
+/// `simulate --events`: the problem's time-optimal law (its grid, boundary and `strict`),
+/// re-timed at each event by a [`Retimer`] (or, with `retime` off, only the online gamma
+/// scaling to the new limits). Each record goes to `sink`; the run's re-times are in the
+/// result.
+///
+/// # Errors
+/// As [`refine`] for the law, [`Retimer::new`] (the problem needs an acceleration limit),
+/// a time limit over [`crate::MAX_TICKS`] periods, and the scenario's errors.
+pub fn simulate_events<S: FnMut(&Record)>(
+    p: &Problem,
+    geo: &ClosedLoopGeometry,
+    events: &[Event],
+    (retime, max_time): (bool, Option<f64>),
+    sink: S,
+) -> Result<EventRun, ProblemError> {
+    let settings = RefineSettings {
+        grid: Grid::Uniform(p.grid),
+        boundary: p.boundary,
+        strict: p.strict,
+        ..RefineSettings::default()
+    };
+    let refiner = Refiner::new(geo, p.limits, settings).map_err(|e| refine_error(p, e, || None))?;
+    let mut retimer = Retimer::new(&refiner).map_err(|e| refine_error(p, e, || None))?;
+    // Twice the law with every wait, plus a second, unless given.
+    let waits: f64 = events
+        .iter()
+        .map(|e| match e {
+            Event::Stop { wait, .. } => wait.unwrap_or(0.0),
+            _ => 0.0,
+        })
+        .sum();
+    let (max_time, field) = match max_time {
+        Some(t) => (t, "--max-time"),
+        None => (
+            2.0 * (retimer.original().report.duration + waits) + 1.0,
+            "--events",
+        ),
+    };
+    let sim = SimSettings {
+        max_time,
+        ..SimSettings::default()
+    };
+    sim.validate()
+        .map_err(|e| ProblemError::new(field, ProblemError::from(e).message))?;
+    let mut follower = PathFollower::new(
+        p.robot,
+        p.path.clone(),
+        p.steering,
+        retimer.original().speed_law(),
+        Some(p.limits.wheel_speed),
+    )
+    .map_err(ProblemError::from)?;
+    let settings = EventSettings { sim, retime };
+    crate::simulate_events(
+        &mut retimer,
+        &mut follower,
+        p.start,
+        events,
+        &settings,
+        sink,
+    )
+    .map_err(ProblemError::from)
 }
 
 /// The `simulate` command: the Theorem III follower on the problem, following `law` by

@@ -443,3 +443,67 @@ proptest! {
         parse_and_refine(&v.to_string());
     }
 }
+
+#[test]
+fn simulate_with_events_retimes_and_reports_each_retime() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let problem = root.join("examples/data/section_v_robot2.json");
+    let events = root.join("examples/events/section_v_robot2.json");
+    let log = tmp("events-log.csv");
+    let (p, e, l) = (
+        problem.to_str().expect("utf-8"),
+        events.to_str().expect("utf-8"),
+        log.to_str().expect("utf-8"),
+    );
+    let out = run(&["simulate", p, "--events", e, "-o", l]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let line: Value = serde_json::from_slice(&out.stdout).expect("a JSON summary");
+    assert_eq!(line["stop"], "arrived");
+    assert_eq!(line["min_gamma"], 1.0);
+    let retimes = line["retimes"].as_array().expect("retimes");
+    // Four events, two of them stops with a wait (each followed by a start from rest).
+    assert_eq!(retimes.len(), 6, "{retimes:?}");
+    assert!(retimes
+        .iter()
+        .all(|r| r["seconds"].as_f64().is_some_and(|s| s > 0.0)));
+    assert_eq!(retimes[1]["limits"][0], 7.0);
+    // Without re-timing only limit changes are allowed, and gamma acts.
+    let limits_only = tmp("limits-only.json");
+    std::fs::write(
+        &limits_only,
+        r#"[{"kind": "limits", "time": 10.0, "wheel_speed": 7.0}]"#,
+    )
+    .expect("write");
+    let lo = limits_only.to_str().expect("utf-8");
+    let out = run(&["simulate", p, "--events", lo, "--no-retime", "-o", l]);
+    assert_eq!(out.status.code(), Some(0));
+    let line: Value = serde_json::from_slice(&out.stdout).expect("a JSON summary");
+    assert!(
+        line["min_gamma"].as_f64().is_some_and(|g| g < 1.0),
+        "{line}"
+    );
+    let out = run(&["simulate", p, "--events", e, "--no-retime", "-o", l]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("events"));
+    // A bad event names its field; --events and --timing do not go together.
+    let bad = tmp("bad-events.json");
+    std::fs::write(
+        &bad,
+        r#"[{"kind": "limits", "time": 1.0, "wheel_speed": -3}]"#,
+    )
+    .expect("write");
+    let out = run(&[
+        "simulate",
+        p,
+        "--events",
+        bad.to_str().expect("utf-8"),
+        "-o",
+        l,
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr.contains("--events.wheel_speed"), "{stderr}");
+    let out = run(&["simulate", p, "--events", e, "--timing", e, "-o", l]);
+    assert_eq!(out.status.code(), Some(2));
+}

@@ -84,6 +84,15 @@ enum Command {
         /// of the law followed, plus one second).
         #[arg(long)]
         max_time: Option<f64>,
+        /// Events while the robot runs (JSON: limit changes, speed zones, stops and holds at
+        /// given times): the problem's time-optimal law is re-timed at each, and the summary
+        /// lists every re-time with its cost. Needs an acceleration limit.
+        #[arg(long, conflicts_with = "timing")]
+        events: Option<PathBuf>,
+        /// With --events: do not re-time; limit changes then only move the limit the online
+        /// gamma scales to (the baseline).
+        #[arg(long, requires = "events")]
+        no_retime: bool,
     },
 }
 
@@ -228,6 +237,8 @@ fn run(cmd: Command) -> Res<ExitCode> {
             output,
             plot,
             max_time,
+            events,
+            no_retime,
         } => {
             let p = read_problem(&problem)?;
             let mut outs = Outputs::new();
@@ -240,10 +251,30 @@ fn run(cmd: Command) -> Res<ExitCode> {
                 ),
                 None => None,
             };
+            let events = match &events {
+                Some(file) => {
+                    Some(tool::read_events(&read_text(file)?).map_err(|e| e.to_string())?)
+                }
+                None => None,
+            };
             let mut log = Log::new(log_file, plot.is_some());
             log.header();
-            let (summary, reason) = tool::simulate(&p, &geo, law, max_time, |r| log.record(r))
-                .map_err(|e| e.to_string())?;
+            let (summary, reason, retimes) = match &events {
+                Some(events) => {
+                    let run =
+                        tool::simulate_events(&p, &geo, events, (!no_retime, max_time), |r| {
+                            log.record(r)
+                        })
+                        .map_err(|e| e.to_string())?;
+                    (run.summary, run.reason, Some(run.retimes))
+                }
+                None => {
+                    let (summary, reason) =
+                        tool::simulate(&p, &geo, law, max_time, |r| log.record(r))
+                            .map_err(|e| e.to_string())?;
+                    (summary, reason, None)
+                }
+            };
             let kept = log.finish(output.as_deref())?;
             if let (Some(mut file), Some(target)) = (plot_file, plot.as_ref()) {
                 write_to(&mut file, target, &plots::simulation(&p, &kept)?)?;
@@ -256,6 +287,10 @@ fn run(cmd: Command) -> Res<ExitCode> {
             };
             let mut line = serde_json::to_value(summary).map_err(|e| format!("summary: {e}"))?;
             line["stop"] = reason.into();
+            if let Some(retimes) = retimes {
+                line["retimes"] =
+                    serde_json::to_value(retimes).map_err(|e| format!("retimes: {e}"))?;
+            }
             if output.is_some() {
                 print(&line.to_string())?;
             } else {

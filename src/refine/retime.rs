@@ -229,6 +229,8 @@ pub struct Retimer<'g> {
     start_scale: f64,
     /// The unit speed bound of the middle node, when the start has one.
     middle: Option<f64>,
+    /// The unit speed bound at the start itself.
+    start_unit: f64,
     /// The work slots the last start overwrote, which hold grid nodes again before the next.
     dirty: (usize, usize),
     /// The controllable sets under the changes from the robot on (see `moved_to`).
@@ -298,6 +300,7 @@ impl<'g> Retimer<'g> {
             end,
             start_scale: 1.0,
             middle: None,
+            start_unit: 0.0,
             dirty: (0, 0),
             spare: Vec::with_capacity(n),
             first: 0,
@@ -385,6 +388,21 @@ impl<'g> Retimer<'g> {
             limits_from = requested.map(|r| Placement {
                 requested: r,
                 at: shift,
+            });
+        }
+        // A robot already over a new limit where it is meets it from the next node at best.
+        let regime = Regimes {
+            limits: changes.limits,
+            travel,
+            shift,
+            base: self.base,
+            keep: self.keep,
+        };
+        let here = (travel, self.sigma[first + 1]);
+        if limits_from.is_none() && x0 > bound(self.start_unit, here, &regime, changes.zones) {
+            limits_from = Some(Placement {
+                requested: requested.unwrap_or(travel),
+                at: self.sigma[first + 1],
             });
         }
         // The stop: at the last grid node at or before the request, or the earliest after it.
@@ -518,6 +536,7 @@ impl<'g> Retimer<'g> {
             self.work[w] = self.refiner.stages_unscaled()[j];
             self.leans[w] = self.refiner.leans()[j];
             self.sigma[w] = travel;
+            self.start_unit = self.unit[j].0;
             return;
         }
         let next = self.sigma[w + 1];
@@ -550,10 +569,12 @@ impl<'g> Retimer<'g> {
                 .into_iter()
                 .fold(f64::INFINITY, f64::min);
             self.middle = Some(least);
+            self.start_unit = self.work[w - 1].b_max;
         } else {
             self.work[w] = stage_over(travel, next);
             self.leans[w] = Lean::new(&self.work[w], next - travel);
             self.sigma[w] = travel;
+            self.start_unit = self.work[w].b_max;
         }
     }
 
@@ -643,19 +664,7 @@ impl<'g> Retimer<'g> {
             let b = if w == span.first {
                 x0
             } else {
-                let u = regime.lowest(prev, next).0;
-                let mut b = unit * u * u;
-                for z in changes.zones {
-                    let from = if z.from >= travel {
-                        z.from.max(shift)
-                    } else {
-                        z.from
-                    };
-                    if from <= next && z.to >= prev {
-                        b = b.min(z.speed * z.speed);
-                    }
-                }
-                b
+                bound(unit, (prev, next), &regime, changes.zones)
             };
             let a = regime.lowest(here, next).1;
             let st = &mut self.work[w];
@@ -663,6 +672,25 @@ impl<'g> Retimer<'g> {
             st.accel_scale = strict * a / am0;
         }
     }
+}
+
+/// The squared-speed bound of a node with unit bound `unit` whose adjacent segments span
+/// `[prev, next]`: the lowest wheel-speed limit in force there, and the zones that reach it
+/// (those ahead of the robot moved as the regimes' changes are).
+fn bound(unit: f64, (prev, next): (f64, f64), regime: &Regimes<'_>, zones: &[SpeedZone]) -> f64 {
+    let u = regime.lowest(prev, next).0;
+    let mut b = unit * u * u;
+    for z in zones {
+        let from = if z.from >= regime.travel {
+            z.from.max(regime.shift)
+        } else {
+            z.from
+        };
+        if from <= next && z.to >= prev {
+            b = b.min(z.speed * z.speed);
+        }
+    }
+    b
 }
 
 /// The limit regimes of a re-time: the refiner's margined limits, then each change from its
@@ -820,7 +848,9 @@ mod tests {
                 use crate::TimingLaw;
                 let gap = (duration - t.duration()) / t.duration();
                 assert!(gap.abs() < 1e-9, "node {j}: gap {gap:e}");
-                assert!(limits_from.is_none());
+                // A state over the new speed bound where it is meets it from the next node.
+                let over = x0 > stages[0].b_max * (1.0 + 1e-12);
+                assert_eq!(limits_from.map(|p| p.at), over.then_some(sigma[j + 1]));
                 compared += 1;
             }
         }

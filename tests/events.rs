@@ -1,0 +1,271 @@
+//! Scenarios with re-timing in the loop: after every re-time the simulated wheel speeds and
+//! accelerations stay within the limits in force with gamma = 1, and stops are honoured.
+
+mod common;
+
+use std::sync::Arc;
+
+use common::{practical_robot, smooth_points};
+use diffdrive_refine::*;
+use proptest::prelude::*;
+
+fn spline(pts: &[[f64; 2]]) -> Arc<dyn Path> {
+    Arc::new(Spline::new(pts).expect("distinct points"))
+}
+
+/// How much a start-heading error grows along the geometry (see the refine tests: starts
+/// balanced on the heading's unstable equilibrium are left out).
+fn heading_amplification(geo: &ClosedLoopGeometry, path: Arc<dyn Path>, start: Pose) -> f64 {
+    let h = 1e-6;
+    let moved = Pose::new(start.x, start.y, start.heading + h).expect("finite");
+    let other =
+        ClosedLoopGeometry::new(*geo.robot(), path, moved, *geo.steering()).expect("reaches");
+    let end = geo.travel().min(other.travel());
+    let sigmas: Vec<f64> = (0..=400).map(|j| end * j as f64 / 400.0).collect();
+    geo.resample(&sigmas)
+        .iter()
+        .zip(other.resample(&sigmas))
+        .map(|(a, b)| (a.heading - b.heading).abs() / h)
+        .fold(0.0, f64::max)
+}
+
+/// The wheel limits in force at a record: the refiner's, then each re-time's from where its
+/// law meets them.
+fn limits_at(base: (f64, f64), retimes: &[RetimeRecord], t: f64, travel: f64) -> (f64, f64) {
+    let mut now = base;
+    for r in retimes.iter().filter(|r| r.t <= t) {
+        if travel >= r.limits.2 {
+            now = (r.limits.0, r.limits.1);
+        } else {
+            // Not yet where the new limits hold: the higher of the two bounds it.
+            now = (now.0.max(r.limits.0), now.1.max(r.limits.1));
+        }
+    }
+    now
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Random robots, spline paths and start headings; a limit change (each limit up or
+    /// down), a speed zone and a stop with a wait at random times; both switching laws. With
+    /// the boundary layer tick-to-tick wheel-speed changes measure the acceleration (the sign
+    /// law chatters between two directions, so there only speeds and gamma are checked).
+    #[test]
+    fn retimed_scenarios_keep_the_limits_with_gamma_one(
+        robot in practical_robot(), pts in smooth_points(3..5), heading in -3.2f64..3.2,
+        um in 5.0f64..30.0, am in 20.0f64..200.0, layer in any::<bool>(),
+        (t_limits, k_speed, k_accel) in (0.05f64..0.9, 0.5f64..1.5, prop::option::of(0.5f64..1.5)),
+        (t_zone, zone_at, zone_len, zone_k) in (0.0f64..0.9, 0.0f64..0.8, 0.05f64..0.3, 0.2f64..0.9),
+        (t_stop, stop_ahead, wait) in (0.05f64..0.9, prop::option::of(0.0f64..0.5), 0.0f64..1.0),
+    ) {
+        let path = spline(&pts);
+        let f0 = path.frame(0.0);
+        let start = Pose::new(f0.point.x, f0.point.y, heading).expect("finite");
+        let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
+        let steering = SteeringSettings { eta: 0.3, switching };
+        let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+        prop_assume!(heading_amplification(&geo, path.clone(), start) <= 100.0);
+        let limits = Limits::new(um).with_accel(am);
+        let refiner = Refiner::new(&geo, limits, RefineSettings::default()).expect("valid");
+        let mut retimer = Retimer::new(&refiner).expect("valid");
+        let original = retimer.original().report.duration;
+        let travel = geo.travel();
+        let peak = retimer.original().timing.max_speed().speed;
+        let mut events = vec![
+            Event::Limits {
+                time: t_limits * original,
+                wheel_speed: k_speed * um,
+                wheel_accel: k_accel.map(|k| k * am),
+            },
+            Event::Zone {
+                time: t_zone * original,
+                from: zone_at * travel,
+                to: (zone_at + zone_len) * travel,
+                speed: zone_k * peak,
+            },
+            Event::Stop {
+                time: t_stop * original,
+                at: stop_ahead.map(|f| f * travel),
+                wait: Some(wait),
+            },
+        ];
+        events.sort_by(|a, b| a.time().total_cmp(&b.time()));
+        let mut f = PathFollower::new(robot, path, steering, retimer.original().speed_law(), Some(um))
+            .expect("valid");
+        let period = (5e-4 * robot.axle_offset() / peak).min(1e-3);
+        let settings = EventSettings {
+            sim: SimSettings {
+                period,
+                max_time: (8.0 * original + wait + 1.0).min(1.9e7 * period),
+                ..SimSettings::default()
+            },
+            retime: true,
+        };
+        let mut log = Vec::new();
+        let run = simulate_events(&mut retimer, &mut f, start, &events, &settings, |r| log.push(*r))
+            .expect("valid");
+        prop_assert_eq!(run.reason, StopReason::Arrived, "{:?}", run.summary);
+        prop_assert!(run.summary.min_gamma == 1.0, "gamma {}", run.summary.min_gamma);
+        // One per tick with events (two may fall in one tick) and the start after the wait.
+        prop_assert!((2..=4).contains(&run.retimes.len()), "{:?}", run.retimes);
+        for pair in log.windows(2) {
+            let (a, b) = (&pair[0], &pair[1]);
+            let (u_max, a_new) = limits_at((um, am), &run.retimes, b.t, b.travel);
+            // At the tick of a change the command moves by the mean of the two laws'
+            // accelerations (see simulate_events): within the higher of the two limits.
+            let a_max = a_new.max(limits_at((um, am), &run.retimes, a.t, a.travel).1);
+            let u = b.command.u.max_abs();
+            prop_assert!(u <= u_max * (1.0 + 1e-9), "|u| {u} > {u_max} at t {}", b.t);
+            let du = (b.command.u.left - a.command.u.left).abs()
+                .max((b.command.u.right - a.command.u.right).abs()) / period;
+            prop_assert!(!layer || du <= a_max * (1.0 + 0.01), "du/dt {du} > {a_max} at t {} travel {} {:?}", b.t, b.travel, run.retimes);
+        }
+        // The stop: where it was honoured, the robot stood at or before the requested point.
+        // The last re-time with the stop in force placed it (a later limit change may move it).
+        let Some(stop) = run.retimes.iter().rev().find_map(|r| r.stop) else {
+            // Raised limits can bring the robot in before the stop is asked.
+            prop_assert!(run.summary.duration <= t_stop * original + period, "{:?}", run.retimes);
+            return Ok(());
+        };
+        let stood = log.iter().find(|r| r.command.speed == 0.0 && r.t > t_stop * original);
+        let Some(stood) = stood else {
+            // Only a stop at the path's end (asked within the braking distance of it) is the
+            // run's end rather than a stand.
+            prop_assert!(stop.at >= travel * (1.0 - 1e-12), "no stand for {:?}: {:?}", stop, run.retimes);
+            return Ok(());
+        };
+        if stop.honoured() {
+            prop_assert!(stood.travel <= stop.requested + 1e-9, "{} > {:?}", stood.travel, stop);
+        }
+        prop_assert!(stood.travel <= stop.at + 1e-9 && stood.travel >= stop.at - 0.01 * travel,
+                     "{} vs {:?}", stood.travel, stop);
+    }
+}
+
+#[test]
+fn a_hold_waits_and_a_stop_for_good_does_not_arrive() {
+    let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
+    let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
+    let steering = SteeringSettings::default();
+    let robot = Robot::table_i();
+    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let refiner = Refiner::new(&geo, limits, RefineSettings::default()).expect("valid");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let law = retimer.original().speed_law();
+    let original = retimer.original().report.duration;
+    let mut f = PathFollower::new(robot, path, steering, law, Some(10.0)).expect("valid");
+    let settings = EventSettings::default();
+    // A hold of 2 s: the run is about 2 s longer (and the stop and start cost a little).
+    let hold = [Event::Stop {
+        time: 0.5 * original,
+        at: None,
+        wait: Some(2.0),
+    }];
+    let run =
+        simulate_events(&mut retimer, &mut f, start, &hold, &settings, |_| {}).expect("valid");
+    assert_eq!(run.reason, StopReason::Arrived);
+    let extra = run.summary.duration - original;
+    assert!(extra > 2.0 && extra < 2.0 + 0.2 * original, "{extra}");
+    // A stop for good at 60 % of the way: the robot stops there, not at the end.
+    let stop = [Event::Stop {
+        time: 0.1 * original,
+        at: Some(0.6 * geo.travel()),
+        wait: None,
+    }];
+    let run =
+        simulate_events(&mut retimer, &mut f, start, &stop, &settings, |_| {}).expect("valid");
+    assert_eq!(run.reason, StopReason::StoppedAway);
+    assert!(run.retimes[0].stop.is_some_and(|s| s.honoured()));
+    // Without re-timing a stop cannot be honoured: said so.
+    let off = EventSettings {
+        retime: false,
+        ..settings
+    };
+    let err = simulate_events(&mut retimer, &mut f, start, &stop, &off, |_| {}).err();
+    assert_eq!(err.and_then(|e| e.field()), Some("events"));
+}
+
+#[test]
+fn without_retiming_gamma_acts_and_with_it_the_law_is_met() {
+    let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
+    let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
+    let steering = SteeringSettings::default();
+    let robot = Robot::table_i();
+    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+    let refiner = Refiner::new(
+        &geo,
+        Limits::new(10.0).with_accel(40.0),
+        RefineSettings::default(),
+    )
+    .expect("valid");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let original = retimer.original().report.duration;
+    let drop = [Event::Limits {
+        time: 0.3 * original,
+        wheel_speed: 6.0,
+        wheel_accel: None,
+    }];
+    let law = retimer.original().speed_law();
+    let mut f = PathFollower::new(robot, path, steering, law, Some(10.0)).expect("valid");
+    let mut runs = vec![];
+    for retime in [true, false] {
+        let settings = EventSettings {
+            retime,
+            ..EventSettings::default()
+        };
+        let run =
+            simulate_events(&mut retimer, &mut f, start, &drop, &settings, |_| {}).expect("valid");
+        assert_eq!(run.reason, StopReason::Arrived);
+        runs.push(run);
+    }
+    assert_eq!(runs[0].summary.min_gamma, 1.0);
+    assert!(
+        runs[1].summary.min_gamma < 0.9,
+        "{}",
+        runs[1].summary.min_gamma
+    );
+    assert!(runs[0].summary.max_wheel_speed <= 10.0);
+    assert_eq!(runs[0].retimes.len(), 1);
+    assert!(runs[1].retimes.is_empty());
+}
+
+#[test]
+fn bad_events_name_their_field() {
+    let field = |events: &[Event]| validate_events(events).err().and_then(|e| e.field());
+    let limits = |time, wheel_speed| Event::Limits {
+        time,
+        wheel_speed,
+        wheel_accel: None,
+    };
+    assert_eq!(field(&[limits(f64::NAN, 5.0)]), Some("events.time"));
+    assert_eq!(field(&[limits(-1.0, 5.0)]), Some("events.time"));
+    // Any order: a scenario takes them by time.
+    assert!(validate_events(&[limits(2.0, 5.0), limits(1.0, 5.0)]).is_ok());
+    assert_eq!(field(&[limits(1.0, 0.0)]), Some("events.wheel_speed"));
+    let zone = Event::Zone {
+        time: 1.0,
+        from: 2.0,
+        to: 1.0,
+        speed: 0.1,
+    };
+    assert_eq!(field(&[zone]), Some("events.to"));
+    let stop = Event::Stop {
+        time: 1.0,
+        at: None,
+        wait: Some(-1.0),
+    };
+    assert_eq!(field(&[stop]), Some("events.wait"));
+    assert!(validate_events(&[limits(1.0, 5.0), limits(1.0, 6.0)]).is_ok());
+    // Files: tagged by kind, unknown fields refused.
+    let parsed: Vec<Event> = serde_json::from_str(
+        r#"[{"kind": "limits", "time": 1, "wheel_speed": 8},
+            {"kind": "stop", "time": 2, "wait": 1.5}]"#,
+    )
+    .expect("valid");
+    assert_eq!(parsed[0], limits(1.0, 8.0));
+    assert!(
+        serde_json::from_str::<Vec<Event>>(r#"[{"kind": "stop", "time": 1, "when": 2}]"#).is_err()
+    );
+}
