@@ -62,12 +62,13 @@ use serde::{Deserialize, Serialize};
 use crate::controller::{Command, PathFollower};
 use crate::error::{finite, scale, Error, Result};
 use crate::refine::{
-    Changes, LimitChange, Placement, RetimeState, Retimer, SolveStatus, SpeedZone,
+    Changes, LimitChange, Limits, Placement, RefinedTiming, RetimeState, Retimed, Retimer,
+    SharedRetimer, SolveStatus, SpeedZone,
 };
 use crate::robot::WheelSpeeds;
-use crate::simulation::{hold, Record, SimSettings, SimSummary, StopReason};
+use crate::simulation::{hold, shared_gamma, Record, SimSettings, SimSummary, StopReason};
 use crate::steering::Pose;
-use crate::timing::{SpeedLaw, SpeedSource};
+use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
 
 /// Most events one scenario may hold.
 pub const MAX_EVENTS: usize = 10_000;
@@ -259,6 +260,116 @@ struct StopRequest {
     wait: Option<f64>,
 }
 
+/// What a scenario asks of a re-timer: one robot's ([`Retimer`]) or a fleet's
+/// ([`SharedRetimer`]). Positions and speeds are in the re-timer's coordinate: the travelled
+/// distance, or the fleet's common parameter.
+trait Laws {
+    /// The problem's limits.
+    fn limits(&self) -> Limits;
+    /// Each robot's original law.
+    fn originals(&self) -> Vec<SpeedLaw>;
+    /// Where the robots are on their laws and how fast: from the first robot's odometer.
+    fn state(&self, followers: &[PathFollower]) -> RetimeState;
+    /// Re-times from `state` under `changes`: what the record reports, and each robot's law.
+    fn retime(
+        &mut self,
+        state: RetimeState,
+        changes: &Changes<'_>,
+    ) -> Result<(Outcome, Vec<SpeedLaw>)>;
+}
+
+/// What a re-time reports.
+struct Outcome {
+    duration: f64,
+    stop: Option<Placement>,
+    limits_from: Option<Placement>,
+    status: SolveStatus,
+}
+
+impl Outcome {
+    fn of(r: &Retimed<'_>) -> Self {
+        Outcome {
+            duration: r.duration(),
+            stop: r.stop,
+            limits_from: r.limits_from,
+            status: r.solver.status,
+        }
+    }
+}
+
+fn by_travel(law: Arc<RefinedTiming>) -> SpeedLaw {
+    SpeedLaw::new(law, SpeedSource::Travel)
+}
+
+impl Laws for Retimer<'_> {
+    fn limits(&self) -> Limits {
+        *self.refiner().limits()
+    }
+
+    fn originals(&self) -> Vec<SpeedLaw> {
+        vec![self.original().speed_law()]
+    }
+
+    fn state(&self, followers: &[PathFollower]) -> RetimeState {
+        let travel = followers[0]
+            .travel()
+            .min(self.refiner().geometry().travel());
+        RetimeState {
+            travel,
+            speed: followers[0].law().timing.speed_at(travel),
+        }
+    }
+
+    fn retime(
+        &mut self,
+        state: RetimeState,
+        changes: &Changes<'_>,
+    ) -> Result<(Outcome, Vec<SpeedLaw>)> {
+        let r = Retimer::retime(self, state, changes)?;
+        Ok((Outcome::of(&r), vec![by_travel(Arc::new(r.to_timing()))]))
+    }
+}
+
+/// A fleet's re-timer and the law of the common parameter in force (to read the fleet's
+/// parameter off the first robot's odometer).
+struct Fleet<'r, 'm, 'g> {
+    retimer: &'r mut SharedRetimer<'m, 'g>,
+    parameter: Arc<RefinedTiming>,
+}
+
+impl Laws for Fleet<'_, '_, '_> {
+    fn limits(&self) -> Limits {
+        *self.retimer.limits()
+    }
+
+    fn originals(&self) -> Vec<SpeedLaw> {
+        let members = &self.retimer.original().members;
+        members.iter().map(|m| by_travel(m.clone())).collect()
+    }
+
+    fn state(&self, followers: &[PathFollower]) -> RetimeState {
+        // The member laws share the common law's node times: the first robot's time on its
+        // law is the fleet's.
+        let tau = followers[0].law().timing.time_at(followers[0].travel());
+        RetimeState {
+            travel: self.parameter.arc_length(tau),
+            speed: self.parameter.speed(tau),
+        }
+    }
+
+    fn retime(
+        &mut self,
+        state: RetimeState,
+        changes: &Changes<'_>,
+    ) -> Result<(Outcome, Vec<SpeedLaw>)> {
+        let r = self.retimer.retime(state, changes)?;
+        let outcome = Outcome::of(&r);
+        self.parameter = Arc::new(r.to_timing());
+        let laws = self.retimer.member_laws()?;
+        Ok((outcome, laws.into_iter().map(by_travel).collect()))
+    }
+}
+
 /// Runs `follower` from `start` through `events`, re-timing its law with `retimer` at each
 /// (see the module docs), handing each tick's record to `sink`.
 ///
@@ -277,42 +388,117 @@ pub fn simulate_events<S: FnMut(&Record)>(
     settings: &EventSettings,
     mut sink: S,
 ) -> Result<EventRun> {
+    let followers = std::slice::from_mut(follower);
+    let (mut summaries, reason, retimes) =
+        run(retimer, followers, &[start], events, settings, |_, r| {
+            sink(r)
+        })?;
+    Ok(EventRun {
+        summary: summaries.remove(0),
+        reason,
+        retimes,
+    })
+}
+
+/// What a fleet's scenario achieved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FleetEventRun {
+    /// Each robot's run; `duration` includes the waits.
+    pub summaries: Vec<SimSummary>,
+    /// Why it ended ([`StopReason::Arrived`] when every robot arrived).
+    pub reason: StopReason,
+    /// Every re-time of the common law, in order; positions and speeds are in the common
+    /// parameter.
+    pub retimes: Vec<RetimeRecord>,
+}
+
+/// [`simulate_events`] for robots that move in step (a cooperative carry): at each event
+/// one re-time of the common law by `retimer`, every robot taking its member law at the same
+/// tick, so that the rod stays rigid. Positions in the events (zones, stops) are in the
+/// common parameter; the fleet's state is read off the first robot's odometer. The robots'
+/// $\gamma$ is shared (the smallest of them for all, [`crate::shared_gamma`]), so that even
+/// without re-timing the rod holds. `sink` gets each record with its robot's index.
+///
+/// # Errors
+/// As [`simulate_events`], and as many start poses as followers, in the retimer's order.
+pub fn simulate_fleet_events<S: FnMut(usize, &Record)>(
+    retimer: &mut SharedRetimer<'_, '_>,
+    followers: &mut [PathFollower],
+    starts: &[Pose],
+    events: &[Event],
+    settings: &EventSettings,
+    sink: S,
+) -> Result<FleetEventRun> {
+    let parameter = retimer.original().parameter.clone();
+    let members = retimer.original().members.len();
+    if followers.len() != members || starts.len() != members {
+        return Err(Error::LengthMismatch {
+            field: "followers",
+            expected: members,
+            got: followers.len().min(starts.len()),
+        });
+    }
+    let mut fleet = Fleet { retimer, parameter };
+    let (summaries, reason, retimes) = run(&mut fleet, followers, starts, events, settings, sink)?;
+    Ok(FleetEventRun {
+        summaries,
+        reason,
+        retimes,
+    })
+}
+
+/// The one scenario loop, for one robot or a fleet (the fleet's gamma shared).
+fn run<L: Laws, S: FnMut(usize, &Record)>(
+    laws: &mut L,
+    followers: &mut [PathFollower],
+    starts: &[Pose],
+    events: &[Event],
+    settings: &EventSettings,
+    mut sink: S,
+) -> Result<(Vec<SimSummary>, StopReason, Vec<RetimeRecord>)> {
     let sim = &settings.sim;
     sim.validate()?;
     validate_events(events)?;
-    Pose::new(start.x, start.y, start.heading)?;
-    // In time order; the records name events by their index as given.
-    let mut order: Vec<usize> = (0..events.len()).collect();
-    order.sort_by(|&a, &b| events[a].time().total_cmp(&events[b].time()));
+    for s in starts {
+        Pose::new(s.x, s.y, s.heading)?;
+    }
     if !settings.retime && events.iter().any(|e| !matches!(e, Event::Limits { .. })) {
         return Err(Error::Unsupported {
             field: "events",
             reason: "hold zones or stops, which only a re-timed law can honour (re-timing is off)",
         });
     }
-    let limits = *retimer.refiner().limits();
-    let travel_end = retimer.refiner().geometry().travel();
-    follower.reset();
-    follower.set_law(retimer.original().speed_law());
-    follower.set_wheel_limit(Some(limits.wheel_speed))?;
+    // In time order; the records name events by their index as given.
+    let mut order: Vec<usize> = (0..events.len()).collect();
+    order.sort_by(|&a, &b| events[a].time().total_cmp(&events[b].time()));
+    let limits = laws.limits();
+    let n = followers.len();
+    for (f, law) in followers.iter_mut().zip(laws.originals()) {
+        f.reset();
+        f.set_law(law);
+        f.set_wheel_limit(Some(limits.wheel_speed))?;
+    }
     // The changes in force; the buffers are the run's, so a re-time allocates nothing.
     let mut changes: Vec<LimitChange> = Vec::with_capacity(events.len());
     let mut zones: Vec<SpeedZone> = Vec::with_capacity(events.len());
     let mut stop: Option<StopRequest> = None;
-    // The next wheel-speed limit gamma scales to, and the distance from which it holds.
+    // The next wheel-speed limit gamma scales to, and the position from which it holds.
     let mut pending: Option<(f64, f64)> = None;
     let mut retimes = Vec::new();
-    let mut summary = SimSummary::new();
-    let mut previous: Option<Command> = None;
-    let mut pose = start;
+    let mut summaries = vec![SimSummary::new(); n];
+    let mut previous: Vec<Option<Command>> = vec![None; n];
+    let mut poses = starts.to_vec();
+    let mut stopped: Vec<Option<f64>> = vec![None; n];
     let mut next_event = 0;
     let mut standing: Option<f64> = None;
-    let mut stopped = None;
+    let mut commands: Vec<Command> = Vec::with_capacity(n);
+    let mut active: Vec<usize> = Vec::with_capacity(n);
     let steps = (sim.max_time / sim.period).ceil() as usize;
-    let len = follower.path().length();
+    let mut timed_out = true;
     for k in 0..steps {
         let t = k as f64 * sim.period;
-        let travel = follower.travel().min(travel_end);
+        let state = laws.state(followers);
+        let at = state.travel;
         let mut cause = None;
         while next_event < order.len() && events[order[next_event]].time() <= t + 1e-12 {
             match events[order[next_event]] {
@@ -322,24 +508,26 @@ pub fn simulate_events<S: FnMut(&Record)>(
                     ..
                 } => {
                     changes.push(LimitChange {
-                        from: travel,
+                        from: at,
                         wheel_speed,
                         wheel_accel,
                     });
-                    pending = Some((travel, wheel_speed));
+                    pending = Some((at, wheel_speed));
                 }
-                // A zone wholly behind the robot changes nothing.
+                // A zone wholly behind the robots changes nothing.
                 Event::Zone {
                     from, to, speed, ..
-                } if to > travel => zones.push(SpeedZone {
-                    from: from.max(travel),
+                } if to > at => zones.push(SpeedZone {
+                    from: from.max(at),
                     to,
                     speed,
                 }),
                 Event::Zone { .. } => {}
-                Event::Stop { at, wait, .. } => {
+                Event::Stop {
+                    at: place, wait, ..
+                } => {
                     stop = Some(StopRequest {
-                        at: at.unwrap_or(travel).max(travel),
+                        at: place.unwrap_or(at).max(at),
                         wait,
                     });
                 }
@@ -347,107 +535,167 @@ pub fn simulate_events<S: FnMut(&Record)>(
             cause = Some(order[next_event]);
             next_event += 1;
         }
-        if let Some(until) = standing {
-            if t + 1e-12 < until {
-                // Standing at the stop: zero wheel speeds, logged.
-                let cmd = standing_command(previous.as_ref());
-                record(
-                    &mut sink,
-                    &mut summary,
-                    &mut previous,
-                    t,
-                    pose,
-                    travel,
-                    cmd,
-                    sim,
-                );
-                // Events while standing take effect at the start from rest.
-                continue;
-            }
-            standing = None;
+        let standing_now = standing.is_some_and(|until| t + 1e-12 < until);
+        let from = if standing_now {
+            // Events while standing take effect at the start from rest.
+            None
+        } else if standing.take().is_some() {
             stop = None;
-            retime_now(
-                retimer,
-                follower,
-                (t, None),
-                RetimeState { travel, speed: 0.0 },
-                (&mut changes, &mut zones, stop),
-                &mut pending,
-                &mut retimes,
-            )?;
-        } else if let (Some(i), true) = (cause, settings.retime) {
-            // The law's speed where the robot is: the state it can go on from. (The last
-            // command held the law's mean over the period before, a half period's
+            Some((
+                None,
+                RetimeState {
+                    speed: 0.0,
+                    ..state
+                },
+            ))
+        } else if settings.retime {
+            // The law's speed where the robots are: the state they can go on from. (The
+            // last command held the law's mean over the period before, half a period's
             // acceleration away, which is over the controllable set while braking at its
             // top.) The first new command then changes by the mean of the old and the new
             // law's accelerations: within the old limit, and the new one from the next tick.
-            let speed = follower.law().timing.speed_at(travel);
-            retime_now(
-                retimer,
-                follower,
-                (t, Some(i)),
-                RetimeState { travel, speed },
-                (&mut changes, &mut zones, stop),
-                &mut pending,
-                &mut retimes,
-            )?;
+            cause.map(|i| (Some(i), state))
+        } else {
+            None
+        };
+        if let Some((event, state)) = from {
+            let now = Changes::default().with_limits(&changes).with_zones(&zones);
+            let now = match stop {
+                Some(s) => now.with_stop(s.at),
+                None => now,
+            };
+            let clock = Instant::now();
+            let done = match laws.retime(state, &now) {
+                Ok(done) => Some(done),
+                // Within rounding of the end: nothing is left to re-time.
+                Err(Error::StartAtEnd { .. }) => None,
+                Err(e) => return Err(e),
+            };
+            let seconds = clock.elapsed().as_secs_f64();
+            if let Some((outcome, new_laws)) = done {
+                if let Some(p) = outcome.limits_from {
+                    // Kept where the law meets them, so that later re-times find them in
+                    // force behind the robots.
+                    for c in changes.iter_mut().filter(|c| c.from >= state.travel) {
+                        c.from = c.from.max(p.at);
+                    }
+                    for z in zones.iter_mut().filter(|z| z.from >= state.travel) {
+                        z.from = z.from.max(p.at);
+                    }
+                    // A zone the robots could not slow down for before its end is behind
+                    // them when met (the record's `limits_from` says where).
+                    zones.retain(|z| z.to > z.from);
+                    if let Some(next) = pending.as_mut() {
+                        next.0 = next.0.max(p.at);
+                    }
+                }
+                let in_force = changes.last().map_or(
+                    (
+                        limits.wheel_speed,
+                        limits.wheel_accel.unwrap_or(f64::INFINITY),
+                        0.0,
+                    ),
+                    |c| {
+                        (
+                            c.wheel_speed,
+                            c.wheel_accel
+                                .or(limits.wheel_accel)
+                                .unwrap_or(f64::INFINITY),
+                            c.from,
+                        )
+                    },
+                );
+                retimes.push(RetimeRecord {
+                    t,
+                    event,
+                    state,
+                    seconds,
+                    duration: outcome.duration,
+                    stop: outcome.stop,
+                    limits_from: outcome.limits_from,
+                    limits: in_force,
+                    status: outcome.status,
+                });
+                for (f, law) in followers.iter_mut().zip(new_laws) {
+                    f.set_law(law);
+                }
+            }
         }
         if let Some((from, um)) = pending {
-            if travel >= from {
-                follower.set_wheel_limit(Some(um))?;
+            if at >= from {
+                for f in followers.iter_mut() {
+                    f.set_wheel_limit(Some(um))?;
+                }
                 pending = None;
             }
         }
-        let cmd = follower.command(t, &pose, sim.period);
-        let over = follower.law_is_over(t, &cmd, sim.period);
-        if cmd.s >= len - sim.end_tolerance || over {
-            match stop.and_then(|s| s.wait) {
-                Some(wait) if over && cmd.s < len - sim.end_tolerance => {
-                    standing = Some(t + wait);
-                    let cmd = standing_command(previous.as_ref());
-                    record(
-                        &mut sink,
-                        &mut summary,
-                        &mut previous,
-                        t,
-                        pose,
-                        travel,
-                        cmd,
-                        sim,
-                    );
-                    continue;
-                }
-                _ => {
-                    stopped = Some(t);
-                    break;
-                }
+        active.clear();
+        commands.clear();
+        // At the end of a law that stops with a wait each robot stands; when all do, the
+        // wait begins.
+        let wait = stop.and_then(|s| s.wait).filter(|_| !standing_now);
+        let mut all_ready = true;
+        for i in 0..n {
+            if stopped[i].is_some() {
+                continue;
             }
+            if standing_now {
+                active.push(i);
+                commands.push(standing_command(previous[i].as_ref()));
+                continue;
+            }
+            let cmd = followers[i].command(t, &poses[i], sim.period);
+            let over = followers[i].law_is_over(t, &cmd, sim.period);
+            let at_end = cmd.s >= followers[i].path().length() - sim.end_tolerance;
+            if over && !at_end && wait.is_some() {
+                active.push(i);
+                commands.push(standing_command(previous[i].as_ref()));
+                continue;
+            }
+            if at_end || over {
+                stopped[i] = Some(t);
+                continue;
+            }
+            all_ready = false;
+            active.push(i);
+            commands.push(cmd);
         }
-        record(
-            &mut sink,
-            &mut summary,
-            &mut previous,
-            t,
-            pose,
-            travel,
-            cmd,
-            sim,
-        );
-        follower.advance(&cmd, sim.period);
-        pose = hold(follower.robot(), &pose, cmd.u, sim.period);
+        if let (Some(wait), true, false) = (wait, all_ready, active.is_empty()) {
+            standing = Some(t + wait);
+        }
+        if active.is_empty() {
+            timed_out = false;
+            break;
+        }
+        if n > 1 {
+            shared_gamma(&mut commands);
+        }
+        for (j, &i) in active.iter().enumerate() {
+            let cmd = commands[j];
+            let travel = followers[i].travel();
+            sink(
+                i,
+                &Record {
+                    t,
+                    pose: poses[i],
+                    travel,
+                    command: cmd,
+                },
+            );
+            summaries[i].add(&cmd, previous[i].as_ref(), sim.period);
+            previous[i] = Some(cmd);
+            followers[i].advance(&cmd, sim.period);
+            poses[i] = hold(followers[i].robot(), &poses[i], cmd.u, sim.period);
+        }
     }
     let end_time = steps as f64 * sim.period;
-    summary.finish(follower.path().as_ref(), &pose, stopped, end_time, sim);
-    let reason = match stopped {
-        None => StopReason::TimeLimit,
-        Some(_) if summary.arrived => StopReason::Arrived,
-        Some(_) => StopReason::StoppedAway,
-    };
-    Ok(EventRun {
-        summary,
-        reason,
-        retimes,
-    })
+    let mut all_arrived = true;
+    for i in 0..n {
+        let path = followers[i].path().clone();
+        summaries[i].finish(path.as_ref(), &poses[i], stopped[i], end_time, sim);
+        all_arrived &= summaries[i].arrived;
+    }
+    Ok((summaries, StopReason::of(timed_out, all_arrived), retimes))
 }
 
 /// Zero wheel speeds, as the last command but standing.
@@ -458,99 +706,4 @@ fn standing_command(previous: Option<&Command>) -> Command {
     cmd.speed = 0.0;
     cmd.gamma = 1.0;
     cmd
-}
-
-#[allow(clippy::too_many_arguments)]
-fn record<S: FnMut(&Record)>(
-    sink: &mut S,
-    summary: &mut SimSummary,
-    previous: &mut Option<Command>,
-    t: f64,
-    pose: Pose,
-    travel: f64,
-    command: Command,
-    sim: &SimSettings,
-) {
-    sink(&Record {
-        t,
-        pose,
-        travel,
-        command,
-    });
-    summary.add(&command, previous.as_ref(), sim.period);
-    *previous = Some(command);
-}
-
-/// Re-times from `state` under the changes in force, hands the law to the follower and logs
-/// it. Changes the robot could not meet where asked are kept where the law meets them, so
-/// that later re-times find them in force behind the robot.
-fn retime_now(
-    retimer: &mut Retimer<'_>,
-    follower: &mut PathFollower,
-    (t, event): (f64, Option<usize>),
-    state: RetimeState,
-    (changes, zones, stop): (
-        &mut Vec<LimitChange>,
-        &mut Vec<SpeedZone>,
-        Option<StopRequest>,
-    ),
-    pending: &mut Option<(f64, f64)>,
-    retimes: &mut Vec<RetimeRecord>,
-) -> Result<()> {
-    let base = *retimer.refiner().limits();
-    let mut now = Changes::default().with_limits(changes).with_zones(zones);
-    if let Some(s) = stop {
-        now = now.with_stop(s.at);
-    }
-    let clock = Instant::now();
-    let r = match retimer.retime(state, &now) {
-        Ok(r) => r,
-        // Within rounding of the path's end: nothing is left to re-time.
-        Err(Error::StartAtEnd { .. }) => return Ok(()),
-        Err(e) => return Err(e),
-    };
-    let seconds = clock.elapsed().as_secs_f64();
-    let law = r.to_timing();
-    let (duration, placed, moved, status) = (r.duration(), r.stop, r.limits_from, r.solver.status);
-    if let Some(p) = moved {
-        for c in changes.iter_mut().filter(|c| c.from >= state.travel) {
-            c.from = c.from.max(p.at);
-        }
-        for z in zones.iter_mut().filter(|z| z.from >= state.travel) {
-            z.from = z.from.max(p.at);
-        }
-        // A zone the robot could not slow down for before its end is behind it when met (the
-        // record's `limits_from` says where the changes took effect).
-        zones.retain(|z| z.to > z.from);
-        if let Some(p2) = pending.as_mut() {
-            p2.0 = p2.0.max(p.at);
-        }
-    }
-    let in_force = changes.last().map_or(
-        (
-            base.wheel_speed,
-            base.wheel_accel.unwrap_or(f64::INFINITY),
-            0.0,
-        ),
-        |c| {
-            (
-                c.wheel_speed,
-                c.wheel_accel.or(base.wheel_accel).unwrap_or(f64::INFINITY),
-                c.from,
-            )
-        },
-    );
-    retimes.push(RetimeRecord {
-        t,
-        event,
-        state,
-        seconds,
-        duration,
-        stop: placed,
-        limits_from: moved,
-        limits: in_force,
-        status,
-    });
-    follower.set_law(SpeedLaw::new(Arc::new(law), SpeedSource::Travel));
-    Ok(())
 }

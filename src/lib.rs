@@ -46,7 +46,8 @@ pub use compatibility::{check_compatibility, HeadingAwareVerdict, SufficientBoun
 pub use controller::{Command, PathFollower};
 pub use error::{Error, Result, SolverStatus};
 pub use events::{
-    simulate_events, validate_events, Event, EventRun, EventSettings, RetimeRecord, MAX_EVENTS,
+    simulate_events, simulate_fleet_events, validate_events, Event, EventRun, EventSettings,
+    FleetEventRun, RetimeRecord, MAX_EVENTS,
 };
 pub use geometry::{
     ClosedLoopGeometry, GeometryOptions, GeometrySample, WheelPath, UNSTABLE_HEADING_BAND,
@@ -60,8 +61,9 @@ pub use reachable::{ReachableSet, SpeedBound};
 pub use refine::{
     shared_time_optimal, Boundary, Changes, Grid, LimitChange, Limits, Objective, ObjectiveKind,
     Placement, RefineSettings, Refined, RefinedTiming, Refiner, Report, RetimeState, Retimed,
-    Retimer, ScheduleDeviation, SharedMember, SharedRefined, SharedSettings, SolveStatus,
-    SolverInfo, SpeedZone, TimeOptimalSolver, DEFAULT_MARGIN, MAX_GRID, ROUNDING_EXCESS,
+    Retimer, ScheduleDeviation, SharedMember, SharedRefined, SharedRetimer, SharedSettings,
+    SolveStatus, SolverInfo, SpeedZone, TimeOptimalSolver, DEFAULT_MARGIN, MAX_GRID,
+    ROUNDING_EXCESS,
 };
 pub use rescale::{rescale_to_bound, ScaledTiming};
 pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};

@@ -5,10 +5,17 @@
 //! [`section_v_plan`] the one with the smaller total rotation. Data for `paper-check`, the
 //! examples and the tests, kept out of the crate root.
 
+use std::sync::Arc;
+
 use nalgebra::Vector2;
 
-use crate::carry::{two_rotation_plans, RodPose, TwoRotationPlan};
+use crate::carry::{plan_paths, two_rotation_plans, RodPose, TwoRotationPlan};
 use crate::error::Result;
+use crate::geometry::ClosedLoopGeometry;
+use crate::path::Path;
+use crate::refine::SharedMember;
+use crate::robot::Robot;
+use crate::steering::{Pose, SteeringSettings};
 
 /// The start: rod 1 m, robot 1 at (2, 1), robot 2 at (3, 1).
 pub fn section_v_start() -> RodPose {
@@ -48,4 +55,56 @@ pub fn section_v_plan() -> Result<TwoRotationPlan> {
     } else {
         b
     })
+}
+
+/// The two robots of Section V on the paths of `plan`, for the shared warp: the paper's robot
+/// (`Robot::table_i`), robot 1 starting along x, robot 2 along y, each closed loop with
+/// `steering`.
+pub struct SectionVPair {
+    /// The plan.
+    pub plan: TwoRotationPlan,
+    /// Each robot's path.
+    pub paths: [Arc<dyn Path>; 2],
+    /// Each robot's start pose.
+    pub starts: [Pose; 2],
+    /// Each robot's closed loop.
+    pub geometries: [ClosedLoopGeometry; 2],
+}
+
+impl SectionVPair {
+    /// The pair on `plan`'s paths.
+    ///
+    /// # Errors
+    /// As [`ClosedLoopGeometry::new`] (none in practice).
+    pub fn new(plan: &TwoRotationPlan, steering: SteeringSettings) -> Result<Self> {
+        let robot = Robot::table_i();
+        let paths = plan_paths(plan)?;
+        let start = section_v_start();
+        let starts = [
+            Pose::new(start.first.x, start.first.y, 0.0)?,
+            Pose::new(start.second.x, start.second.y, std::f64::consts::FRAC_PI_2)?,
+        ];
+        let geometries = [
+            ClosedLoopGeometry::new(robot, paths[0].clone(), starts[0], steering)?,
+            ClosedLoopGeometry::new(robot, paths[1].clone(), starts[1], steering)?,
+        ];
+        Ok(SectionVPair {
+            plan: *plan,
+            paths,
+            starts,
+            geometries,
+        })
+    }
+
+    /// The members of the shared warp: the common parameter is the angle turned so far,
+    /// about the first pole and then the second.
+    pub fn members(&self) -> Vec<SharedMember<'_>> {
+        let plan = self.plan;
+        (0..2)
+            .map(|i| SharedMember {
+                geometry: &self.geometries[i],
+                path_arc_length: Box::new(move |p: f64| plan.arc_length_at_angle(i, p)),
+            })
+            .collect()
+    }
 }

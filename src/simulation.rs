@@ -109,6 +109,20 @@ pub enum StopReason {
     TimeLimit,
 }
 
+impl StopReason {
+    /// Why a run ended: the time limit came first, or every robot stopped and all arrived
+    /// or not.
+    pub(crate) fn of(timed_out: bool, all_arrived: bool) -> Self {
+        if timed_out {
+            StopReason::TimeLimit
+        } else if all_arrived {
+            StopReason::Arrived
+        } else {
+            StopReason::StoppedAway
+        }
+    }
+}
+
 /// What one robot's run achieved: the figures a user checks first.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SimSummary {
@@ -417,12 +431,5 @@ where
             )
         })
         .collect();
-    let reason = if timed_out {
-        StopReason::TimeLimit
-    } else if all_arrived {
-        StopReason::Arrived
-    } else {
-        StopReason::StoppedAway
-    };
-    Ok((ends, reason))
+    Ok((ends, StopReason::of(timed_out, all_arrived)))
 }

@@ -269,3 +269,81 @@ fn bad_events_name_their_field() {
         serde_json::from_str::<Vec<Event>>(r#"[{"kind": "stop", "time": 1, "when": 2}]"#).is_err()
     );
 }
+
+/// Section V's pair with the shared warp at Um = 20, Am = 40; at 10 s the limit drops to 10:
+/// one re-time of the common law for both robots keeps gamma at 1 and the rod within a
+/// millimetre, where the shared gamma alone scales the commands down.
+#[test]
+fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
+    use diffdrive_refine::paper::{section_v_plan, SectionVPair};
+    let robot = Robot::table_i();
+    let plan = section_v_plan().expect("circles meet");
+    let steering = SteeringSettings::default();
+    let pair = SectionVPair::new(&plan, steering).expect("reaches");
+    let (paths, starts) = (&pair.paths, pair.starts);
+    let members = pair.members();
+    let settings = SharedSettings {
+        segments: 2000,
+        ..SharedSettings::default()
+    };
+    let limits = Limits::new(20.0).with_accel(40.0);
+    let mut retimer =
+        SharedRetimer::new(&members, plan.total_angle(), limits, settings).expect("valid");
+    // No change from a node of the common law: its remainder.
+    let law = retimer.original().parameter.clone();
+    let (p, v) = (law.nodes().to_vec(), law.node_speeds());
+    let r = retimer
+        .retime(
+            RetimeState {
+                travel: p[700],
+                speed: v[700],
+            },
+            &Changes::default(),
+        )
+        .expect("feasible");
+    let remainder = law.duration() - law.node_times()[700];
+    assert!((r.duration() - remainder).abs() < 1e-9 * remainder);
+    let drop = [Event::Limits {
+        time: 10.0,
+        wheel_speed: 10.0,
+        wheel_accel: None,
+    }];
+    let mut runs = vec![];
+    for retime in [true, false] {
+        let mut followers: Vec<PathFollower> = paths
+            .iter()
+            .zip(&retimer.original().members)
+            .map(|(path, m)| {
+                let law = SpeedLaw::new(m.clone(), SpeedSource::Travel);
+                PathFollower::new(robot, path.clone(), steering, law, Some(20.0)).expect("valid")
+            })
+            .collect();
+        let mut poses = [vec![], vec![]];
+        let settings = EventSettings {
+            retime,
+            ..EventSettings::default()
+        };
+        let run = simulate_fleet_events(
+            &mut retimer,
+            &mut followers,
+            &starts,
+            &drop,
+            &settings,
+            |i, r| poses[i].push(r.pose.position()),
+        )
+        .expect("valid");
+        assert_eq!(run.reason, StopReason::Arrived);
+        let rod = poses[0]
+            .iter()
+            .zip(&poses[1])
+            .map(|(a, b)| ((a - b).norm() - 1.0).abs())
+            .fold(0.0, f64::max);
+        runs.push((run, rod));
+    }
+    let (with, rod) = &runs[0];
+    assert_eq!(with.retimes.len(), 1);
+    assert!(with.summaries.iter().all(|s| s.min_gamma == 1.0));
+    assert!(*rod < 1e-3, "rod error {rod}");
+    let (without, _) = &runs[1];
+    assert!(without.summaries.iter().all(|s| s.min_gamma < 0.99));
+}

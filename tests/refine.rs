@@ -649,24 +649,9 @@ proptest! {
 fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     let robot = Robot::table_i();
     let plan = section_v_plan().expect("circles meet");
-    let paths = plan_paths(&plan).expect("valid");
-    let starts = [
-        Pose::new(2.0, 1.0, 0.0).expect("valid"),
-        Pose::new(3.0, 1.0, std::f64::consts::FRAC_PI_2).expect("valid"),
-    ];
-    let steering = SteeringSettings::default();
-    let geos: Vec<ClosedLoopGeometry> = (0..2)
-        .map(|i| {
-            ClosedLoopGeometry::new(robot, paths[i].clone(), starts[i], steering).expect("reaches")
-        })
-        .collect();
-    // The common parameter: the angle turned so far, about the first pole and then the second.
-    let members: Vec<SharedMember> = (0..2)
-        .map(|i| SharedMember {
-            geometry: &geos[i],
-            path_arc_length: Box::new(move |p: f64| plan.arc_length_at_angle(i, p)),
-        })
-        .collect();
+    let pair = SectionVPair::new(&plan, SteeringSettings::default()).expect("reaches");
+    let (paths, starts, steering) = (&pair.paths, pair.starts, SteeringSettings::default());
+    let members = pair.members();
     let fine = SharedSettings {
         segments: 2000,
         ..SharedSettings::default()

@@ -477,6 +477,47 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
         .beyond()
         .at_least(ra.duration, rw.duration);
 
+    // Beyond the paper: the battery sags at t = 10 s and the limit drops from 20 to 10 rad/s.
+    let drop = ((20.0, 40.0), (10.0, 10.0));
+    let (rr, retimes) = scenario::run_limit_drop(&plan, drop.0, drop.1, true)?;
+    let (rn, _) = scenario::run_limit_drop(&plan, drop.0, drop.1, false)?;
+    t.claim("sec5_um20_drop_retimes", "Um 20 -> 10 rad/s at t = 10 s (Am = 40, shared warp): the common law is re-timed once, for both robots, at the drop: re-times")
+        .beyond()
+        .near(retimes.len() as f64, 1.0, 0.0);
+    t.claim("sec5_um20_drop_retimed_min_gamma", "with the re-time no online scaling acts before or after the drop: smallest gamma over the run")
+        .beyond()
+        .near(rr.min_gamma, 1.0, 0.0);
+    t.claim(
+        "sec5_um20_drop_retimed_rod_error",
+        "with the re-time the rod holds: largest error (m)",
+    )
+    .beyond()
+    .at_most(rr.max_rod_error, 1e-3);
+    t.claim(
+        "sec5_um20_drop_retimed_arrived",
+        "with the re-time both robots arrive (1 = yes)",
+    )
+    .beyond()
+    .near(f64::from(u8::from(rr.arrived)), 1.0, 0.0);
+    t.claim(
+        "sec5_um20_drop_gamma_min_gamma",
+        "without re-timing the shared online gamma acts after the drop: smallest gamma",
+    )
+    .beyond()
+    .at_most(rn.min_gamma, 0.99);
+    t.claim(
+        "sec5_um20_drop_gamma_rod_error",
+        "without re-timing, the shared gamma: largest rod error (m)",
+    )
+    .beyond()
+    .at_most(rn.max_rod_error, 1e-2);
+    t.claim("sec5_um20_drop_retimed_duration", "duration with the re-time (s): no longer than with the shared gamma (within its 0.5 % margin), which exceeds the acceleration limit where it cuts in")
+        .beyond()
+        .at_most(rr.duration, rn.duration * 1.005);
+    t.claim("sec5_um20_drop_gamma_duration", "duration with the shared gamma (s): within 1 % of the re-timed law's (both follow the lower limit from the drop on)")
+        .beyond()
+        .near(rn.duration, rr.duration, 0.01 * rr.duration);
+
     figures::write_all(&args.out, &at20, &r20, &r10s)?;
     Ok(t)
 }

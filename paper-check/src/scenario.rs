@@ -169,29 +169,14 @@ fn measure(plan: &TwoRotationPlan, logs: Vec<SimLog>, reason: StopReason) -> Run
 /// parameter is the angle turned about the current pole; `am` limits the wheel accelerations
 /// too (the law then stops at the switch, where the paths turn).
 pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64, am: Option<f64>) -> Result<Run> {
-    use diffdrive_refine::{
-        shared_time_optimal, ClosedLoopGeometry, Limits, SharedMember, SharedSettings,
-    };
-    let robot = Robot::table_i();
-    let paths = plan_paths(plan)?;
-    let start = section_v_start();
-    let starts = [
-        Pose::new(start.first.x, start.first.y, 0.0)?,
-        Pose::new(start.second.x, start.second.y, std::f64::consts::FRAC_PI_2)?,
-    ];
+    use diffdrive_refine::paper::SectionVPair;
+    use diffdrive_refine::{shared_time_optimal, Limits, SharedSettings};
     let steering = SteeringSettings {
         eta: ETA,
         switching: Switching::Sign,
     };
-    let geos = [
-        ClosedLoopGeometry::new(robot, paths[0].clone(), starts[0], steering)?,
-        ClosedLoopGeometry::new(robot, paths[1].clone(), starts[1], steering)?,
-    ];
-    let plan = *plan;
-    let member = |i: usize| SharedMember {
-        geometry: &geos[i],
-        path_arc_length: Box::new(move |p: f64| plan.arc_length_at_angle(i, p)),
-    };
+    let pair = SectionVPair::new(plan, steering)?;
+    let (paths, starts) = (&pair.paths, pair.starts);
     let limits = Limits {
         wheel_accel: am,
         ..Limits::new(um)
@@ -200,28 +185,91 @@ pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64, am: Option<f64>) -> Resu
         segments: 2000,
         ..SharedSettings::default()
     };
-    let shared = shared_time_optimal(
-        &[member(0), member(1)],
-        plan.total_angle(),
-        limits,
-        settings,
-    )?;
-    let mut followers = vec![];
-    for (path, member) in paths.iter().zip(&shared.members) {
-        let law = SpeedLaw::new(member.clone(), SpeedSource::Travel);
-        followers.push(PathFollower::new(
-            robot,
-            path.clone(),
-            steering,
-            law,
-            Some(um),
-        )?);
-    }
+    let shared = shared_time_optimal(&pair.members(), plan.total_angle(), limits, settings)?;
+    let mut followers = by_travel(paths, &shared.members, steering, um)?;
     let settings = SimSettings {
         period: PERIOD,
         ..SimSettings::default()
     };
     let (logs, reason) =
         simulate_fleet(&mut followers, &starts, &settings, |_: &mut [Command]| {})?;
-    Ok(measure(&plan, logs, reason))
+    Ok(measure(plan, logs, reason))
+}
+
+/// Followers of `paths` by distance travelled on the member laws `laws`, gamma scaling to `um`.
+fn by_travel(
+    paths: &[Arc<dyn diffdrive_refine::Path>],
+    laws: &[Arc<diffdrive_refine::RefinedTiming>],
+    steering: SteeringSettings,
+    um: f64,
+) -> Result<Vec<PathFollower>> {
+    paths
+        .iter()
+        .zip(laws)
+        .map(|(path, law)| {
+            let law = SpeedLaw::new(law.clone(), SpeedSource::Travel);
+            PathFollower::new(Robot::table_i(), path.clone(), steering, law, Some(um))
+        })
+        .collect()
+}
+
+/// Section V with the shared warp at `um`, `am` and the wheel-speed limit dropping to
+/// `dropped` at time `at` (beyond the paper): the common law re-timed for both robots at once
+/// when `retime`, else only the robots' shared gamma scaling to the new limit.
+pub fn run_limit_drop(
+    plan: &TwoRotationPlan,
+    (um, am): (f64, f64),
+    (at, dropped): (f64, f64),
+    retime: bool,
+) -> Result<(Run, Vec<diffdrive_refine::RetimeRecord>)> {
+    use diffdrive_refine::paper::SectionVPair;
+    use diffdrive_refine::{
+        simulate_fleet_events, Event, EventSettings, Limits, SharedRetimer, SharedSettings,
+        SimSummary,
+    };
+    let steering = SteeringSettings {
+        eta: ETA,
+        switching: Switching::Sign,
+    };
+    let pair = SectionVPair::new(plan, steering)?;
+    let (paths, starts) = (&pair.paths, pair.starts);
+    let members = pair.members();
+    let settings = SharedSettings {
+        segments: 2000,
+        ..SharedSettings::default()
+    };
+    let limits = Limits::new(um).with_accel(am);
+    let mut retimer = SharedRetimer::new(&members, plan.total_angle(), limits, settings)?;
+    let mut followers = by_travel(paths, &retimer.original().members, steering, um)?;
+    let events = [Event::Limits {
+        time: at,
+        wheel_speed: dropped,
+        wheel_accel: None,
+    }];
+    let sim = SimSettings {
+        period: PERIOD,
+        ..SimSettings::default()
+    };
+    let mut records = vec![vec![], vec![]];
+    let run = simulate_fleet_events(
+        &mut retimer,
+        &mut followers,
+        &starts,
+        &events,
+        &EventSettings { sim, retime },
+        |i, r| records[i].push(*r),
+    )?;
+    let logs = records
+        .into_iter()
+        .zip(&run.summaries)
+        .map(|(records, summary): (Vec<_>, &SimSummary)| SimLog {
+            final_pose: records
+                .last()
+                .map_or(starts[0], |r: &diffdrive_refine::Record| r.pose),
+            arrival: summary.arrived.then_some(summary.duration),
+            summary: *summary,
+            records,
+        })
+        .collect();
+    Ok((measure(plan, logs, run.reason), run.retimes))
 }

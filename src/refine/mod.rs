@@ -99,7 +99,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-pub use retime::{Changes, LimitChange, Placement, RetimeState, Retimed, Retimer, SpeedZone};
+pub use retime::{
+    Changes, LimitChange, Placement, RetimeState, Retimed, Retimer, SharedRetimer, SpeedZone,
+};
 pub use shared::{shared_time_optimal, SharedMember, SharedRefined, SharedSettings};
 pub use timing::RefinedTiming;
 

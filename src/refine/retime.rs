@@ -62,10 +62,16 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::problem::{Stage, NODE_ROWS};
+use std::sync::Arc;
+
+use super::problem::{Stage, NODE_ROWS, SHARED_ROWS};
 use super::reachability::{self, Lean, Workspace};
+use super::shared::{member_laws, SharedProblem};
 use super::timing::RefinedTiming;
-use super::{sample_point, windowed, Objective, Refined, Refiner, SolverInfo};
+use super::{
+    sample_point, windowed, Limits, Objective, Refined, Refiner, SharedMember, SharedRefined,
+    SharedSettings, SolverInfo,
+};
 use crate::error::{finite, scale, Error, Result};
 
 /// Where the robot is on its law: the distance it has travelled (the geometry's $\sigma$, the
@@ -209,17 +215,29 @@ impl Retimed<'_> {
 pub struct Retimer<'g> {
     refiner: Refiner<'g>,
     original: Refined,
+    core: Core<NODE_ROWS>,
+}
+
+/// The re-timing machinery of one problem (one robot's, or a shared warp's with `R` rows),
+/// whatever samples the rows of a partial segment at the start.
+#[derive(Debug, Clone)]
+pub(crate) struct Core<const R: usize> {
+    /// The problem's node stages (speed bounds for its margined limit), their rows for the
+    /// pass and the grid.
+    stages: Vec<Stage<R>>,
+    base_leans: Vec<Lean<R>>,
+    nodes: Vec<f64>,
     /// Per node the speed bound at a unit wheel-speed limit and `strict`'s acceleration scale.
     unit: Vec<(f64, f64)>,
-    /// The stages a re-time solves: the refiner's, rescaled. Index `i + 1` holds grid node
+    /// The stages a re-time solves: the problem's, rescaled. Index `i + 1` holds grid node
     /// `i`, so that the start (and a middle node, see [`Retimer::retime`]) fit before it.
-    work: Vec<Stage>,
+    work: Vec<Stage<R>>,
     /// The work stages' rows for the pass, aligned with `work`.
-    leans: Vec<Lean<NODE_ROWS>>,
+    leans: Vec<Lean<R>>,
     sigma: Vec<f64>,
     ws: Workspace,
     times: Vec<f64>,
-    /// Margined $(U_m, A_m)$ of the refiner.
+    /// Margined $(U_m, A_m)$ of the problem.
     base: (f64, f64),
     /// The factor the margin leaves of a limit.
     keep: f64,
@@ -237,6 +255,119 @@ pub struct Retimer<'g> {
     spare: Vec<(f64, f64)>,
     /// The work index of this re-time's start.
     first: usize,
+    /// The work span of the last re-time's law.
+    last_span: Option<(usize, usize)>,
+}
+
+/// Re-times the shared law of several robots that move in step (a cooperative carry, see
+/// [`shared_time_optimal`](crate::shared_time_optimal)): one law of the common parameter $p$ for all of them, so that the
+/// rod stays rigid; each robot follows its member law ([`SharedRetimer::member_laws`]).
+///
+/// The state, the changes and the stop are in the common parameter ($p$ and $\dot p$; for a
+/// carrying plan, the rotation angle), the new wheel limits hold for every robot. The rows of
+/// every member at the start are sampled from their closed loops (a few small allocations);
+/// the rest is the one-robot [`Retimer`]'s machinery.
+pub struct SharedRetimer<'m, 'g> {
+    problem: SharedProblem<'m, 'g>,
+    original: SharedRefined,
+    core: Core<SHARED_ROWS>,
+}
+
+impl std::fmt::Debug for SharedRetimer<'_, '_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SharedRetimer")
+            .field("nodes", &self.problem.grid.len())
+            .field("duration", &self.original.duration)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'m, 'g> SharedRetimer<'m, 'g> {
+    /// Discretises and solves the shared warp once (as [`shared_time_optimal`](crate::shared_time_optimal)) and keeps
+    /// what re-timing needs.
+    ///
+    /// # Errors
+    /// [`Error::Unsupported`] without an acceleration limit; as [`shared_time_optimal`](crate::shared_time_optimal).
+    pub fn new(
+        members: &'m [SharedMember<'g>],
+        p_end: f64,
+        limits: Limits,
+        settings: SharedSettings,
+    ) -> Result<Self> {
+        let (um, am) = limits.margined();
+        let Some(am) = am else {
+            return Err(Error::Unsupported {
+                field: "limits.wheel_accel",
+                reason: "is needed to re-time: without an acceleration limit the speed may jump, so the time-optimal law is each segment at its bound",
+            });
+        };
+        let problem = SharedProblem::new(members, p_end, limits, settings)?;
+        let (original, scales) = problem.solve()?;
+        let core = Core::new(
+            (&problem.disc.nodes, &problem.leans, &problem.grid),
+            &scales,
+            (um, am, 1.0 - limits.margin),
+            0.0,
+        );
+        Ok(SharedRetimer {
+            problem,
+            original,
+            core,
+        })
+    }
+
+    /// The shared law as [`shared_time_optimal`](crate::shared_time_optimal) gives it.
+    pub fn original(&self) -> &SharedRefined {
+        &self.original
+    }
+
+    /// The limits.
+    pub fn limits(&self) -> &Limits {
+        &self.problem.limits
+    }
+
+    /// The time-optimal law of the common parameter from `state` ($p$, $\dot p$) to the end
+    /// (or the stop) under `changes`, as [`Retimer::retime`]; the robots' laws are
+    /// [`SharedRetimer::member_laws`].
+    ///
+    /// # Errors
+    /// As [`Retimer::retime`] (the fields named `state.travel` and `state.speed` are $p$ and
+    /// $\dot p$), and a member's projection that does not move at the state.
+    pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
+        let problem = &self.problem;
+        let mut point = |p: f64, window: (f64, f64)| Ok(problem.rows_at(p, window)?.0);
+        self.core.retime(state, changes, &mut point)
+    }
+
+    /// Each robot's law, by its own travelled distance, for the last re-time's law (the
+    /// node times of the common law, each robot's distances and speeds at its nodes).
+    ///
+    /// # Errors
+    /// [`Error::Unsupported`] before a re-time, and a member's projection that does not move
+    /// at the state.
+    pub fn member_laws(&self) -> Result<Vec<Arc<RefinedTiming>>> {
+        let Some((first, last)) = self.core.last_span else {
+            return Err(Error::Unsupported {
+                field: "member_laws",
+                reason: "needs a re-time first",
+            });
+        };
+        let sigma = &self.core.sigma;
+        let grid = &self.problem.grid;
+        let travels = (first..=last)
+            .map(|w| {
+                if w >= 1 && sigma[w] == grid[w - 1] {
+                    Ok(self.problem.travels[w - 1].clone())
+                } else {
+                    // The start (or its middle node): sampled on its own partial segment.
+                    let next = sigma.get(w + 1).copied().unwrap_or(sigma[w]);
+                    Ok(self.problem.rows_at(sigma[w], (sigma[w], next))?.1)
+                }
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let pdot: Vec<f64> = self.core.ws.x.iter().map(|b| b.max(0.0).sqrt()).collect();
+        member_laws(&travels, &self.core.times, &pdot)
+    }
 }
 
 /// Where a re-time solves: the slice of the work arrays and its end condition.
@@ -263,47 +394,17 @@ impl<'g> Retimer<'g> {
             });
         };
         let (original, scales) = refiner.solve_scaled(Objective::TimeOptimal)?;
-        let stages = refiner.stages_unscaled();
-        let unit = stages
-            .iter()
-            .enumerate()
-            .map(|(i, s)| (s.b_max / (um * um), scales.get(i).copied().unwrap_or(1.0)))
-            .collect();
-        let mut work = Vec::with_capacity(stages.len() + 1);
-        work.push(stages[0]);
-        work.extend_from_slice(stages);
-        let mut sigma = Vec::with_capacity(stages.len() + 1);
-        sigma.push(0.0);
-        sigma.extend_from_slice(refiner.nodes());
-        let mut leans = Vec::with_capacity(stages.len() + 1);
-        leans.push(Lean::empty());
-        leans.extend_from_slice(refiner.leans());
-        let n = work.len();
-        let ws = Workspace {
-            x: Vec::with_capacity(n),
-            sets: Vec::with_capacity(n),
-            feasible: Vec::with_capacity(n),
-            sets_ready: false,
-        };
         let end = refiner.settings().boundary.end_speed.map_or(0.0, |v| v * v);
+        let core = Core::new(
+            (refiner.stages_unscaled(), refiner.leans(), refiner.nodes()),
+            &scales,
+            (um, am, 1.0 - limits.margin),
+            end,
+        );
         Ok(Retimer {
             refiner: refiner.clone(),
             original,
-            unit,
-            work,
-            leans,
-            sigma,
-            ws,
-            times: Vec::with_capacity(n),
-            base: (um, am),
-            keep: 1.0 - limits.margin,
-            end,
-            start_scale: 1.0,
-            middle: None,
-            start_unit: 0.0,
-            dirty: (0, 0),
-            spare: Vec::with_capacity(n),
-            first: 0,
+            core,
         })
     }
 
@@ -332,11 +433,87 @@ impl<'g> Retimer<'g> {
     /// is too fast for the problem's own limits ahead (it cannot slow down in time even if
     /// nothing changed), and [`Error::StartAtEnd`] at the path's end.
     pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
+        let geometry = self.refiner.geometry();
+        let chatter = self.refiner.chatter_from();
+        let mut cursor = 0;
+        let mut point = |x: f64, window: (f64, f64)| {
+            Ok(sample_point(geometry, chatter, x, window, &mut cursor))
+        };
+        self.core.retime(state, changes, &mut point)
+    }
+}
+
+impl<const R: usize> Core<R> {
+    /// The machinery for the problem of `stages`, `leans` and `nodes` (speed bounds for the
+    /// margined limit `um`), with `strict`'s acceleration `scales` per segment, the margined
+    /// `(um, am)` and what the margin keeps of a limit, and the squared end speed.
+    pub(crate) fn new(
+        (stages, leans, nodes): (&[Stage<R>], &[Lean<R>], &[f64]),
+        scales: &[f64],
+        (um, am, keep): (f64, f64, f64),
+        end: f64,
+    ) -> Self {
+        let unit = stages
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.b_max / (um * um), scales.get(i).copied().unwrap_or(1.0)))
+            .collect();
+        let mut work = Vec::with_capacity(stages.len() + 1);
+        work.push(stages[0]);
+        work.extend_from_slice(stages);
+        let mut sigma = Vec::with_capacity(stages.len() + 1);
+        sigma.push(0.0);
+        sigma.extend_from_slice(nodes);
+        let mut work_leans = Vec::with_capacity(stages.len() + 1);
+        work_leans.push(Lean::empty());
+        work_leans.extend_from_slice(leans);
+        let n = work.len();
+        let ws = Workspace {
+            x: Vec::with_capacity(n),
+            sets: Vec::with_capacity(n),
+            feasible: Vec::with_capacity(n),
+            sets_ready: false,
+        };
+        Core {
+            stages: stages.to_vec(),
+            base_leans: leans.to_vec(),
+            nodes: nodes.to_vec(),
+            unit,
+            work,
+            leans: work_leans,
+            sigma,
+            ws,
+            times: Vec::with_capacity(n),
+            base: (um, am),
+            keep,
+            end,
+            start_scale: 1.0,
+            middle: None,
+            start_unit: 0.0,
+            dirty: (0, 0),
+            spare: Vec::with_capacity(n),
+            first: 0,
+            last_span: None,
+        }
+    }
+
+    /// As [`Retimer::retime`], with `point` giving the rows at a point of a partial segment
+    /// (`point(x, (from, to))`) for the start.
+    pub(crate) fn retime<Q, const P: usize>(
+        &mut self,
+        state: RetimeState,
+        changes: &Changes<'_>,
+        point: &mut Q,
+    ) -> Result<Retimed<'_>>
+    where
+        Q: FnMut(f64, (f64, f64)) -> Result<Stage<P>>,
+    {
         let solver_start = std::time::Instant::now();
+        self.last_span = None;
         let travel = self.check(state, changes)?;
         let x0 = state.speed * state.speed;
         // The grid node at or before the state, and whether the state is that node.
-        let nodes = self.refiner.nodes();
+        let nodes = &self.nodes;
         let n = nodes.len() - 1;
         let span_of = |i: usize| nodes[i + 1] - nodes[i];
         let mut j = nodes
@@ -356,7 +533,7 @@ impl<'g> Retimer<'g> {
         let needs_middle = x0 == 0.0 && self.unit[j + 1].0 == 0.0 && !at_node;
         let first = if needs_middle { j } else { j + 1 };
         self.first = first;
-        self.place_start(j, travel, at_node, needs_middle);
+        self.place_start(j, travel, (at_node, needs_middle), point)?;
         // The limits and zones as asked; where the robot cannot meet them, from the earliest
         // node it can.
         let requested = first_change(changes, travel);
@@ -455,6 +632,7 @@ impl<'g> Retimer<'g> {
             self.times.push(t);
         }
         solver.seconds = solver_start.elapsed().as_secs_f64();
+        self.last_span = Some((first, last));
         Ok(Retimed {
             nodes: &self.sigma[first..=last],
             squared_speeds: &self.ws.x,
@@ -467,7 +645,7 @@ impl<'g> Retimer<'g> {
 
     /// Validates the state and the changes; returns the travelled distance.
     fn check(&self, state: RetimeState, changes: &Changes<'_>) -> Result<f64> {
-        let total = self.refiner.geometry().travel();
+        let total = self.nodes[self.nodes.len() - 1];
         let travel = finite("state.travel", state.travel)?;
         if !(0.0..=total).contains(&travel) {
             return Err(Error::OutOfRange {
@@ -520,44 +698,49 @@ impl<'g> Retimer<'g> {
     }
 
     /// Writes the start stage (and a middle node) into the work arrays before grid node
-    /// `j + 1`: `travel` is in grid segment `j` (at its start node when `at_node`).
-    fn place_start(&mut self, j: usize, travel: f64, at_node: bool, middle: bool) {
-        let stages = self.refiner.stages_unscaled();
+    /// `j + 1`: `travel` is in grid segment `j` (at its start node when `at_node`); `point`
+    /// samples the rows of a partial segment.
+    fn place_start<Q, const P: usize>(
+        &mut self,
+        j: usize,
+        travel: f64,
+        (at_node, middle): (bool, bool),
+        point: &mut Q,
+    ) -> Result<()>
+    where
+        Q: FnMut(f64, (f64, f64)) -> Result<Stage<P>>,
+    {
         for w in self.dirty.0.max(1)..self.dirty.1 {
-            self.work[w] = stages[w - 1];
-            self.leans[w] = self.refiner.leans()[w - 1];
-            self.sigma[w] = self.refiner.nodes()[w - 1];
+            self.work[w] = self.stages[w - 1];
+            self.leans[w] = self.base_leans[w - 1];
+            self.sigma[w] = self.nodes[w - 1];
         }
         let w = j + 1;
         self.dirty = (w - 1, w + 1);
         self.start_scale = self.unit[j].1;
         self.middle = None;
         if at_node {
-            self.work[w] = self.refiner.stages_unscaled()[j];
-            self.leans[w] = self.refiner.leans()[j];
+            self.work[w] = self.stages[j];
+            self.leans[w] = self.base_leans[j];
             self.sigma[w] = travel;
             self.start_unit = self.unit[j].0;
-            return;
+            return Ok(());
         }
         let next = self.sigma[w + 1];
-        let geometry = self.refiner.geometry();
-        let chatter = self.refiner.chatter_from();
-        let mut cursor = 0;
         // The stage of a partial segment: its rows at the start, the middle and the end (from
-        // inside), as the refiner's stages have them.
-        let mut stage_over = |from: f64, to: f64| {
+        // inside), as the problem's stages have them.
+        let mut stage_over = |from: f64, to: f64| -> Result<Stage<R>> {
             let window = (from, to);
-            let mut point = |x: f64| sample_point(geometry, chatter, x, window, &mut cursor);
-            let mut st: Stage = point(from).widen();
+            let mut st: Stage<R> = point(from, window)?.widen();
             let delta = to - from;
-            st.add_segment_point(&point(0.5 * (from + to)), 0.5, delta);
-            st.add_segment_point(&point(to), 1.0, delta);
-            st
+            st.add_segment_point(&point(0.5 * (from + to), window)?, 0.5, delta);
+            st.add_segment_point(&point(to, window)?, 1.0, delta);
+            Ok(st)
         };
         if middle {
             let mid = 0.5 * (travel + next);
-            self.work[w - 1] = stage_over(travel, mid);
-            self.work[w] = stage_over(mid, next);
+            self.work[w - 1] = stage_over(travel, mid)?;
+            self.work[w] = stage_over(mid, next)?;
             self.leans[w - 1] = Lean::new(&self.work[w - 1], mid - travel);
             self.leans[w] = Lean::new(&self.work[w], next - mid);
             self.sigma[w - 1] = travel;
@@ -571,11 +754,12 @@ impl<'g> Retimer<'g> {
             self.middle = Some(least);
             self.start_unit = self.work[w - 1].b_max;
         } else {
-            self.work[w] = stage_over(travel, next);
+            self.work[w] = stage_over(travel, next)?;
             self.leans[w] = Lean::new(&self.work[w], next - travel);
             self.sigma[w] = travel;
             self.start_unit = self.work[w].b_max;
         }
+        Ok(())
     }
 
     /// Whether the robot at `x0` can meet `changes` (limits and zones from `shift` on) on
@@ -909,8 +1093,8 @@ mod tests {
             let r = retimer.retime(state, &changes).expect("feasible");
             let at = r.limits_from.map(|p| p.at);
             let x0 = state.speed * state.speed;
-            let first = retimer.first;
-            let last = retimer.sigma.len() - 1;
+            let first = retimer.core.first;
+            let last = retimer.core.sigma.len() - 1;
             let span = Span {
                 first,
                 last,
@@ -918,10 +1102,14 @@ mod tests {
             };
             let scan = (first..=last)
                 .find(|&p| {
-                    let shift = if p == first { here } else { retimer.sigma[p] };
-                    retimer.feasible(span, x0, &changes, shift)
+                    let shift = if p == first {
+                        here
+                    } else {
+                        retimer.core.sigma[p]
+                    };
+                    retimer.core.feasible(span, x0, &changes, shift)
                 })
-                .map(|p| retimer.sigma[p]);
+                .map(|p| retimer.core.sigma[p]);
             match at {
                 Some(a) => {
                     moved += 1;

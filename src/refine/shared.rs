@@ -23,6 +23,7 @@ use std::sync::Arc;
 
 use super::discretise::{discretise, Discretisation};
 use super::problem::{segment_extremes, until_within, Stage, NODE_ROWS, SHARED_ROWS};
+use super::reachability::Lean;
 use super::{
     check_oversample, check_rounds, time_optimal, Limits, RefinedTiming, TimeOptimalSolver,
     DEFAULT_MAX_ROUNDS, ROUNDING_EXCESS,
@@ -244,114 +245,190 @@ pub fn shared_time_optimal(
     limits: Limits,
     settings: SharedSettings,
 ) -> Result<SharedRefined> {
-    limits.validate()?;
-    positive("p_end", p_end)?;
-    let n = settings.segments;
-    if members.len() < 2 || n < 1 {
-        return Err(Error::TooFewPoints {
-            field: "members",
-            required: 2,
-            got: members.len(),
-        });
+    Ok(SharedProblem::new(members, p_end, limits, settings)?
+        .solve()?
+        .0)
+}
+
+/// The discretised shared warp: the grid in the common parameter, each member's travelled
+/// distance and rate at the nodes, the node stages and their rows for the pass.
+pub(crate) struct SharedProblem<'m, 'g> {
+    members: &'m [SharedMember<'g>],
+    pub(crate) limits: Limits,
+    settings: SharedSettings,
+    /// The step of the difference for $\sigma_j''$.
+    h: f64,
+    /// Margined wheel-speed limit.
+    um: f64,
+    pub(crate) grid: Vec<f64>,
+    pub(crate) travels: Vec<Vec<(f64, f64)>>,
+    pub(crate) disc: Discretisation<SHARED_ROWS, SHARED_ROWS>,
+    pub(crate) leans: Vec<Lean<SHARED_ROWS>>,
+}
+
+impl<'m, 'g> SharedProblem<'m, 'g> {
+    /// Discretises the shared warp (errors as [`shared_time_optimal`]).
+    pub(crate) fn new(
+        members: &'m [SharedMember<'g>],
+        p_end: f64,
+        limits: Limits,
+        settings: SharedSettings,
+    ) -> Result<Self> {
+        limits.validate()?;
+        positive("p_end", p_end)?;
+        let n = settings.segments;
+        if members.len() < 2 || n < 1 {
+            return Err(Error::TooFewPoints {
+                field: "members",
+                required: 2,
+                got: members.len(),
+            });
+        }
+        if members.len() > SHARED_ROWS / NODE_ROWS {
+            return Err(Error::Unsupported {
+                field: "members",
+                reason: "at most six robots share one warp (four constraint rows each)",
+            });
+        }
+        check_oversample(settings.oversample)?;
+        check_rounds(settings.max_rounds)?;
+        let (um, am) = limits.margined();
+        let h = 1e-7 * p_end;
+        let (grid, corner) = shared_grid(members, p_end, n);
+        let n = grid.len() - 1;
+        // Each member's travelled distance and rate at the nodes (for its own law).
+        let mut travels = Vec::with_capacity(n + 1);
+        for (i, &p) in grid.iter().enumerate() {
+            let window = (grid[i.min(n - 1)], grid[(i + 1).min(n)]);
+            travels.push(rows_at(members, p.min(p_end), window, h, um)?.1);
+        }
+        check_smooth(members, &travels, &grid)?;
+        let stops: Vec<bool> = corner.iter().map(|&c| c && am.is_some()).collect();
+        let sample = |p: f64, window: (f64, f64)| Ok(rows_at(members, p, window, h, um)?.0);
+        let disc: Discretisation<SHARED_ROWS, SHARED_ROWS> =
+            discretise(&grid, &stops, settings.oversample, true, sample)?;
+        // The rows for the pass do not depend on the acceleration scales strict changes.
+        let leans = super::reachability::leans(&disc.nodes, &grid);
+        Ok(SharedProblem {
+            members,
+            limits,
+            settings,
+            h,
+            um,
+            grid,
+            travels,
+            disc,
+            leans,
+        })
     }
-    if members.len() > SHARED_ROWS / NODE_ROWS {
-        return Err(Error::Unsupported {
-            field: "members",
-            reason: "at most six robots share one warp (four constraint rows each)",
-        });
+
+    /// Every member's rows at parameter `p` in the grid segment `window`, and each member's
+    /// travelled distance and rate there.
+    pub(crate) fn rows_at(
+        &self,
+        p: f64,
+        window: (f64, f64),
+    ) -> Result<(Stage<SHARED_ROWS>, Vec<(f64, f64)>)> {
+        rows_at(self.members, p, window, self.h, self.um)
     }
-    check_oversample(settings.oversample)?;
-    check_rounds(settings.max_rounds)?;
-    let (um, am) = limits.margined();
-    let h = 1e-7 * p_end;
-    let (grid, corner) = shared_grid(members, p_end, n);
-    let n = grid.len() - 1;
-    // Each member's travelled distance and rate at the nodes (for its own law).
-    let mut travels = Vec::with_capacity(n + 1);
-    for (i, &p) in grid.iter().enumerate() {
-        let window = (grid[i.min(n - 1)], grid[(i + 1).min(n)]);
-        travels.push(rows_at(members, p.min(p_end), window, h, um)?.1);
-    }
-    check_smooth(members, &travels, &grid)?;
-    let stops: Vec<bool> = corner.iter().map(|&c| c && am.is_some()).collect();
-    let sample = |p: f64, window: (f64, f64)| Ok(rows_at(members, p, window, h, um)?.0);
-    let mut disc: Discretisation<SHARED_ROWS, SHARED_ROWS> =
-        discretise(&grid, &stops, settings.oversample, true, sample)?;
-    let mut stages = std::mem::take(&mut disc.nodes);
-    // The rows for the pass do not depend on the acceleration scales strict changes.
-    let leans = super::reachability::leans(&stages, &grid);
-    let mut scales = vec![1.0; n];
-    let measured = until_within(
-        settings.strict,
-        limits.wheel_accel,
-        settings.max_rounds,
-        &mut scales,
-        |scales| {
-            for (st, &k) in stages.iter_mut().zip(scales) {
-                st.accel_scale = k;
-            }
-            let b = match am {
-                Some(_) => {
-                    let ends = (Some(0.0), Some(0.0));
-                    let solver = TimeOptimalSolver::Reachability;
-                    time_optimal(&stages, &leans, &grid, am, ends, solver)?.0
+
+    /// The time-optimal shared law (strict's loop when asked), with the acceleration scales
+    /// strict ended with.
+    pub(crate) fn solve(&self) -> Result<(SharedRefined, Vec<f64>)> {
+        let (limits, settings, grid, disc, leans) = (
+            self.limits,
+            self.settings,
+            &self.grid,
+            &self.disc,
+            &self.leans,
+        );
+        let (_, am) = limits.margined();
+        let n = grid.len() - 1;
+        let mut stages = disc.nodes.clone();
+        let mut scales = vec![1.0; n];
+        let measured = until_within(
+            settings.strict,
+            limits.wheel_accel,
+            settings.max_rounds,
+            &mut scales,
+            |scales| {
+                for (st, &k) in stages.iter_mut().zip(scales) {
+                    st.accel_scale = k;
                 }
-                None => stages.iter().map(|s| s.b_max).collect(),
-            };
-            let law = RefinedTiming::from_squared_speeds(grid.clone(), &b);
-            if !law.duration().is_finite() {
-                let i = (0..n)
-                    .find(|&i| b[i] <= 0.0 && b[i + 1] <= 0.0)
-                    .unwrap_or(0);
-                return Err(Error::Infeasible {
+                let b = match am {
+                    Some(_) => {
+                        let ends = (Some(0.0), Some(0.0));
+                        let solver = TimeOptimalSolver::Reachability;
+                        time_optimal(&stages, leans, grid, am, ends, solver)?.0
+                    }
+                    None => stages.iter().map(|s| s.b_max).collect(),
+                };
+                let law = RefinedTiming::from_squared_speeds(grid.clone(), &b);
+                if !law.duration().is_finite() {
+                    let i = (0..n)
+                        .find(|&i| b[i] <= 0.0 && b[i + 1] <= 0.0)
+                        .unwrap_or(0);
+                    return Err(Error::Infeasible {
                     sigma: grid[i],
                     s: grid[i],
                     reason: "the shared law must stand still here: a member's loop does not advance with the common parameter (its projection waits at a corner while it turns off the path); the sign law slides through corners",
                 });
+                }
+                // Largest wheel speed and acceleration of each segment on the dense resampling.
+                let extremes: Vec<(f64, f64)> = (0..n)
+                    .map(|i| segment_extremes(&law, i, disc.segment(i)))
+                    .collect();
+                Ok((law, extremes))
+            },
+        )?;
+        let (max_u, max_a) = measured.peaks();
+        let (law, rounds) = (measured.law, measured.rounds);
+        let mut warnings = vec![];
+        if limits
+            .wheel_accel
+            .is_some_and(|a| max_a > a * (1.0 + ROUNDING_EXCESS))
+        {
+            let (speed_excess, accel_excess) = limits.excess(max_u, max_a);
+            if settings.strict {
+                return Err(Error::StrictNotMet {
+                    rounds,
+                    speed_excess,
+                    accel_excess: accel_excess.unwrap_or(0.0),
+                });
             }
-            // Largest wheel speed and acceleration of each segment on the dense resampling.
-            let extremes: Vec<(f64, f64)> = (0..n)
-                .map(|i| segment_extremes(&law, i, disc.segment(i)))
-                .collect();
-            Ok((law, extremes))
-        },
-    )?;
-    let (max_u, max_a) = measured.peaks();
-    let (law, rounds) = (measured.law, measured.rounds);
-    let mut warnings = vec![];
-    if limits
-        .wheel_accel
-        .is_some_and(|a| max_a > a * (1.0 + ROUNDING_EXCESS))
-    {
-        let (speed_excess, accel_excess) = limits.excess(max_u, max_a);
-        if settings.strict {
-            return Err(Error::StrictNotMet {
-                rounds,
+            warnings.push(Warning::DenseExcess {
                 speed_excess,
                 accel_excess: accel_excess.unwrap_or(0.0),
             });
         }
-        warnings.push(Warning::DenseExcess {
-            speed_excess,
-            accel_excess: accel_excess.unwrap_or(0.0),
-        });
+        let out = member_laws(&self.travels, law.node_times(), &law.node_speeds())?;
+        let refined = SharedRefined {
+            duration: law.duration(),
+            parameter: Arc::new(law),
+            members: out,
+            max_wheel_speed: max_u,
+            max_wheel_accel: limits.wheel_accel.map(|_| max_a),
+            warnings,
+            rounds,
+        };
+        Ok((refined, scales))
     }
-    // Each member's law: the same node times, its own distances and speeds.
-    let times = law.node_times().to_vec();
-    let pdot = law.node_speeds();
-    let mut out = vec![];
-    for j in 0..members.len() {
-        let sigma: Vec<f64> = travels.iter().map(|t| t[j].0).collect();
-        let speeds: Vec<f64> = travels.iter().zip(&pdot).map(|(t, v)| t[j].1 * v).collect();
-        out.push(Arc::new(RefinedTiming::from_nodes(sigma, &times, &speeds)?));
-    }
-    Ok(SharedRefined {
-        duration: law.duration(),
-        parameter: Arc::new(law),
-        members: out,
-        max_wheel_speed: max_u,
-        max_wheel_accel: limits.wheel_accel.map(|_| max_a),
-        warnings,
-        rounds,
-    })
+}
+
+/// Each member's law from the common law's node times and speeds $\dot p$ and each member's
+/// travelled distance and rate at the nodes: the same node times, its own distances and
+/// speeds.
+pub(crate) fn member_laws(
+    travels: &[Vec<(f64, f64)>],
+    times: &[f64],
+    pdot: &[f64],
+) -> Result<Vec<Arc<RefinedTiming>>> {
+    let count = travels.first().map_or(0, |t| t.len());
+    (0..count)
+        .map(|j| {
+            let sigma: Vec<f64> = travels.iter().map(|t| t[j].0).collect();
+            let speeds: Vec<f64> = travels.iter().zip(pdot).map(|(t, v)| t[j].1 * v).collect();
+            Ok(Arc::new(RefinedTiming::from_nodes(sigma, times, &speeds)?))
+        })
+        .collect()
 }
