@@ -1,0 +1,83 @@
+//! A re-time allocates nothing once the re-timer is built (where no heading transient ahead
+//! needs an exact window), counted by allocation-counter's allocator.
+
+use std::sync::Arc;
+
+use diffdrive_refine::*;
+
+#[test]
+fn a_retime_allocates_nothing() {
+    let points: Vec<[f64; 2]> = (0..=200)
+        .map(|i| {
+            let x = 0.05 * i as f64;
+            [x, 0.4 * (0.7 * x).sin()]
+        })
+        .collect();
+    let path: Arc<dyn Path> = Arc::new(Spline::new(&points).expect("distinct points"));
+    let f = path.frame(0.0);
+    let steering = SteeringSettings::default();
+    let start = ClosedLoopGeometry::condition_start(
+        path.as_ref(),
+        Pose::new(f.point.x, f.point.y, f.tangent_angle).expect("valid"),
+        &steering,
+    )
+    .expect("a steady heading");
+    let geo = ClosedLoopGeometry::new(Robot::table_i(), path, start, steering).expect("reaches");
+    let settings = RefineSettings {
+        grid: Grid::Uniform(1000),
+        ..RefineSettings::default()
+    };
+    let refiner = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), settings).expect("ok");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let law = retimer.original().timing.clone();
+    let lowered = [LimitChange {
+        from: 3.0,
+        wheel_speed: 7.0,
+        wheel_accel: Some(30.0),
+    }];
+    let zone = [SpeedZone {
+        from: 5.0,
+        to: 6.0,
+        speed: 0.1,
+    }];
+    let cases = [
+        Changes::default(),
+        Changes::default().with_limits(&lowered),
+        Changes::default().with_zones(&zone),
+        Changes::default().with_stop(4.0),
+        Changes::default().with_stop(2.9).with_limits(&lowered),
+    ];
+    // The counter counts (the law handed to a follower allocates, outside the hot path).
+    let state = RetimeState {
+        travel: 1.0,
+        speed: law.speed_at(1.0),
+    };
+    let counted = allocation_counter::measure(|| {
+        let r = retimer.retime(state, &Changes::default()).ok();
+        std::hint::black_box(r.map(|r| r.to_timing()));
+    });
+    assert!(counted.count_total >= 1);
+    // The first re-times grow the buffers to the problem's size.
+    for c in &cases {
+        let state = RetimeState {
+            travel: 1.0,
+            speed: law.speed_at(1.0),
+        };
+        retimer.retime(state, c).expect("feasible");
+    }
+    // Before the limit change, so that the robot (on the original law) is not already over it.
+    for here in [1.0, 2.85, 2.5, 0.3, 2.97] {
+        let state = RetimeState {
+            travel: here,
+            speed: law.speed_at(here),
+        };
+        for c in &cases {
+            let mut status = None;
+            let info = allocation_counter::measure(|| {
+                status = retimer.retime(state, c).ok().map(|r| r.solver.status);
+            });
+            assert_eq!(status, Some(SolveStatus::Exact), "feasible, and no window here");
+            assert_eq!(info.count_total, 0, "{c:?} from {here}");
+        }
+    }
+}
