@@ -4,15 +4,20 @@
 //! and from a start facing along the path (a heading transient at the start, behind the
 //! robot). Cases: nothing changed; new limits from here on (Um 10 -> 8 rad/s, Am 40 -> 30
 //! rad/s^2); a stop request 1 m ahead; a stop the robot cannot make (0.5 cm ahead: the
-//! earliest stop is found by bisection); a speed zone over 2 m.
+//! earliest stop is found by galloping); a speed zone over 2 m. Group `disturbance`: the
+//! Section V robot 1 path at N = 1000, pushed 5 cm sideways 40 % along it: the splice of the
+//! closed loop from the pushed pose and the re-time after it. Group `fleet`: the Section V
+//! pair's shared warp at N = 2000, the limit dropping from 20 to 10 rad/s 30 % along.
 
 use std::hint::black_box;
 use std::sync::Arc;
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
+use diffdrive_refine::paper::{section_v_plan, SectionVPair};
 use diffdrive_refine::{
-    Changes, ClosedLoopGeometry, Grid, LimitChange, Limits, Path, RefineSettings, Refiner,
-    RetimeState, Retimer, Robot, SpeedZone, Spline, SteeringSettings, TimingLaw,
+    Changes, ClosedLoopGeometry, Grid, LimitChange, Limits, Path, Pose, RefineSettings, Refiner,
+    RetimeState, Retimer, Robot, SharedRetimer, SharedSettings, SpeedZone, Spline,
+    SteeringSettings, TimingLaw,
 };
 
 #[path = "../examples/common/starts.rs"]
@@ -78,5 +83,89 @@ fn retime(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, retime);
+fn disturbance(c: &mut Criterion) {
+    let plan = section_v_plan().expect("circles meet");
+    let steering = SteeringSettings::default();
+    let pair = SectionVPair::new(&plan, steering).expect("reaches");
+    let (geo, path) = (&pair.geometries[0], pair.paths[0].clone());
+    let settings = RefineSettings {
+        grid: Grid::Uniform(1000),
+        ..RefineSettings::default()
+    };
+    let refiner = Refiner::new(geo, Limits::new(10.0).with_accel(40.0), settings).expect("ok");
+    let retimer = Retimer::new(&refiner).expect("valid");
+    let law = retimer.original().timing.clone();
+    let here = 0.4 * geo.travel();
+    let at = geo.sample(here);
+    let normal = path.frame(at.s).normal();
+    let pushed = Pose::new(
+        at.point.x + 0.05 * normal.x,
+        at.point.y + 0.05 * normal.y,
+        at.heading,
+    )
+    .expect("valid");
+    let state = RetimeState {
+        travel: here,
+        speed: law.speed_at(here),
+    };
+    let mut group = c.benchmark_group("disturbance");
+    group.bench_function("section_v_push_5cm/splice_and_retime", |b| {
+        b.iter_batched(
+            || retimer.clone(),
+            |mut r| {
+                r.splice(&path, here, pushed).expect("integrates");
+                r.retime(state, &Changes::default())
+                    .expect("feasible")
+                    .duration()
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    group.finish();
+}
+
+fn fleet(c: &mut Criterion) {
+    let plan = section_v_plan().expect("circles meet");
+    let pair = SectionVPair::new(&plan, SteeringSettings::default()).expect("reaches");
+    let members = pair.members();
+    let settings = SharedSettings {
+        segments: 2000,
+        ..SharedSettings::default()
+    };
+    let limits = Limits::new(20.0).with_accel(40.0);
+    let mut retimer =
+        SharedRetimer::new(&members, plan.total_angle(), limits, settings).expect("valid");
+    let law = retimer.original().parameter.clone();
+    let p = 0.3 * plan.total_angle();
+    let state = RetimeState {
+        travel: p,
+        speed: law.speed_at(p),
+    };
+    let drop = [LimitChange {
+        from: p,
+        wheel_speed: 10.0,
+        wheel_accel: None,
+    }];
+    let changes = Changes::default().with_limits(&drop);
+    let mut group = c.benchmark_group("fleet");
+    group.bench_function("section_v_pair_n2000/limit_drop", |b| {
+        b.iter(|| {
+            retimer
+                .retime(black_box(state), black_box(&changes))
+                .expect("feasible")
+                .duration()
+        })
+    });
+    group.bench_function("section_v_pair_n2000/limit_drop_and_member_laws", |b| {
+        b.iter(|| {
+            retimer
+                .retime(black_box(state), black_box(&changes))
+                .expect("feasible");
+            retimer.member_laws().expect("laws").len()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, retime, disturbance, fleet);
 criterion_main!(benches);

@@ -63,7 +63,7 @@ use crate::controller::{Command, PathFollower};
 use crate::error::{finite, scale, Error, Result};
 use crate::refine::{
     Changes, LimitChange, Limits, Placement, RefinedTiming, RetimeState, Retimed, Retimer,
-    SharedRetimer, SolveStatus, SpeedZone,
+    SharedRetimer, SolveStatus, SpeedZone, Splice,
 };
 use crate::robot::WheelSpeeds;
 use crate::simulation::{hold, shared_gamma, Record, SimSettings, SimSummary, StopReason};
@@ -112,15 +112,28 @@ pub enum Event {
         #[serde(default)]
         wait: Option<f64>,
     },
+    /// The robot is pushed: its position moves by `(dx, dy)` at once (one robot only). When
+    /// it is then farther than [`EventSettings::deviation`] from its predicted closed-loop
+    /// curve, the re-timer splices in the loop from where it is ([`Retimer::splice`]) and
+    /// re-times.
+    Push {
+        /// When (s).
+        time: f64,
+        /// Displacement along x (m).
+        dx: f64,
+        /// Displacement along y (m).
+        dy: f64,
+    },
 }
 
 impl Event {
     /// When the event happens (s).
     pub fn time(&self) -> f64 {
         match *self {
-            Event::Limits { time, .. } | Event::Zone { time, .. } | Event::Stop { time, .. } => {
-                time
-            }
+            Event::Limits { time, .. }
+            | Event::Zone { time, .. }
+            | Event::Stop { time, .. }
+            | Event::Push { time, .. } => time,
         }
     }
 }
@@ -133,6 +146,9 @@ pub struct EventSettings {
     /// Re-time at each event (default); without, limit changes only move the limit the
     /// follower's $\gamma$ scales to.
     pub retime: bool,
+    /// How far the robot may be from its predicted closed-loop curve before the loop is
+    /// spliced from where it is and the law re-timed (m). Default 0.01.
+    pub deviation: f64,
 }
 
 impl Default for EventSettings {
@@ -140,6 +156,7 @@ impl Default for EventSettings {
         EventSettings {
             sim: SimSettings::default(),
             retime: true,
+            deviation: 0.01,
         }
     }
 }
@@ -152,9 +169,12 @@ pub struct RetimeRecord {
     /// What caused it: the index of the event as given (the last of those at this tick), or
     /// `None` for the start from rest after a wait.
     pub event: Option<usize>,
+    /// The splice of the closed loop before it, when the robot was off its predicted curve.
+    pub spliced: Option<Splice>,
     /// The state it re-timed from.
     pub state: RetimeState,
-    /// Wall-clock time of the re-time (s), as measured around [`Retimer::retime`].
+    /// Wall-clock time of the re-time (s), as measured around [`Retimer::retime`] (and
+    /// [`Retimer::splice`] before it).
     pub seconds: f64,
     /// The new law's duration from then (s).
     pub duration: f64,
@@ -162,6 +182,9 @@ pub struct RetimeRecord {
     pub stop: Option<Placement>,
     /// Where the new limits and zones start, when the robot could not meet them where asked.
     pub limits_from: Option<Placement>,
+    /// Where the law brakes to, when the robot was faster than the limits allow (see
+    /// [`Retimed::overspeed`]): its wheels are over the limit, and gamma may act, until then.
+    pub overspeed: Option<Placement>,
     /// The wheel limits in force after it, margin not applied (rad/s, rad/s^2), and from
     /// which travelled distance.
     pub limits: (f64, f64, f64),
@@ -232,6 +255,10 @@ pub fn validate_events(events: &[Event]) -> Result<()> {
                     });
                 }
             }
+            Event::Push { dx, dy, .. } => {
+                finite("events.dx", dx)?;
+                finite("events.dy", dy)?;
+            }
             Event::Stop { at, wait, .. } => {
                 if let Some(a) = at {
                     finite("events.at", a)?;
@@ -270,6 +297,11 @@ trait Laws {
     fn originals(&self) -> Vec<SpeedLaw>;
     /// Where the robots are on their laws and how fast: from the first robot's odometer.
     fn state(&self, followers: &[PathFollower]) -> RetimeState;
+    /// How far the first robot at `pose` is from its predicted closed-loop curve, where the
+    /// re-timer can splice (one robot).
+    fn deviation(&self, followers: &[PathFollower], pose: &Pose) -> Option<f64>;
+    /// Splices the closed loop from the first robot's `pose`.
+    fn splice(&mut self, followers: &[PathFollower], pose: &Pose) -> Result<Splice>;
     /// Re-times from `state` under `changes`: what the record reports, and each robot's law.
     fn retime(
         &mut self,
@@ -283,6 +315,7 @@ struct Outcome {
     duration: f64,
     stop: Option<Placement>,
     limits_from: Option<Placement>,
+    overspeed: Option<Placement>,
     status: SolveStatus,
 }
 
@@ -292,6 +325,7 @@ impl Outcome {
             duration: r.duration(),
             stop: r.stop,
             limits_from: r.limits_from,
+            overspeed: r.overspeed,
             status: r.solver.status,
         }
     }
@@ -310,10 +344,16 @@ impl Laws for Retimer<'_> {
         vec![self.original().speed_law()]
     }
 
+    fn deviation(&self, followers: &[PathFollower], pose: &Pose) -> Option<f64> {
+        Some((pose.position() - self.sample(followers[0].travel()).point).norm())
+    }
+
+    fn splice(&mut self, followers: &[PathFollower], pose: &Pose) -> Result<Splice> {
+        Retimer::splice(self, followers[0].path(), followers[0].travel(), *pose)
+    }
+
     fn state(&self, followers: &[PathFollower]) -> RetimeState {
-        let travel = followers[0]
-            .travel()
-            .min(self.refiner().geometry().travel());
+        let travel = followers[0].travel().min(self.travel());
         RetimeState {
             travel,
             speed: followers[0].law().timing.speed_at(travel),
@@ -345,6 +385,17 @@ impl Laws for Fleet<'_, '_, '_> {
     fn originals(&self) -> Vec<SpeedLaw> {
         let members = &self.retimer.original().members;
         members.iter().map(|m| by_travel(m.clone())).collect()
+    }
+
+    fn deviation(&self, _: &[PathFollower], _: &Pose) -> Option<f64> {
+        None
+    }
+
+    fn splice(&mut self, _: &[PathFollower], _: &Pose) -> Result<Splice> {
+        Err(Error::Unsupported {
+            field: "events",
+            reason: "push a robot of a fleet, whose loops the shared re-timer does not splice",
+        })
     }
 
     fn state(&self, followers: &[PathFollower]) -> RetimeState {
@@ -438,6 +489,12 @@ pub fn simulate_fleet_events<S: FnMut(usize, &Record)>(
             got: followers.len().min(starts.len()),
         });
     }
+    if events.iter().any(|e| matches!(e, Event::Push { .. })) {
+        return Err(Error::Unsupported {
+            field: "events",
+            reason: "push a robot of a fleet: the shared re-timer does not splice one robot's loop (the rod would not hold either)",
+        });
+    }
     let mut fleet = Fleet { retimer, parameter };
     let (summaries, reason, retimes) = run(&mut fleet, followers, starts, events, settings, sink)?;
     Ok(FleetEventRun {
@@ -462,7 +519,8 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
     for s in starts {
         Pose::new(s.x, s.y, s.heading)?;
     }
-    if !settings.retime && events.iter().any(|e| !matches!(e, Event::Limits { .. })) {
+    let needs_retime = |e: &Event| matches!(e, Event::Zone { .. } | Event::Stop { .. });
+    if !settings.retime && events.iter().any(needs_retime) {
         return Err(Error::Unsupported {
             field: "events",
             reason: "hold zones or stops, which only a re-timed law can honour (re-timing is off)",
@@ -523,6 +581,13 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                     speed,
                 }),
                 Event::Zone { .. } => {}
+                Event::Push { dx, dy, .. } => {
+                    poses[0].x += dx;
+                    poses[0].y += dy;
+                    // Only a deviation from the predicted curve calls for a new law.
+                    next_event += 1;
+                    continue;
+                }
                 Event::Stop {
                     at: place, wait, ..
                 } => {
@@ -535,6 +600,23 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
             cause = Some(order[next_event]);
             next_event += 1;
         }
+        // Off the predicted curve (a push): the loop from where the robot is, and a re-time.
+        let mut spliced = None;
+        let mut splice_seconds = 0.0;
+        if settings.retime && standing.is_none() {
+            if let Some(d) = laws.deviation(followers, &poses[0]) {
+                if d > settings.deviation {
+                    let clock = Instant::now();
+                    spliced = Some(laws.splice(followers, &poses[0])?);
+                    splice_seconds = clock.elapsed().as_secs_f64();
+                }
+            }
+        }
+        let state = if spliced.is_some() {
+            laws.state(followers)
+        } else {
+            state
+        };
         let standing_now = standing.is_some_and(|until| t + 1e-12 < until);
         let from = if standing_now {
             // Events while standing take effect at the start from rest.
@@ -548,13 +630,24 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                     ..state
                 },
             ))
+        } else if settings.retime && stop.is_some_and(|s| s.wait.is_some()) && {
+            // At the end of a law that stops with a wait the robots are about to stand: the
+            // events take effect at the start from rest.
+            followers
+                .iter()
+                .all(|f| f.law().is_over(t, 0.0, f.travel(), sim.period))
+        } {
+            None
         } else if settings.retime {
             // The law's speed where the robots are: the state they can go on from. (The
             // last command held the law's mean over the period before, half a period's
             // acceleration away, which is over the controllable set while braking at its
             // top.) The first new command then changes by the mean of the old and the new
             // law's accelerations: within the old limit, and the new one from the next tick.
-            cause.map(|i| (Some(i), state))
+            match (cause, spliced) {
+                (None, None) => None,
+                (event, _) => Some((event, state)),
+            }
         } else {
             None
         };
@@ -571,7 +664,7 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                 Err(Error::StartAtEnd { .. }) => None,
                 Err(e) => return Err(e),
             };
-            let seconds = clock.elapsed().as_secs_f64();
+            let seconds = clock.elapsed().as_secs_f64() + splice_seconds;
             if let Some((outcome, new_laws)) = done {
                 if let Some(p) = outcome.limits_from {
                     // Kept where the law meets them, so that later re-times find them in
@@ -608,11 +701,13 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                 retimes.push(RetimeRecord {
                     t,
                     event,
+                    spliced,
                     state,
                     seconds,
                     duration: outcome.duration,
                     stop: outcome.stop,
                     limits_from: outcome.limits_from,
+                    overspeed: outcome.overspeed,
                     limits: in_force,
                     status: outcome.status,
                 });

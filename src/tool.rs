@@ -541,7 +541,11 @@ pub fn simulate_events<S: FnMut(&Record)>(
         Some(p.limits.wheel_speed),
     )
     .map_err(ProblemError::from)?;
-    let settings = EventSettings { sim, retime };
+    let settings = EventSettings {
+        sim,
+        retime,
+        ..EventSettings::default()
+    };
     crate::simulate_events(
         &mut retimer,
         &mut follower,

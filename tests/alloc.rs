@@ -76,7 +76,11 @@ fn a_retime_allocates_nothing() {
             let info = allocation_counter::measure(|| {
                 status = retimer.retime(state, c).ok().map(|r| r.solver.status);
             });
-            assert_eq!(status, Some(SolveStatus::Exact), "feasible, and no window here");
+            assert_eq!(
+                status,
+                Some(SolveStatus::Exact),
+                "feasible, and no window here"
+            );
             assert_eq!(info.count_total, 0, "{c:?} from {here}");
         }
     }

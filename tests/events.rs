@@ -29,19 +29,17 @@ fn heading_amplification(geo: &ClosedLoopGeometry, path: Arc<dyn Path>, start: P
         .fold(0.0, f64::max)
 }
 
-/// The wheel limits in force at a record: the refiner's, then each re-time's from where its
-/// law meets them.
+/// The wheel limits in force at a record: those of the last re-time before it from where
+/// its law meets them; before that point, at most the highest of any (a later re-time may
+/// move a change the robot could not meet together with a new one).
 fn limits_at(base: (f64, f64), retimes: &[RetimeRecord], t: f64, travel: f64) -> (f64, f64) {
-    let mut now = base;
-    for r in retimes.iter().filter(|r| r.t <= t) {
-        if travel >= r.limits.2 {
-            now = (r.limits.0, r.limits.1);
-        } else {
-            // Not yet where the new limits hold: the higher of the two bounds it.
-            now = (now.0.max(r.limits.0), now.1.max(r.limits.1));
-        }
+    let before: Vec<&RetimeRecord> = retimes.iter().filter(|r| r.t <= t).collect();
+    match before.last() {
+        Some(r) if travel >= r.limits.2 => (r.limits.0, r.limits.1),
+        _ => before
+            .iter()
+            .fold(base, |m, r| (m.0.max(r.limits.0), m.1.max(r.limits.1))),
     }
-    now
 }
 
 proptest! {
@@ -67,7 +65,11 @@ proptest! {
         let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
         prop_assume!(heading_amplification(&geo, path.clone(), start) <= 100.0);
         let limits = Limits::new(um).with_accel(am);
-        let refiner = Refiner::new(&geo, limits, RefineSettings::default()).expect("valid");
+        // Strict, so that the law keeps the limits between the nodes of a heading transient
+        // too (without it the dense resampling may exceed them by up to about 1 %, which the
+        // tick-to-tick check below would see).
+        let strict = RefineSettings { strict: true, ..RefineSettings::default() };
+        let refiner = Refiner::new(&geo, limits, strict).expect("valid");
         let mut retimer = Retimer::new(&refiner).expect("valid");
         let original = retimer.original().report.duration;
         let travel = geo.travel();
@@ -100,15 +102,16 @@ proptest! {
                 max_time: (8.0 * original + wait + 1.0).min(1.9e7 * period),
                 ..SimSettings::default()
             },
-            retime: true,
+            ..EventSettings::default()
         };
         let mut log = Vec::new();
         let run = simulate_events(&mut retimer, &mut f, start, &events, &settings, |r| log.push(*r))
             .expect("valid");
-        prop_assert_eq!(run.reason, StopReason::Arrived, "{:?}", run.summary);
+        prop_assert_eq!(run.reason, StopReason::Arrived, "{:?} {:?}", run.summary, run.retimes);
         prop_assert!(run.summary.min_gamma == 1.0, "gamma {}", run.summary.min_gamma);
-        // One per tick with events (two may fall in one tick) and the start after the wait.
-        prop_assert!((2..=4).contains(&run.retimes.len()), "{:?}", run.retimes);
+        // One per tick with events (two may fall in one tick, and raised limits may bring the
+        // robot in before the later ones) and the start after the wait.
+        prop_assert!((1..=4).contains(&run.retimes.len()), "{:?}", run.retimes);
         for pair in log.windows(2) {
             let (a, b) = (&pair[0], &pair[1]);
             let (u_max, a_new) = limits_at((um, am), &run.retimes, b.t, b.travel);
@@ -346,4 +349,55 @@ fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
     assert!(*rod < 1e-3, "rod error {rod}");
     let (without, _) = &runs[1];
     assert!(without.summaries.iter().all(|s| s.min_gamma < 0.99));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// A push of up to 5 cm at a random time: the loop is spliced from where the robot is
+    /// and the law re-timed, so gamma stays 1 and the robot arrives; the wheel speeds stay
+    /// within the limit.
+    #[test]
+    fn a_pushed_robot_is_spliced_and_keeps_gamma_one(
+        robot in practical_robot(), pts in smooth_points(3..5), heading in -3.2f64..3.2,
+        um in 5.0f64..30.0, am in 20.0f64..200.0, layer in any::<bool>(),
+        when in 0.1f64..0.8, (dx, dy) in (-0.05f64..0.05, -0.05f64..0.05),
+    ) {
+        let path = spline(&pts);
+        let f0 = path.frame(0.0);
+        let start = Pose::new(f0.point.x, f0.point.y, heading).expect("finite");
+        let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
+        let steering = SteeringSettings { eta: 0.3, switching };
+        let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+        prop_assume!(heading_amplification(&geo, path.clone(), start) <= 100.0);
+        prop_assume!((dx * dx + dy * dy).sqrt() > 0.015);
+        let refiner = Refiner::new(&geo, Limits::new(um).with_accel(am), RefineSettings::default())
+            .expect("valid");
+        let mut retimer = Retimer::new(&refiner).expect("valid");
+        let original = retimer.original().report.duration;
+        let peak = retimer.original().timing.max_speed().speed;
+        let period = (5e-4 * robot.axle_offset() / peak).min(1e-3);
+        let settings = EventSettings {
+            sim: SimSettings {
+                period,
+                max_time: (8.0 * original + 1.0).min(1.9e7 * period),
+                ..SimSettings::default()
+            },
+            ..EventSettings::default()
+        };
+        let events = [Event::Push { time: when * original, dx, dy }];
+        let mut f = PathFollower::new(robot, path, steering, retimer.original().speed_law(), Some(um))
+            .expect("valid");
+        let run = simulate_events(&mut retimer, &mut f, start, &events, &settings, |_| {})
+            .expect("valid");
+        prop_assert_eq!(run.reason, StopReason::Arrived, "{:?} {:?}", run.summary, run.retimes);
+        prop_assert!(run.retimes.iter().any(|r| r.spliced.is_some()), "{:?}", run.retimes);
+        // Pushed onto a loop whose wheels turn faster than the speed allows, the law brakes
+        // as hard as it may and gamma acts until it is back within the limits; otherwise the
+        // law keeps them and gamma stays 1.
+        let overspeed = run.retimes.iter().any(|r| r.overspeed.is_some());
+        prop_assert!(overspeed || run.summary.min_gamma == 1.0,
+                     "gamma {} {:?}", run.summary.min_gamma, run.retimes);
+        prop_assert!(run.summary.max_wheel_speed <= um * (1.0 + 1e-9));
+    }
 }

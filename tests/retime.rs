@@ -328,11 +328,14 @@ fn bad_states_and_changes_name_their_field() {
         field(retimer.retime(bad(1.0, -0.1), &none)),
         Some("state.speed")
     );
-    // Faster than anything that can slow down before the end.
-    assert_eq!(
-        field(retimer.retime(bad(geo.travel() - 0.01, 50.0), &none)),
-        Some("state.speed")
-    );
+    // Faster than anything that can slow down before the end: not an error, a law that
+    // brakes as hard as it can, said so.
+    let r = retimer
+        .retime(bad(geo.travel() - 0.01, 50.0), &none)
+        .expect("brakes");
+    let over = r.overspeed.expect("over the limits");
+    assert_eq!(over.requested, geo.travel() - 0.01);
+    assert_eq!(*r.squared_speeds.last().expect("nodes"), 0.0);
     let limit = |from, wheel_speed| LimitChange {
         from,
         wheel_speed,
@@ -362,4 +365,53 @@ fn bad_states_and_changes_name_their_field() {
         Retimer::new(&speed_only).err().and_then(|e| e.field()),
         Some("limits.wheel_accel")
     );
+}
+
+/// A splice after a push is the closed loop from the pushed pose: against a loop integrated
+/// from that pose over the whole path, the same point, heading and path arc length at the
+/// same distance travelled from the push, on the piece and after it rejoins the stored loop.
+#[test]
+fn a_splice_is_the_loop_from_the_pushed_pose() {
+    use diffdrive_refine::paper::{section_v_plan, SectionVPair};
+    let plan = section_v_plan().expect("circles meet");
+    let steering = SteeringSettings::default();
+    let pair = SectionVPair::new(&plan, steering).expect("reaches");
+    let (geo, path) = (&pair.geometries[0], pair.paths[0].clone());
+    let refiner = Refiner::new(geo, limits(), settings(1000)).expect("valid");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    for (f, push) in [
+        (0.3, [0.0, 0.05]),
+        (0.55, [-0.03, 0.02]),
+        (0.8, [0.04, -0.04]),
+    ] {
+        let here = f * retimer.travel();
+        let at = retimer.sample(here);
+        let pushed =
+            Pose::new(at.point.x + push[0], at.point.y + push[1], at.heading).expect("valid");
+        let splice = retimer.splice(&path, here, pushed).expect("integrates");
+        let rejoin = splice.rejoin.expect("rejoins before the end");
+        assert!(rejoin > here && splice.nodes > 0, "{splice:?}");
+        let fresh =
+            ClosedLoopGeometry::new(*geo.robot(), path.clone(), pushed, steering).expect("ok");
+        assert!((retimer.travel() - (here + fresh.travel())).abs() < 1e-6);
+        for k in 0..=200 {
+            let x = (rejoin - here) * 1.5 * k as f64 / 200.0;
+            if here + x > retimer.travel() {
+                break;
+            }
+            let (a, b) = (retimer.sample(here + x), fresh.sample(x));
+            assert!((a.point - b.point).norm() < 1e-5, "{f} {x}: {a:?} vs {b:?}");
+            assert!((a.heading - b.heading).abs() < 1e-5, "{f} {x}");
+            assert!((a.s - b.s).abs() < 1e-5, "{f} {x}");
+        }
+        // The re-time after it runs on the spliced loop to its new end.
+        let state = RetimeState {
+            travel: here,
+            speed: 0.1,
+        };
+        let r = retimer
+            .retime(state, &Changes::default())
+            .expect("feasible");
+        assert!((r.nodes[r.nodes.len() - 1] - retimer.travel()).abs() < 1e-12);
+    }
 }

@@ -256,7 +256,11 @@ pub fn run_limit_drop(
         &mut followers,
         &starts,
         &events,
-        &EventSettings { sim, retime },
+        &EventSettings {
+            sim,
+            retime,
+            ..EventSettings::default()
+        },
         |i, r| records[i].push(*r),
     )?;
     let logs = records

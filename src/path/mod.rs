@@ -163,6 +163,64 @@ impl<P: Path + ?Sized> Path for std::sync::Arc<P> {
     forward_path!(deref);
 }
 
+/// The piece $[a, b]$ of a path, by arc length from $a$: the closed loop of a robot pushed
+/// off its line is integrated along it until it rejoins the stored one.
+#[derive(Debug, Clone)]
+pub(crate) struct SubPath {
+    inner: std::sync::Arc<dyn Path>,
+    from: f64,
+    to: f64,
+}
+
+impl SubPath {
+    /// `inner` from arc length `from` to `to` (clamped to the path, `from < to`).
+    pub(crate) fn new(inner: std::sync::Arc<dyn Path>, from: f64, to: f64) -> Self {
+        let len = inner.length();
+        let from = from.clamp(0.0, len);
+        SubPath {
+            inner,
+            from,
+            to: to.clamp(from, len),
+        }
+    }
+}
+
+impl Path for SubPath {
+    fn length(&self) -> f64 {
+        self.to - self.from
+    }
+
+    fn frame(&self, s: f64) -> Frame {
+        self.inner.frame(self.from + s.clamp(0.0, self.length()))
+    }
+
+    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
+        // Near the piece's start unless told otherwise: the piece is short against the path.
+        let h = self.from + hint.unwrap_or(0.0).clamp(0.0, self.length());
+        let pr = self.inner.project(p, Some(h));
+        let s = pr.s.clamp(self.from, self.to);
+        let pr = if s == pr.s {
+            pr
+        } else {
+            projection_at(self.inner.as_ref(), p, s)
+        };
+        Projection {
+            s: pr.s - self.from,
+            ..pr
+        }
+    }
+
+    fn corners(&self) -> Vec<f64> {
+        let (a, b) = (self.from, self.to);
+        self.inner
+            .corners()
+            .into_iter()
+            .filter(|&c| c > a && c < b)
+            .map(|c| c - a)
+            .collect()
+    }
+}
+
 /// The projection record at arc length `s`.
 pub(crate) fn projection_at<P: Path + ?Sized>(path: &P, p: Vector2<f64>, s: f64) -> Projection {
     let f = path.frame(s);

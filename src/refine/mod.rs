@@ -101,6 +101,7 @@ use serde::{Deserialize, Serialize};
 
 pub use retime::{
     Changes, LimitChange, Placement, RetimeState, Retimed, Retimer, SharedRetimer, SpeedZone,
+    Splice,
 };
 pub use shared::{shared_time_optimal, SharedMember, SharedRefined, SharedSettings};
 pub use timing::RefinedTiming;

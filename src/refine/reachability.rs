@@ -372,6 +372,20 @@ pub(crate) fn forward<const R: usize>(
     first
 }
 
+/// The lowest next state the stage's acceleration rows allow from state `x`: the hardest
+/// braking, whatever the controllable sets and the speed bound (a start too fast for them).
+pub(crate) fn lowest_next<const R: usize>(
+    stage: &Stage<R>,
+    lean: &Lean<R>,
+    accel: Option<f64>,
+    x: f64,
+) -> f64 {
+    let b = stage_bounds(stage, lean, accel, (0.0, f64::INFINITY));
+    (0..b.count)
+        .map(|k| b.slope(k) * x - b.half(k))
+        .fold(0.0, f64::max)
+}
+
 /// `y` clamped into what stage `i` allows after state `x`: between every row's lower and upper
 /// bound and within the next controllable set. Makes a solution from another solver (to its
 /// tolerances) exactly feasible for the pass's own constraints.

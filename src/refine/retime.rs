@@ -64,15 +64,19 @@ use serde::{Deserialize, Serialize};
 
 use std::sync::Arc;
 
+use super::discretise::{discretise, Discretisation};
 use super::problem::{Stage, NODE_ROWS, SHARED_ROWS};
 use super::reachability::{self, Lean, Workspace};
 use super::shared::{member_laws, SharedProblem};
 use super::timing::RefinedTiming;
 use super::{
     sample_point, windowed, Limits, Objective, Refined, Refiner, SharedMember, SharedRefined,
-    SharedSettings, SolverInfo,
+    SharedSettings, SolveStatus, SolverInfo,
 };
 use crate::error::{finite, scale, Error, Result};
+use crate::geometry::{ClosedLoopGeometry, GeometrySample};
+use crate::path::{wrap_angle, Path, SubPath};
+use crate::steering::{Pose, Switching};
 
 /// Where the robot is on its law: the distance it has travelled (the geometry's $\sigma$, the
 /// follower's odometer) and its speed $\dot\sigma$ there.
@@ -174,6 +178,12 @@ pub struct Retimed<'r> {
     /// Where the earliest limit change or zone was asked to start and where it starts, when
     /// the robot could not meet it there.
     pub limits_from: Option<Placement>,
+    /// When the robot is faster than the limits allow even where nothing changed (pushed
+    /// onto a loop whose wheels turn faster): from its state (`requested`) the law brakes as
+    /// hard as the acceleration limit allows (harder where even that cannot bring it within
+    /// the limits in time), its wheel speeds over the limit, until `at`, from where it keeps
+    /// every limit.
+    pub overspeed: Option<Placement>,
     /// The pass's status, iterations and time.
     pub solver: SolverInfo,
 }
@@ -216,6 +226,37 @@ pub struct Retimer<'g> {
     refiner: Refiner<'g>,
     original: Refined,
     core: Core<NODE_ROWS>,
+    /// Pieces of closed loop spliced in after pushes, in order of travelled distance.
+    pieces: Vec<Piece>,
+}
+
+/// A piece of closed loop integrated from a measured pose (see [`Retimer::splice`]).
+#[derive(Debug, Clone)]
+struct Piece {
+    /// The re-timer's travelled distance where it starts and where it rejoins the stored
+    /// loop.
+    from: f64,
+    to: f64,
+    /// The path arc length where its sub-path starts.
+    s_from: f64,
+    /// Its loop, from 0 at `from`.
+    geometry: ClosedLoopGeometry,
+    /// Where both chattering directions are constrained on it (the sign law).
+    chatter: Option<f64>,
+    /// How far the stored loop's travelled distance is moved after it.
+    shift_after: f64,
+}
+
+/// What a splice did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Splice {
+    /// The travelled distance where the piece rejoins the stored loop, or `None` when it runs
+    /// to the path's end.
+    pub rejoin: Option<f64>,
+    /// How far the stored loop's travelled distance after the piece moved (m).
+    pub delta: f64,
+    /// Grid nodes moved onto the piece.
+    pub nodes: usize,
 }
 
 /// The re-timing machinery of one problem (one robot's, or a shared warp's with `R` rows),
@@ -255,6 +296,8 @@ pub(crate) struct Core<const R: usize> {
     spare: Vec<(f64, f64)>,
     /// The work index of this re-time's start.
     first: usize,
+    /// The states of a braking start (see `brake`).
+    brake: Vec<f64>,
     /// The work span of the last re-time's law.
     last_span: Option<(usize, usize)>,
 }
@@ -405,6 +448,7 @@ impl<'g> Retimer<'g> {
             refiner: refiner.clone(),
             original,
             core,
+            pieces: Vec::new(),
         })
     }
 
@@ -416,6 +460,206 @@ impl<'g> Retimer<'g> {
     /// The refiner.
     pub fn refiner(&self) -> &Refiner<'g> {
         &self.refiner
+    }
+
+    /// The travelled distance at the path's end, with the splices so far.
+    pub fn travel(&self) -> f64 {
+        self.core.nodes[self.core.nodes.len() - 1]
+    }
+
+    /// Splices in the closed loop from a measured `pose` at travelled distance `travel` (a
+    /// robot pushed off its predicted curve): integrated from the pose along the path until
+    /// it rejoins the stored loop, whose heading it approaches at $1/(L\sin\phi)$ per metre.
+    /// The grid nodes on the piece are moved onto it (as many, evenly in its travelled
+    /// distance), and the stored loop after it goes on with its travelled distance moved by
+    /// what the piece adds; later re-times and the follower's law use the spliced loop.
+    ///
+    /// The piece rejoins where its heading is within $10^{-6}$ rad of the stored one at the
+    /// same path arc length, with the same switching state (the robot back on the path for the
+    /// sign law); the piece is integrated over $15\,L\sin\phi$ plus twice the pose's distance
+    /// from the path, doubled until it rejoins or reaches the end.
+    ///
+    /// # Errors
+    /// As [`ClosedLoopGeometry::new`] for the piece, and a `travel` or pose that is not finite.
+    pub fn splice(&mut self, path: &Arc<dyn Path>, travel: f64, pose: Pose) -> Result<Splice> {
+        let travel = finite("travel", travel)?;
+        Pose::new(pose.x, pose.y, pose.heading)?;
+        let stored = self.refiner.geometry();
+        let (robot, steering) = (*stored.robot(), *stored.steering());
+        let len = path.length();
+        let here = path.project(pose.position(), Some(self.sample(travel).s));
+        let off = (pose.position() - here.point).norm();
+        let mut reach = 15.0 * robot.axle_offset() + 2.0 * off;
+        // The grid nodes after the robot.
+        let n = self.core.nodes.len() - 1;
+        let first = self.core.nodes.partition_point(|&x| x <= travel);
+        // The piece, its last grid node (the first at or after the rejoin, whose path arc
+        // length the piece must reach) and the piece's travelled distance there.
+        let (piece, rejoin, last, piece_end) = loop {
+            let to = (here.s + reach).min(len);
+            let sub: Arc<dyn Path> = Arc::new(SubPath::new(path.clone(), here.s, to));
+            let piece = ClosedLoopGeometry::new(robot, sub, pose, steering)?;
+            let rejoin = piece.node_sigmas().find(|&x| {
+                let a = piece.sample(x);
+                let s = a.s + here.s;
+                self.stored_at(s).is_some_and(|b| {
+                    a.sliding == b.sliding
+                        && wrap_angle(a.heading - b.heading).abs() <= 1e-6
+                        && (a.offset - b.offset).abs() <= 1e-6 * (1.0 + robot.axle_offset())
+                })
+            });
+            let joined = rejoin.and_then(|x| {
+                let s = piece.sample(x).s + here.s;
+                let at = self.stored_travel(s)?;
+                let r = self.core.nodes.partition_point(|&y| y < at).min(n);
+                let s_r = self.core.stages[r].s - here.s;
+                let (x_r, _) = piece.travel_at(s_r.max(0.0))?;
+                Some((r, travel + x_r))
+            });
+            match (rejoin, joined) {
+                (Some(x), Some((r, end))) => break (piece, Some(x), r, end),
+                _ if to >= len => {
+                    let end = travel + piece.travel();
+                    break (piece, None, n + 1, end);
+                }
+                _ => reach *= 2.0,
+            }
+        };
+        let count = last.saturating_sub(first);
+        let delta = match rejoin {
+            Some(_) if last <= n => piece_end - self.core.nodes[last],
+            _ => 0.0,
+        };
+        // The nodes on the piece, evenly in its travelled distance up to the rejoin node, the
+        // nearest moved onto each break of the piece's loop (where q'' jumps: the sign law
+        // starts sliding, or the boundary layer's edge).
+        let span = piece_end - travel;
+        let steps = if last <= n { count + 1 } else { count };
+        let spacing = span / steps.max(1) as f64;
+        let mut places: Vec<f64> = (0..count)
+            .map(|k| travel + span * (k + 1) as f64 / steps as f64)
+            .collect();
+        for &b in piece.breaks() {
+            let b = travel + b;
+            if let Some(k) =
+                (0..count).min_by(|&i, &j| (places[i] - b).abs().total_cmp(&(places[j] - b).abs()))
+            {
+                if (places[k] - b).abs() < 0.5 * spacing {
+                    places[k] = b;
+                }
+            }
+        }
+        let at = |k: usize| places.get(k).copied().unwrap_or(piece_end);
+        // As the refiner does: both chattering directions just before the sign law slides,
+        // since a sampled controller may start chattering a little early.
+        let chatter = match steering.switching {
+            Switching::Sign => piece.breaks().first().map(|b| b - 2.0 * spacing),
+            Switching::BoundaryLayer(_) => None,
+        };
+        // The piece discretised as the refiner discretises a grid (node bounds from the dense
+        // samples of both adjacent segments, rows at each segment's start, middle and end),
+        // its grid from the push to the rejoin node in the piece's own travelled distance.
+        let mut grid: Vec<f64> = Vec::with_capacity(count + 2);
+        grid.push(0.0);
+        grid.extend((0..count).map(|k| at(k) - travel));
+        grid.push(piece_end - travel);
+        if grid.windows(2).any(|w| !(w[1] > w[0])) {
+            // A break moved onto a neighbour: evenly, without it.
+            for (k, g) in grid.iter_mut().enumerate().take(count + 1).skip(1) {
+                *g = span * k as f64 / steps as f64;
+            }
+        }
+        let settings = self.refiner.settings();
+        let mut cursor = 0;
+        let sample = |y: f64, window: (f64, f64)| {
+            let mut p = sample_point(&piece, chatter, y, window, &mut cursor);
+            p.s += here.s;
+            Ok(p)
+        };
+        let stops = vec![false; grid.len()];
+        let disc: Discretisation<NODE_ROWS, 4> = discretise(
+            &grid,
+            &stops,
+            settings.oversample,
+            settings.between_nodes,
+            sample,
+        )?;
+        let um = self.core.base.0;
+        let new: Vec<(Stage, f64, f64)> = (1..=count)
+            .map(|k| {
+                let mut st = disc.nodes[k];
+                let unit = st.b_max;
+                st.b_max *= um * um;
+                st.sigma = travel + grid[k];
+                (st, travel + grid[k], unit)
+            })
+            .collect();
+        self.core.splice(first, &new, delta);
+        self.pieces.retain(|p| p.from < travel);
+        if let Some(last_piece) = self.pieces.last_mut() {
+            last_piece.to = last_piece.to.min(travel);
+        }
+        let shift_before = self.shift_at(travel);
+        self.pieces.push(Piece {
+            from: travel,
+            to: piece_end,
+            s_from: here.s,
+            geometry: piece,
+            chatter,
+            shift_after: shift_before + delta,
+        });
+        Ok(Splice {
+            rejoin: rejoin.map(|_| piece_end),
+            delta,
+            nodes: count,
+        })
+    }
+
+    /// The stored loop's travelled distance at path arc length `s`, in the re-timer's
+    /// travelled distance (moved by the splices before it).
+    fn stored_travel(&self, s: f64) -> Option<f64> {
+        let (x, _) = self.refiner.geometry().travel_at(s)?;
+        let shift = self.pieces.last().map_or(0.0, |p| p.shift_after);
+        Some(x + shift)
+    }
+
+    /// The stored loop's sample at path arc length `s`.
+    fn stored_at(&self, s: f64) -> Option<GeometrySample> {
+        let g = self.refiner.geometry();
+        g.travel_at(s).map(|(x, _)| g.sample(x))
+    }
+
+    /// How far the stored loop's travelled distance is moved at `travel` by the splices.
+    fn shift_at(&self, travel: f64) -> f64 {
+        self.pieces
+            .iter()
+            .rev()
+            .find(|p| p.to <= travel)
+            .map_or(0.0, |p| p.shift_after)
+    }
+
+    /// The closed loop at the re-timer's travelled distance `travel`: on a spliced piece, or
+    /// the stored loop moved by the splices before.
+    pub fn sample(&self, travel: f64) -> GeometrySample {
+        match self
+            .pieces
+            .iter()
+            .rev()
+            .find(|p| p.from <= travel && travel < p.to)
+        {
+            Some(p) => {
+                let mut smp = p.geometry.sample(travel - p.from);
+                smp.s += p.s_from;
+                smp.sigma = travel;
+                smp
+            }
+            None => {
+                let shift = self.shift_at(travel);
+                let mut smp = self.refiner.geometry().sample(travel - shift);
+                smp.sigma = travel;
+                smp
+            }
+        }
     }
 
     /// The time-optimal law from `state` to the end of the path (or to the stop), under
@@ -435,9 +679,32 @@ impl<'g> Retimer<'g> {
     pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
         let geometry = self.refiner.geometry();
         let chatter = self.refiner.chatter_from();
+        let pieces = &self.pieces;
         let mut cursor = 0;
         let mut point = |x: f64, window: (f64, f64)| {
-            Ok(sample_point(geometry, chatter, x, window, &mut cursor))
+            // On a spliced piece its own loop, else the stored one moved by the splices.
+            let on = pieces.iter().rev().find(|p| p.from <= x && x < p.to);
+            Ok(match on {
+                Some(p) => {
+                    let w = (window.0 - p.from, window.1 - p.from);
+                    let mut c = 0;
+                    let mut pt = sample_point(&p.geometry, p.chatter, x - p.from, w, &mut c);
+                    pt.s += p.s_from;
+                    pt.sigma = x;
+                    pt
+                }
+                None => {
+                    let shift = pieces
+                        .iter()
+                        .rev()
+                        .find(|p| p.to <= x)
+                        .map_or(0.0, |p| p.shift_after);
+                    let w = (window.0 - shift, window.1 - shift);
+                    let mut pt = sample_point(geometry, chatter, x - shift, w, &mut cursor);
+                    pt.sigma = x;
+                    pt
+                }
+            })
         };
         self.core.retime(state, changes, &mut point)
     }
@@ -493,8 +760,38 @@ impl<const R: usize> Core<R> {
             dirty: (0, 0),
             spare: Vec::with_capacity(n),
             first: 0,
+            brake: Vec::with_capacity(n),
             last_span: None,
         }
+    }
+
+    /// Replaces grid nodes `from..from + new.len()` by `new` (stage, travelled distance and
+    /// unit speed bound each, no `strict` tightening) and moves every node from `from +
+    /// new.len()` on by `delta`: a piece of closed loop spliced in (see [`Retimer::splice`]).
+    /// The rows of the segments into and out of the piece are recomputed.
+    pub(crate) fn splice(&mut self, from: usize, new: &[(Stage<R>, f64, f64)], delta: f64) {
+        let n = self.nodes.len() - 1;
+        let end = (from + new.len()).min(n + 1);
+        for (k, &(stage, sigma, unit)) in new.iter().enumerate() {
+            let i = from + k;
+            self.stages[i] = stage;
+            self.nodes[i] = sigma;
+            self.unit[i] = (unit, 1.0);
+        }
+        for i in end..=n {
+            self.nodes[i] += delta;
+        }
+        // Segment lengths change into, within and out of the piece.
+        for i in from.saturating_sub(1)..end.min(n) {
+            self.base_leans[i] = Lean::new(&self.stages[i], self.nodes[i + 1] - self.nodes[i]);
+        }
+        // The work arrays hold the grid again, from the slot before the piece on.
+        for i in from.saturating_sub(1)..=n {
+            self.work[i + 1] = self.stages[i];
+            self.leans[i + 1] = self.base_leans[i];
+            self.sigma[i + 1] = self.nodes[i];
+        }
+        self.dirty = (0, 0);
     }
 
     /// As [`Retimer::retime`], with `point` giving the rows at a point of a partial segment
@@ -511,7 +808,7 @@ impl<const R: usize> Core<R> {
         let solver_start = std::time::Instant::now();
         self.last_span = None;
         let travel = self.check(state, changes)?;
-        let x0 = state.speed * state.speed;
+        let mut x0 = state.speed * state.speed;
         // The grid node at or before the state, and whether the state is that node.
         let nodes = &self.nodes;
         let n = nodes.len() - 1;
@@ -530,8 +827,13 @@ impl<const R: usize> Core<R> {
         let travel = if at_node { nodes[j] } else { travel };
         // Work index of grid node j is j + 1; the start goes there (or one before, with a
         // middle node after it).
-        let needs_middle = x0 == 0.0 && self.unit[j + 1].0 == 0.0 && !at_node;
-        let first = if needs_middle { j } else { j + 1 };
+        // From rest, a segment that ends at rest (a corner, or the path's end) cannot be
+        // crossed at one path acceleration: a middle node splits it.
+        let rest_next = self.unit[j + 1].0 == 0.0 || (j + 1 == n && self.end == 0.0);
+        let needs_middle = x0 == 0.0 && rest_next;
+        // At rest on a node before such a segment: the partial start, split.
+        let at_node = at_node && !needs_middle;
+        let mut first = if needs_middle { j } else { j + 1 };
         self.first = first;
         self.place_start(j, travel, (at_node, needs_middle), point)?;
         // The limits and zones as asked; where the robot cannot meet them, from the earliest
@@ -539,11 +841,14 @@ impl<const R: usize> Core<R> {
         let requested = first_change(changes, travel);
         let mut shift = travel;
         let mut limits_from = None;
-        let full = Span {
+        let mut full = Span {
             first,
             last: n + 1,
             end: self.end,
         };
+        // Where a robot too fast for the limits brakes, and from which node it keeps them.
+        let mut overspeed = None;
+        let mut braked_from = None;
         if !self.feasible(full, x0, changes, travel) {
             // The sets under the changes from the robot on: from any node after p on they are
             // those of the changes moved to node p too, so a probe at p recomputes only the
@@ -551,21 +856,54 @@ impl<const R: usize> Core<R> {
             self.spare.clear();
             self.spare.extend_from_slice(&self.ws.sets);
             let found = gallop(self, first + 1, n + 1, |me, p| me.moved_to(p, x0, changes));
-            let p = found.ok_or_else(|| Error::BoundaryTooFast {
-                field: "state.speed",
-                value: state.speed,
-                largest: self.spare.first().map_or(0.0, |s| s.1).max(0.0).sqrt(),
-                note: " (the wheels cannot slow down in time for the limits ahead)",
-            })?;
-            shift = self.sigma[p];
-            // The probe at p leaves the sets of the law's problem; the stages after p may
-            // hold a later probe's, so they are filled again.
-            self.moved_to(p, x0, changes);
-            self.fill(full, changes, shift, x0);
-            limits_from = requested.map(|r| Placement {
-                requested: r,
-                at: shift,
-            });
+            if let Some(p) = found {
+                shift = self.sigma[p];
+                // The probe at p leaves the sets of the law's problem; the stages after p may
+                // hold a later probe's, so they are filled again.
+                self.moved_to(p, x0, changes);
+                self.fill(full, changes, shift, x0);
+                limits_from = requested.map(|r| Placement {
+                    requested: r,
+                    at: shift,
+                });
+            } else {
+                // Faster than the limits allow even where nothing changed (a push onto a
+                // loop whose wheels turn faster): brake as hard as the acceleration limit
+                // allows until the state is one the limits can be kept from, and say where.
+                self.feasible(full, x0, changes, travel);
+                let at = self.brake(full, x0).ok_or_else(|| Error::BoundaryTooFast {
+                    field: "state.speed",
+                    value: state.speed,
+                    largest: self.ws.sets.first().map_or(0.0, |s| s.1).max(0.0).sqrt(),
+                    note: " (the wheels cannot slow down in time for the limits ahead)",
+                })?;
+                overspeed = Some(Placement {
+                    requested: travel,
+                    at: self.sigma[at],
+                });
+                braked_from = Some(first);
+                first = at;
+                x0 = self.brake[self.brake.len() - 1];
+                self.first = first;
+                full = Span {
+                    first,
+                    last: n + 1,
+                    end: self.end,
+                };
+                self.feasible(full, x0, changes, travel);
+            }
+        }
+        if first == n + 1 {
+            // The braking runs to the path's end: that is the law.
+            let from = braked_from.unwrap_or(first);
+            self.ws.x.clear();
+            self.ws.x.extend_from_slice(&self.brake);
+            let solver = SolverInfo {
+                status: SolveStatus::Exact,
+                iterations: 0,
+                seconds: solver_start.elapsed().as_secs_f64(),
+            };
+            return Ok(self.finish(from, n + 1, (None, limits_from, overspeed), solver));
         }
         // A robot already over a new limit where it is meets it from the next node at best.
         let regime = Regimes {
@@ -576,11 +914,19 @@ impl<const R: usize> Core<R> {
             keep: self.keep,
         };
         let here = (travel, self.sigma[first + 1]);
-        if limits_from.is_none() && x0 > bound(self.start_unit, here, &regime, changes.zones) {
-            limits_from = Some(Placement {
-                requested: requested.unwrap_or(travel),
-                at: self.sigma[first + 1],
-            });
+        let over = x0 > bound(self.start_unit, here, &regime, changes.zones);
+        if limits_from.is_none() && overspeed.is_none() && over {
+            let at = self.sigma[first + 1];
+            match requested {
+                Some(r) => limits_from = Some(Placement { requested: r, at }),
+                // Over the limits in force without a change ahead: the robot was pushed.
+                None => {
+                    overspeed = Some(Placement {
+                        requested: travel,
+                        at,
+                    })
+                }
+            }
         }
         // The stop: at the last grid node at or before the request, or the earliest after it.
         let mut span = full;
@@ -589,7 +935,8 @@ impl<const R: usize> Core<R> {
             let asked = self.sigma[first + 1..=n + 1]
                 .partition_point(|&x| x <= want * (1.0 + 1e-12) + 1e-12)
                 + first;
-            let asked = asked.max(first + 1);
+            // From rest a stop needs two segments (one to start, one to stop).
+            let asked = asked.max(first + if x0 == 0.0 { 2 } else { 1 }).min(n + 1);
             let stop_at = |me: &mut Self, k: usize| {
                 let s = Span {
                     first,
@@ -613,7 +960,7 @@ impl<const R: usize> Core<R> {
         }
         // The last probe computed the sets of exactly this problem.
         self.ws.sets_ready = true;
-        let (first, last) = (span.first, span.last);
+        let (mut first, last) = (span.first, span.last);
         let mut solver = windowed(
             &self.work[first..=last],
             &self.leans[first..=last],
@@ -622,6 +969,25 @@ impl<const R: usize> Core<R> {
             (Some(x0), Some(span.end)),
             &mut self.ws,
         )?;
+        if let Some(from) = braked_from {
+            // The braking before the law: its states, then the law's from where it ends.
+            let m = self.brake.len() - 1;
+            self.ws.x.splice(0..0, self.brake[..m].iter().copied());
+            first = from;
+        }
+        solver.seconds = solver_start.elapsed().as_secs_f64();
+        Ok(self.finish(first, last, (stop, limits_from, overspeed), solver))
+    }
+
+    /// The law of work nodes `first..=last` with the squared speeds in `ws.x`: node times,
+    /// and the view.
+    fn finish(
+        &mut self,
+        first: usize,
+        last: usize,
+        (stop, limits_from, overspeed): (Option<Placement>, Option<Placement>, Option<Placement>),
+        solver: SolverInfo,
+    ) -> Retimed<'_> {
         let x = &self.ws.x;
         self.times.clear();
         self.times.push(0.0);
@@ -631,16 +997,49 @@ impl<const R: usize> Core<R> {
             let t = self.times[i - 1] + 2.0 * d / v;
             self.times.push(t);
         }
-        solver.seconds = solver_start.elapsed().as_secs_f64();
         self.last_span = Some((first, last));
-        Ok(Retimed {
+        Retimed {
             nodes: &self.sigma[first..=last],
             squared_speeds: &self.ws.x,
             times: &self.times,
             stop,
             limits_from,
+            overspeed,
             solver,
-        })
+        }
+    }
+
+    /// The hardest braking from `x0` at the start of `span` (the acceleration rows only; where
+    /// they cannot be kept at all, halving the squared speed per segment), into `brake`, until
+    /// a node whose controllable set (in `ws.sets`, for `span`) holds the state: that node (at
+    /// the span's end, the end condition, however hard the last segments then brake).
+    fn brake(&mut self, span: Span, x0: f64) -> Option<usize> {
+        self.brake.clear();
+        self.brake.push(x0);
+        let mut x = x0;
+        let am = Some(self.base.1);
+        for w in span.first..=span.last {
+            let top = self.ws.sets[w - span.first].1;
+            if x <= top * (1.0 + 1e-9) + 1e-15 {
+                return Some(w);
+            }
+            if w == span.last {
+                // At the end the end condition holds, whatever the braking could reach.
+                if let Some(last) = self.brake.last_mut() {
+                    *last = top;
+                }
+                return Some(w);
+            }
+            if w < span.last {
+                let y = reachability::lowest_next(&self.work[w], &self.leans[w], am, x);
+                // Where even the rows cannot be kept at this speed (they would not let it
+                // fall), brake harder, beyond the acceleration limit too: rest is in every
+                // controllable set, so the braking ends.
+                x = if y < x { y } else { 0.5 * x };
+                self.brake.push(x);
+            }
+        }
+        None
     }
 
     /// Validates the state and the changes; returns the travelled distance.
@@ -888,7 +1287,8 @@ struct Regimes<'a> {
 }
 
 impl Regimes<'_> {
-    /// The lowest margined $(U_m, A_m)$ in force anywhere on `[lo, hi]`.
+    /// The lowest margined $(U_m, A_m)$ in force anywhere on `[lo, hi)` (a regime that starts
+    /// where a segment ends does not act on it).
     fn lowest(&self, lo: f64, hi: f64) -> (f64, f64) {
         let (mut u, mut a) = (f64::INFINITY, f64::INFINITY);
         let mut current = self.base;
@@ -900,7 +1300,7 @@ impl Regimes<'_> {
                 c.from
             };
             // The regime before this change, [start, from), where it is not empty.
-            if from > start && start <= hi && from > lo {
+            if from > start && start < hi && from > lo {
                 u = u.min(current.0);
                 a = a.min(current.1);
             }
@@ -910,7 +1310,7 @@ impl Regimes<'_> {
             );
             start = start.max(from);
         }
-        if start <= hi {
+        if start < hi {
             u = u.min(current.0);
             a = a.min(current.1);
         }
