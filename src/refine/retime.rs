@@ -499,10 +499,19 @@ impl<'g> Retimer<'g> {
             let to = (here.s + reach).min(len);
             let sub: Arc<dyn Path> = Arc::new(SubPath::new(path.clone(), here.s, to));
             let piece = ClosedLoopGeometry::new(robot, sub, pose, steering)?;
+            // The stored loop's distance at each piece node's path arc length, by Newton
+            // steps from the last (the nodes advance along the path).
+            let stored = self.refiner.geometry();
+            let mut guess: Option<f64> = None;
             let rejoin = piece.node_sigmas().find(|&x| {
                 let a = piece.sample(x);
                 let s = a.s + here.s;
-                self.stored_at(s).is_some_and(|b| {
+                let b = match guess {
+                    Some(g) => stored_near(stored, s, g),
+                    None => self.stored_at(s),
+                };
+                guess = b.map(|b| b.sigma);
+                b.is_some_and(|b| {
                     a.sliding == b.sliding
                         && wrap_angle(a.heading - b.heading).abs() <= 1e-6
                         && (a.offset - b.offset).abs() <= 1e-6 * (1.0 + robot.axle_offset())
@@ -1255,6 +1264,27 @@ impl<const R: usize> Core<R> {
             st.accel_scale = strict * a / am0;
         }
     }
+}
+
+/// The sample of `geometry` whose path arc length is `s`, by Newton steps from `sigma`
+/// (a nearby distance), or by bisection where those do not settle.
+fn stored_near(geometry: &ClosedLoopGeometry, s: f64, sigma: f64) -> Option<GeometrySample> {
+    let mut x = sigma;
+    for _ in 0..4 {
+        let smp = geometry.sample(x);
+        if (smp.s - s).abs() <= 1e-12 * (1.0 + s.abs()) {
+            return Some(smp);
+        }
+        if !(smp.s_rate > 0.0) {
+            break;
+        }
+        x = (x + (s - smp.s) / smp.s_rate).clamp(0.0, geometry.travel());
+    }
+    let smp = geometry.sample(x);
+    if (smp.s - s).abs() <= 1e-9 * (1.0 + s.abs()) {
+        return Some(smp);
+    }
+    geometry.travel_at(s).map(|(x, _)| geometry.sample(x))
 }
 
 /// The squared-speed bound of a node with unit bound `unit` whose adjacent segments span
