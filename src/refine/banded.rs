@@ -631,7 +631,7 @@ mod tests {
                 .collect();
             let ends = (Some(0.0), rest_end.then_some(0.0));
             let mut greedy = reachability::Workspace::default();
-            let leans = reachability::leans(&stages, &sigma);
+            let leans = reachability::leans(&stages, &sigma, false);
             reachability::solve(&stages, &leans, Some(1.0), ends, false, &mut greedy)
                 .expect("rest is feasible");
             let (x, _) = time_optimal(&stages, &sigma, 1.0, ends, &greedy.x)

@@ -620,7 +620,8 @@ impl<'g> Refiner<'g> {
             })
             .collect();
         let mut grid = discretise(&sigma, &stops, m, settings.between_nodes, sample)?;
-        let leans = reachability::leans(&grid.nodes, &sigma);
+        // Not pruned: for one solve the pruning costs more than it saves.
+        let leans = reachability::leans(&grid.nodes, &sigma, false);
         // The solvers take the node bounds for the margined limit.
         let um = limits.margined().0;
         for st in &mut grid.nodes {
@@ -824,11 +825,6 @@ impl<'g> Refiner<'g> {
     /// The node stages, with the speed bound for the margined limit.
     pub(crate) fn stages_unscaled(&self) -> &[Stage] {
         &self.grid.nodes
-    }
-
-    /// The node stages' rows for the reachability pass.
-    pub(crate) fn leans(&self) -> &[Lean<NODE_ROWS>] {
-        &self.leans
     }
 
     /// The limits.

@@ -34,7 +34,9 @@ use crate::error::{Error, Result};
 /// per grid and serves every limit: the pass then costs O(rows) per stage, not O(rows^2),
 /// and a re-time with new limits reuses it. Rows whose two bounds are dominated by the
 /// others' on all of $0 \le x \le A\kappa$ (the node, middle and end rows of a smooth
-/// segment mostly are) are dropped: they bind nowhere, for any $A$.
+/// segment mostly are) can be dropped: they bind nowhere, for any $A$. That costs
+/// O(rows^2) per stage once, worth it where the passes run many times (the re-timer), not
+/// for one solve.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Lean<const R: usize> {
     slope: [f64; R],
@@ -44,8 +46,9 @@ pub(crate) struct Lean<const R: usize> {
 }
 
 impl<const R: usize> Lean<R> {
-    /// The rows of `stage`, whose segment has length `delta`.
-    pub(crate) fn new(stage: &Stage<R>, delta: f64) -> Self {
+    /// The rows of `stage`, whose segment has length `delta`; with `prune`, without those
+    /// that bind nowhere.
+    pub(crate) fn new(stage: &Stage<R>, delta: f64, prune: bool) -> Self {
         let mut l = Lean {
             slope: [0.0; R],
             half: [0.0; R],
@@ -75,6 +78,9 @@ impl<const R: usize> Lean<R> {
                     l.cap = rhs / d;
                 }
             }
+        }
+        if !prune {
+            return l;
         }
         let mut keep = [false; R];
         for (k, kept) in keep.iter_mut().enumerate().take(l.count) {
@@ -129,12 +135,17 @@ impl<const R: usize> Lean<R> {
     }
 }
 
-/// The rows of every stage of a chain (the last, which has no segment, none).
-pub(crate) fn leans<const R: usize>(stages: &[Stage<R>], sigma: &[f64]) -> Vec<Lean<R>> {
+/// The rows of every stage of a chain (the last, which has no segment, none), pruned with
+/// `prune`.
+pub(crate) fn leans<const R: usize>(
+    stages: &[Stage<R>],
+    sigma: &[f64],
+    prune: bool,
+) -> Vec<Lean<R>> {
     let n = stages.len() - 1;
     (0..=n)
         .map(|i| match i < n {
-            true => Lean::new(&stages[i], sigma[i + 1] - sigma[i]),
+            true => Lean::new(&stages[i], sigma[i + 1] - sigma[i], prune),
             false => Lean::empty(),
         })
         .collect()
@@ -440,7 +451,7 @@ mod tests {
                 st.c[k] = c;
                 st.rows += 1;
             }
-            let lean = Lean::new(&st, delta);
+            let lean = Lean::new(&st, delta, true);
             prop_assert!(lean.count <= st.rows);
             // Scale of the region: x up to the cap (or a few units of A where there is none).
             let x_top = (am * lean.cap).min(10.0 * am);

@@ -347,7 +347,7 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
         let problem = SharedProblem::new(members, p_end, limits, settings)?;
         let (original, scales) = problem.solve()?;
         let core = Core::new(
-            (&problem.disc.nodes, &problem.leans, &problem.grid),
+            (&problem.disc.nodes, &problem.grid),
             &scales,
             (um, am, 1.0 - limits.margin),
             0.0,
@@ -439,7 +439,7 @@ impl<'g> Retimer<'g> {
         let (original, scales) = refiner.solve_scaled(Objective::TimeOptimal)?;
         let end = refiner.settings().boundary.end_speed.map_or(0.0, |v| v * v);
         let core = Core::new(
-            (refiner.stages_unscaled(), refiner.leans(), refiner.nodes()),
+            (refiner.stages_unscaled(), refiner.nodes()),
             &scales,
             (um, am, 1.0 - limits.margin),
             end,
@@ -720,11 +720,11 @@ impl<'g> Retimer<'g> {
 }
 
 impl<const R: usize> Core<R> {
-    /// The machinery for the problem of `stages`, `leans` and `nodes` (speed bounds for the
+    /// The machinery for the problem of `stages` and `nodes` (speed bounds for the
     /// margined limit `um`), with `strict`'s acceleration `scales` per segment, the margined
     /// `(um, am)` and what the margin keeps of a limit, and the squared end speed.
     pub(crate) fn new(
-        (stages, leans, nodes): (&[Stage<R>], &[Lean<R>], &[f64]),
+        (stages, nodes): (&[Stage<R>], &[f64]),
         scales: &[f64],
         (um, am, keep): (f64, f64, f64),
         end: f64,
@@ -734,6 +734,9 @@ impl<const R: usize> Core<R> {
             .enumerate()
             .map(|(i, s)| (s.b_max / (um * um), scales.get(i).copied().unwrap_or(1.0)))
             .collect();
+        // Pruned once: every re-time runs the passes on them.
+        let leans = reachability::leans(stages, nodes, true);
+        let leans = &leans[..];
         let mut work = Vec::with_capacity(stages.len() + 1);
         work.push(stages[0]);
         work.extend_from_slice(stages);
@@ -792,7 +795,8 @@ impl<const R: usize> Core<R> {
         }
         // Segment lengths change into, within and out of the piece.
         for i in from.saturating_sub(1)..end.min(n) {
-            self.base_leans[i] = Lean::new(&self.stages[i], self.nodes[i + 1] - self.nodes[i]);
+            self.base_leans[i] =
+                Lean::new(&self.stages[i], self.nodes[i + 1] - self.nodes[i], true);
         }
         // The work arrays hold the grid again, from the slot before the piece on.
         for i in from.saturating_sub(1)..=n {
@@ -1149,8 +1153,8 @@ impl<const R: usize> Core<R> {
             let mid = 0.5 * (travel + next);
             self.work[w - 1] = stage_over(travel, mid)?;
             self.work[w] = stage_over(mid, next)?;
-            self.leans[w - 1] = Lean::new(&self.work[w - 1], mid - travel);
-            self.leans[w] = Lean::new(&self.work[w], next - mid);
+            self.leans[w - 1] = Lean::new(&self.work[w - 1], mid - travel, true);
+            self.leans[w] = Lean::new(&self.work[w], next - mid, true);
             self.sigma[w - 1] = travel;
             self.sigma[w] = mid;
             // The middle node's unit bound: the least of the samples around it and of the
@@ -1163,7 +1167,7 @@ impl<const R: usize> Core<R> {
             self.start_unit = self.work[w - 1].b_max;
         } else {
             self.work[w] = stage_over(travel, next)?;
-            self.leans[w] = Lean::new(&self.work[w], next - travel);
+            self.leans[w] = Lean::new(&self.work[w], next - travel, true);
             self.sigma[w] = travel;
             self.start_unit = self.work[w].b_max;
         }

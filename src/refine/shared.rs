@@ -308,7 +308,7 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         let disc: Discretisation<SHARED_ROWS, SHARED_ROWS> =
             discretise(&grid, &stops, settings.oversample, true, sample)?;
         // The rows for the pass do not depend on the acceleration scales strict changes.
-        let leans = super::reachability::leans(&disc.nodes, &grid);
+        let leans = super::reachability::leans(&disc.nodes, &grid, false);
         Ok(SharedProblem {
             members,
             limits,
