@@ -166,8 +166,9 @@ impl Default for EventSettings {
 pub struct RetimeRecord {
     /// Simulation time (s).
     pub t: f64,
-    /// What caused it: the index of the event as given (the last of those at this tick), or
-    /// `None` for the start from rest after a wait.
+    /// What caused it: the index of the event as given (the last of those at this tick; a
+    /// push's when it moved the robot off its curve), or `None` for the start from rest
+    /// after a wait, or a splice when the robot drifted off its curve by itself.
     pub event: Option<usize>,
     /// The splice of the closed loop before it, when the robot was off its predicted curve.
     pub spliced: Option<Splice>,
@@ -558,6 +559,7 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
         let state = laws.state(followers);
         let at = state.travel;
         let mut cause = None;
+        let mut pushed = None;
         while next_event < order.len() && events[order[next_event]].time() <= t + 1e-12 {
             match events[order[next_event]] {
                 Event::Limits {
@@ -585,6 +587,7 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                     poses[0].x += dx;
                     poses[0].y += dy;
                     // Only a deviation from the predicted curve calls for a new law.
+                    pushed = Some(order[next_event]);
                     next_event += 1;
                     continue;
                 }
@@ -646,6 +649,7 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
             // law's accelerations: within the old limit, and the new one from the next tick.
             match (cause, spliced) {
                 (None, None) => None,
+                (None, Some(_)) => Some((pushed, state)),
                 (event, _) => Some((event, state)),
             }
         } else {

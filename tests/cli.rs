@@ -462,8 +462,15 @@ fn simulate_with_events_retimes_and_reports_each_retime() {
     assert_eq!(line["stop"], "arrived");
     assert_eq!(line["min_gamma"], 1.0);
     let retimes = line["retimes"].as_array().expect("retimes");
-    // Four events, two of them stops with a wait (each followed by a start from rest).
-    assert_eq!(retimes.len(), 6, "{retimes:?}");
+    // Five events, two of them stops with a wait (each followed by a start from rest), and
+    // a push that moves the robot off its curve: spliced and re-timed.
+    assert_eq!(retimes.len(), 7, "{retimes:?}");
+    let push = retimes
+        .iter()
+        .find(|r| !r["spliced"].is_null())
+        .expect("a splice");
+    assert!(push["spliced"]["nodes"].as_u64().is_some_and(|n| n > 0));
+    assert_eq!(push["event"], 4);
     assert!(retimes
         .iter()
         .all(|r| r["seconds"].as_f64().is_some_and(|s| s > 0.0)));
