@@ -66,7 +66,7 @@ use crate::refine::{
     SharedRetimer, SolveStatus, SpeedZone, Splice,
 };
 use crate::robot::WheelSpeeds;
-use crate::simulation::{hold, shared_gamma, Record, SimSettings, SimSummary, StopReason};
+use crate::simulation::{apply, shared_gamma, Record, SimSettings, SimSummary, StopReason};
 use crate::steering::Pose;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
 
@@ -770,21 +770,15 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
             shared_gamma(&mut commands);
         }
         for (j, &i) in active.iter().enumerate() {
-            let cmd = commands[j];
-            let travel = followers[i].travel();
-            sink(
-                i,
-                &Record {
-                    t,
-                    pose: poses[i],
-                    travel,
-                    command: cmd,
-                },
+            let tick = (t, commands[j], sim.period);
+            let record = apply(
+                &mut followers[i],
+                &mut poses[i],
+                &mut previous[i],
+                &mut summaries[i],
+                tick,
             );
-            summaries[i].add(&cmd, previous[i].as_ref(), sim.period);
-            previous[i] = Some(cmd);
-            followers[i].advance(&cmd, sim.period);
-            poses[i] = hold(followers[i].robot(), &poses[i], cmd.u, sim.period);
+            sink(i, &record);
         }
     }
     let end_time = steps as f64 * sim.period;

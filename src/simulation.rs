@@ -334,6 +334,28 @@ struct End {
     stopped: Option<f64>,
 }
 
+/// Applies `cmd` to a robot for one period from `t`: its record (the state at `t`), the
+/// summary, the odometer and the pose after the hold.
+pub(crate) fn apply(
+    follower: &mut PathFollower,
+    pose: &mut Pose,
+    previous: &mut Option<Command>,
+    summary: &mut SimSummary,
+    (t, cmd, period): (f64, Command, f64),
+) -> Record {
+    let record = Record {
+        t,
+        pose: *pose,
+        travel: follower.travel(),
+        command: cmd,
+    };
+    summary.add(&cmd, previous.as_ref(), period);
+    *previous = Some(cmd);
+    follower.advance(&cmd, period);
+    *pose = hold(follower.robot(), pose, cmd.u, period);
+    record
+}
+
 /// The one simulation loop: every public entry point is this with a different sink.
 fn run<F, S>(
     followers: &mut [PathFollower],
@@ -393,20 +415,15 @@ where
         }
         coupling(&mut moving);
         for (j, &i) in active.iter().enumerate() {
-            let cmd = moving[j];
-            sink(
-                i,
-                &Record {
-                    t,
-                    pose: poses[i],
-                    travel: followers[i].travel(),
-                    command: cmd,
-                },
+            let tick = (t, moving[j], settings.period);
+            let record = apply(
+                &mut followers[i],
+                &mut poses[i],
+                &mut previous[i],
+                &mut summaries[i],
+                tick,
             );
-            summaries[i].add(&cmd, previous[i].as_ref(), settings.period);
-            previous[i] = Some(cmd);
-            followers[i].advance(&cmd, settings.period);
-            poses[i] = hold(followers[i].robot(), &poses[i], cmd.u, settings.period);
+            sink(i, &record);
         }
     }
     let end_time = steps as f64 * settings.period;

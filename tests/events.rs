@@ -5,7 +5,7 @@ mod common;
 
 use std::sync::Arc;
 
-use common::{practical_robot, smooth_points};
+use common::{heading_amplification, practical_robot, smooth_points};
 use diffdrive_refine::*;
 use proptest::prelude::*;
 
@@ -13,20 +13,30 @@ fn spline(pts: &[[f64; 2]]) -> Arc<dyn Path> {
     Arc::new(Spline::new(pts).expect("distinct points"))
 }
 
-/// How much a start-heading error grows along the geometry (see the refine tests: starts
-/// balanced on the heading's unstable equilibrium are left out).
-fn heading_amplification(geo: &ClosedLoopGeometry, path: Arc<dyn Path>, start: Pose) -> f64 {
-    let h = 1e-6;
-    let moved = Pose::new(start.x, start.y, start.heading + h).expect("finite");
-    let other =
-        ClosedLoopGeometry::new(*geo.robot(), path, moved, *geo.steering()).expect("reaches");
-    let end = geo.travel().min(other.travel());
-    let sigmas: Vec<f64> = (0..=400).map(|j| end * j as f64 / 400.0).collect();
-    geo.resample(&sigmas)
-        .iter()
-        .zip(other.resample(&sigmas))
-        .map(|(a, b)| (a.heading - b.heading).abs() / h)
-        .fold(0.0, f64::max)
+/// A robot on a spline through `pts`, starting at its first point with `heading`, with the
+/// boundary layer or the sign law; `None` for a start balanced on the heading's unstable
+/// equilibrium (see `heading_amplification`).
+fn case(
+    robot: Robot,
+    pts: &[[f64; 2]],
+    heading: f64,
+    layer: bool,
+) -> Option<(Arc<dyn Path>, Pose, SteeringSettings, ClosedLoopGeometry)> {
+    let path = spline(pts);
+    let f0 = path.frame(0.0);
+    let start = Pose::new(f0.point.x, f0.point.y, heading).expect("finite");
+    let switching = if layer {
+        Switching::BoundaryLayer(0.01)
+    } else {
+        Switching::Sign
+    };
+    let steering = SteeringSettings {
+        eta: 0.3,
+        switching,
+    };
+    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+    (heading_amplification(&geo, path.clone(), start) <= 100.0)
+        .then_some((path, start, steering, geo))
 }
 
 /// The wheel limits in force at a record: those of the last re-time before it from where
@@ -57,13 +67,9 @@ proptest! {
         (t_zone, zone_at, zone_len, zone_k) in (0.0f64..0.9, 0.0f64..0.8, 0.05f64..0.3, 0.2f64..0.9),
         (t_stop, stop_ahead, wait) in (0.05f64..0.9, prop::option::of(0.0f64..0.5), 0.0f64..1.0),
     ) {
-        let path = spline(&pts);
-        let f0 = path.frame(0.0);
-        let start = Pose::new(f0.point.x, f0.point.y, heading).expect("finite");
-        let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
-        let steering = SteeringSettings { eta: 0.3, switching };
-        let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
-        prop_assume!(heading_amplification(&geo, path.clone(), start) <= 100.0);
+        let case = case(robot, &pts, heading, layer);
+        prop_assume!(case.is_some());
+        let Some((path, start, steering, geo)) = case else { return Ok(()) };
         let limits = Limits::new(um).with_accel(am);
         // Strict, so that the law keeps the limits between the nodes of a heading transient
         // too (without it the dense resampling may exceed them by up to about 1 %, which the
@@ -363,13 +369,9 @@ proptest! {
         um in 5.0f64..30.0, am in 20.0f64..200.0, layer in any::<bool>(),
         when in 0.1f64..0.8, (dx, dy) in (-0.05f64..0.05, -0.05f64..0.05),
     ) {
-        let path = spline(&pts);
-        let f0 = path.frame(0.0);
-        let start = Pose::new(f0.point.x, f0.point.y, heading).expect("finite");
-        let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
-        let steering = SteeringSettings { eta: 0.3, switching };
-        let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
-        prop_assume!(heading_amplification(&geo, path.clone(), start) <= 100.0);
+        let case = case(robot, &pts, heading, layer);
+        prop_assume!(case.is_some());
+        let Some((path, start, steering, geo)) = case else { return Ok(()) };
         prop_assume!((dx * dx + dy * dy).sqrt() > 0.015);
         let refiner = Refiner::new(&geo, Limits::new(um).with_accel(am), RefineSettings::default())
             .expect("valid");

@@ -5,7 +5,7 @@ mod common;
 
 use std::sync::Arc;
 
-use common::{practical_robot, smooth_points};
+use common::{heading_amplification, practical_robot, smooth_points};
 use diffdrive_refine::paper::*;
 use diffdrive_refine::*;
 use nalgebra::Vector2;
@@ -581,21 +581,6 @@ fn section_v_at_um10_needs_no_online_gamma() {
             );
         }
     }
-}
-
-/// The largest growth along the path of a 1e-6 rad error in the start heading.
-fn heading_amplification(geo: &ClosedLoopGeometry, path: Arc<dyn Path>, start: Pose) -> f64 {
-    let h = 1e-6;
-    let moved = Pose::new(start.x, start.y, start.heading + h).expect("finite");
-    let other =
-        ClosedLoopGeometry::new(*geo.robot(), path, moved, *geo.steering()).expect("reaches");
-    let end = geo.travel().min(other.travel());
-    let sigmas: Vec<f64> = (0..=400).map(|j| end * j as f64 / 400.0).collect();
-    geo.resample(&sigmas)
-        .iter()
-        .zip(other.resample(&sigmas))
-        .map(|(a, b)| (a.heading - b.heading).abs() / h)
-        .fold(0.0, f64::max)
 }
 
 proptest! {

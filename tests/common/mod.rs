@@ -1,7 +1,9 @@
 //! Shared proptest strategies for the domain types.
 #![allow(dead_code)]
 
-use diffdrive_refine::Robot;
+use std::sync::Arc;
+
+use diffdrive_refine::{ClosedLoopGeometry, Path, Pose, Robot};
 use proptest::prelude::*;
 
 /// Robots with phi on both sides of 45 degrees, sizes from a toy to a wheelchair.
@@ -61,4 +63,21 @@ pub fn smooth_points(count: std::ops::Range<usize>) -> impl Strategy<Value = Vec
 pub fn practical_robot() -> impl Strategy<Value = Robot> {
     (0.02f64..0.1, 0.03f64..0.3, 0.2f64..1.3)
         .prop_map(|(r, l, phi)| Robot::new(r, l, phi).expect("strategy stays in the valid range"))
+}
+
+/// How much a start-heading error grows along the geometry: a start balanced on the heading's
+/// unstable equilibrium amplifies every perturbation by up to e^(sigma / (L sin phi)), and no
+/// offline law is robust there (the property tests leave such starts out).
+pub fn heading_amplification(geo: &ClosedLoopGeometry, path: Arc<dyn Path>, start: Pose) -> f64 {
+    let h = 1e-6;
+    let moved = Pose::new(start.x, start.y, start.heading + h).expect("finite");
+    let other =
+        ClosedLoopGeometry::new(*geo.robot(), path, moved, *geo.steering()).expect("reaches");
+    let end = geo.travel().min(other.travel());
+    let sigmas: Vec<f64> = (0..=400).map(|j| end * j as f64 / 400.0).collect();
+    geo.resample(&sigmas)
+        .iter()
+        .zip(other.resample(&sigmas))
+        .map(|(a, b)| (a.heading - b.heading).abs() / h)
+        .fold(0.0, f64::max)
 }
