@@ -123,11 +123,53 @@ impl WheelPath {
 #[derive(Debug, Clone, Copy)]
 struct Node {
     sigma: f64,
-    /// x, y, beta, s, g, theta.
-    v: [f64; 6],
-    /// Their sigma-derivatives.
-    d: [f64; 6],
+    /// The state at `sigma`.
+    value: LoopState,
+    /// Its derivative with respect to `sigma`.
+    rate: LoopState,
     sliding: bool,
+}
+
+/// The closed loop's state at one travelled distance (or its rate of change along it): CoM
+/// position, heading $\beta$, the projection's arc length $s$, the lateral offset $G$ and
+/// the commanded direction $\theta_c$.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct LoopState {
+    x: f64,
+    y: f64,
+    heading: f64,
+    s: f64,
+    offset: f64,
+    direction: f64,
+}
+
+impl LoopState {
+    /// The integrated part of the free motion, $(x, y, \beta)$.
+    fn pose(&self) -> [f64; 3] {
+        [self.x, self.y, self.heading]
+    }
+
+    fn to_array(self) -> [f64; 6] {
+        [
+            self.x,
+            self.y,
+            self.heading,
+            self.s,
+            self.offset,
+            self.direction,
+        ]
+    }
+
+    fn from_array(a: [f64; 6]) -> Self {
+        LoopState {
+            x: a[0],
+            y: a[1],
+            heading: a[2],
+            s: a[3],
+            offset: a[4],
+            direction: a[5],
+        }
+    }
 }
 
 /// The closed-loop curve of a robot under the Theorem III direction law.
@@ -251,11 +293,25 @@ impl Integrator<'_> {
         let (th_sin, th_cos) = th.sin_cos();
         let mut node = Node {
             sigma,
-            v: [y[0], y[1], y[2], pr.s, pr.offset, th],
-            d: [th_cos, th_sin, -(th - y[2]).sin() * self.relax, ds, dg, 0.0],
+            value: LoopState {
+                x: y[0],
+                y: y[1],
+                heading: y[2],
+                s: pr.s,
+                offset: pr.offset,
+                direction: th,
+            },
+            rate: LoopState {
+                x: th_cos,
+                y: th_sin,
+                heading: -(th - y[2]).sin() * self.relax,
+                s: ds,
+                offset: dg,
+                direction: 0.0,
+            },
             sliding: false,
         };
-        node.d[5] = self.direction_rate_with(pr.curvature, &node, inside);
+        node.rate.direction = self.direction_rate_with(pr.curvature, &node, inside);
         node
     }
 
@@ -265,12 +321,12 @@ impl Integrator<'_> {
             Switching::BoundaryLayer(eps) if inside => self.steering.eta / eps,
             _ => 0.0,
         };
-        curvature * n.d[3] - layer * n.d[4]
+        curvature * n.rate.s - layer * n.rate.offset
     }
 
     /// The direction rate at a free node as seen from inside (or outside) the layer.
     fn direction_rate(&self, n: &Node, inside: bool) -> f64 {
-        self.direction_rate_with(self.path.curvature(n.v[3]), n, inside)
+        self.direction_rate_with(self.path.curvature(n.value.s), n, inside)
     }
 
     fn slide_node(&self, sigma: f64, s: f64, beta: f64, prev_theta: f64) -> Node {
@@ -281,10 +337,315 @@ impl Integrator<'_> {
         let t = f.tangent();
         Node {
             sigma,
-            v: [f.point.x, f.point.y, beta, s, 0.0, th],
-            d: [ce * t.x, ce * t.y, rate, ce, 0.0, f.curvature * ce],
+            value: LoopState {
+                x: f.point.x,
+                y: f.point.y,
+                heading: beta,
+                s,
+                offset: 0.0,
+                direction: th,
+            },
+            rate: LoopState {
+                x: ce * t.x,
+                y: ce * t.y,
+                heading: rate,
+                s: ce,
+                offset: 0.0,
+                direction: f.curvature * ce,
+            },
             sliding: true,
         }
+    }
+}
+
+/// What the two phases of the integration share: the integrator, the step controller's
+/// settings and state, and the loop built so far. The step controller is RK4 with the
+/// embedded third-order estimate $h/6\,|k_4 - k_5|$, $k_5$ the right-hand side at the new
+/// node (needed there anyway, and the next step's $k_1$).
+struct Run<'a> {
+    it: Integrator<'a>,
+    steering: &'a SteeringSettings,
+    len: f64,
+    corners: Vec<f64>,
+    tol: f64,
+    h_min: f64,
+    h_max: f64,
+    /// Travel after which the path's end counts as not reached.
+    budget: f64,
+    sigma: f64,
+    /// The next step.
+    h: f64,
+    nodes: Vec<Node>,
+    corner_sigmas: Vec<f64>,
+    breaks: Vec<f64>,
+}
+
+/// The step's error estimate from the last stage `k4` and the right-hand side `k5` at the
+/// new node.
+fn gap(k4: &[f64], k5: &[f64], h: f64) -> f64 {
+    h / 6.0
+        * k4.iter()
+            .zip(k5)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+}
+
+impl Run<'_> {
+    /// What a step's error `err` shrinks the next step by (when it is refused) and grows it by.
+    fn factors(tol: f64) -> (impl Fn(f64) -> f64, impl Fn(f64) -> f64) {
+        let shrink = move |err: f64| (0.9 * (tol / err).sqrt().sqrt()).clamp(0.1, 0.9);
+        let grow = move |err: f64| {
+            if err > 0.0 {
+                (0.9 * (tol / err).sqrt().sqrt()).clamp(0.2, 4.0)
+            } else {
+                4.0
+            }
+        };
+        (shrink, grow)
+    }
+
+    /// Free motion from `start` (projected at `p0`): the boundary layer all the way, or the
+    /// sign law's reaching phase. `None` when it reaches the path's end; else the node where
+    /// the sign law starts sliding.
+    fn reach(&mut self, start: Pose, p0: &Projection, sign_law: bool) -> Result<Option<Node>> {
+        let Run {
+            it,
+            steering,
+            len,
+            corners,
+            tol,
+            h_min,
+            h_max,
+            budget,
+            sigma: sigma_out,
+            h: h_out,
+            nodes,
+            corner_sigmas,
+            breaks,
+        } = self;
+        let (steering, len, tol, h_min, h_max, budget) =
+            (*steering, *len, *tol, *h_min, *h_max, *budget);
+        let (mut sigma, mut h) = (*sigma_out, *h_out);
+        // The first corner strictly ahead of arc length s.
+        let corner_after = |s: f64| {
+            corners
+                .iter()
+                .copied()
+                .find(|&c| c > s + 1e-12 * (1.0 + c))
+                .unwrap_or(f64::INFINITY)
+        };
+        let mut y = [start.x, start.y, start.heading];
+        let first_theta = steering.direction(p0);
+        let mut sg = sign(p0.offset);
+        let frozen = |sg: f64| if sign_law { Some(sg) } else { None };
+        // Where the right-hand side is smooth: one side of G = 0 (sign law), or inside or
+        // outside the layer. Steps are cut where the region changes, so RK4 keeps its order.
+        let region = |g: f64| match steering.switching {
+            Switching::Sign => sign(g),
+            Switching::BoundaryLayer(eps) if g.abs() < eps => 0.0,
+            Switching::BoundaryLayer(_) => 2.0 * sign(g),
+        };
+        let mut node = it.free_node(0.0, y, frozen(sg), first_theta);
+        let mut sliding = sign_law && sg == 0.0;
+        if sliding {
+            node = it.slide_node(0.0, p0.s, start.heading, first_theta);
+        }
+        nodes.push(node);
+        let mut k1 = it.free_rhs(y, frozen(sg));
+        let mut k1_sign = sg;
+
+        // Free motion (boundary layer, or the sign law's reaching phase).
+        while !sliding {
+            if node.value.s >= len {
+                (*sigma_out, *h_out) = (sigma, h);
+                return Ok(None);
+            }
+            if sigma > budget || nodes.len() as f64 > 2.0 * MAX_STEPS {
+                return Err(Error::EndNotReached {
+                    travelled: sigma,
+                    s: node.value.s,
+                    length: len,
+                });
+            }
+            if k1_sign != sg {
+                k1 = it.free_rhs(y, frozen(sg));
+                k1_sign = sg;
+            }
+            let rg = region(node.value.offset);
+            let corner = corner_after(node.value.s);
+            let event = |n: &Node| region(n.value.offset) != rg || n.value.s >= len.min(corner);
+            let from = (y, k1, sigma, node.value.direction);
+            let controller = (tol, h_min, h_max);
+            let (next, mut nn, hn, cut) =
+                step_to_event(it, from, frozen(sg), (&mut h, controller), event);
+            if let Some(before) = cut {
+                if nn.value.s >= len {
+                    nn.value.s = len;
+                } else if nn.value.s >= corner {
+                    // The direction jumps at a corner: one node just before it, one after.
+                    let (ylo, _) = it.free_step(y, k1, before, frozen(sg));
+                    nodes.push(it.free_node(sigma + before, ylo, frozen(sg), node.value.direction));
+                    corner_sigmas.push(sigma + hn);
+                } else if sign_law {
+                    // Two nodes at the switch, one per side: the derivatives jump there, and
+                    // each interpolating interval must see only its own side's.
+                    sliding = true;
+                    nodes.push(nn);
+                    breaks.push(sigma + hn);
+                    nn = it.slide_node(sigma + hn, nn.value.s, next[2], nn.value.direction);
+                } else {
+                    // At the layer's edge the derivative of theta_c jumps: the interval before
+                    // it gets the derivative from the side it came from.
+                    let mut before = nn;
+                    before.rate.direction = it.direction_rate(&nn, rg == 0.0);
+                    nodes.push(before);
+                    breaks.push(sigma + hn);
+                }
+            }
+            sigma += hn;
+            y = next;
+            node = nn;
+            nodes.push(node);
+            k1 = node.rate.pose();
+            sg = sign(node.value.offset);
+        }
+
+        (*sigma_out, *h_out) = (sigma, h);
+        Ok(Some(node))
+    }
+
+    /// Sliding along the path from `node` (the sign law only) to its end.
+    fn slide(&mut self, mut node: Node) -> Result<()> {
+        let Run {
+            it,
+            steering,
+            len,
+            corners,
+            tol,
+            h_min,
+            h_max,
+            budget,
+            sigma: sigma_out,
+            h: h_out,
+            nodes,
+            corner_sigmas,
+            ..
+        } = self;
+        let (steering, len, tol, h_min, h_max, budget) =
+            (*steering, *len, *tol, *h_min, *h_max, *budget);
+        let (mut sigma, mut h) = (*sigma_out, *h_out);
+        let (shrink, grow) = Self::factors(tol);
+        // The first corner strictly ahead of arc length s.
+        let corner_after = |s: f64| {
+            corners
+                .iter()
+                .copied()
+                .find(|&c| c > s + 1e-12 * (1.0 + c))
+                .unwrap_or(f64::INFINITY)
+        };
+        // Sliding along the path (sign law only).
+        let ce = steering.eta.cos();
+        let mut z = [node.value.s, node.value.heading];
+        let mut kz = [node.rate.s, node.rate.heading];
+        while z[0] < len {
+            if sigma > budget || nodes.len() as f64 > 2.0 * MAX_STEPS {
+                return Err(Error::EndNotReached {
+                    travelled: sigma,
+                    s: z[0],
+                    length: len,
+                });
+            }
+            let corner = corner_after(z[0]);
+            let room = (len.min(corner) - z[0]) / ce;
+            let (zn, hn) = loop {
+                let hn = h.min(room);
+                let (zz, k4) = it.slide_step(z, kz, hn);
+                let k5 = it.slide_rhs(zz[0].min(len), zz[1]);
+                let err = gap(&k4, &k5, hn);
+                if err <= tol || hn <= h_min {
+                    if hn == h {
+                        h = (h * grow(err)).min(h_max);
+                    }
+                    break (zz, hn);
+                }
+                h = (hn * shrink(err)).max(h_min);
+            };
+            z = zn;
+            sigma += hn;
+            if len - z[0] < 1e-12 * (1.0 + len) {
+                z[0] = len;
+            }
+            if z[0] < len && corner.is_finite() && (corner - z[0]).abs() <= 1e-12 * (1.0 + corner) {
+                // The tangent jumps at a corner: one node with the old tangent, one with the new.
+                let mut before = it.slide_node(
+                    sigma,
+                    corner - 1e-12 * (1.0 + corner),
+                    z[1],
+                    node.value.direction,
+                );
+                before.value.s = corner;
+                nodes.push(before);
+                corner_sigmas.push(sigma);
+                z[0] = corner;
+                node = it.slide_node(sigma, corner, z[1], before.value.direction);
+                nodes.push(node);
+                kz = [node.rate.s, node.rate.heading];
+                continue;
+            }
+            node = it.slide_node(sigma, z[0].min(len), z[1], node.value.direction);
+            nodes.push(node);
+            kz = [node.rate.s, node.rate.heading];
+        }
+        (*sigma_out, *h_out) = (sigma, h);
+        Ok(())
+    }
+}
+
+/// One accepted step of free motion from state `y` (right-hand side `k1`) at `sigma`, the
+/// commanded direction `theta` there: RK4 under the step controller (`h` the trial step, set
+/// to the next; `tol`, `h_min`, `h_max`), cut by bisection at the first event (`event` of a
+/// node: a region change of the right-hand side, a corner, the path's end). Returns the new
+/// state, its node, the step taken and, when cut, the part of the trial step before the
+/// event.
+fn step_to_event(
+    it: &mut Integrator<'_>,
+    (y, k1, sigma, theta): ([f64; 3], [f64; 3], f64, f64),
+    frozen: Option<f64>,
+    (h, (tol, h_min, h_max)): (&mut f64, (f64, f64, f64)),
+    event: impl Fn(&Node) -> bool,
+) -> ([f64; 3], Node, f64, Option<f64>) {
+    let (shrink, grow) = Run::factors(tol);
+    loop {
+        let (yy, k4) = it.free_step(y, k1, *h, frozen);
+        let cand = it.free_node(sigma + *h, yy, frozen, theta);
+        if event(&cand) {
+            // Cut the step at the first event: a region change, a corner or s = L.
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..EVENT_BISECTIONS {
+                let mid = 0.5 * (lo + hi);
+                let (ym, _) = it.free_step(y, k1, *h * mid, frozen);
+                if event(&it.free_node(sigma + *h * mid, ym, frozen, theta)) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            let hc = *h * hi;
+            let (yc, k4c) = it.free_step(y, k1, hc, frozen);
+            let cc = it.free_node(sigma + hc, yc, frozen, theta);
+            if gap(&k4c, &cc.rate.pose(), hc) > tol && hc > h_min {
+                *h = 0.5 * hc;
+                continue;
+            }
+            return (yc, cc, hc, Some(*h * lo));
+        }
+        let err = gap(&k4, &cand.rate.pose(), *h);
+        if err <= tol || *h <= h_min {
+            let taken = *h;
+            *h = (*h * grow(err)).min(h_max);
+            return (yy, cand, taken, None);
+        }
+        *h = (*h * shrink(err)).max(h_min);
     }
 }
 
@@ -417,16 +778,6 @@ impl ClosedLoopGeometry {
         let h_start = h_max.min(0.05 * scale);
         let len = path.length();
         let corners = path.corners();
-        // The first corner strictly ahead of arc length s.
-        let corner_after = |s: f64| {
-            corners
-                .iter()
-                .copied()
-                .find(|&c| c > s + 1e-12 * (1.0 + c))
-                .unwrap_or(f64::INFINITY)
-        };
-        let mut corner_sigmas = vec![];
-        let mut breaks = vec![];
         let mut it = Integrator {
             path: path.as_ref(),
             steering: &steering,
@@ -464,179 +815,31 @@ impl ClosedLoopGeometry {
         }
         let sign_law = matches!(steering.switching, Switching::Sign);
 
-        let mut sigma = 0.0;
-        let mut y = [start.x, start.y, start.heading];
-        let first_theta = steering.direction(&p0);
-        let mut nodes = vec![];
-        let mut sg = sign(p0.offset);
-        let frozen = |sg: f64| if sign_law { Some(sg) } else { None };
-        // Where the right-hand side is smooth: one side of G = 0 (sign law), or inside or
-        // outside the layer. Steps are cut where the region changes, so RK4 keeps its order.
-        let region = |g: f64| match steering.switching {
-            Switching::Sign => sign(g),
-            Switching::BoundaryLayer(eps) if g.abs() < eps => 0.0,
-            Switching::BoundaryLayer(_) => 2.0 * sign(g),
+        let mut run = Run {
+            it,
+            steering: &steering,
+            len,
+            corners,
+            tol,
+            h_min,
+            h_max,
+            budget,
+            sigma: 0.0,
+            h: h_start,
+            nodes: vec![],
+            corner_sigmas: vec![],
+            breaks: vec![],
         };
-        let mut node = it.free_node(0.0, y, frozen(sg), first_theta);
-        let mut sliding = sign_law && sg == 0.0;
-        if sliding {
-            node = it.slide_node(0.0, p0.s, start.heading, first_theta);
+        if let Some(node) = run.reach(start, &p0, sign_law)? {
+            run.slide(node)?;
         }
-        nodes.push(node);
-        // The step controller: RK4 with the embedded third-order estimate h/6 |k4 - k5|, k5
-        // the right-hand side at the new node (needed there anyway, and the next step's k1).
-        let mut h = h_start;
-        let shrink = |err: f64| (0.9 * (tol / err).sqrt().sqrt()).clamp(0.1, 0.9);
-        let grow = |err: f64| {
-            if err > 0.0 {
-                (0.9 * (tol / err).sqrt().sqrt()).clamp(0.2, 4.0)
-            } else {
-                4.0
-            }
-        };
-        let gap = |k4: &[f64], k5: &[f64], h: f64| {
-            h / 6.0
-                * k4.iter()
-                    .zip(k5)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max)
-        };
-        let mut k1 = it.free_rhs(y, frozen(sg));
-        let mut k1_sign = sg;
-
-        // Free motion (boundary layer, or the sign law's reaching phase).
-        while !sliding {
-            if node.v[3] >= len {
-                return Ok(Self::finish(robot, steering, nodes, corner_sigmas, breaks));
-            }
-            if sigma > budget || nodes.len() as f64 > 2.0 * MAX_STEPS {
-                return Err(Error::EndNotReached {
-                    travelled: sigma,
-                    s: node.v[3],
-                    length: len,
-                });
-            }
-            if k1_sign != sg {
-                k1 = it.free_rhs(y, frozen(sg));
-                k1_sign = sg;
-            }
-            let rg = region(node.v[4]);
-            let corner = corner_after(node.v[3]);
-            let event = |n: &Node| region(n.v[4]) != rg || n.v[3] >= len.min(corner);
-            let (next, mut nn, hn, cut) = loop {
-                let (yy, k4) = it.free_step(y, k1, h, frozen(sg));
-                let cand = it.free_node(sigma + h, yy, frozen(sg), node.v[5]);
-                if event(&cand) {
-                    // Cut the step at the first event: a region change, a corner or s = L.
-                    let (mut lo, mut hi) = (0.0, 1.0);
-                    for _ in 0..EVENT_BISECTIONS {
-                        let mid = 0.5 * (lo + hi);
-                        let (ym, _) = it.free_step(y, k1, h * mid, frozen(sg));
-                        if event(&it.free_node(sigma + h * mid, ym, frozen(sg), node.v[5])) {
-                            hi = mid;
-                        } else {
-                            lo = mid;
-                        }
-                    }
-                    let hc = h * hi;
-                    let (yc, k4c) = it.free_step(y, k1, hc, frozen(sg));
-                    let cc = it.free_node(sigma + hc, yc, frozen(sg), node.v[5]);
-                    if gap(&k4c, &cc.d[..3], hc) > tol && hc > h_min {
-                        h = 0.5 * hc;
-                        continue;
-                    }
-                    break (yc, cc, hc, Some(h * lo));
-                }
-                let err = gap(&k4, &cand.d[..3], h);
-                if err <= tol || h <= h_min {
-                    let taken = h;
-                    h = (h * grow(err)).min(h_max);
-                    break (yy, cand, taken, None);
-                }
-                h = (h * shrink(err)).max(h_min);
-            };
-            if let Some(before) = cut {
-                if nn.v[3] >= len {
-                    nn.v[3] = len;
-                } else if nn.v[3] >= corner {
-                    // The direction jumps at a corner: one node just before it, one after.
-                    let (ylo, _) = it.free_step(y, k1, before, frozen(sg));
-                    nodes.push(it.free_node(sigma + before, ylo, frozen(sg), node.v[5]));
-                    corner_sigmas.push(sigma + hn);
-                } else if sign_law {
-                    // Two nodes at the switch, one per side: the derivatives jump there, and
-                    // each interpolating interval must see only its own side's.
-                    sliding = true;
-                    nodes.push(nn);
-                    breaks.push(sigma + hn);
-                    nn = it.slide_node(sigma + hn, nn.v[3], next[2], nn.v[5]);
-                } else {
-                    // At the layer's edge the derivative of theta_c jumps: the interval before
-                    // it gets the derivative from the side it came from.
-                    let mut before = nn;
-                    before.d[5] = it.direction_rate(&nn, rg == 0.0);
-                    nodes.push(before);
-                    breaks.push(sigma + hn);
-                }
-            }
-            sigma += hn;
-            y = next;
-            node = nn;
-            nodes.push(node);
-            k1 = [node.d[0], node.d[1], node.d[2]];
-            sg = sign(node.v[4]);
-        }
-
-        // Sliding along the path (sign law only).
-        let ce = steering.eta.cos();
-        let mut z = [node.v[3], node.v[2]];
-        let mut kz = [node.d[3], node.d[2]];
-        while z[0] < len {
-            if sigma > budget || nodes.len() as f64 > 2.0 * MAX_STEPS {
-                return Err(Error::EndNotReached {
-                    travelled: sigma,
-                    s: z[0],
-                    length: len,
-                });
-            }
-            let corner = corner_after(z[0]);
-            let room = (len.min(corner) - z[0]) / ce;
-            let (zn, hn) = loop {
-                let hn = h.min(room);
-                let (zz, k4) = it.slide_step(z, kz, hn);
-                let k5 = it.slide_rhs(zz[0].min(len), zz[1]);
-                let err = gap(&k4, &k5, hn);
-                if err <= tol || hn <= h_min {
-                    if hn == h {
-                        h = (h * grow(err)).min(h_max);
-                    }
-                    break (zz, hn);
-                }
-                h = (hn * shrink(err)).max(h_min);
-            };
-            z = zn;
-            sigma += hn;
-            if len - z[0] < 1e-12 * (1.0 + len) {
-                z[0] = len;
-            }
-            if z[0] < len && corner.is_finite() && (corner - z[0]).abs() <= 1e-12 * (1.0 + corner) {
-                // The tangent jumps at a corner: one node with the old tangent, one with the new.
-                let mut before =
-                    it.slide_node(sigma, corner - 1e-12 * (1.0 + corner), z[1], node.v[5]);
-                before.v[3] = corner;
-                nodes.push(before);
-                corner_sigmas.push(sigma);
-                z[0] = corner;
-                node = it.slide_node(sigma, corner, z[1], before.v[5]);
-                nodes.push(node);
-                kz = [node.d[3], node.d[2]];
-                continue;
-            }
-            node = it.slide_node(sigma, z[0].min(len), z[1], node.v[5]);
-            nodes.push(node);
-            kz = [node.d[3], node.d[2]];
-        }
-        Ok(Self::finish(robot, steering, nodes, corner_sigmas, breaks))
+        Ok(Self::finish(
+            robot,
+            steering,
+            run.nodes,
+            run.corner_sigmas,
+            run.breaks,
+        ))
     }
 
     fn finish(
@@ -731,6 +934,8 @@ impl ClosedLoopGeometry {
         let a = &self.nodes[k];
         let b = self.nodes.get(k + 1).unwrap_or(a);
         let h = b.sigma - a.sigma;
+        let (av, ad) = (a.value.to_array(), a.rate.to_array());
+        let (bv, bd) = (b.value.to_array(), b.rate.to_array());
         let mut v = [0.0; 6];
         let mut d = [0.0; 6];
         if h > 0.0 {
@@ -749,23 +954,24 @@ impl ClosedLoopGeometry {
                 3.0 * t2 - 2.0 * t,
             );
             for i in 0..6 {
-                v[i] = h00 * a.v[i] + h10 * h * a.d[i] + h01 * b.v[i] + h11 * h * b.d[i];
-                d[i] = (g00 * a.v[i] + g01 * b.v[i]) / h + g10 * a.d[i] + g11 * b.d[i];
+                v[i] = h00 * av[i] + h10 * h * ad[i] + h01 * bv[i] + h11 * h * bd[i];
+                d[i] = (g00 * av[i] + g01 * bv[i]) / h + g10 * ad[i] + g11 * bd[i];
             }
         } else {
-            v = a.v;
-            d = a.d;
+            v = av;
+            d = ad;
         }
+        let (v, d) = (LoopState::from_array(v), LoopState::from_array(d));
         GeometrySample {
             sigma,
-            point: Vector2::new(v[0], v[1]),
-            heading: v[2],
-            heading_rate: d[2],
-            s: v[3],
-            s_rate: d[3],
-            offset: v[4],
-            direction: v[5],
-            direction_rate: d[5],
+            point: Vector2::new(v.x, v.y),
+            heading: v.heading,
+            heading_rate: d.heading,
+            s: v.s,
+            s_rate: d.s,
+            offset: v.offset,
+            direction: v.direction,
+            direction_rate: d.direction,
             sliding: a.sliding,
         }
     }
@@ -776,13 +982,13 @@ impl ClosedLoopGeometry {
     /// interpolant.
     pub fn travel_at(&self, s: f64) -> Option<(f64, f64)> {
         let last = self.nodes.last()?;
-        if !(s >= 0.0 && s <= last.v[3]) {
+        if !(s >= 0.0 && s <= last.value.s) {
             return None;
         }
-        let k = self.nodes.partition_point(|n| n.v[3] < s);
+        let k = self.nodes.partition_point(|n| n.value.s < s);
         let (mut lo, mut hi) = match k {
             0 => {
-                let rate = self.nodes[0].d[3];
+                let rate = self.nodes[0].rate.s;
                 return (rate > 0.0).then(|| (0.0, 1.0 / rate));
             }
             _ => (
