@@ -2,7 +2,7 @@
 //!
 //! Two robots hold the ends of a rigid rod of length $L$ (eq. 24). A planar displacement of
 //! the rod that is not a pure translation is a rotation about its **pole** $P$ (eq. 26):
-//! $$P = (I - R(\varphi))^{-1}\,\big(X_1^{f} - R(\varphi) X_1^{0}\big),$$
+//! $$P = (I - R(\varphi))^{-1}\thinspace \big(X_1^{f} - R(\varphi) X_1^{0}\big),$$
 //! with $\varphi$ the rotation taking the rod's initial direction to its final one. The
 //! printed eq. (26) defines $\varphi_{12}$ as the initial angle minus the final one; with the
 //! counter-clockwise $R(\cdot)$ used everywhere else in the paper that rotates the wrong way,
@@ -139,7 +139,7 @@ pub fn velocity_ratio(x1: Vector2<f64>, x2: Vector2<f64>, theta1: f64, theta2: f
     }
 }
 
-/// The deviation of the robots' distance from the rod length, $|\,\|X_1 - X_2\| - L\,|$.
+/// The deviation of the robots' distance from the rod length, $|\thinspace \Vert X_1 - X_2\Vert  - L\thinspace |$.
 pub fn rod_length_error(x1: Vector2<f64>, x2: Vector2<f64>, length: f64) -> f64 {
     ((x1 - x2).norm() - length).abs()
 }

@@ -2,7 +2,7 @@
 //! Theorems I and II (eqs. 3 and 14), and exact along a closed loop
 //! ([`ClosedLoopGeometry::check`]).
 //!
-//! With peak speed $\hat v = \max_t \|(\dot x_d, \dot y_d)\|$:
+//! With peak speed $\hat v = \max_t \Vert (\dot x_d, \dot y_d)\Vert $:
 //! - $\hat v$ below the sufficient bound (Theorem II's $U_m\sigma_{\min}$, strict as printed, or
 //!   the tight disc $r U_m\sin\phi$, closed) means **compatible**: every desired velocity is
 //!   admissible whatever the heading;

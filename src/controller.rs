@@ -3,10 +3,10 @@
 //! Each tick:
 //! 1. project the CoM onto the path (warm-started at the previous projection): offset $G$,
 //!    tangent angle $\theta_t$, arc length $s$;
-//! 2. direction $\theta_c = \theta_t - \eta\,\operatorname{sw}(G)$ ([`SteeringSettings`]);
+//! 2. direction $\theta_c = \theta_t - \eta\thinspace \operatorname{sw}(G)$ ([`SteeringSettings`]);
 //! 3. speed $v$ from the [`SpeedLaw`]: by time (eq. 17), by the projection's arc length
 //!    (eq. 18) or by the distance travelled (refined laws);
-//! 4. $u_a = v\,B_V(\beta)^{-1}(\cos\theta_c, \sin\theta_c)$ and, with a wheel limit,
+//! 4. $u_a = v\thinspace B_V(\beta)^{-1}(\cos\theta_c, \sin\theta_c)$ and, with a wheel limit,
 //!    $\gamma = \min(1, U_m/\max_i|u_{a,i}|)$, $u = \gamma u_a$ (eq. 18). Without a limit
 //!    $\gamma = 1$.
 //!
@@ -132,7 +132,7 @@ impl PathFollower {
     }
 
     /// Advances the odometer by the distance the CoM covers under `cmd` held for `dt`
-    /// ($\gamma v\,dt$: the CoM speed is constant while the wheel speeds are).
+    /// ($\gamma v\thinspace dt$: the CoM speed is constant while the wheel speeds are).
     pub fn advance(&mut self, cmd: &Command, dt: f64) {
         self.travel += cmd.gamma * cmd.speed * dt;
     }

@@ -3,13 +3,13 @@
 //!
 //! The robot is driftless and the commanded direction $\theta_c$ depends on position only
 //! ([`crate::SteeringSettings`]), so with the distance travelled by the CoM,
-//! $d\sigma = v\,dt$, the closed loop (eq. 19 with eq. 1) is
+//! $d\sigma = v\thinspace dt$, the closed loop (eq. 19 with eq. 1) is
 //! $$\frac{dX}{d\sigma} = \cos\theta_c,\quad \frac{dY}{d\sigma} = \sin\theta_c,\quad
 //! \frac{d\beta}{d\sigma} = -\frac{\sin(\theta_c - \beta)}{L\sin\phi},$$
 //! whatever the speed law $v$. The heading therefore relaxes towards $\theta_c + \pi$ (the
 //! robot drives backwards, CoM ahead of the axle) at a rate up to $1/(L\sin\phi)$ per metre,
 //! about 34 /m for the robot of Table I. This is what makes an offline time-warp exact: the
-//! wheel speeds are $u = \dot\sigma\, q'(\sigma)$ with $q'(\sigma) = B_V(\beta(\sigma))^{-1}
+//! wheel speeds are $u = \dot\sigma\thinspace  q^\prime(\sigma)$ with $q'(\sigma) = B_V(\beta(\sigma))^{-1}
 //! (\cos\theta_c, \sin\theta_c)$, whatever $\dot\sigma$ turns out to be.
 //!
 //! # Integration
@@ -17,14 +17,14 @@
 //!    $y + h(k_1/6 + k_2/3 + k_3/3 + k_5/6)$, $k_5 = f(y_{n+1})$, differs from RK4's by
 //!    $h(k_4 - k_5)/6$, an error estimate that costs nothing (the right-hand side at the new node
 //!    is needed there anyway and is the next step's $k_1$). Steps are at most half the
-//!    relaxation length ($0.5\,L\sin\phi$, and $0.5\,\varepsilon/\eta$ in a boundary layer),
+//!    relaxation length ($0.5\thinspace L\sin\phi$, and $0.5\thinspace \varepsilon/\eta$ in a boundary layer),
 //!    inside RK4's stability region; they are short through transients and long where the
 //!    heading has settled.
 //! 2. With the sign law, the reaching phase keeps $\operatorname{sgn}(G)$ fixed; the step that
 //!    crosses $G = 0$ is cut at the crossing (bisection on the step length). From there the
 //!    robot slides along the path: the Filippov average of the two directions
 //!    $\theta_t \pm \eta$ gives $ds/d\sigma = \cos\eta$ and
-//!    $d\beta/d\sigma = -\cos\eta\,\sin(\theta_t - \beta)/(L\sin\phi)$. The wheel-speed
+//!    $d\beta/d\sigma = -\cos\eta\thinspace \sin(\theta_t - \beta)/(L\sin\phi)$. The wheel-speed
 //!    constraints downstream then cover both chattering directions.
 //! 3. Steps are also cut where the projection reaches a corner of the path
 //!    ([`Path::corners`]), with one node on each side of the jump in direction, and where
@@ -44,8 +44,8 @@ use crate::steering::{Pose, SteeringSettings, Switching};
 /// Options of the geometry integration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GeometryOptions {
-    /// Largest internal step (m of travel); `None` picks $0.5\,L\sin\phi$ (and
-    /// $0.5\,\varepsilon/\eta$ for a boundary layer).
+    /// Largest internal step (m of travel); `None` picks $0.5\thinspace L\sin\phi$ (and
+    /// $0.5\thinspace \varepsilon/\eta$ for a boundary layer).
     pub max_step: Option<f64>,
     /// Local error allowed per step (m, rad), estimated by the embedded third-order formula.
     /// Default $10^{-6}$: on a 1001-point spline path (12 m) from steady, facing-along and
@@ -97,21 +97,21 @@ pub struct GeometrySample {
     pub sliding: bool,
 }
 
-/// The wheel path at one $\sigma$: wheel speeds per unit CoM speed, $q'(\sigma)$, and their
-/// derivative $q''(\sigma)$, for each direction the controller may command there (two while
+/// The wheel path at one $\sigma$: wheel speeds per unit CoM speed, $q^\prime(\sigma)$, and their
+/// derivative $q^{\prime\prime}(\sigma)$, for each direction the controller may command there (two while
 /// the sign law chatters).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WheelPath {
-    /// $q'(\sigma)$ for each direction: $u = \dot\sigma\,q'$.
+    /// $q^\prime(\sigma)$ for each direction: $u = \dot\sigma\thinspace q^\prime$.
     pub first: [WheelSpeeds; 2],
-    /// $q''(\sigma)$: $\dot u = \ddot\sigma\,q' + \dot\sigma^2 q''$.
+    /// $q^{\prime\prime}(\sigma)$: $\dot u = \ddot\sigma\thinspace q^\prime + \dot\sigma^2 q^{\prime\prime}$.
     pub second: [WheelSpeeds; 2],
     /// How many of the two entries are used (1 or 2).
     pub count: usize,
 }
 
 impl WheelPath {
-    /// $\max_i |q'_i|$ over the directions: wheel speed per unit CoM speed.
+    /// $\max_i |q^\prime_i|$ over the directions: wheel speed per unit CoM speed.
     pub fn max_rate(&self) -> f64 {
         self.first[..self.count]
             .iter()
@@ -315,7 +315,7 @@ impl Integrator<'_> {
         node
     }
 
-    /// $d\theta_c/d\sigma = \kappa\,ds/d\sigma - (\eta/\varepsilon)\,dG/d\sigma$ inside the layer.
+    /// $d\theta_c/d\sigma = \kappa\thinspace ds/d\sigma - (\eta/\varepsilon)\thinspace dG/d\sigma$ inside the layer.
     fn direction_rate_with(&self, curvature: f64, n: &Node, inside: bool) -> f64 {
         let layer = match self.steering.switching {
             Switching::BoundaryLayer(eps) if inside => self.steering.eta / eps,
@@ -360,7 +360,7 @@ impl Integrator<'_> {
 
 /// What the two phases of the integration share: the integrator, the step controller's
 /// settings and state, and the loop built so far. The step controller is RK4 with the
-/// embedded third-order estimate $h/6\,|k_4 - k_5|$, $k_5$ the right-hand side at the new
+/// embedded third-order estimate $h/6\thinspace |k_4 - k_5|$, $k_5$ the right-hand side at the new
 /// node (needed there anyway, and the next step's $k_1$).
 struct Run<'a> {
     it: Integrator<'a>,
@@ -859,7 +859,7 @@ impl ClosedLoopGeometry {
         }
     }
 
-    /// Travelled distances where the wheel path's derivative $q''$ jumps: the edges of the
+    /// Travelled distances where the wheel path's derivative $q^{\prime\prime}$ jumps: the edges of the
     /// boundary layer and the start of the sign law's sliding. A time-warp grid puts nodes
     /// there.
     pub fn breaks(&self) -> &[f64] {
@@ -1013,9 +1013,9 @@ impl ClosedLoopGeometry {
         sigmas.iter().map(|&s| self.sample(s)).collect()
     }
 
-    /// The wheel path $q'(\sigma)$, $q''(\sigma)$ at a sample, evaluated analytically:
-    /// $q' = M^{-1}(\cos(\theta_c-\beta), \sin(\theta_c-\beta))$ and
-    /// $q'' = M^{-1}(\theta_c' - \beta')(-\sin(\theta_c-\beta), \cos(\theta_c-\beta))$.
+    /// The wheel path $q^\prime(\sigma)$, $q^{\prime\prime}(\sigma)$ at a sample, evaluated analytically:
+    /// $q^\prime = M^{-1}(\cos(\theta_c-\beta), \sin(\theta_c-\beta))$ and
+    /// $q^{\prime\prime} = M^{-1}(\theta_c^\prime - \beta^\prime)(-\sin(\theta_c-\beta), \cos(\theta_c-\beta))$.
     pub fn wheel_path(&self, sample: &GeometrySample) -> WheelPath {
         let count = if sample.sliding { 2 } else { 1 };
         let rate = sample.direction_rate - sample.heading_rate;

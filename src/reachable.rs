@@ -6,7 +6,7 @@
 //! direction $\theta$ is therefore admissible at heading $\beta$ iff
 //! $$ v\left(|\cos(\theta-\beta)| + \frac{|\sin(\theta-\beta)|}{\tan\phi}\right) \le r U_m .$$
 //!
-//! Heading-independent bounds on the speed $\|(\dot x_d, \dot y_d)\|$ of a trajectory:
+//! Heading-independent bounds on the speed $\Vert (\dot x_d, \dot y_d)\Vert $ of a trajectory:
 //! - **Theorem I** (eq. 3, necessary): $v \le \sqrt2 U_m \sigma_{\max} = r U_m \max(1, \tan\phi)$,
 //!   the rhombus's longest half-diagonal. Above it no heading admits the velocity. Tight.
 //! - **Theorem II** (eq. 14, sufficient): $v < U_m \sigma_{\min}$. True but conservative: the

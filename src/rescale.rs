@@ -2,10 +2,10 @@
 //!
 //! The Remark after Theorem II wants a trajectory with "geometric properties identical to
 //! the original" whose "temporal aspects are scaled". As printed, eq. (15) multiplies the
-//! *positions* $(x_d, y_d)$ by $k = U_m\sigma_{\min}/\max_t\|\dot\Sigma\|$: that shrinks the
+//! *positions* $(x_d, y_d)$ by $k = U_m\sigma_{\min}/\max_t\Vert \dot\Sigma\Vert $: that shrinks the
 //! path towards the origin (a different geometry) and scales the speed only as a side effect.
 //! The intended operation is a time scaling,
-//! $$\Sigma'(t) = \Sigma(k t), \qquad \|\dot\Sigma'(t)\| = k\,\|\dot\Sigma(k t)\|,$$
+//! $$\Sigma^\prime(t) = \Sigma(k t), \qquad \Vert \dot\Sigma^\prime(t)\Vert  = k\thinspace \Vert \dot\Sigma(k t)\Vert ,$$
 //! which keeps the path and makes the new peak speed exactly the bound. The bound may be
 //! Theorem II's (the paper's) or the tight disc. With $k > 1$ (a trajectory slower than the
 //! bound everywhere) the same formula speeds it up to the bound.
@@ -30,7 +30,7 @@ use crate::error::{positive, Result};
 use crate::reachable::ReachableSet;
 use crate::timing::{SpeedPeak, TimingLaw, Trajectory};
 
-/// A timing law run $k$ times faster: $S'(t) = S(k t)$.
+/// A timing law run $k$ times faster: $S^\prime(t) = S(k t)$.
 #[derive(Debug, Clone)]
 pub struct ScaledTiming {
     inner: Arc<dyn TimingLaw>,
@@ -80,7 +80,7 @@ impl TimingLaw for ScaledTiming {
 }
 
 /// Eq. (15) as a time scaling: the same path, with the timing scaled by
-/// $k = \text{bound}/\max_t\|\dot\Sigma\|$ so that the new peak speed is the bound.
+/// $k = \text{bound}/\max_t\Vert \dot\Sigma\Vert $ so that the new peak speed is the bound.
 ///
 /// # Errors
 /// [`crate::Error::NotPositive`] when the trajectory's peak speed is zero.

@@ -9,7 +9,7 @@
 //! In the body frame the CoM velocity is
 //! $$v_{\text{fwd}} = \tfrac r2 (u_L + u_R), \qquad v_{\text{lat}} = \tfrac{r\tan\phi}{2}(u_L - u_R),
 //! \qquad \dot\beta = \tfrac rd (u_R - u_L),$$
-//! so $B_V(\beta) = R(\beta)\,M$ with $M = \tfrac r2\begin{bmatrix}1 & 1\\ \tan\phi & -\tan\phi\end{bmatrix}$,
+//! so $B_V(\beta) = R(\beta)\thinspace M$ with $M = \tfrac r2\begin{bmatrix}1 & 1\\ \tan\phi & -\tan\phi\end{bmatrix}$,
 //! which is the paper's eq. (4) after substituting $d = 2L\cos\phi$, and
 //! $B_V(\beta)^{-1} = M^{-1} R(-\beta)$ with
 //! $M^{-1} = \tfrac 1r\begin{bmatrix}1 & 1/\tan\phi\\ 1 & -1/\tan\phi\end{bmatrix}$.
@@ -18,7 +18,7 @@
 //!
 //! # Singular values, eqs. (10)-(13)
 //! Because $R(\beta)$ is orthogonal the singular values are those of $M$,
-//! $\{ r/\sqrt2,\; r\tan\phi/\sqrt2 \}$, independent of $\beta$ (eq. 10). The input direction
+//! $\lbrace  r/\sqrt2,\; r\tan\phi/\sqrt2 \rbrace $, independent of $\beta$ (eq. 10). The input direction
 //! $(1,1)/\sqrt2$ maps onto the heading $(\cos\beta, \sin\beta)$ with gain $r/\sqrt2$, and
 //! $(1,-1)/\sqrt2$ onto the lateral direction $(-\sin\beta, \cos\beta)$ with gain
 //! $r\tan\phi/\sqrt2$ (eqs. 11, 13). Which of the two is the largest depends on $\phi$: the

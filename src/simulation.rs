@@ -2,7 +2,7 @@
 //!
 //! Over one control period the wheel speeds are constant, so the body-frame velocity
 //! $(v_f, v_l)$ and the turn rate $\omega$ are constant (eq. 1), and the motion is a circular
-//! arc (or a line). With $\Delta = \omega\,\delta t$ and $\bar\beta = \beta + \Delta/2$:
+//! arc (or a line). With $\Delta = \omega\thinspace \delta t$ and $\bar\beta = \beta + \Delta/2$:
 //! $$\Delta X = \delta t\,\operatorname{sinc}(\Delta/2)\,(v_f\cos\bar\beta - v_l\sin\bar\beta),\quad
 //! \Delta Y = \delta t\,\operatorname{sinc}(\Delta/2)\,(v_f\sin\bar\beta + v_l\cos\bar\beta),\quad
 //! \Delta\beta = \Delta,$$

@@ -1,12 +1,12 @@
 //! The direction law of the Theorem III controller, eqs. (16)-(17), shared by the
 //! closed-loop geometry and the controller.
 //!
-//! The controller commands the CoM velocity $v\,(\cos\theta_c, \sin\theta_c)$ with
-//! $$\theta_c = \theta_t - \eta\,\operatorname{sw}(G),$$
+//! The controller commands the CoM velocity $v\thinspace (\cos\theta_c, \sin\theta_c)$ with
+//! $$\theta_c = \theta_t - \eta\thinspace \operatorname{sw}(G),$$
 //! where $G$ is the signed lateral offset of the CoM from the path (positive on the left;
 //! it generalises $G_\Sigma = y - h(x)$ of eq. (16) to any path) and $\theta_t$ the tangent
 //! angle at the closest point. With $\operatorname{sw} = \operatorname{sgn}$ (the paper's
-//! choice) $\dot V = -v\sin\eta\,|G|$ for $V = G^2/2$ (eq. 23), so the CoM reaches the path in
+//! choice) $\dot V = -v\sin\eta\thinspace |G|$ for $V = G^2/2$ (eq. 23), so the CoM reaches the path in
 //! finite distance, and then chatters: the direction alternates $\theta_t \pm \eta$ at the
 //! control rate, the progress along the path drops to $v\cos\eta$ and the lateral component
 //! raises the wheel speeds. The boundary layer $\operatorname{sw}(G) = \operatorname{sat}(G/\varepsilon)$
@@ -128,7 +128,7 @@ impl SteeringSettings {
         }
     }
 
-    /// The commanded direction $\theta_c = \theta_t - \eta\,\operatorname{sw}(G)$ for a projection.
+    /// The commanded direction $\theta_c = \theta_t - \eta\thinspace \operatorname{sw}(G)$ for a projection.
     pub fn direction(&self, projection: &Projection) -> f64 {
         projection.tangent_angle - self.eta * self.switch(projection.offset)
     }

@@ -2,8 +2,8 @@
 //!
 //! A desired trajectory $\Sigma(t) = (x_d(t), y_d(t))$ is split, as the paper does in
 //! Section IV, into its geometric path $c(s)$ and a monotone timing law $s = S(t)$ (eq. 18's
-//! $S(t) = \int_0^t \|\dot\Sigma\|\,d\tau$), so that $\Sigma(t) = c(S(t))$ and the speed is
-//! $v(t) = \dot S(t) = \|\dot\Sigma(t)\|$. Every law starts at $t = 0$, $s = 0$.
+//! $S(t) = \int_0^t \Vert \dot\Sigma\Vert \thinspace d\tau$), so that $\Sigma(t) = c(S(t))$ and the speed is
+//! $v(t) = \dot S(t) = \Vert \dot\Sigma(t)\Vert $. Every law starts at $t = 0$, $s = 0$.
 //!
 //! Kinds: [`ConstantSpeed`]; [`SampledTiming`] through samples $(t_i, s_i)$, interpolated by
 //! the monotone piecewise-cubic Hermite scheme of Fritsch and Carlson (so $s(t)$ never runs
@@ -458,7 +458,7 @@ impl TimingLaw for PiecewiseSpeed {
 }
 
 /// The timing of an analytic trajectory $(x(t), y(t))$: $S(t)$ is its arc length,
-/// $v = \|\dot\Sigma\|$.
+/// $v = \Vert \dot\Sigma\Vert $.
 #[derive(Debug, Clone)]
 pub struct AnalyticTiming {
     curve: Arc<Parametric>,
@@ -611,7 +611,7 @@ impl Trajectory {
         self.path.point(self.timing.arc_length(t))
     }
 
-    /// Desired velocity $\dot\Sigma(t) = v(t)\, t(S(t))$.
+    /// Desired velocity $\dot\Sigma(t) = v(t)\thinspace  t(S(t))$.
     pub fn velocity(&self, t: f64) -> Vector2<f64> {
         self.path.tangent(self.timing.arc_length(t)) * self.timing.speed(t)
     }
@@ -621,7 +621,7 @@ impl Trajectory {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SpeedSource {
-    /// By time, $v = \|\dot\Sigma(t)\|$: eq. (17).
+    /// By time, $v = \Vert \dot\Sigma(t)\Vert $: eq. (17).
     Time,
     /// By the arc length $s$ of the robot's projection onto the path, $v = v_d(S^{-1}(s))$:
     /// eq. (18), the paper's choice for incompatible trajectories.

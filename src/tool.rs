@@ -453,7 +453,7 @@ pub fn read_timing(
 }
 
 /// The duration a simulation is expected to take: the law's own, or for the desired law with
-/// the online gamma, $\int d\sigma / \min(v_d, U_m / \max|q'|)$ along the closed loop.
+/// the online gamma, $\int d\sigma / \min(v_d, U_m / \max|q^\prime|)$ along the closed loop.
 fn expected_duration(p: &Problem, geo: &ClosedLoopGeometry, law: Option<&RefinedTiming>) -> f64 {
     if let Some(l) = law {
         return l.duration();

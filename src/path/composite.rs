@@ -53,7 +53,7 @@ impl Composite {
         Self::with_tolerance(pieces, DEFAULT_JOINT_TOLERANCE)
     }
 
-    /// As [`Composite::new`] with the joint tolerance $\text{tolerance}\,(1 + s)$ m.
+    /// As [`Composite::new`] with the joint tolerance $\text{tolerance}\thinspace (1 + s)$ m.
     ///
     /// # Errors
     /// As [`Composite::new`], and [`Error::NotPositive`] for the tolerance.

@@ -1,9 +1,9 @@
 //! Curves given in another parameter, re-parameterised by numerically computed arc length.
 //!
 //! A regular curve $c(u)$, $u \in [u_0, u_1]$, has arc length
-//! $s(u) = \int_{u_0}^{u} \|c'(w)\|\,dw$, computed once by adaptive Gauss-Legendre
+//! $s(u) = \int_{u_0}^{u} \Vert c^\prime(w)\Vert \thinspace dw$, computed once by adaptive Gauss-Legendre
 //! quadrature into a table of panels; $u(s)$ is then found by Newton's method inside a panel
-//! ($du/ds = 1/\|c'\|$). Curvature is $\kappa = (c' \times c'')/\|c'\|^3$.
+//! ($du/ds = 1/\Vert c^\prime\Vert $). Curvature is $\kappa = (c^\prime \times c^{\prime\prime})/\Vert c^\prime\Vert ^3$.
 
 use std::sync::Arc;
 
@@ -26,7 +26,7 @@ pub(crate) trait Curve: Send + Sync + std::fmt::Debug {
     fn domain(&self) -> (f64, f64);
     /// Position and derivatives at `u` (inside the domain).
     fn eval(&self, u: f64) -> CurvePoint;
-    /// $\|c'(u)\|$, the integrand of the arc length; curves with a cheaper first
+    /// $\Vert c^\prime(u)\Vert $, the integrand of the arc length; curves with a cheaper first
     /// derivative than [`eval`](Curve::eval) override it (every projection integrates it).
     fn speed(&self, u: f64) -> f64 {
         self.eval(u).d1.norm()
@@ -166,7 +166,7 @@ impl<C: Curve> ArcLength<C> {
 }
 
 impl CurvePoint {
-    /// The frame at this point: $\kappa = (c' \times c'')/\|c'\|^3$ (0 where $c' = 0$).
+    /// The frame at this point: $\kappa = (c^\prime \times c^{\prime\prime})/\Vert c^\prime\Vert ^3$ (0 where $c^\prime = 0$).
     fn frame(&self) -> Frame {
         let v = self.d1.norm();
         Frame {
@@ -217,7 +217,7 @@ fn subdivide<F: Fn(f64) -> f64>(
 }
 
 impl<C: Curve> ArcLength<C> {
-    /// Warm-started projection: Newton's method on $g(u) = (c(u) - p)\cdot c'(u)$ in the
+    /// Warm-started projection: Newton's method on $g(u) = (c(u) - p)\cdot c^\prime(u)$ in the
     /// curve's own parameter, which needs no arc-length inversion per step. `None` when it
     /// does not settle on a local minimum of the distance near the hint.
     fn project_newton(&self, p: Vector2<f64>, hint: f64) -> Option<Projection> {
@@ -458,7 +458,7 @@ impl Parametric {
         self.inner.u_of_s(s)
     }
 
-    /// $\|(x'(t), y'(t))\|$, the speed of the curve in its own parameter.
+    /// $\Vert (x^\prime(t), y^\prime(t))\Vert $, the speed of the curve in its own parameter.
     pub fn parameter_speed(&self, t: f64) -> f64 {
         let (lo, hi) = self.domain();
         self.inner.curve().eval(t.clamp(lo, hi)).d1.norm()

@@ -3,7 +3,7 @@
 //!
 //! A path is a curve $c(s)$, $s \in [0, \ell]$, with unit tangent
 //! $t(s) = (\cos\theta_t, \sin\theta_t)$, left normal $n(s) = (-\sin\theta_t, \cos\theta_t)$ and
-//! signed curvature $\kappa(s) = \theta_t'(s)$ (positive when the path turns left).
+//! signed curvature $\kappa(s) = \theta_t^\prime(s)$ (positive when the path turns left).
 //!
 //! The projection of a point $p$ returns the arc length $s^*$ of the closest point, the signed
 //! lateral offset $G = (p - c(s^*))\cdot n(s^*)$ (positive on the left of the direction of
@@ -239,7 +239,7 @@ const SAMPLES_GLOBAL: usize = 512;
 const SAMPLES_LOCAL: usize = 12;
 
 /// Closest point by sampling the distance on a window, then a safeguarded Newton step on
-/// $f(s) = (p - c(s))\cdot t(s)$, whose roots with $f' < 0$ are the local minima.
+/// $f(s) = (p - c(s))\cdot t(s)$, whose roots with $f^\prime < 0$ are the local minima.
 pub(crate) fn project_sampled<P: Path + ?Sized>(
     path: &P,
     p: Vector2<f64>,

@@ -21,7 +21,7 @@
 //! $\sigma = (\mu^{a}/\mu)^3$; then $\Delta s = -G\Delta x$ and
 //! $\Delta\lambda = (w - \lambda \circ s)/s + (\lambda/s) \circ G\Delta x$. The duration
 //! is far from quadratic near a slow node ($1/\sqrt{x}$), where full steps can cycle, so both
-//! variables take $0.99\,\alpha_{\max}$ (at most 1, keeping $s, \lambda > 0$), halved until
+//! variables take $0.99\thinspace \alpha_{\max}$ (at most 1, keeping $s, \lambda > 0$), halved until
 //! the barrier merit $F - \sigma\mu \sum \log s$ decreases (Armijo); where the corrector
 //! does not descend on it, the step for $w = \sigma\mu$ does ($-M^{-1}\nabla\psi$ with $M$
 //! positive definite).
@@ -29,7 +29,7 @@
 //! **Stop.** For a primal feasible $x$ and $\lambda \ge 0$, convexity gives
 //! $F(x) - F^* \le \lambda^T s + r^T(x - x^*)$ with the dual residual
 //! $r = \nabla F + G^T\lambda$. The method stops when $\lambda^T s$ is at most [`GAP`] of
-//! the duration and $\|r\|_\infty$ at most [`RESIDUAL`] of $\|\nabla F\|_\infty$; the second
+//! the duration and $\Vert r\Vert _\infty$ at most [`RESIDUAL`] of $\Vert \nabla F\Vert _\infty$; the second
 //! term is then second order near the optimum (tests: the duration equals the SOCP's to
 //! 1e-9). Windows take 8 to 12 iterations. Fixed nodes (stops at corners, a fixed end at
 //! rest) are constants. Rows are scaled by their largest coefficient and the states by the
@@ -46,8 +46,8 @@ use super::{SolveStatus, SolverInfo};
 /// Certified excess over the optimal duration, relative to it, at which the method stops.
 const GAP: f64 = 1e-11;
 
-/// Dual residual $\|\nabla F + G^T\lambda\|_\infty$ at which the method stops, relative to
-/// $\|\nabla F\|_\infty$. Once the active slacks are at rounding level the Newton matrix's
+/// Dual residual $\Vert \nabla F + G^T\lambda\Vert _\infty$ at which the method stops, relative to
+/// $\Vert \nabla F\Vert _\infty$. Once the active slacks are at rounding level the Newton matrix's
 /// weights $\lambda/s$ exceed $10^{16}$ and the residual stalls near $10^{-8}$ relative, while
 /// the duration has long settled: its contribution to the excess,
 /// $r^T(x - x^*)$, is second order near the optimum.
@@ -63,7 +63,7 @@ const START_SCALE: f64 = 0.9;
 /// Fraction of the step to the boundary that an iteration takes.
 const STEP_TO_BOUNDARY: f64 = 0.99;
 
-/// One segment row, $|p\,z_k + q\,z_{k+1}| \le r$ in the scaled states $z = x / s$.
+/// One segment row, $|p\thinspace z_k + q\thinspace z_{k+1}| \le r$ in the scaled states $z = x / s$.
 #[derive(Clone, Copy)]
 struct Row {
     p: f64,

@@ -5,8 +5,8 @@
 //! $$\min \sum_i 2\Delta_i d_i \quad\text{s.t.}\quad b_{i+1} - b_i = 2\Delta_i a_i,\;
 //! 0 \le b_i \le \bar b_i,\; |q'_k a_i + q''_k b_i| \le A,\;
 //! c_i^2 \le b_i,\; d_i (c_i + c_{i+1}) \ge 1,$$
-//! the last two as rotated second-order cones $\|(2c_i, b_i - 1)\| \le b_i + 1$ and
-//! $\|(2, c_i + c_{i+1} - d_i)\| \le c_i + c_{i+1} + d_i$. At the optimum
+//! the last two as rotated second-order cones $\Vert (2c_i, b_i - 1)\Vert  \le b_i + 1$ and
+//! $\Vert (2, c_i + c_{i+1} - d_i)\Vert  \le c_i + c_{i+1} + d_i$. At the optimum
 //! $d_i = 1/(\sqrt{b_i} + \sqrt{b_{i+1}})$, so the objective is the duration.
 //!
 //! **QP.** Node times $\tau_i$ with $\tau_0 = 0$:

@@ -3,10 +3,10 @@
 //!
 //! # The problem
 //! The closed-loop geometry ([`ClosedLoopGeometry`]) gives, along the distance travelled
-//! $\sigma$, the wheel path $q'(\sigma) = B_V(\beta(\sigma))^{-1}(\cos\theta_c, \sin\theta_c)$ and
-//! its derivative $q''(\sigma)$, analytically. Any timing $\sigma(t)$ then gives the wheel
+//! $\sigma$, the wheel path $q^\prime(\sigma) = B_V(\beta(\sigma))^{-1}(\cos\theta_c, \sin\theta_c)$ and
+//! its derivative $q^{\prime\prime}(\sigma)$, analytically. Any timing $\sigma(t)$ then gives the wheel
 //! speeds and accelerations exactly,
-//! $$u = \dot\sigma\,q'(\sigma), \qquad \dot u = \ddot\sigma\,q'(\sigma) + \dot\sigma^2 q''(\sigma).$$
+//! $$u = \dot\sigma\thinspace q^\prime(\sigma), \qquad \dot u = \ddot\sigma\thinspace q^\prime(\sigma) + \dot\sigma^2 q^{\prime\prime}(\sigma).$$
 //! With the sign law, where the direction chatters between $\theta_t \pm \eta$, every
 //! constraint is imposed for both directions. With $b = \dot\sigma^2$ and $a = \ddot\sigma$
 //! (Verscheure et al. 2009) the speed limit $|u_i| \le U_m$ is a bound $b \le \bar b(\sigma)$
@@ -52,9 +52,9 @@
 //!    since a sampled controller may start chattering a little early;
 //! 4. the margin covers the zero-order hold: the sampled sign law's chattering drifts the
 //!    heading from the sliding average by a term that grows faster than
-//!    $v\,\delta t/(L\sin\phi)$. The property test holds $\gamma = 1$ for random robots and
-//!    paths at $v\,\delta t \le 5\cdot10^{-4} L\sin\phi$; the Section V robot at 1 kHz
-//!    ($v\,\delta t \approx 0.012\,L\sin\phi$) holds it too. Faster holds call for a larger margin
+//!    $v\thinspace \delta t/(L\sin\phi)$. The property test holds $\gamma = 1$ for random robots and
+//!    paths at $v\thinspace \delta t \le 5\cdot10^{-4} L\sin\phi$; the Section V robot at 1 kHz
+//!    ($v\thinspace \delta t \approx 0.012\thinspace L\sin\phi$) holds it too. Faster holds call for a larger margin
 //!    or the boundary layer;
 //! 5. the start is well conditioned. The heading's equilibrium $\beta = \theta_c$ is unstable:
 //!    from a narrow band of start headings the heading stays near it along much of the path,

@@ -10,7 +10,7 @@ pub(crate) struct Stage<const R: usize = NODE_ROWS> {
     pub sigma: f64,
     /// Path arc length of the projection (for error messages and schedules).
     pub s: f64,
-    /// $\bar b = (U_m / \max_k |q'_k|)^2$.
+    /// $\bar b = (U_m / \max_k |q^\prime_k|)^2$.
     pub b_max: f64,
     /// Row coefficients $a_k$ of $|a_k u + c_k x| \le A$: per wheel and commanded direction,
     /// at the node itself and, for a segment's stage, at its middle and its end.
@@ -140,7 +140,7 @@ pub(crate) fn segment_extremes<'a, const R: usize>(
 /// changed.
 ///
 /// Why neighbours and twice: a segment's peak between its rows does not scale with its
-/// limit (the $q''\dot\sigma^2$ part of the wheel acceleration does not change), so the
+/// limit (the $q^{\prime\prime}\dot\sigma^2$ part of the wheel acceleration does not change), so the
 /// ratio alone leaves part of the excess; and slowing a segment's nodes changes its
 /// neighbours' accelerations, which then exceed. Tightened by the ratio alone and on its own,
 /// `strict` needed three solves from transient starts; so it needs two (at 1e-5 to 1e-7 of

@@ -4,7 +4,7 @@
 //! Stage $i$ has the state $x_i = b_i = \dot\sigma_i^2$ and the control $u_i = \ddot\sigma$ on
 //! segment $i$, with $x_{i+1} = x_i + 2\Delta_i u_i$. Its constraints are linear in $(u, x)$:
 //! $0 \le x \le \bar b_i$ (wheel speeds) and $|a_k u + c_k x| \le A$ for each wheel and
-//! commanded direction $k$ (wheel accelerations, $a = q'$, $c = q''$). Substituting
+//! commanded direction $k$ (wheel accelerations, $a = q^\prime$, $c = q^{\prime\prime}$). Substituting
 //! $y = x_{i+1}$, each constraint bounds $y$ between affine functions of $x$, so the set of
 //! $x$ from which $y$ can land in the next controllable set is an interval, found exactly
 //! from the pairwise comparisons of the lower and upper bounds.
@@ -17,7 +17,7 @@
 //! $x^g_{i+1}$ is the top of the controllable set, which bounds $x^*_{i+1}$ too). The
 //! duration $\sum 2\Delta_i/(\sqrt{x_i} + \sqrt{x_{i+1}})$ falls in every $x_i$, so $x^g$ is
 //! optimal, exactly. A bound with $\alpha_k = 1 - 2\Delta c_k/a_k < 0$ appears where a wheel
-//! nearly stops ($|q'_k| < 2\Delta|q''_k|$, a wheel reversing in a heading transient): there a
+//! nearly stops ($|q^\prime_k| < 2\Delta|q^{\prime\prime}_k|$, a wheel reversing in a heading transient): there a
 //! faster node can force a slower next one, and the optimum may trade the two. The pass
 //! stops at the first stage where such a bound decides the choice; the caller solves a window
 //! there exactly and resumes the pass after it ([`forward`] from any node).
@@ -27,8 +27,8 @@ use crate::error::{Error, Result};
 
 /// A stage's acceleration rows in the pass's terms, for a unit limit: with $y = x_{i+1}$,
 /// row $k$ is $|y - s_k x| \le A h_k$ ($s_k = 1 - 2\Delta c_k/a_k$, $h_k = 2\Delta/|a_k|$), and
-/// $x \le A\,\kappa$ gathers the rows without a lever on $u$ ($x \le A/|c_k|$) and the pairwise
-/// comparisons of the rows' lower and upper bounds ($|s_j - s_k|\,x \le A(h_j + h_k)$).
+/// $x \le A\thinspace \kappa$ gathers the rows without a lever on $u$ ($x \le A/|c_k|$) and the pairwise
+/// comparisons of the rows' lower and upper bounds ($|s_j - s_k|\thinspace x \le A(h_j + h_k)$).
 ///
 /// All of this is linear in $A$ (the limit times the stage's scale), so it is computed once
 /// per grid and serves every limit: the pass then costs O(rows) per stage, not O(rows^2),

@@ -4,10 +4,10 @@
 //!
 //! # Why it is cheap
 //! The closed-loop geometry does not depend on the timing, so neither do the wheel path
-//! $q'(\sigma)$, $q''(\sigma)$ at the grid nodes nor the rows of the stages: a [`Retimer`]
+//! $q^\prime(\sigma)$, $q^{\prime\prime}(\sigma)$ at the grid nodes nor the rows of the stages: a [`Retimer`]
 //! keeps them from its [`Refiner`]. A change alters only numbers the stages are scaled by:
-//! - a wheel-speed limit $U'_m$ scales the node bound $\bar b_i = (U'_m / \max_k |q'_k|)^2$,
-//!   an acceleration limit $A'_m$ the stage's row bound (the rows $|a_k u + c_k x| \le A$ are
+//! - a wheel-speed limit $U^\prime_m$ scales the node bound $\bar b_i = (U^\prime_m / \max_k |q^\prime_k|)^2$,
+//!   an acceleration limit $A^\prime_m$ the stage's row bound (the rows $|a_k u + c_k x| \le A$ are
 //!   linear in $A$);
 //! - a speed zone $\dot\sigma \le v_z$ caps $\bar b_i$ at $v_z^2$;
 //! - a stop at node $k$ is the end condition $b_k = 0$ of the problem truncated at $k$;
@@ -476,7 +476,7 @@ impl<'g> Retimer<'g> {
     ///
     /// The piece rejoins where its heading is within $10^{-6}$ rad of the stored one at the
     /// same path arc length, with the same switching state (the robot back on the path for the
-    /// sign law); the piece is integrated over $15\,L\sin\phi$ plus twice the pose's distance
+    /// sign law); the piece is integrated over $15\thinspace L\sin\phi$ plus twice the pose's distance
     /// from the path, doubled until it rejoins or reaches the end.
     ///
     /// # Errors

@@ -8,11 +8,11 @@
 //! $$u = q_j'(\sigma_j)\,\sigma_j'\,\dot p, \qquad
 //! \dot u = q_j'\sigma_j'\,\ddot p + \big(q_j''\sigma_j'^2 + q_j'\sigma_j''\big)\dot p^2,$$
 //! linear in $(a, b)$ as for one robot, so the same reachability pass solves it with every
-//! robot's rows at every node. $\sigma_j'$ is exact ($d\sigma/ds$ of the loop times
-//! $ds_j/dp$); $\sigma_j''$ is a central difference at a step far below the grid's.
+//! robot's rows at every node. $\sigma_j^\prime$ is exact ($d\sigma/ds$ of the loop times
+//! $ds_j/dp$); $\sigma_j^{\prime\prime}$ is a central difference at a step far below the grid's.
 //!
 //! The grid is uniform in $p$ plus a node wherever a member passes a corner of its path or a
-//! break of its closed loop (where $q''$ jumps); with an acceleration limit the law stops at
+//! break of its closed loop (where $q^{\prime\prime}$ jumps); with an acceleration limit the law stops at
 //! the corners, as for one robot. The grid is discretised by the one robot's discretisation
 //! (`discretise`: node bounds from the dense samples of both adjacent segments, each
 //! segment's acceleration constrained at its start, middle and end), with every member's
@@ -104,7 +104,7 @@ impl Default for SharedSettings {
 }
 
 /// The rows of every member at parameter `p` in the grid segment `window`, and each member's
-/// travelled distance and rate. The difference for $\sigma_j''$ stays inside the window: at a
+/// travelled distance and rate. The difference for $\sigma_j^{\prime\prime}$ stays inside the window: at a
 /// corner $ds_j/dp$ jumps, and a stencil across it would see the jump.
 fn rows_at(
     members: &[SharedMember<'_>],
@@ -256,7 +256,7 @@ pub(crate) struct SharedProblem<'m, 'g> {
     members: &'m [SharedMember<'g>],
     pub(crate) limits: Limits,
     settings: SharedSettings,
-    /// The step of the difference for $\sigma_j''$.
+    /// The step of the difference for $\sigma_j^{\prime\prime}$.
     h: f64,
     /// Margined wheel-speed limit.
     um: f64,
