@@ -316,6 +316,20 @@ pub(crate) fn finite(field: &'static str, value: f64) -> Result<f64> {
     }
 }
 
+/// Checks that `value` is finite and at least 0.
+pub(crate) fn non_negative(field: &'static str, value: f64) -> Result<f64> {
+    if finite(field, value)? >= 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::OutOfRange {
+            field,
+            range: "[0, inf)",
+            value,
+            note: "",
+        })
+    }
+}
+
 /// Checks that `value` is finite and strictly positive.
 pub(crate) fn positive(field: &'static str, value: f64) -> Result<f64> {
     finite(field, value)?;

@@ -60,7 +60,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{Command, PathFollower};
-use crate::error::{finite, scale, Error, Result};
+use crate::error::{finite, non_negative, scale, Error, Result};
 use crate::refine::{
     Changes, LimitChange, Limits, Placement, RefinedTiming, RetimeState, Retimed, Retimer,
     SharedRetimer, SolveStatus, SpeedZone, Splice,
@@ -221,15 +221,7 @@ pub fn validate_events(events: &[Event]) -> Result<()> {
         });
     }
     for (i, e) in events.iter().enumerate() {
-        let t = finite("events.time", e.time())?;
-        if t < 0.0 {
-            return Err(Error::OutOfRange {
-                field: "events.time",
-                range: "[0, inf)",
-                value: t,
-                note: "",
-            });
-        }
+        non_negative("events.time", e.time())?;
         match *e {
             Event::Limits {
                 wheel_speed,
@@ -265,15 +257,7 @@ pub fn validate_events(events: &[Event]) -> Result<()> {
                     finite("events.at", a)?;
                 }
                 if let Some(w) = wait {
-                    let w = finite("events.wait", w)?;
-                    if w < 0.0 {
-                        return Err(Error::OutOfRange {
-                            field: "events.wait",
-                            range: "[0, inf)",
-                            value: w,
-                            note: "",
-                        });
-                    }
+                    non_negative("events.wait", w)?;
                 }
             }
         }
@@ -556,8 +540,11 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
     let mut timed_out = true;
     for k in 0..steps {
         let t = k as f64 * sim.period;
-        let state = laws.state(followers);
-        let at = state.travel;
+        // Where the robots are on their laws, read only when an event, a pending limit, a
+        // splice or the end of a wait needs it.
+        let due = next_event < order.len() && events[order[next_event]].time() <= t + 1e-12;
+        let mut state = (due || pending.is_some()).then(|| laws.state(followers));
+        let at = state.map_or(f64::NAN, |s| s.travel);
         let mut cause = None;
         let mut pushed = None;
         while next_event < order.len() && events[order[next_event]].time() <= t + 1e-12 {
@@ -615,24 +602,16 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                 }
             }
         }
-        let state = if spliced.is_some() {
-            laws.state(followers)
-        } else {
-            state
-        };
         let standing_now = standing.is_some_and(|until| t + 1e-12 < until);
+        if state.is_none() && (spliced.is_some() || (standing.is_some() && !standing_now)) {
+            state = Some(laws.state(followers));
+        }
         let from = if standing_now {
             // Events while standing take effect at the start from rest.
             None
         } else if standing.take().is_some() {
             stop = None;
-            Some((
-                None,
-                RetimeState {
-                    speed: 0.0,
-                    ..state
-                },
-            ))
+            state.map(|s| (None, RetimeState { speed: 0.0, ..s }))
         } else if settings.retime && stop.is_some_and(|s| s.wait.is_some()) && {
             // At the end of a law that stops with a wait the robots are about to stand: the
             // events take effect at the start from rest.
@@ -649,8 +628,8 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
             // law's accelerations: within the old limit, and the new one from the next tick.
             match (cause, spliced) {
                 (None, None) => None,
-                (None, Some(_)) => Some((pushed, state)),
-                (event, _) => Some((event, state)),
+                (None, Some(_)) => state.map(|s| (pushed, s)),
+                (event, _) => state.map(|s| (event, s)),
             }
         } else {
             None
@@ -720,8 +699,8 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                 }
             }
         }
-        if let Some((from, um)) = pending {
-            if at >= from {
+        if let (Some((from, um)), Some(state)) = (pending, state) {
+            if state.travel >= from {
                 for f in followers.iter_mut() {
                     f.set_wheel_limit(Some(um))?;
                 }

@@ -364,20 +364,34 @@ impl Integrator<'_> {
 /// node (needed there anyway, and the next step's $k_1$).
 struct Run<'a> {
     it: Integrator<'a>,
-    steering: &'a SteeringSettings,
     len: f64,
     corners: Vec<f64>,
-    tol: f64,
-    h_min: f64,
-    h_max: f64,
-    /// Travel after which the path's end counts as not reached.
-    budget: f64,
+    ctl: Controller,
     sigma: f64,
     /// The next step.
     h: f64,
     nodes: Vec<Node>,
     corner_sigmas: Vec<f64>,
     breaks: Vec<f64>,
+}
+
+/// The step controller's tolerance and step bounds, and the travel after which the path's
+/// end counts as not reached.
+#[derive(Debug, Clone, Copy)]
+struct Controller {
+    tol: f64,
+    h_min: f64,
+    h_max: f64,
+    budget: f64,
+}
+
+/// The first of `corners` strictly ahead of arc length `s`.
+fn corner_after(corners: &[f64], s: f64) -> f64 {
+    corners
+        .iter()
+        .copied()
+        .find(|&c| c > s + 1e-12 * (1.0 + c))
+        .unwrap_or(f64::INFINITY)
 }
 
 /// The step's error estimate from the last stage `k4` and the right-hand side `k5` at the
@@ -410,30 +424,19 @@ impl Run<'_> {
     fn reach(&mut self, start: Pose, p0: &Projection, sign_law: bool) -> Result<Option<Node>> {
         let Run {
             it,
-            steering,
             len,
             corners,
-            tol,
-            h_min,
-            h_max,
-            budget,
+            ctl,
             sigma: sigma_out,
             h: h_out,
             nodes,
             corner_sigmas,
             breaks,
         } = self;
-        let (steering, len, tol, h_min, h_max, budget) =
-            (*steering, *len, *tol, *h_min, *h_max, *budget);
+        let (steering, len, ctl) = (it.steering, *len, *ctl);
+        let budget = ctl.budget;
         let (mut sigma, mut h) = (*sigma_out, *h_out);
-        // The first corner strictly ahead of arc length s.
-        let corner_after = |s: f64| {
-            corners
-                .iter()
-                .copied()
-                .find(|&c| c > s + 1e-12 * (1.0 + c))
-                .unwrap_or(f64::INFINITY)
-        };
+        let corner_after = |s: f64| corner_after(corners, s);
         let mut y = [start.x, start.y, start.heading];
         let first_theta = steering.direction(p0);
         let mut sg = sign(p0.offset);
@@ -475,9 +478,7 @@ impl Run<'_> {
             let corner = corner_after(node.value.s);
             let event = |n: &Node| region(n.value.offset) != rg || n.value.s >= len.min(corner);
             let from = (y, k1, sigma, node.value.direction);
-            let controller = (tol, h_min, h_max);
-            let (next, mut nn, hn, cut) =
-                step_to_event(it, from, frozen(sg), (&mut h, controller), event);
+            let (next, mut nn, hn, cut) = step_to_event(it, from, frozen(sg), (&mut h, ctl), event);
             if let Some(before) = cut {
                 if nn.value.s >= len {
                     nn.value.s = len;
@@ -518,31 +519,25 @@ impl Run<'_> {
     fn slide(&mut self, mut node: Node) -> Result<()> {
         let Run {
             it,
-            steering,
             len,
             corners,
-            tol,
-            h_min,
-            h_max,
-            budget,
+            ctl,
             sigma: sigma_out,
             h: h_out,
             nodes,
             corner_sigmas,
             ..
         } = self;
-        let (steering, len, tol, h_min, h_max, budget) =
-            (*steering, *len, *tol, *h_min, *h_max, *budget);
+        let (steering, len) = (it.steering, *len);
+        let Controller {
+            tol,
+            h_min,
+            h_max,
+            budget,
+        } = *ctl;
         let (mut sigma, mut h) = (*sigma_out, *h_out);
         let (shrink, grow) = Self::factors(tol);
-        // The first corner strictly ahead of arc length s.
-        let corner_after = |s: f64| {
-            corners
-                .iter()
-                .copied()
-                .find(|&c| c > s + 1e-12 * (1.0 + c))
-                .unwrap_or(f64::INFINITY)
-        };
+        let corner_after = |s: f64| corner_after(corners, s);
         // Sliding along the path (sign law only).
         let ce = steering.eta.cos();
         let mut z = [node.value.s, node.value.heading];
@@ -603,7 +598,7 @@ impl Run<'_> {
 
 /// One accepted step of free motion from state `y` (right-hand side `k1`) at `sigma`, the
 /// commanded direction `theta` there: RK4 under the step controller (`h` the trial step, set
-/// to the next; `tol`, `h_min`, `h_max`), cut by bisection at the first event (`event` of a
+/// to the next; `ctl`), cut by bisection at the first event (`event` of a
 /// node: a region change of the right-hand side, a corner, the path's end). Returns the new
 /// state, its node, the step taken and, when cut, the part of the trial step before the
 /// event.
@@ -611,9 +606,12 @@ fn step_to_event(
     it: &mut Integrator<'_>,
     (y, k1, sigma, theta): ([f64; 3], [f64; 3], f64, f64),
     frozen: Option<f64>,
-    (h, (tol, h_min, h_max)): (&mut f64, (f64, f64, f64)),
+    (h, ctl): (&mut f64, Controller),
     event: impl Fn(&Node) -> bool,
 ) -> ([f64; 3], Node, f64, Option<f64>) {
+    let Controller {
+        tol, h_min, h_max, ..
+    } = ctl;
     let (shrink, grow) = Run::factors(tol);
     loop {
         let (yy, k4) = it.free_step(y, k1, *h, frozen);
@@ -817,13 +815,14 @@ impl ClosedLoopGeometry {
 
         let mut run = Run {
             it,
-            steering: &steering,
             len,
             corners,
-            tol,
-            h_min,
-            h_max,
-            budget,
+            ctl: Controller {
+                tol,
+                h_min,
+                h_max,
+                budget,
+            },
             sigma: 0.0,
             h: h_start,
             nodes: vec![],

@@ -262,6 +262,17 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
     }
 }
 
+/// The problem's refiner on its closed loop `geo`: its grid, boundary speeds and `strict`.
+fn refiner<'g>(p: &Problem, geo: &'g ClosedLoopGeometry) -> Result<Refiner<'g>, ProblemError> {
+    let settings = RefineSettings {
+        grid: Grid::Uniform(p.grid),
+        boundary: p.boundary,
+        strict: p.strict,
+        ..RefineSettings::default()
+    };
+    Refiner::new(geo, p.limits, settings).map_err(|e| refine_error(p, e, || None))
+}
+
 /// The `refine` command: the closed loop, the law of the problem's objective, its file.
 ///
 /// # Errors
@@ -272,14 +283,7 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
 pub fn refine(p: &Problem) -> Result<Refinement, ProblemError> {
     let start = Instant::now();
     let geometry = geometry(p)?;
-    let settings = RefineSettings {
-        grid: Grid::Uniform(p.grid),
-        boundary: p.boundary,
-        strict: p.strict,
-        ..RefineSettings::default()
-    };
-    let refiner =
-        Refiner::new(&geometry, p.limits, settings).map_err(|e| refine_error(p, e, || None))?;
+    let refiner = refiner(p, &geometry)?;
     let d: &dyn TimingLaw = p.desired.as_ref();
     let objective = match p.objective {
         ObjectiveKind::TimeOptimal => Objective::TimeOptimal,
@@ -504,13 +508,7 @@ pub fn simulate_events<S: FnMut(&Record)>(
     (retime, max_time): (bool, Option<f64>),
     sink: S,
 ) -> Result<EventRun, ProblemError> {
-    let settings = RefineSettings {
-        grid: Grid::Uniform(p.grid),
-        boundary: p.boundary,
-        strict: p.strict,
-        ..RefineSettings::default()
-    };
-    let refiner = Refiner::new(geo, p.limits, settings).map_err(|e| refine_error(p, e, || None))?;
+    let refiner = refiner(p, geo)?;
     let mut retimer = Retimer::new(&refiner).map_err(|e| refine_error(p, e, || None))?;
     // Twice the law with every wait, plus a second, unless given.
     let waits: f64 = events

@@ -73,7 +73,7 @@ use super::{
     sample_point, windowed, Limits, Objective, Refined, Refiner, SharedMember, SharedRefined,
     SharedSettings, SolveStatus, SolverInfo,
 };
-use crate::error::{finite, scale, Error, Result};
+use crate::error::{finite, non_negative, scale, Error, Result};
 use crate::geometry::{ClosedLoopGeometry, GeometrySample};
 use crate::path::{wrap_angle, Path, SubPath};
 use crate::steering::{Pose, Switching};
@@ -1067,14 +1067,7 @@ impl<const R: usize> Core<R> {
                 note: "",
             });
         }
-        if !(finite("state.speed", state.speed)? >= 0.0) {
-            return Err(Error::OutOfRange {
-                field: "state.speed",
-                range: "[0, inf)",
-                value: state.speed,
-                note: "",
-            });
-        }
+        non_negative("state.speed", state.speed)?;
         for (i, c) in changes.limits.iter().enumerate() {
             finite("changes.limits.from", c.from)?;
             scale("changes.limits.wheel_speed", c.wheel_speed)?;
