@@ -108,8 +108,9 @@ fn a_retime_between_nodes_is_the_remainder_up_to_its_first_segment() {
             let r = retimer
                 .retime(state, &Changes::default())
                 .expect("feasible");
-            // A state within 1e-9 of a segment of a node is taken at the node.
-            assert!((r.nodes[0] - travel).abs() <= 1e-9 * geo.travel() / 400.0);
+            // A state within rounding of a node (1e-9 of the segment or of 1 + the travel) is
+            // taken at the node.
+            assert!((r.nodes[0] - travel).abs() <= 1e-9 * (1.0 + geo.travel()));
             assert!(r.squared_speeds[0] == state.speed * state.speed);
             // The first segment runs from the state, with its rows at the state, the middle and
             // the next node; the original law's segment had them at its own nodes, so the two
@@ -121,6 +122,29 @@ fn a_retime_between_nodes_is_the_remainder_up_to_its_first_segment() {
                 r.duration()
             );
         }
+    }
+}
+
+/// A robot at rest a rounding short of the node before the end (where a stop left it) leaves
+/// as from the node: not crawling over the last segment from the speed a rounding-length
+/// partial segment allows (found by the events proptest on a graded grid: 196 s for 4 mm).
+#[test]
+fn at_rest_a_rounding_short_of_a_node_is_at_the_node() {
+    for geo in cases() {
+        let refiner = Refiner::new(&geo, limits(), settings(400)).expect("valid");
+        let mut retimer = Retimer::new(&refiner).expect("valid");
+        let sigma = retimer.original().timing.nodes().to_vec();
+        let node = sigma[sigma.len() - 2];
+        let at = |travel: f64, retimer: &mut Retimer| {
+            let state = RetimeState { travel, speed: 0.0 };
+            retimer
+                .retime(state, &Changes::default())
+                .expect("feasible")
+                .duration()
+        };
+        let from_node = at(node, &mut retimer);
+        let short = at(node - 1e-10, &mut retimer);
+        assert!(rel(short, from_node) < 1e-6, "{short} vs {from_node}");
     }
 }
 

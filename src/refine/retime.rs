@@ -830,13 +830,17 @@ impl<const R: usize> Core<R> {
             .partition_point(|&x| x <= travel)
             .saturating_sub(1)
             .min(n - 1);
-        if nodes[j + 1] - travel <= 1e-9 * span_of(j) {
+        // Within rounding of a node is at it (relative to the segment or to the travel: a
+        // robot that stood at a stop node rests a rounding short of it, and a start a
+        // rounding short of a node from rest could barely move before the next segment).
+        let snap = |i: usize| 1e-9 * span_of(i).max(1.0 + nodes[n]);
+        if nodes[j + 1] - travel <= snap(j) {
             j += 1;
         }
         if j == n {
             return Err(Error::StartAtEnd { distance: 0.0 });
         }
-        let at_node = travel - nodes[j] <= 1e-9 * span_of(j);
+        let at_node = travel - nodes[j] <= snap(j);
         let travel = if at_node { nodes[j] } else { travel };
         // Work index of grid node j is j + 1; the start goes there (or one before, with a
         // middle node after it).
