@@ -1,7 +1,8 @@
 //! How the time-optimal duration converges with the grid: N = 1000 ... 200000 segments on the
 //! refine benches' S-curve and on a 1001-point spline path from a steady and a facing-along
-//! start, with the dense excess over the limits at each N. The converged optimum is
-//! estimated from the two finest grids (Richardson, with the observed order).
+//! start, with the dense excess over the limits at each N, on uniform grids and on the
+//! default graded ones. The converged optimum is estimated from the three finest uniform
+//! grids (Richardson, with the observed order).
 //!
 //! `cargo run --release --example convergence`
 
@@ -67,10 +68,9 @@ fn main() -> Result<(), diffdrive_refine::Error> {
             switching,
         };
         let geo = ClosedLoopGeometry::new(robot, path, start, steering)?;
-        let mut rows = vec![];
-        for &n in &grids {
+        let solve = |grid: Grid| -> Result<_, diffdrive_refine::Error> {
             let settings = RefineSettings {
-                grid: Grid::Uniform(n),
+                grid,
                 ..RefineSettings::default()
             };
             let t0 = std::time::Instant::now();
@@ -80,13 +80,14 @@ fn main() -> Result<(), diffdrive_refine::Error> {
                 .report
                 .speed_excess
                 .max(r.report.accel_excess.unwrap_or(0.0));
-            rows.push((
-                n,
-                r.report.duration,
-                excess,
-                seconds,
-                r.report.warnings.len(),
-            ));
+            Ok((r.report.duration, excess, seconds, r.report.warnings.len()))
+        };
+        let mut rows = vec![];
+        let mut graded = vec![];
+        for &n in &grids {
+            let (d, excess, seconds, warnings) = solve(Grid::Uniform(n))?;
+            rows.push((n, d, excess, seconds, warnings));
+            graded.push(solve(Grid::Graded(n))?);
         }
         let k = rows.len();
         let (d1, d2) = (rows[k - 2].1, rows[k - 1].1);
@@ -101,10 +102,18 @@ fn main() -> Result<(), diffdrive_refine::Error> {
         let step = grids[k - 1] as f64 / grids[k - 2] as f64;
         let limit = d2 - (d1 - d2) / (step.powf(order) - 1.0);
         println!("{name}: converged about {limit:.9} s (observed order {order:.2})");
-        for (n, d, excess, seconds, warnings) in rows {
+        for ((n, d, excess, seconds, warnings), g) in rows.into_iter().zip(graded) {
             println!(
-                "  N = {n:>6}: {d:.9} s, {:+.3e} against it, dense excess {excess:.2e} ({seconds:.3} s, {warnings} warnings)",
+                "  N = {n:>6}: uniform {d:.9} s, {:+.3e} against it, dense excess {excess:.2e} ({seconds:.3} s, {warnings} warnings)",
                 d / limit - 1.0
+            );
+            println!(
+                "            graded  {:.9} s, {:+.3e} against it, dense excess {:.2e} ({:.3} s, {} warnings)",
+                g.0,
+                g.0 / limit - 1.0,
+                g.1,
+                g.2,
+                g.3
             );
         }
     }

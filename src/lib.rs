@@ -62,8 +62,8 @@ pub use refine::{
     shared_time_optimal, Boundary, Changes, Grid, LimitChange, Limits, Objective, ObjectiveKind,
     Placement, RefineSettings, Refined, RefinedTiming, Refiner, Report, RetimeState, Retimed,
     Retimer, ScheduleDeviation, SharedMember, SharedRefined, SharedRetimer, SharedSettings,
-    SolveStatus, SolverInfo, SpeedZone, Splice, TimeOptimalSolver, DEFAULT_MARGIN, MAX_GRID,
-    ROUNDING_EXCESS,
+    SolveStatus, SolverInfo, Spacing, SpeedZone, Splice, TimeOptimalSolver, DEFAULT_MARGIN,
+    MAX_GRID, ROUNDING_EXCESS,
 };
 pub use rescale::{rescale_to_bound, ScaledTiming};
 pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};

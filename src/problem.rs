@@ -30,7 +30,7 @@ use serde::Deserialize;
 use crate::error::{Error, SolverStatus};
 use crate::geometry::ClosedLoopGeometry;
 use crate::path::{CircularArc, Composite, Line, Path, Spline};
-use crate::refine::{Boundary, Grid, Limits, ObjectiveKind, RefineSettings, DEFAULT_MARGIN};
+use crate::refine::{Boundary, Limits, ObjectiveKind, RefineSettings, Spacing, DEFAULT_MARGIN};
 use crate::robot::{Robot, RobotSpec};
 use crate::steering::{Pose, SteeringSettings, Switching};
 use crate::timing::{ConstantSpeed, SampledTiming, TimingLaw};
@@ -110,6 +110,8 @@ struct File {
     objective: ObjectiveKind,
     #[serde(default)]
     grid: Option<usize>,
+    #[serde(default)]
+    spacing: Spacing,
     #[serde(default = "default_strict")]
     strict: bool,
 }
@@ -204,6 +206,8 @@ pub struct Problem {
     pub objective: ObjectiveKind,
     /// Grid segments.
     pub grid: usize,
+    /// How they are spaced (default graded).
+    pub spacing: Spacing,
     /// Re-solve until the dense resampling shows no excess (default on in files).
     pub strict: bool,
     /// Things the user should know about defaults that were taken.
@@ -433,7 +437,7 @@ impl Problem {
         };
         // The refiner's own checks of the grid and the boundary speeds, named as in the file.
         RefineSettings {
-            grid: Grid::Uniform(grid),
+            grid: f.spacing.grid(grid),
             boundary,
             ..RefineSettings::default()
         }
@@ -452,6 +456,7 @@ impl Problem {
             boundary,
             objective: f.objective,
             grid,
+            spacing: f.spacing,
             strict: f.strict,
             warnings,
             hash: String::new(),

@@ -265,7 +265,7 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
 /// The problem's refiner on its closed loop `geo`: its grid, boundary speeds and `strict`.
 fn refiner<'g>(p: &Problem, geo: &'g ClosedLoopGeometry) -> Result<Refiner<'g>, ProblemError> {
     let settings = RefineSettings {
-        grid: Grid::Uniform(p.grid),
+        grid: p.spacing.grid(p.grid),
         boundary: p.boundary,
         strict: p.strict,
         ..RefineSettings::default()

@@ -300,6 +300,11 @@ fn malformed_files_are_rejected_with_the_field_named() {
             "objective",
         ),
         (
+            "bad_spacing",
+            with(&["spacing"], json!("logarithmic")),
+            "spacing",
+        ),
+        (
             "composite_gap",
             with(
                 &["path"],

@@ -792,15 +792,15 @@ fn reach_and_socp_n(geo: &ClosedLoopGeometry, limits: Limits, n: usize) -> (Refi
 
 /// The time-optimal duration at N = 1000 and 10000, with `strict` (no excess on the dense
 /// resampling), against the converged optimum, on two paths from a start 0.2 rad off the
-/// path's direction (a heading transient). The optimum is bounded by the exact pass at
-/// N = 60000 and the gap to N = 30000 (the error that remains at 60000 is below that gap for
-/// any order of convergence of at least one).
+/// path's direction (a heading transient). The optimum is bounded by the exact pass on a
+/// graded grid of 60000 segments and the gap to 30000 (the error that remains at 60000 is
+/// below that gap for any order of convergence of at least one).
 ///
-/// Issue 10 asks 5e-4 and 5e-5. Measured (`cargo run --release --example convergence`): the
-/// 1001-point path 4.1e-4 and 2.6e-5, the S-curve 6.6e-4 and 5.8e-5 (the wheel acceleration
-/// is held constant on a segment, which is first order where the acceleration limit binds
-/// through a transient). The bounds here are the measured ones with a margin, so that a
-/// regression fails; the S-curve misses the issue's target.
+/// Issue 10 asks 5e-4 and 5e-5 of the default (graded) grid. Measured (`cargo run --release
+/// --example convergence`): S-curve 1.1e-4 and 8e-6, the 1001-point path 7e-5 and 2e-6; on
+/// uniform grids 6.6e-4 / 5.8e-5 and 4.5e-4 / 2.6e-5 (the wheel acceleration is held
+/// constant on a segment, first order where the acceleration limit binds through a
+/// transient), which the graded grid must beat.
 #[test]
 fn duration_converges_to_the_optimum() {
     let robot = Robot::table_i();
@@ -820,10 +820,11 @@ fn duration_converges_to_the_optimum() {
         let f = path.frame(0.0);
         let start = Pose::new(f.point.x, f.point.y, f.tangent_angle + 0.2).expect("finite");
         let geo = geometry(robot, path, start, switching);
-        let duration = |n: usize, strict: bool| {
+        let duration = |grid: Grid, strict: bool| {
             let s = RefineSettings {
+                grid,
                 strict,
-                ..settings(n)
+                ..RefineSettings::default()
             };
             let r = Refiner::new(&geo, limits, s)
                 .expect("valid")
@@ -835,19 +836,28 @@ fn duration_converges_to_the_optimum() {
             }
             r.report.duration
         };
-        let (fine, finer) = (duration(30_000, false), duration(60_000, false));
+        let (fine, finer) = (
+            duration(Grid::Graded(30_000), false),
+            duration(Grid::Graded(60_000), false),
+        );
         assert!(finer <= fine, "{finer} > {fine}");
         let remaining = fine - finer;
-        for (n, target) in [(1000, 8e-4), (10_000, 8e-5)] {
-            let d = duration(n, true);
-            let error = (d - finer + remaining) / finer;
+        for (n, target) in [(1000, 5e-4), (10_000, 5e-5)] {
+            let error = |d: f64| (d - finer + remaining) / finer;
+            let graded = duration(Grid::Graded(n), true);
+            let uniform = duration(Grid::Uniform(n), true);
             assert!(
-                error < target,
-                "{switching:?} N = {n}: {error:e} against {target:e} ({d}, {fine}, {finer})"
+                error(graded) < target,
+                "{switching:?} N = {n}: {:e} against {target:e} ({graded}, {fine}, {finer})",
+                error(graded)
             );
             assert!(
-                d >= finer,
-                "{switching:?} N = {n}: {d} below the finest {finer}"
+                error(graded) < 0.5 * error(uniform),
+                "{switching:?} N = {n}: graded {graded}, uniform {uniform}"
+            );
+            assert!(
+                graded >= finer,
+                "{switching:?} N = {n}: {graded} below the finest {finer}"
             );
         }
     }

@@ -206,6 +206,12 @@ impl Problem {
         self.inner.grid
     }
 
+    /// How the grid segments are spaced (`graded`, the default, or `uniform`).
+    #[getter]
+    fn spacing(&self) -> String {
+        json_name(&self.inner.spacing)
+    }
+
     /// The objective's name (`time_optimal`, `minimal_warp`, `global_rescale`,
     /// `online_gamma`).
     #[getter]

@@ -105,6 +105,19 @@ def test_keyword_problem_equals_its_file(tmp_path):
     assert close(p.refine().t, q.refine().t, 0.0)
 
 
+def test_spacing_defaults_to_graded_and_uniform_is_kept(tmp_path):
+    text = json.loads((EXAMPLES / "section_v_robot2.json").read_text())
+    graded = ddr.Problem.from_json(json.dumps(text))
+    uniform = ddr.Problem.from_json(json.dumps({**text, "spacing": "uniform"}))
+    assert (graded.spacing, uniform.spacing) == ("graded", "uniform")
+    g, u = graded.refine(), uniform.refine()
+    assert len(g.sigma) == len(u.sigma)
+    # Uniform: equal segments (a corner may add a node); graded: not.
+    du = np.diff(u.sigma)
+    assert np.median(np.abs(du - np.median(du))) <= 1e-9 * u.sigma[-1]
+    assert not close(g.sigma, u.sigma, 1e-6)
+
+
 MALFORMED = [
     ("unknown_field", lambda: json.dumps({**valid(), "robot": {**valid()["robot"], "colour": "red"}}), "robot"),
     ("wrong_type", lambda: with_(valid(), ["limits", "wheel_speed"], "fast"), "limits.wheel_speed"),
@@ -126,6 +139,7 @@ MALFORMED = [
     ("bad_switching", lambda: with_(valid(), ["controller", "switching"], {"boundary_layer": 0.0}), "controller.switching"),
     ("bad_eta", lambda: with_(valid(), ["controller", "eta"], 2.0), "controller.eta"),
     ("bad_objective", lambda: with_(valid(), ["objective"], "fastest"), "objective"),
+    ("bad_spacing", lambda: with_(valid(), ["spacing"], "logarithmic"), "spacing"),
     ("composite_gap", lambda: with_(valid(), ["path"], {"composite": [
         {"line": {"start": [0.0, 0.0], "end": [1.0, 0.0]}},
         {"line": {"start": [1.5, 0.0], "end": [2.0, 0.0]}}]}), "path.composite[1]"),

@@ -33,7 +33,10 @@
 //! term is then second order near the optimum (tests: the duration equals the SOCP's to
 //! 1e-9). Windows take 8 to 12 iterations. Fixed nodes (stops at corners, a fixed end at
 //! rest) are constants. Rows are scaled by their largest coefficient and the states by the
-//! largest speed bound, as in the SOCP.
+//! largest speed bound, as in the SOCP. Each row enters as its two sides, and only the sides
+//! that bind somewhere below the node's own bound ([`Lean::sides`]): on that range the
+//! others are implied, so the feasible set is the same, and a window's iterations cost a
+//! third to a half of what all rows cost.
 //!
 //! **Start.** The method needs a strictly feasible point. The rows are homogeneous in $x$, so
 //! from a feasible sequence (the greedy pass's, for a window) [`Chain::interior`] builds one.
@@ -41,6 +44,7 @@
 //! `None`; so it does when the iterations run out. The caller then uses the SOCP.
 
 use super::problem::{fixed_speeds, restore, speed_scale, Ends, Stage};
+use super::reachability::Lean;
 use super::{SolveStatus, SolverInfo};
 
 /// Certified excess over the optimal duration, relative to it, at which the method stops.
@@ -63,7 +67,8 @@ const START_SCALE: f64 = 0.9;
 /// Fraction of the step to the boundary that an iteration takes.
 const STEP_TO_BOUNDARY: f64 = 0.99;
 
-/// One segment row, $|p\thinspace z_k + q\thinspace z_{k+1}| \le r$ in the scaled states $z = x / s$.
+/// One side of a segment row, $p\thinspace z_k + q\thinspace z_{k+1} \le r$ in the scaled states
+/// $z = x / s$.
 #[derive(Clone, Copy)]
 struct Row {
     p: f64,
@@ -84,8 +89,8 @@ struct Chain {
     first: Vec<usize>,
 }
 
-/// Values over the inequalities (slacks, duals, their steps), in one array: per row its upper
-/// side $r - g$, then per row its lower side $r + g$, then per node $z$ and $\bar z - z$.
+/// Values over the inequalities (slacks, duals, their steps), in one array: per row side
+/// $r - g$, then per node $z$ and $\bar z - z$.
 /// A fixed node's sides (and an unbounded node's upper side) are inactive: slack 1, dual 0.
 #[derive(Clone)]
 struct Sides {
@@ -100,25 +105,22 @@ struct Layout {
 }
 
 impl Layout {
-    /// Index of the upper side of row j, its lower side, and node k's lower and upper sides.
-    fn row_hi(self, j: usize) -> usize {
+    /// Index of row side j, and node k's lower and upper sides.
+    fn row(self, j: usize) -> usize {
         j
     }
-    fn row_lo(self, j: usize) -> usize {
-        self.rows + j
-    }
     fn node_lo(self, k: usize) -> usize {
-        2 * self.rows + 2 * k
+        self.rows + 2 * k
     }
     fn node_hi(self, k: usize) -> usize {
-        2 * self.rows + 2 * k + 1
+        self.rows + 2 * k + 1
     }
 }
 
 impl Sides {
     fn zeros(rows: usize, nodes: usize) -> Self {
         Sides {
-            v: vec![0.0; 2 * rows + 2 * nodes],
+            v: vec![0.0; rows + 2 * nodes],
             at: Layout { rows },
         }
     }
@@ -135,6 +137,7 @@ impl Sides {
 impl Chain {
     fn new<const R: usize>(
         stages: &[Stage<R>],
+        leans: &[Lean<R>],
         sigma: &[f64],
         accel: f64,
         fixed: &[Option<f64>],
@@ -144,29 +147,37 @@ impl Chain {
         let mut rows = Vec::with_capacity(m * R);
         let mut first = Vec::with_capacity(m + 1);
         let mut weight = Vec::with_capacity(m);
-        for (k, st) in stages[..m].iter().enumerate() {
+        let mut upper: Vec<f64> = stages.iter().map(|st| st.b_max / scale).collect();
+        for (k, (st, lean)) in stages[..m].iter().zip(leans).enumerate() {
             let d = sigma[k + 1] - sigma[k];
             weight.push(2.0 * d / scale.sqrt());
             first.push(rows.len());
             let am = accel * st.accel_scale;
-            for r in 0..st.rows {
-                // a u + c x with u = (y - x) / (2 d), in z = x / scale.
-                let beta = st.a[r] / (2.0 * d) * scale;
-                let alpha = st.c[r] * scale - beta;
-                let w = alpha.abs().max(beta.abs());
-                if w > 0.0 {
-                    rows.push(Row {
-                        p: alpha / w,
-                        q: beta / w,
-                        r: am / w,
-                    });
-                }
+            // The rows without a lever, and the pairs' cuts, bound the node alone.
+            if lean.cap().is_finite() {
+                upper[k] = upper[k].min(am * lean.cap() / scale);
+            }
+            // Only the sides that can bind below the node's bound: the method's cost is in its
+            // rows, and most rows of a smooth segment never bind.
+            let x_max = if am > 0.0 {
+                st.b_max / am
+            } else {
+                f64::INFINITY
+            };
+            for (slope, half, side) in lean.sides(x_max) {
+                // side (y - slope x) <= am half, in z = x / scale, scaled to coefficients <= 1.
+                let w = slope.abs().max(1.0);
+                rows.push(Row {
+                    p: -side * slope / w,
+                    q: side / w,
+                    r: am * half / (scale * w),
+                });
             }
         }
         first.push(rows.len());
         Chain {
             weight,
-            upper: stages.iter().map(|st| st.b_max / scale).collect(),
+            upper,
             fixed: fixed.iter().map(Option::is_some).collect(),
             rows,
             first,
@@ -213,9 +224,8 @@ impl Chain {
             for j in self.first[k]..self.first[k + 1] {
                 let row = self.rows[j];
                 let g = row.p * z[k] + row.q * z[k + 1];
-                s.v[s.at.row_hi(j)] = row.r - g;
-                s.v[s.at.row_lo(j)] = row.r + g;
-                inside &= s.v[s.at.row_hi(j)] > 0.0 && s.v[s.at.row_lo(j)] > 0.0;
+                s.v[s.at.row(j)] = row.r - g;
+                inside &= s.v[s.at.row(j)] > 0.0;
             }
         }
         for (k, &zk) in z.iter().enumerate() {
@@ -247,7 +257,7 @@ impl Chain {
         for k in 0..self.weight.len() {
             for j in self.first[k]..self.first[k + 1] {
                 let row = self.rows[j];
-                let d = v.v[v.at.row_hi(j)] - v.v[v.at.row_lo(j)];
+                let d = v.v[v.at.row(j)];
                 out[k] += d * row.p;
                 out[k + 1] += d * row.q;
             }
@@ -265,9 +275,7 @@ impl Chain {
         for k in 0..self.weight.len() {
             for j in self.first[k]..self.first[k + 1] {
                 let row = self.rows[j];
-                let g = row.p * dz[k] + row.q * dz[k + 1];
-                ds.v[ds.at.row_hi(j)] = -g;
-                ds.v[ds.at.row_lo(j)] = g;
+                ds.v[ds.at.row(j)] = -(row.p * dz[k] + row.q * dz[k + 1]);
             }
         }
         for (k, &d) in dz.iter().enumerate() {
@@ -317,7 +325,7 @@ impl Chain {
             }
             for j in self.first[k]..self.first[k + 1] {
                 let row = self.rows[j];
-                let dj = d.v[d.at.row_hi(j)] + d.v[d.at.row_lo(j)];
+                let dj = d.v[d.at.row(j)];
                 diag[k] += dj * row.p * row.p;
                 diag[k + 1] += dj * row.q * row.q;
                 off[k] += dj * row.p * row.q;
@@ -396,6 +404,7 @@ fn max_step(v: &Sides, dv: &Sides) -> f64 {
 /// start follows from `feasible` or the iterations run out (see the module docs).
 pub(crate) fn time_optimal<const R: usize>(
     stages: &[Stage<R>],
+    leans: &[Lean<R>],
     sigma: &[f64],
     accel: f64,
     ends: Ends,
@@ -408,7 +417,7 @@ pub(crate) fn time_optimal<const R: usize>(
         return None;
     }
     let scale = speed_scale(stages);
-    let chain = Chain::new(stages, sigma, accel, &fixed, scale);
+    let chain = Chain::new(stages, leans, sigma, accel, &fixed, scale);
     let rows = chain.rows.len();
     let mut z = chain.interior(feasible, scale);
     let mut s = Sides::zeros(rows, n);
@@ -634,8 +643,15 @@ mod tests {
             let leans = reachability::leans(&stages, &sigma, false);
             reachability::solve(&stages, &leans, Some(1.0), ends, false, &mut greedy)
                 .expect("rest is feasible");
-            let (x, _) = time_optimal(&stages, &sigma, 1.0, ends, &greedy.x)
+            let (x, _) = time_optimal(&stages, &leans, &sigma, 1.0, ends, &greedy.x)
                 .expect("the greedy law gives a start");
+            // On the pruned rows (what the windows use) the same law, to the method's tolerance.
+            let pruned = reachability::leans(&stages, &sigma, true);
+            let (xp, _) = time_optimal(&stages, &pruned, &sigma, 1.0, ends, &greedy.x)
+                .expect("the greedy law gives a start");
+            prop_assert!(violation(&xp, &stages, &sigma, 1.0) <= 1e-12);
+            let (t_all, t_pruned) = (duration(&x, &sigma), duration(&xp, &sigma));
+            prop_assert!((t_all - t_pruned).abs() <= 1e-9 * t_all, "{t_all} vs {t_pruned}");
             let (y, _) = convex::time_optimal_socp(&stages, &sigma, Some(1.0), ends.0, ends.1)
                 .expect("the SOCP solves");
             // The barrier's law is feasible (checked below), so it is no faster than the

@@ -74,7 +74,8 @@
 //! exit in the controllable set, by a primal-dual interior-point method on the problem's
 //! tridiagonal structure, `banded`) and splices it in when the window enters at the greedy
 //! state and leaves at the top of the controllable set, which certifies the splice (see
-//! `windowed`); the window grows until it does. The law is the optimum of the discretised problem from any
+//! `windowed`); the window grows until it does (threefold in distance, so that a graded grid,
+//! dense in the transient, grows it as a uniform one would). The law is the optimum of the discretised problem from any
 //! start, at nearly O(N): status `Exact` when no window was needed, `Solved` otherwise. From a
 //! steady start on the path no wheel stops and the pass certifies itself.
 //!
@@ -87,6 +88,7 @@
 mod banded;
 mod convex;
 mod discretise;
+mod grid;
 mod problem;
 mod reachability;
 mod retime;
@@ -219,8 +221,42 @@ pub struct Boundary {
 pub enum Grid {
     /// `N` segments of equal length, `N + 1` nodes.
     Uniform(usize),
+    /// `N` segments; under an acceleration limit half of the nodes spread evenly and half where
+    /// the direction's turning rate in the body frame changes fastest (heading transients):
+    /// the duration's discretisation error there is several times smaller than a uniform
+    /// grid's at the same `N`. With speed limits alone, uniform (the default; the density,
+    /// the reasons and the measurements in the `grid` module's docs).
+    Graded(usize),
     /// The caller's nodes: from 0 to the geometry's travel, strictly increasing.
     Nodes(Vec<f64>),
+}
+
+/// How a count of grid segments is spaced (a problem file's `spacing`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Spacing {
+    /// [`Grid::Graded`] (default).
+    #[default]
+    Graded,
+    /// [`Grid::Uniform`].
+    Uniform,
+}
+
+impl Spacing {
+    /// The grid of `segments` segments with this spacing.
+    ///
+    /// # Examples
+    /// ```
+    /// use diffdrive_refine::{Grid, Spacing};
+    /// assert_eq!(Spacing::default().grid(500), Grid::Graded(500));
+    /// assert_eq!(Spacing::Uniform.grid(500), Grid::Uniform(500));
+    /// ```
+    pub fn grid(self, segments: usize) -> Grid {
+        match self {
+            Spacing::Graded => Grid::Graded(segments),
+            Spacing::Uniform => Grid::Uniform(segments),
+        }
+    }
 }
 
 /// Which solver the time-optimal objective uses.
@@ -245,13 +281,13 @@ pub enum TimeOptimalSolver {
 /// ```
 /// use diffdrive_refine::{Grid, RefineSettings, TimeOptimalSolver};
 /// let s = RefineSettings::default();
-/// assert_eq!(s.grid, Grid::Uniform(1000));
+/// assert_eq!(s.grid, Grid::Graded(1000));
 /// assert_eq!((s.oversample, s.strict, s.smoothness), (10, false, 0.0));
 /// assert_eq!(s.solver, TimeOptimalSolver::Reachability);
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct RefineSettings {
-    /// The grid. Default 1000 uniform segments.
+    /// The grid. Default 1000 graded segments ([`Grid::Graded`]).
     pub grid: Grid,
     /// Boundary speeds. Default: rest to rest with an acceleration limit, free without.
     pub boundary: Boundary,
@@ -301,14 +337,14 @@ impl RefineSettings {
     /// ```
     pub fn validate(&self) -> Result<()> {
         match &self.grid {
-            Grid::Uniform(n) if *n < 1 => {
+            Grid::Uniform(n) | Grid::Graded(n) if *n < 1 => {
                 return Err(Error::TooFewPoints {
                     field: "grid",
                     required: 2,
                     got: n + 1,
                 })
             }
-            Grid::Uniform(n) if *n > MAX_GRID => {
+            Grid::Uniform(n) | Grid::Graded(n) if *n > MAX_GRID => {
                 return Err(Error::OutOfRange {
                     field: "grid",
                     range: "[1, 200000] segments",
@@ -388,7 +424,7 @@ pub(crate) fn check_oversample(m: usize) -> Result<()> {
 impl Default for RefineSettings {
     fn default() -> Self {
         RefineSettings {
-            grid: Grid::Uniform(1000),
+            grid: Grid::Graded(1000),
             boundary: Boundary::default(),
             strict: false,
             oversample: 10,
@@ -581,23 +617,8 @@ impl<'g> Refiner<'g> {
         limits.validate()?;
         settings.validate()?;
         let travel = geometry.travel();
-        let mut sigma = match &settings.grid {
-            Grid::Uniform(n) => {
-                let mut s: Vec<f64> = (0..=*n).map(|i| travel * i as f64 / *n as f64).collect();
-                s[*n] = travel;
-                s
-            }
-            Grid::Nodes(nodes) => check_nodes(nodes, travel)?,
-        };
-        // Corners and breaks are always nodes: the wheel path or its derivative jumps there.
+        let sigma = grid::nodes(&settings.grid, geometry, limits.wheel_accel.is_some())?;
         let gap = 1e-9 * (1.0 + travel);
-        for &c in geometry.corners().iter().chain(geometry.breaks()) {
-            let k = sigma.partition_point(|&x| x < c);
-            let near = |j: usize| sigma.get(j).is_some_and(|&x| (x - c).abs() <= gap);
-            if !(near(k) || (k > 0 && near(k - 1))) && c > 0.0 && c < travel {
-                sigma.insert(k, c);
-            }
-        }
         let m = settings.oversample;
         let n = sigma.len() - 1;
         // A sampled controller starts chattering when its own G first changes sign, which
@@ -1139,7 +1160,27 @@ pub(crate) fn windowed<const R: usize>(
     // A window solved only to reduced accuracy makes the whole law AlmostSolved.
     let mut almost = false;
     while let Some(i) = next {
-        let (mut p, mut q) = (i.saturating_sub(WINDOW_PAD), (i + 1 + WINDOW_PAD).min(n));
+        // The window and its growth measured in distance (WINDOW_PAD mean spacings on each
+        // side to start with, at least that many nodes), so that a graded grid, dense in the
+        // transient and sparse after it, grows its windows as a uniform grid would.
+        let spacing = (sigma[n] - sigma[0]) / n as f64;
+        let back = |k: usize, d: f64| {
+            sigma
+                .partition_point(|&x| x < sigma[k] - d)
+                .min(k.saturating_sub(1))
+        };
+        let ahead = |k: usize, d: f64| {
+            (sigma
+                .partition_point(|&x| x <= sigma[k] + d)
+                .saturating_sub(1))
+            .max(k + 1)
+            .min(n)
+        };
+        let pad = WINDOW_PAD as f64 * spacing;
+        let (mut p, mut q) = (
+            back(i, pad).min(i.saturating_sub(WINDOW_PAD)),
+            ahead(i + 1, pad).max((i + 1 + WINDOW_PAD).min(n)),
+        );
         loop {
             if let Some((lp, lq)) = last {
                 if p < lq {
@@ -1173,12 +1214,12 @@ pub(crate) fn windowed<const R: usize>(
                 }
                 break;
             }
-            let grow = 2 * (q - p);
+            let grow = 2.0 * (sigma[q] - sigma[p]);
             if !left {
-                p = p.saturating_sub(grow);
+                p = back(p, grow);
             }
             if !right {
-                q = (q + grow).min(n);
+                q = ahead(q, grow);
             }
         }
         last = Some((p, q));
@@ -1219,7 +1260,7 @@ fn solve_window<const R: usize>(
     feasible.resize(m + 1, 0.0);
     feasible[0] = x0;
     reachability::forward(stages, leans, am, sets, feasible, 0, false);
-    match am.and_then(|a| banded::time_optimal(&window, sigma, a, ends, feasible)) {
+    match am.and_then(|a| banded::time_optimal(&window, leans, sigma, a, ends, feasible)) {
         Some(solved) => Ok(solved),
         None => convex::time_optimal_socp(&window, sigma, am, ends.0, ends.1),
     }
@@ -1243,52 +1284,6 @@ pub(crate) fn sample_point(
         smp.sliding = true;
     }
     Point::at(geometry, &smp)
-}
-
-fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {
-    if nodes.len() < 2 {
-        return Err(Error::TooFewPoints {
-            field: "grid",
-            required: 2,
-            got: nodes.len(),
-        });
-    }
-    for &x in nodes {
-        finite("grid", x)?;
-    }
-    let tol = 1e-9 * (1.0 + travel);
-    if nodes[0].abs() > tol {
-        return Err(Error::OutOfRange {
-            field: "grid",
-            range: "{0} at the first node",
-            value: nodes[0],
-            note: "",
-        });
-    }
-    let last = nodes[nodes.len() - 1];
-    if (last - travel).abs() > tol {
-        return Err(Error::OutOfRange {
-            field: "grid",
-            range: "the geometry's travel at the last node",
-            value: last,
-            note: " (see ClosedLoopGeometry::travel)",
-        });
-    }
-    for i in 1..nodes.len() {
-        if !(nodes[i] > nodes[i - 1]) {
-            return Err(Error::NotIncreasing {
-                field: "grid",
-                index: i,
-                previous: nodes[i - 1],
-                value: nodes[i],
-            });
-        }
-    }
-    let mut out = nodes.to_vec();
-    out[0] = 0.0;
-    let n = out.len() - 1;
-    out[n] = travel;
-    Ok(out)
 }
 
 fn deviation(tau: &[f64], t: &[f64]) -> ScheduleDeviation {

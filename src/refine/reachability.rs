@@ -101,6 +101,12 @@ impl<const R: usize> Lean<R> {
         l
     }
 
+    /// The bound on $x_k$ alone per unit $A$: rows without a lever on the acceleration, and
+    /// the cuts of pairs of rows.
+    pub(crate) fn cap(&self) -> f64 {
+        self.cap
+    }
+
     /// No rows: a stage without a segment (the last node).
     pub(crate) fn empty() -> Self {
         Lean {
@@ -111,11 +117,30 @@ impl<const R: usize> Lean<R> {
         }
     }
 
+    /// The sides of the rows that bind somewhere on $0 \le x \le \min(\kappa, x_{max})$ (per
+    /// unit $A$), as $(s, h, \pm 1)$: $\pm(y - s x) \le A h$. On that range the others are
+    /// implied by them: where a node's own bound $x \le \bar b$ is below $A\kappa$ this drops
+    /// more than [`Lean::new`]'s pruning can, which holds for every $A$.
+    pub(crate) fn sides(&self, x_max: f64) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+        let hi = self.cap.min(x_max);
+        (0..self.count).flat_map(move |k| {
+            [1.0, -1.0]
+                .into_iter()
+                .filter(move |&side| self.alone_below(k, side, hi))
+                .map(move |side| (self.slope[k], self.half[k], side))
+        })
+    }
+
     /// Whether row k's upper bound (`side` 1) or lower bound (`side` -1) is strictly the
     /// tightest somewhere on $0 \le x \le \kappa$: the bound is $s_k x + $ `side` $h_k$.
     /// Of identical rows the first is kept.
     fn alone(&self, k: usize, side: f64) -> bool {
-        let (mut lo, mut hi) = (0.0f64, self.cap);
+        self.alone_below(k, side, self.cap)
+    }
+
+    /// As [`Lean::alone`] on $0 \le x \le$ `top`.
+    fn alone_below(&self, k: usize, side: f64, top: f64) -> bool {
+        let (mut lo, mut hi) = (0.0f64, top);
         let (sk, hk) = (side * self.slope[k], self.half[k]);
         for j in 0..self.count {
             if j == k {
@@ -131,7 +156,7 @@ impl<const R: usize> Lean<R> {
                 return false;
             }
         }
-        lo < hi || (lo == hi && self.cap == 0.0)
+        lo < hi || (lo == hi && top == 0.0)
     }
 }
 
