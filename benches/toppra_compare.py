@@ -5,6 +5,10 @@
     python3 benches/toppra_compare.py            # N = 1000 and 10000, the S-curve, steady
     python3 benches/toppra_compare.py --starts   # also the 1001-point path from every start
 
+Three of ours against toppra's one: collocation at the nodes of a uniform grid (toppra's
+problem), with our guard between the nodes, and as by default (the graded grid of the same
+N, with the guard).
+
 For each N the Rust example `topp_problem` writes the grid, the wheel path q'(sigma),
 q''(sigma) at the nodes and the tightened limits, with its own duration and median solve
 time. toppra then solves the same problem: a 4-dof path (the two wheel angles for each of the
@@ -123,6 +127,10 @@ def main():
         g = p["ours_between_nodes"]
         print(line(case, n, g, d_t, t_t) + f"   dense max |du/dt| {g['max_wheel_accel_dense']:.4f}"
               f" (nodes only: {p['ours']['max_wheel_accel_dense']:.4f})")
+    print("ours as by default: the graded grid of the same N, with the guard (toppra on its uniform grid):")
+    for case, n, p, d_t, t_t in rows:
+        g = p["ours_default"]
+        print(line(case, n, g, d_t, t_t) + f"   dense max |du/dt| {g['max_wheel_accel_dense']:.4f}")
 
 
 if __name__ == "__main__":

@@ -62,9 +62,9 @@ fn main() -> Result<(), Box<dyn Error>> {
         t.sort_by(f64::total_cmp);
         t[t.len() / 2]
     };
-    let timed = |between_nodes: bool| -> Result<Timed, Box<dyn Error>> {
+    let timed = |grid: Grid, between_nodes: bool| -> Result<Timed, Box<dyn Error>> {
         let settings = RefineSettings {
-            grid: Grid::Uniform(n),
+            grid,
             between_nodes,
             ..RefineSettings::default()
         };
@@ -84,8 +84,10 @@ fn main() -> Result<(), Box<dyn Error>> {
         Ok((refined, [median(all), median(solve), median(pass)]))
     };
     // Collocation at the nodes only: the discretisation toppra solves.
-    let (refined, times) = timed(false)?;
-    let (guarded, guarded_times) = timed(true)?;
+    let (refined, times) = timed(Grid::Uniform(n), false)?;
+    let (guarded, guarded_times) = timed(Grid::Uniform(n), true)?;
+    // As by default: the graded grid (same N) with the guard.
+    let (default, default_times) = timed(Grid::Graded(n), true)?;
     let sigma = refined.timing.nodes().to_vec();
     // Four columns: both wheels for both directions (the same twice where only one is
     // commanded), as our stages hold them.
@@ -119,6 +121,13 @@ fn main() -> Result<(), Box<dyn Error>> {
             "given_problem_seconds_median": guarded_times[1],
             "passes_seconds_median": guarded_times[2],
             "max_wheel_accel_dense": guarded.report.max_wheel_accel,
+        },
+        "ours_default": {
+            "duration": default.timing.duration(),
+            "solve_seconds_median": default_times[0],
+            "given_problem_seconds_median": default_times[1],
+            "passes_seconds_median": default_times[2],
+            "max_wheel_accel_dense": default.report.max_wheel_accel,
         },
     });
     println!("{out}");

@@ -445,14 +445,23 @@ pub(crate) fn time_optimal<const R: usize>(
     let (mut trial_s, mut ws) = (s.clone(), s.clone());
     let mut current_logs = s.logs();
     let (mut weights, mut ds, mut dl, mut w) = (s.clone(), s.clone(), s.clone(), s.clone());
+    // 1 / s, once per iteration: the directions divide by the slacks several times.
+    let mut inv = s.clone();
     let mut iterations = 0;
+    let mut duration = chain.duration(&z);
     loop {
-        let duration = chain.duration(&z);
         if !duration.is_finite() {
             return None;
         }
-        for ((d, &l), &sv) in weights.v.iter_mut().zip(lam.v.iter()).zip(s.v.iter()) {
-            *d = l / sv;
+        for (((d, r), &l), &sv) in weights
+            .v
+            .iter_mut()
+            .zip(inv.v.iter_mut())
+            .zip(lam.v.iter())
+            .zip(s.v.iter())
+        {
+            *r = 1.0 / sv;
+            *d = l * *r;
         }
         chain.newton_matrix(&z, &weights, &mut grad, &mut diag, &mut off);
         // Dual residual and the certified excess over the optimum.
@@ -476,20 +485,21 @@ pub(crate) fn time_optimal<const R: usize>(
                 for (d, g) in dz.iter_mut().zip(&grad) {
                     *d = -g;
                 }
-                for ((x, &wv), &sv) in ws.v.iter_mut().zip(&w.v).zip(&s.v) {
-                    *x = -wv / sv;
+                for ((x, &wv), &r) in ws.v.iter_mut().zip(&w.v).zip(&inv.v) {
+                    *x = -wv * r;
                 }
                 chain.add_gt(ws, dz);
                 solve(&diag, &off, dz);
                 chain.slack_change(dz, ds);
-                for ((((l, &wv), &sv), &lv), &dsv) in
+                for (((((l, &wv), &sv), &lv), &dsv), &r) in
                     dl.v.iter_mut()
                         .zip(w.v.iter())
                         .zip(s.v.iter())
                         .zip(lam.v.iter())
                         .zip(ds.v.iter())
+                        .zip(inv.v.iter())
                 {
-                    *l = (wv - lv * sv - lv * dsv) / sv;
+                    *l = (wv - lv * sv - lv * dsv) * r;
                 }
             };
         // Predictor (w = 0), then the corrector.
@@ -517,7 +527,14 @@ pub(crate) fn time_optimal<const R: usize>(
         // direction for w = target does, as -M^-1 grad psi with M positive definite.
         let slope = |dz: &[f64], ds: &Sides| -> f64 {
             let along: f64 = grad.iter().zip(dz).map(|(g, d)| g * d).sum();
-            along - target * s.v.iter().zip(ds.v.iter()).map(|(s, d)| d / s).sum::<f64>()
+            along
+                - target
+                    * inv
+                        .v
+                        .iter()
+                        .zip(ds.v.iter())
+                        .map(|(r, d)| d * r)
+                        .sum::<f64>()
         };
         let mut descent = slope(&dz, &ds);
         if !(descent < 0.0) {
@@ -540,10 +557,10 @@ pub(crate) fn time_optimal<const R: usize>(
                 *t = sv + a * d;
             }
             let trial_logs = trial_s.logs();
-            if chain.duration(&trial) - target * trial_logs.0
-                <= psi + 1e-4 * a * descent.min(0.0) + noise
-            {
+            let trial_duration = chain.duration(&trial);
+            if trial_duration - target * trial_logs.0 <= psi + 1e-4 * a * descent.min(0.0) + noise {
                 current_logs = trial_logs;
+                duration = trial_duration;
                 break;
             }
             a *= 0.5;
