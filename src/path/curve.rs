@@ -59,6 +59,9 @@ pub(crate) struct ArcLength<C> {
     u: Vec<f64>,
     /// Arc length at each panel boundary.
     s: Vec<f64>,
+    /// Speed $\Vert c^\prime(u)\Vert$ at each panel boundary: the slopes $du/ds = 1/v$ of the
+    /// inverse's Hermite guess.
+    v: Vec<f64>,
 }
 
 impl<C: Curve> ArcLength<C> {
@@ -99,7 +102,8 @@ impl<C: Curve> ArcLength<C> {
         if !(total > 0.0) {
             return Err(Error::ZeroLength { field });
         }
-        Ok(ArcLength { curve, u, s })
+        let v = u.iter().map(|&x| curve.speed(x)).collect();
+        Ok(ArcLength { curve, u, s, v })
     }
 
     pub(crate) fn curve(&self) -> &C {
@@ -121,18 +125,30 @@ impl<C: Curve> ArcLength<C> {
         self.s[k] + gauss(&speed, self.u[k], u)
     }
 
-    /// The panel of arc length `s` (clamped to the length) and the parameter there by linear
-    /// interpolation in the panel.
+    /// The panel of arc length `s` (clamped to the length) and a guess of the parameter there
+    /// (cubic Hermite interpolation of the inverse in the panel).
     fn panel_guess(&self, s: f64) -> (usize, f64) {
         let len = self.s[self.s.len() - 1];
         let s = s.clamp(0.0, len);
         let k = panel(&self.s, s);
         let (ua, ub) = (self.u[k], self.u[k + 1]);
         let (sa, sb) = (self.s[k], self.s[k + 1]);
-        let u = if sb > sa {
-            ua + (ub - ua) * (s - sa) / (sb - sa)
-        } else {
+        let (va, vb) = (self.v[k], self.v[k + 1]);
+        let h = sb - sa;
+        let u = if !(h > 0.0) {
             ua
+        } else if va > 0.0 && vb > 0.0 {
+            // Cubic Hermite in s with du/ds = 1/v at both ends: error O(h^4), so one Newton
+            // step of the inverse lands at rounding (a linear guess needed two).
+            let t = (s - sa) / h;
+            let (t2, t3) = (t * t, t * t * t);
+            let guess = (2.0 * t3 - 3.0 * t2 + 1.0) * ua
+                + (t3 - 2.0 * t2 + t) * h / va
+                + (-2.0 * t3 + 3.0 * t2) * ub
+                + (t3 - t2) * h / vb;
+            guess.clamp(ua, ub)
+        } else {
+            ua + (ub - ua) * (s - sa) / h
         };
         (k, u)
     }
@@ -151,7 +167,12 @@ impl<C: Curve> ArcLength<C> {
                 break;
             }
             let next = (u - err / v).clamp(ua, ub);
-            let done = (next - u).abs() <= 1e-15 * (1.0 + u.abs());
+            // Newton converges quadratically here (the speed is smooth on a panel, which the
+            // quadrature resolves to 1e-14): after a step below 1e-8 of the panel the error
+            // left is about (v'/2v) step^2, at rounding, so the confirming iteration (a
+            // quadrature and a speed) is not needed.
+            let step = (next - u).abs();
+            let done = step <= 1e-15 * (1.0 + u.abs()) || step <= 1e-8 * (ub - ua);
             u = next;
             if done {
                 break;

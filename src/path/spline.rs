@@ -4,13 +4,16 @@
 //! derivative at both ends), then re-parameterised by arc length. Through collinear points
 //! the spline is exactly the straight line.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use nalgebra::Vector2;
 
 use super::curve::{ArcLength, Curve, CurvePoint};
 use super::{Frame, Path, Projection};
+
 use crate::error::{finite, Error, Result};
 
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 struct Cubic {
     /// Knots in the chord-length parameter.
     u: Vec<f64>,
@@ -18,6 +21,22 @@ struct Cubic {
     /// (three per projection step) then needs no division.
     cx: Vec<[f64; 4]>,
     cy: Vec<[f64; 4]>,
+    /// The piece of the last evaluation, tried first: evaluations come in runs on one piece
+    /// (a quadrature's nodes, a Newton iteration, the next step of an integrator), where a
+    /// binary search over a 1000-knot spline cost more than the cubic. Only a hint, so a
+    /// relaxed atomic (the path is shared between threads).
+    last: AtomicUsize,
+}
+
+impl Clone for Cubic {
+    fn clone(&self) -> Self {
+        Cubic {
+            u: self.u.clone(),
+            cx: self.cx.clone(),
+            cy: self.cy.clone(),
+            last: AtomicUsize::new(self.last.load(Ordering::Relaxed)),
+        }
+    }
 }
 
 /// Second derivatives of the natural cubic spline through (u_i, f_i), by the Thomas algorithm.
@@ -82,8 +101,22 @@ fn horner(c: &[f64; 4], t: f64) -> (f64, f64, f64) {
 impl Cubic {
     /// The piece holding `v` and the offset from its start.
     fn piece(&self, v: f64) -> (usize, f64) {
-        let k = self.u.partition_point(|&b| b <= v);
-        let k = k.saturating_sub(1).min(self.u.len() - 2);
+        let last = self.u.len() - 2;
+        let hint = self.last.load(Ordering::Relaxed).min(last);
+        // The piece [u_k, u_{k+1}) holds v (the last piece also its end and beyond, the
+        // first also what is before it), as the search below finds it.
+        let holds = |k: usize| (k == 0 || self.u[k] <= v) && (k == last || v < self.u[k + 1]);
+        let k = if holds(hint) {
+            hint
+        } else {
+            let k = self
+                .u
+                .partition_point(|&b| b <= v)
+                .saturating_sub(1)
+                .min(last);
+            self.last.store(k, Ordering::Relaxed);
+            k
+        };
         (k, v - self.u[k])
     }
 }
@@ -167,6 +200,7 @@ impl Spline {
         let x: Vec<f64> = points.iter().map(|p| p[0]).collect();
         let y: Vec<f64> = points.iter().map(|p| p[1]).collect();
         let cubic = Cubic {
+            last: AtomicUsize::new(0),
             cx: power_form(&u, &x, &natural_moments(&u, &x)),
             cy: power_form(&u, &y, &natural_moments(&u, &y)),
             u,
@@ -189,4 +223,32 @@ impl Spline {
 
 impl Path for Spline {
     super::forward_path!(field inner);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The parameter at an arc length is its exact inverse: the quadrature's arc length at
+    /// it returns the length asked for to rounding, on a 1001-point path and a 4-point one,
+    /// at panel ends, in between and at the ends.
+    #[test]
+    fn the_parameter_at_an_arc_length_inverts_the_arc_length() {
+        let wavy: Vec<[f64; 2]> = (0..=1000)
+            .map(|i| {
+                let u = i as f64 / 1000.0;
+                [12.0 * u, (3.0 * std::f64::consts::PI * u).sin()]
+            })
+            .collect();
+        let few = [[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.4]];
+        for pts in [&wavy[..], &few[..]] {
+            let spline = Spline::new(pts).expect("distinct points");
+            let len = spline.length();
+            for k in 0..=20_011 {
+                let s = len * k as f64 / 20_011.0;
+                let back = spline.inner.s_of_u(spline.inner.u_of_s(s));
+                assert!((back - s).abs() <= 4e-15 * len, "{s}: {back} ({len})");
+            }
+        }
+    }
 }
