@@ -743,7 +743,7 @@ proptest! {
     fn windowed_pass_equals_the_socp_from_any_start(
         robot in practical_robot(), pts in smooth_points(3..6), heading in -3.2f64..3.2,
         offset in -0.1f64..0.1, um in 5.0f64..30.0, accel in 10.0f64..200.0,
-        layer in any::<bool>(),
+        layer in any::<bool>(), graded in any::<bool>(),
     ) {
         let path = spline(&pts);
         let f0 = path.frame(0.0);
@@ -752,7 +752,10 @@ proptest! {
         let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
         let geo = geometry(robot, path, start, switching);
         let limits = Limits::new(um).with_accel(accel);
-        let (reach, socp) = reach_and_socp_n(&geo, limits, 400);
+        // The default graded grid (dense in the transient, where the windows are) or a
+        // uniform one.
+        let grid = if graded { Grid::Graded(400) } else { Grid::Uniform(400) };
+        let (reach, socp) = reach_and_socp_n(&geo, limits, grid.clone());
         let gap = (reach.report.duration - socp.report.duration) / socp.report.duration;
         prop_assert!(gap.abs() < 1e-9, "gap {gap:e}: {:?} vs {:?}", reach.report, socp.report);
         // No fallback to the whole SOCP (a dense excess between the nodes is the grid's, and
@@ -761,7 +764,7 @@ proptest! {
             reach.report.warnings.iter().all(|w| matches!(w, Warning::DenseExcess { .. })),
             "{:?}", reach.report.warnings
         );
-        let strict = RefineSettings { strict: true, ..settings(400) };
+        let strict = RefineSettings { strict: true, grid, ..RefineSettings::default() };
         let tight = Refiner::new(&geo, limits, strict)
             .expect("valid")
             .solve(Objective::TimeOptimal)
@@ -772,12 +775,35 @@ proptest! {
     }
 }
 
-/// Both time-optimal solvers on `geo` at `n` segments.
-fn reach_and_socp_n(geo: &ClosedLoopGeometry, limits: Limits, n: usize) -> (Refined, Refined) {
+/// The case the proptest above found on a graded grid: the windows' certificate accepted an
+/// entry 3.6e-8 below the greedy state as met (a tolerance of 1e-7), and the spliced law was
+/// 4.5e-8 slower than the SOCP's. A real robot of Table I's kind facing along a straight
+/// spline, the sign law.
+#[test]
+fn a_window_entering_just_below_the_greedy_state_grows() {
+    let robot =
+        Robot::new(0.05886909763411785, 0.29679490974869943, 0.5097619532934137).expect("valid");
+    let path = spline(&[
+        [0.0, 0.0],
+        [0.564486096877755, 0.20336038560082864],
+        [1.12897219375551, 0.4067207712016573],
+        [1.693458290633265, 0.610081156802486],
+    ]);
+    let start = Pose::new(0.0, 0.0, 0.0).expect("finite");
+    let geo = geometry(robot, path, start, Switching::Sign);
+    let limits = Limits::new(17.60971097281213).with_accel(10.0);
+    let (reach, socp) = reach_and_socp_n(&geo, limits, Grid::Graded(400));
+    let gap = (reach.report.duration - socp.report.duration) / socp.report.duration;
+    assert!(gap.abs() < 1e-9, "gap {gap:e}");
+}
+
+/// Both time-optimal solvers on `geo` on `grid`.
+fn reach_and_socp_n(geo: &ClosedLoopGeometry, limits: Limits, grid: Grid) -> (Refined, Refined) {
     let solve = |solver| {
         let s = RefineSettings {
             solver,
-            ..settings(n)
+            grid: grid.clone(),
+            ..RefineSettings::default()
         };
         Refiner::new(geo, limits, s)
             .expect("valid")

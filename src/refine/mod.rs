@@ -1203,7 +1203,11 @@ pub(crate) fn windowed<const R: usize>(
             )?;
             iterations += info.iterations;
             almost |= info.status == SolveStatus::AlmostSolved;
-            let close = |a: f64, b: f64| a >= b - 1e-7 * b.abs() - 1e-15;
+            // The certificate's ends, to 1e-9 of the state: the window's states at its ends
+            // are accurate far beyond that (1e-15 where the exit meets the top), and an entry
+            // a few 1e-8 below the greedy state is a real one. Accepting 1e-7 spliced laws up
+            // to 4.5e-8 slower than the optimum (graded grids, the SOCP proptest).
+            let close = |a: f64, b: f64| a >= b - 1e-9 * b.abs() - 1e-15;
             let left = p == 0 || close(w[0], x[p]);
             let right = q == n || close(w[q - p], top);
             if left && right {
