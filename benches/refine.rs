@@ -13,7 +13,7 @@ use std::sync::Arc;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use diffdrive_refine::{
     ClosedLoopGeometry, ConstantSpeed, GeometryOptions, Grid, Limits, Objective, Path, Pose,
-    RefineSettings, Refiner, Robot, Spline, SteeringSettings, Switching,
+    RefineSettings, Refiner, Robot, Spacing, Spline, SteeringSettings, Switching,
 };
 
 fn setup() -> (Robot, Arc<dyn Path>, Pose, SteeringSettings) {
@@ -178,24 +178,28 @@ fn starts(c: &mut Criterion) {
         }
         let geo =
             ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches the end");
-        for n in [1000usize, 10_000] {
-            let settings = RefineSettings {
-                grid: Grid::Uniform(n),
-                ..RefineSettings::default()
-            };
-            let refiner = Refiner::new(&geo, limits, settings.clone()).expect("valid");
-            group.bench_function(BenchmarkId::new(format!("{name}/given_problem"), n), |b| {
-                b.iter(|| {
-                    refiner
-                        .solve(black_box(Objective::TimeOptimal))
-                        .expect("feasible")
-                        .report
-                        .duration
-                })
-            });
-            group.bench_function(BenchmarkId::new(format!("{name}/end_to_end"), n), |b| {
-                b.iter(|| end_to_end(robot, &path, start, steering, limits, &settings))
-            });
+        // The default graded grid and a uniform one of the same N.
+        for (spacing, label) in [(Spacing::Graded, "graded"), (Spacing::Uniform, "uniform")] {
+            for n in [1000usize, 10_000] {
+                let settings = RefineSettings {
+                    grid: spacing.grid(n),
+                    ..RefineSettings::default()
+                };
+                let refiner = Refiner::new(&geo, limits, settings.clone()).expect("valid");
+                let id = |what: &str| BenchmarkId::new(format!("{name}/{what}/{label}"), n);
+                group.bench_function(id("given_problem"), |b| {
+                    b.iter(|| {
+                        refiner
+                            .solve(black_box(Objective::TimeOptimal))
+                            .expect("feasible")
+                            .report
+                            .duration
+                    })
+                });
+                group.bench_function(id("end_to_end"), |b| {
+                    b.iter(|| end_to_end(robot, &path, start, steering, limits, &settings))
+                });
+            }
         }
     }
     group.finish();

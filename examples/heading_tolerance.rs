@@ -1,6 +1,9 @@
 //! What the heading profile's integration tolerance changes: for a 1001-point spline path
 //! (12 m) from the starts users have, each tolerance's heading, wheel path and time-optimal
-//! law against a reference integrated at 1e-11, and the closed loop following the law.
+//! law against a reference integrated at 1e-11, and the closed loop following the law. The
+//! laws are solved on one uniform grid, so that they share their nodes (the default graded
+//! grid follows the geometry's integration nodes and so moves with the tolerance, within its
+//! discretisation error).
 //!
 //! `cargo run --release --example heading_tolerance` prints one row per start, switching law
 //! and tolerance. Times are in the criterion bench (`cargo bench --bench refine --
@@ -12,11 +15,15 @@ use std::sync::Arc;
 mod starts;
 
 use diffdrive_refine::{
-    simulate, ClosedLoopGeometry, GeometryOptions, Limits, Objective, Path, PathFollower, Pose,
-    RefineSettings, Refiner, Robot, SimSettings, Spline, SteeringSettings, Switching,
+    simulate, ClosedLoopGeometry, GeometryOptions, Grid, Limits, Objective, Path, PathFollower,
+    Pose, RefineSettings, Refiner, Robot, SimSettings, Spline, SteeringSettings, Switching,
 };
 
 fn main() -> Result<(), diffdrive_refine::Error> {
+    let uniform = RefineSettings {
+        grid: Grid::Uniform(1000),
+        ..RefineSettings::default()
+    };
     let path: Arc<dyn Path> = Arc::new(Spline::new(&starts::points_1001())?);
     let starts: Vec<(&str, Pose)> = starts::user_starts(path.as_ref())
         .into_iter()
@@ -49,8 +56,8 @@ fn main() -> Result<(), diffdrive_refine::Error> {
                 ClosedLoopGeometry::compute(robot, path.clone(), start, steering, options)
             };
             let reference = geo(1e-11)?;
-            let ref_law = Refiner::new(&reference, limits, RefineSettings::default())?
-                .solve(Objective::TimeOptimal)?;
+            let ref_law =
+                Refiner::new(&reference, limits, uniform.clone())?.solve(Objective::TimeOptimal)?;
             for tolerance in [1e-6, 1e-7, 1e-8] {
                 let g = geo(tolerance)?;
                 // Compared at every millimetre of travel, relative to the reference.
@@ -67,8 +74,8 @@ fn main() -> Result<(), diffdrive_refine::Error> {
                     );
                     d_rate = d_rate.max((ra / rb - 1.0).abs());
                 }
-                let law = Refiner::new(&g, limits, RefineSettings::default())?
-                    .solve(Objective::TimeOptimal)?;
+                let law =
+                    Refiner::new(&g, limits, uniform.clone())?.solve(Objective::TimeOptimal)?;
                 let d_duration = law.report.duration / ref_law.report.duration - 1.0;
                 let mut follower =
                     PathFollower::new(robot, path.clone(), steering, law.speed_law(), Some(10.0))?;

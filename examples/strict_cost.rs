@@ -1,5 +1,6 @@
 //! What `strict` costs: the time-optimal law on the 1001-point path from the starts users
-//! have, at N = 1000 and 10000, margin 0, solved without and with `strict` (medians of 21
+//! have, at N = 1000 and 10000 (the default graded grid), margin 0, solved without and with
+//! `strict` (medians of 21
 //! solves given the discretised problem), with the solves strict ran, its final excess and
 //! what it cost in duration.
 //!
@@ -50,7 +51,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             let mut runs = vec![];
             for strict in [false, true] {
                 let settings = RefineSettings {
-                    grid: Grid::Uniform(n),
+                    grid: Grid::Graded(n),
                     strict,
                     ..RefineSettings::default()
                 };
