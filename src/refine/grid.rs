@@ -37,9 +37,10 @@
 //!
 //! Measured (`cargo run --release --example convergence`, against the converged optimum):
 //! from a start 0.2 rad off the path's direction the duration error falls from 6.6e-4 to
-//! 1.1e-4 (S-curve, N = 1000) and from 4.5e-4 to 7e-5 (1001-point path), at N = 10000 from
-//! 5.8e-5 / 2.6e-5 to 8e-6 / 2e-6; from a steady start, where a uniform grid's error is small
-//! already, it is within a factor of about two of the uniform grid's.
+//! 2.4e-4 (S-curve, N = 1000) and from 4.1e-4 to 1.2e-4 (1001-point path), at N = 10000 from
+//! 5.8e-5 / 2.6e-5 to 2.1e-5 / 7.8e-6; from a steady start, where a uniform grid's error is
+//! small already, it is up to four times the uniform grid's (8.3e-5 against 4.0e-5 at
+//! N = 1000 on the 1001-point path).
 
 use super::Grid;
 use crate::error::{finite, Error, Result};
@@ -49,8 +50,9 @@ use crate::geometry::ClosedLoopGeometry;
 /// stretch with the fewest. The error keeps falling with a higher cap (unbounded: 1.1e-4
 /// against 2.4e-4 at N = 1000 on the S-curve from 0.2 rad), but the exact windows of the
 /// reachability pass span the transient's distance, and their cost grows with the nodes in
-/// it (at N = 10000 facing along the 1001-point path: 4.4 ms for the passes at this cap,
-/// 41 ms unbounded, 2.4-3.5 ms uniform).
+/// it (at N = 10000 facing along the 1001-point path the passes took 41 ms unbounded and
+/// 4.4 ms at this cap, 2.4-3.5 ms on the uniform grid; 5-6 ms at this cap since the windows'
+/// certificate is held to 1e-9).
 const MAX_DENSITY: f64 = 2.0;
 
 /// The nodes of `grid` on `geometry`, from 0 to its travel, with every corner and break a

@@ -221,11 +221,19 @@ pub struct Boundary {
 pub enum Grid {
     /// `N` segments of equal length, `N + 1` nodes.
     Uniform(usize),
-    /// `N` segments; under an acceleration limit half of the nodes spread evenly and half where
-    /// the direction's turning rate in the body frame changes fastest (heading transients):
-    /// the duration's discretisation error there is several times smaller than a uniform
-    /// grid's at the same `N`. With speed limits alone, uniform (the default; the density,
-    /// the reasons and the measurements in the `grid` module's docs).
+    /// `N` segments (the default). Under an acceleration limit the node density is
+    /// proportional to $\min(\tfrac12 + \tfrac12\sqrt{w}/\overline{\sqrt w},\ 2)$ with
+    /// $w = |\psi^{\prime\prime}| + \psi^{\prime 2}$, $\psi^\prime$ the turning rate of the commanded
+    /// direction in the body frame: at least half the uniform density everywhere, up to four
+    /// times the least where the heading turns fastest. A segment's constant path
+    /// acceleration can only take the least of what the limit allows over it, which loses
+    /// time in proportion to the segment's length squared times how fast that allowance
+    /// changes; through a heading transient this grid makes the duration's error about 3x
+    /// smaller than a uniform grid's at the same `N` (2.4e-4 against 6.6e-4 at N = 1000 on
+    /// the refine benches' S-curve from 0.2 rad). With speed limits alone it is uniform: the
+    /// law then runs on its speed bound, second order already, and a grid dense just after a
+    /// corner, which such a law takes at speed, let the sampled controller exceed the limit
+    /// by more than the default margin.
     Graded(usize),
     /// The caller's nodes: from 0 to the geometry's travel, strictly increasing.
     Nodes(Vec<f64>),
