@@ -58,7 +58,7 @@ const GAP: f64 = 1e-11;
 const RESIDUAL: f64 = 1e-7;
 
 /// Iterations after which the method gives up (the caller then uses the SOCP). The windows
-/// of the heading transients take 8 to 12.
+/// of the heading transients take 8 to 17.
 const MAX_ITERATIONS: u32 = 100;
 
 /// Scale of the strictly feasible start: the feasible sequence times this.
