@@ -16,8 +16,7 @@ use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criteri
 use diffdrive_refine::paper::{section_v_plan, SectionVPair};
 use diffdrive_refine::{
     Changes, ClosedLoopGeometry, Grid, LimitChange, Limits, Path, Pose, RefineSettings, Refiner,
-    RetimeState, Retimer, Robot, SharedRetimer, SharedSettings, SpeedZone, Spline,
-    SteeringSettings, TimingLaw,
+    RetimeState, Retimer, Robot, SharedRetimer, SpeedZone, Spline, SteeringSettings, TimingLaw,
 };
 
 #[path = "../examples/common/starts.rs"]
@@ -128,10 +127,7 @@ fn fleet(c: &mut Criterion) {
     let plan = section_v_plan().expect("circles meet");
     let pair = SectionVPair::new(&plan, SteeringSettings::default()).expect("reaches");
     let members = pair.members();
-    let settings = SharedSettings {
-        segments: 2000,
-        ..SharedSettings::default()
-    };
+    let settings = SectionVPair::shared_settings();
     let limits = Limits::new(20.0).with_accel(40.0);
     let mut retimer =
         SharedRetimer::new(&members, plan.total_angle(), limits, settings).expect("valid");

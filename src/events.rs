@@ -66,7 +66,7 @@ use crate::refine::{
     SharedRetimer, SolveStatus, SpeedZone, Splice,
 };
 use crate::robot::WheelSpeeds;
-use crate::simulation::{apply, shared_gamma, Record, SimSettings, SimSummary, StopReason};
+use crate::simulation::{shared_gamma, Record, Robots, SimSettings, SimSummary, StopReason};
 use crate::steering::Pose;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
 
@@ -528,10 +528,7 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
     // The next wheel-speed limit gamma scales to, and the position from which it holds.
     let mut pending: Option<(f64, f64)> = None;
     let mut retimes = Vec::new();
-    let mut summaries = vec![SimSummary::new(); n];
-    let mut previous: Vec<Option<Command>> = vec![None; n];
-    let mut poses = starts.to_vec();
-    let mut stopped: Vec<Option<f64>> = vec![None; n];
+    let mut robots = Robots::new(starts);
     let mut next_event = 0;
     let mut standing: Option<f64> = None;
     let mut commands: Vec<Command> = Vec::with_capacity(n);
@@ -571,8 +568,8 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                 }),
                 Event::Zone { .. } => {}
                 Event::Push { dx, dy, .. } => {
-                    poses[0].x += dx;
-                    poses[0].y += dy;
+                    robots.poses[0].x += dx;
+                    robots.poses[0].y += dy;
                     // Only a deviation from the predicted curve calls for a new law.
                     pushed = Some(order[next_event]);
                     next_event += 1;
@@ -594,10 +591,10 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
         let mut spliced = None;
         let mut splice_seconds = 0.0;
         if settings.retime && standing.is_none() {
-            if let Some(d) = laws.deviation(followers, &poses[0]) {
+            if let Some(d) = laws.deviation(followers, &robots.poses[0]) {
                 if d > settings.deviation {
                     let clock = Instant::now();
-                    spliced = Some(laws.splice(followers, &poses[0])?);
+                    spliced = Some(laws.splice(followers, &robots.poses[0])?);
                     splice_seconds = clock.elapsed().as_secs_f64();
                 }
             }
@@ -713,25 +710,25 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
         // wait begins.
         let wait = stop.and_then(|s| s.wait).filter(|_| !standing_now);
         let mut all_ready = true;
-        for i in 0..n {
-            if stopped[i].is_some() {
+        for (i, f) in followers.iter_mut().enumerate() {
+            if robots.stopped[i].is_some() {
                 continue;
             }
             if standing_now {
                 active.push(i);
-                commands.push(standing_command(previous[i].as_ref()));
+                commands.push(standing_command(robots.previous[i].as_ref()));
                 continue;
             }
-            let cmd = followers[i].command(t, &poses[i], sim.period);
-            let over = followers[i].law_is_over(t, &cmd, sim.period);
-            let at_end = cmd.s >= followers[i].path().length() - sim.end_tolerance;
+            let cmd = f.command(t, &robots.poses[i], sim.period);
+            let over = f.law_is_over(t, &cmd, sim.period);
+            let at_end = cmd.s >= f.path().length() - sim.end_tolerance;
             if over && !at_end && wait.is_some() {
                 active.push(i);
-                commands.push(standing_command(previous[i].as_ref()));
+                commands.push(standing_command(robots.previous[i].as_ref()));
                 continue;
             }
             if at_end || over {
-                stopped[i] = Some(t);
+                robots.stopped[i] = Some(t);
                 continue;
             }
             all_ready = false;
@@ -748,26 +745,15 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
         if n > 1 {
             shared_gamma(&mut commands);
         }
-        for (j, &i) in active.iter().enumerate() {
-            let tick = (t, commands[j], sim.period);
-            let record = apply(
-                &mut followers[i],
-                &mut poses[i],
-                &mut previous[i],
-                &mut summaries[i],
-                tick,
-            );
-            sink(i, &record);
-        }
+        robots.apply(followers, (&active, &commands), (t, sim.period), &mut sink);
     }
     let end_time = steps as f64 * sim.period;
-    let mut all_arrived = true;
-    for i in 0..n {
-        let path = followers[i].path().clone();
-        summaries[i].finish(path.as_ref(), &poses[i], stopped[i], end_time, sim);
-        all_arrived &= summaries[i].arrived;
-    }
-    Ok((summaries, StopReason::of(timed_out, all_arrived), retimes))
+    let all_arrived = robots.finish(followers, end_time, sim);
+    Ok((
+        robots.summaries,
+        StopReason::of(timed_out, all_arrived),
+        retimes,
+    ))
 }
 
 /// Zero wheel speeds, as the last command but standing.

@@ -13,7 +13,7 @@ use crate::carry::{plan_paths, two_rotation_plans, RodPose, TwoRotationPlan};
 use crate::error::Result;
 use crate::geometry::ClosedLoopGeometry;
 use crate::path::Path;
-use crate::refine::SharedMember;
+use crate::refine::{SharedMember, SharedSettings};
 use crate::robot::Robot;
 use crate::steering::{Pose, SteeringSettings};
 
@@ -94,6 +94,15 @@ impl SectionVPair {
             starts,
             geometries,
         })
+    }
+
+    /// The shared warp's settings for the pair: 2000 segments of the rotation angle (the
+    /// tests, benches and paper-check's Section V rows all use these).
+    pub fn shared_settings() -> SharedSettings {
+        SharedSettings {
+            segments: 2000,
+            ..SharedSettings::default()
+        }
     }
 
     /// The members of the shared warp: the common parameter is the angle turned so far,

@@ -334,26 +334,74 @@ struct End {
     stopped: Option<f64>,
 }
 
-/// Applies `cmd` to a robot for one period from `t`: its record (the state at `t`), the
-/// summary, the odometer and the pose after the hold.
-pub(crate) fn apply(
-    follower: &mut PathFollower,
-    pose: &mut Pose,
-    previous: &mut Option<Command>,
-    summary: &mut SimSummary,
-    (t, cmd, period): (f64, Command, f64),
-) -> Record {
-    let record = Record {
-        t,
-        pose: *pose,
-        travel: follower.travel(),
-        command: cmd,
-    };
-    summary.add(&cmd, previous.as_ref(), period);
-    *previous = Some(cmd);
-    follower.advance(&cmd, period);
-    *pose = hold(follower.robot(), pose, cmd.u, period);
-    record
+/// What a run keeps of each robot between ticks: its pose, its last command, its summary and
+/// when it stopped. The one state of both simulation loops (this module's and the event
+/// scenarios').
+pub(crate) struct Robots {
+    pub poses: Vec<Pose>,
+    pub previous: Vec<Option<Command>>,
+    pub summaries: Vec<SimSummary>,
+    pub stopped: Vec<Option<f64>>,
+}
+
+impl Robots {
+    pub(crate) fn new(starts: &[Pose]) -> Self {
+        let n = starts.len();
+        Robots {
+            poses: starts.to_vec(),
+            previous: vec![None; n],
+            summaries: vec![SimSummary::new(); n],
+            stopped: vec![None; n],
+        }
+    }
+
+    /// Applies `commands[j]` to robot `active[j]` for one period from `t`: each robot's
+    /// record (the state at `t`) to `sink`, then its summary, its odometer and its pose after
+    /// the hold.
+    pub(crate) fn apply<S: FnMut(usize, &Record)>(
+        &mut self,
+        followers: &mut [PathFollower],
+        (active, commands): (&[usize], &[Command]),
+        (t, period): (f64, f64),
+        sink: &mut S,
+    ) {
+        for (&i, &cmd) in active.iter().zip(commands) {
+            let (follower, pose) = (&mut followers[i], &mut self.poses[i]);
+            let record = Record {
+                t,
+                pose: *pose,
+                travel: follower.travel(),
+                command: cmd,
+            };
+            self.summaries[i].add(&cmd, self.previous[i].as_ref(), period);
+            self.previous[i] = Some(cmd);
+            follower.advance(&cmd, period);
+            *pose = hold(follower.robot(), pose, cmd.u, period);
+            sink(i, &record);
+        }
+    }
+
+    /// Finishes every robot's summary at `end_time`; whether all arrived.
+    pub(crate) fn finish(
+        &mut self,
+        followers: &[PathFollower],
+        end_time: f64,
+        settings: &SimSettings,
+    ) -> bool {
+        let mut all_arrived = true;
+        for (i, f) in followers.iter().enumerate() {
+            let summary = &mut self.summaries[i];
+            summary.finish(
+                f.path().as_ref(),
+                &self.poses[i],
+                self.stopped[i],
+                end_time,
+                settings,
+            );
+            all_arrived &= summary.arrived;
+        }
+        all_arrived
+    }
 }
 
 /// The one simulation loop: every public entry point is this with a different sink.
@@ -381,10 +429,7 @@ where
     }
     let n = followers.len();
     let steps = (settings.max_time / settings.period).ceil() as usize;
-    let mut poses = starts.to_vec();
-    let mut stopped: Vec<Option<f64>> = vec![None; n];
-    let mut summaries = vec![SimSummary::new(); n];
-    let mut previous: Vec<Option<Command>> = vec![None; n];
+    let mut robots = Robots::new(starts);
     for f in followers.iter_mut() {
         f.reset();
     }
@@ -395,15 +440,15 @@ where
         let t = k as f64 * settings.period;
         active.clear();
         moving.clear();
-        for i in 0..n {
-            if stopped[i].is_some() {
+        for (i, f) in followers.iter_mut().enumerate() {
+            if robots.stopped[i].is_some() {
                 continue;
             }
-            let cmd = followers[i].command(t, &poses[i], settings.period);
-            let len = followers[i].path().length();
-            let over = followers[i].law_is_over(t, &cmd, settings.period);
+            let cmd = f.command(t, &robots.poses[i], settings.period);
+            let len = f.path().length();
+            let over = f.law_is_over(t, &cmd, settings.period);
             if cmd.s >= len - settings.end_tolerance || over {
-                stopped[i] = Some(t);
+                robots.stopped[i] = Some(t);
                 continue;
             }
             active.push(i);
@@ -414,37 +459,23 @@ where
             break;
         }
         coupling(&mut moving);
-        for (j, &i) in active.iter().enumerate() {
-            let tick = (t, moving[j], settings.period);
-            let record = apply(
-                &mut followers[i],
-                &mut poses[i],
-                &mut previous[i],
-                &mut summaries[i],
-                tick,
-            );
-            sink(i, &record);
-        }
+        robots.apply(
+            followers,
+            (&active, &moving),
+            (t, settings.period),
+            &mut sink,
+        );
     }
     let end_time = steps as f64 * settings.period;
-    let mut all_arrived = true;
+    let all_arrived = robots.finish(followers, end_time, settings);
     let ends = (0..n)
         .map(|i| {
-            let mut summary = summaries[i];
-            summary.finish(
-                followers[i].path().as_ref(),
-                &poses[i],
-                stopped[i],
-                end_time,
-                settings,
-            );
-            all_arrived &= summary.arrived;
             (
                 End {
-                    pose: poses[i],
-                    stopped: stopped[i],
+                    pose: robots.poses[i],
+                    stopped: robots.stopped[i],
                 },
-                summary,
+                robots.summaries[i],
             )
         })
         .collect();

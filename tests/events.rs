@@ -291,10 +291,7 @@ fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
     let pair = SectionVPair::new(&plan, steering).expect("reaches");
     let (paths, starts) = (&pair.paths, pair.starts);
     let members = pair.members();
-    let settings = SharedSettings {
-        segments: 2000,
-        ..SharedSettings::default()
-    };
+    let settings = SectionVPair::shared_settings();
     let limits = Limits::new(20.0).with_accel(40.0);
     let mut retimer =
         SharedRetimer::new(&members, plan.total_angle(), limits, settings).expect("valid");

@@ -637,10 +637,7 @@ fn shared_warp_keeps_the_rod_and_needs_no_gamma() {
     let pair = SectionVPair::new(&plan, SteeringSettings::default()).expect("reaches");
     let (paths, starts, steering) = (&pair.paths, pair.starts, SteeringSettings::default());
     let members = pair.members();
-    let fine = SharedSettings {
-        segments: 2000,
-        ..SharedSettings::default()
-    };
+    let fine = SectionVPair::shared_settings();
     let speed_only =
         shared_time_optimal(&members, plan.total_angle(), Limits::new(10.0), fine).expect("ok");
     assert!(

@@ -170,7 +170,7 @@ fn measure(plan: &TwoRotationPlan, logs: Vec<SimLog>, reason: StopReason) -> Run
 /// too (the law then stops at the switch, where the paths turn).
 pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64, am: Option<f64>) -> Result<Run> {
     use diffdrive_refine::paper::SectionVPair;
-    use diffdrive_refine::{shared_time_optimal, Limits, SharedSettings};
+    use diffdrive_refine::{shared_time_optimal, Limits};
     let steering = SteeringSettings {
         eta: ETA,
         switching: Switching::Sign,
@@ -181,10 +181,7 @@ pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64, am: Option<f64>) -> Resu
         wheel_accel: am,
         ..Limits::new(um)
     };
-    let settings = SharedSettings {
-        segments: 2000,
-        ..SharedSettings::default()
-    };
+    let settings = SectionVPair::shared_settings();
     let shared = shared_time_optimal(&pair.members(), plan.total_angle(), limits, settings)?;
     let mut followers = by_travel(paths, &shared.members, steering, um)?;
     let settings = SimSettings {
@@ -224,8 +221,7 @@ pub fn run_limit_drop(
 ) -> Result<(Run, Vec<diffdrive_refine::RetimeRecord>)> {
     use diffdrive_refine::paper::SectionVPair;
     use diffdrive_refine::{
-        simulate_fleet_events, Event, EventSettings, Limits, SharedRetimer, SharedSettings,
-        SimSummary,
+        simulate_fleet_events, Event, EventSettings, Limits, SharedRetimer, SimSummary,
     };
     let steering = SteeringSettings {
         eta: ETA,
@@ -234,10 +230,7 @@ pub fn run_limit_drop(
     let pair = SectionVPair::new(plan, steering)?;
     let (paths, starts) = (&pair.paths, pair.starts);
     let members = pair.members();
-    let settings = SharedSettings {
-        segments: 2000,
-        ..SharedSettings::default()
-    };
+    let settings = SectionVPair::shared_settings();
     let limits = Limits::new(um).with_accel(am);
     let mut retimer = SharedRetimer::new(&members, plan.total_angle(), limits, settings)?;
     let mut followers = by_travel(paths, &retimer.original().members, steering, um)?;

@@ -31,9 +31,11 @@
 //! a transient makes the law follow the bound closely where the heading turns fastest (just
 //! after a corner, which the law then takes at speed): there the sampled controller's
 //! zero-order hold departs from the geometry by more than the default margin covers (the
-//! Section V robot 2 at 1 kHz: 10.04 against 10 rad/s, 2.5 mm after its corner). Under an
-//! acceleration limit the law is slow in such transients (at rest at corners and at the
-//! start), and the same robot keeps gamma = 1.
+//! Section V robot 2 at 1 kHz: 10.04 against 10 rad/s, 2.5 mm after its corner). That is the
+//! hold's, not the grading's: a uniform grid fine enough to resolve the same transient does it
+//! too (30000 segments: 10.038), so keeping the graded grid uniform here only keeps the
+//! default as safe as it was. Under an acceleration limit the law is slow in such transients
+//! (at rest at corners and at the start), and the same robot keeps gamma = 1.
 //!
 //! Measured (`cargo run --release --example convergence`, against the converged optimum):
 //! from a start 0.2 rad off the path's direction the duration error falls from 6.6e-4 to
@@ -124,7 +126,9 @@ fn graded(geometry: &ClosedLoopGeometry, n: usize) -> Vec<f64> {
         .map(|(pair, r)| r * (pair[1] - pair[0]))
         .sum::<f64>()
         / travel;
-    if !(mean > 0.0 && mean.is_finite()) || xs.len() < 2 {
+    // No turning anywhere (a line from its steady heading), or fewer than two integration
+    // nodes: nothing to grade by.
+    if !(mean > 0.0 && mean.is_finite()) {
         return uniform(travel, n);
     }
     // The cumulative density is piecewise linear over the integration intervals: invert it

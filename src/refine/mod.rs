@@ -233,7 +233,8 @@ pub enum Grid {
     /// the refine benches' S-curve from 0.2 rad). With speed limits alone it is uniform: the
     /// law then runs on its speed bound, second order already, and a grid dense just after a
     /// corner, which such a law takes at speed, let the sampled controller exceed the limit
-    /// by more than the default margin.
+    /// by more than the default margin (a uniform grid of that density does too: see the
+    /// README on the hold).
     Graded(usize),
     /// The caller's nodes: from 0 to the geometry's travel, strictly increasing.
     Nodes(Vec<f64>),
@@ -1167,24 +1168,23 @@ pub(crate) fn windowed<const R: usize>(
     let mut last: Option<(usize, usize)> = None;
     // A window solved only to reduced accuracy makes the whole law AlmostSolved.
     let mut almost = false;
+    // The window and its growth measured in distance (WINDOW_PAD mean spacings on each side
+    // to start with, at least that many nodes), so that a graded grid, dense in the transient
+    // and sparse after it, grows its windows as a uniform grid would.
+    let pad = WINDOW_PAD as f64 * (sigma[n] - sigma[0]) / n as f64;
+    let back = |k: usize, d: f64| {
+        sigma
+            .partition_point(|&x| x < sigma[k] - d)
+            .min(k.saturating_sub(1))
+    };
+    let ahead = |k: usize, d: f64| {
+        (sigma
+            .partition_point(|&x| x <= sigma[k] + d)
+            .saturating_sub(1))
+        .max(k + 1)
+        .min(n)
+    };
     while let Some(i) = next {
-        // The window and its growth measured in distance (WINDOW_PAD mean spacings on each
-        // side to start with, at least that many nodes), so that a graded grid, dense in the
-        // transient and sparse after it, grows its windows as a uniform grid would.
-        let spacing = (sigma[n] - sigma[0]) / n as f64;
-        let back = |k: usize, d: f64| {
-            sigma
-                .partition_point(|&x| x < sigma[k] - d)
-                .min(k.saturating_sub(1))
-        };
-        let ahead = |k: usize, d: f64| {
-            (sigma
-                .partition_point(|&x| x <= sigma[k] + d)
-                .saturating_sub(1))
-            .max(k + 1)
-            .min(n)
-        };
-        let pad = WINDOW_PAD as f64 * spacing;
         let (mut p, mut q) = (
             back(i, pad).min(i.saturating_sub(WINDOW_PAD)),
             ahead(i + 1, pad).max((i + 1 + WINDOW_PAD).min(n)),

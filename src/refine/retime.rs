@@ -720,6 +720,18 @@ impl<'g> Retimer<'g> {
 }
 
 impl<const R: usize> Core<R> {
+    /// The limits in force along the grid: `limits` from their places (those ahead of
+    /// `travel` from `shift` on at the earliest) over this core's own.
+    fn regimes<'c>(&self, limits: &'c [LimitChange], travel: f64, shift: f64) -> Regimes<'c> {
+        Regimes {
+            limits,
+            travel,
+            shift,
+            base: self.base,
+            keep: self.keep,
+        }
+    }
+
     /// The machinery for the problem of `stages` and `nodes` (speed bounds for the
     /// margined limit `um`), with `strict`'s acceleration `scales` per segment, the margined
     /// `(um, am)` and what the margin keeps of a limit, and the squared end speed.
@@ -923,13 +935,7 @@ impl<const R: usize> Core<R> {
             return Ok(self.finish(from, n + 1, (None, limits_from, overspeed), solver));
         }
         // A robot already over a new limit where it is meets it from the next node at best.
-        let regime = Regimes {
-            limits: changes.limits,
-            travel,
-            shift,
-            base: self.base,
-            keep: self.keep,
-        };
+        let regime = self.regimes(changes.limits, travel, shift);
         let here = (travel, self.sigma[first + 1]);
         let over = x0 > bound(self.start_unit, here, &regime, changes.zones);
         if limits_from.is_none() && overspeed.is_none() && over {
@@ -1231,14 +1237,7 @@ impl<const R: usize> Core<R> {
     /// from `shift` on at the earliest) and fixes the start's bound at its state `x0`.
     fn fill(&mut self, span: Span, changes: &Changes<'_>, shift: f64, x0: f64) {
         let am0 = self.base.1;
-        let travel = self.sigma[span.first];
-        let regime = Regimes {
-            limits: changes.limits,
-            travel,
-            shift,
-            base: self.base,
-            keep: self.keep,
-        };
+        let regime = self.regimes(changes.limits, self.sigma[span.first], shift);
         for w in span.first..=span.last {
             let here = self.sigma[w];
             let prev = if w > span.first {
