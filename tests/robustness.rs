@@ -869,3 +869,74 @@ fn mutated_problem_files_long() {
         })
         .expect("every mutated file fails by name or succeeds within its limits");
 }
+
+#[test]
+fn outputs_write_through_devices_and_symlinks_and_never_onto_an_input() {
+    use std::os::unix::fs::FileTypeExt;
+    let f = file("through.json", &valid());
+    // A device is written through, not replaced by a regular file.
+    for sub in ["refine", "simulate"] {
+        let out = run(&[sub, s(&f), "-o", "/dev/null"]);
+        assert_eq!(out.status.code(), Some(0), "{sub}: {out:?}");
+        let kind = std::fs::symlink_metadata("/dev/null")
+            .expect("/dev/null")
+            .file_type();
+        assert!(kind.is_char_device(), "{sub} replaced /dev/null: {kind:?}");
+    }
+    // `-o /dev/stdout` writes to stdout.
+    let out = run(&["refine", s(&f), "-o", "/dev/stdout"]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    assert!(
+        String::from_utf8_lossy(&out.stdout).starts_with("{\"status\""),
+        "{out:?}"
+    );
+    // A symlink stays a link; the file it names receives the output.
+    let real = tmp("through-real.json");
+    let link = tmp("through-link.json");
+    let _ = std::fs::remove_file(&link);
+    std::fs::write(&real, "old").expect("write");
+    std::os::unix::fs::symlink(&real, &link).expect("symlink");
+    let out = run(&["refine", s(&f), "-o", s(&link)]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    assert!(std::fs::symlink_metadata(&link)
+        .expect("link")
+        .file_type()
+        .is_symlink());
+    let written = std::fs::read_to_string(&real).expect("read");
+    assert!(written.starts_with("{\"status\""), "{written}");
+    // Two outputs to one file (also through the link), or an output over an input, are
+    // refused before anything is written.
+    let twice = tmp("through-twice.out");
+    let _ = std::fs::remove_file(&twice);
+    for (args, named) in [
+        (
+            vec!["refine", s(&f), "-o", s(&twice), "--plot", s(&twice)],
+            "-o",
+        ),
+        (
+            vec!["refine", s(&f), "-o", s(&twice), "--csv", s(&twice)],
+            "-o",
+        ),
+        (
+            vec!["refine", s(&f), "-o", s(&real), "--csv", s(&link)],
+            "-o",
+        ),
+        (vec!["refine", s(&f), "-o", s(&f)], "problem"),
+        (vec!["simulate", s(&f), "-o", s(&f)], "problem"),
+    ] {
+        let before = std::fs::read(&f).expect("read");
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {out:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.contains("names the same file as") && stderr.contains(named),
+            "{stderr}"
+        );
+        assert!(!twice.exists(), "{args:?} wrote {}", twice.display());
+        assert_eq!(
+            std::fs::read(&f).expect("read"),
+            before,
+            "{args:?} changed the input"
+        );
+    }
+}

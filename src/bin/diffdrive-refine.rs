@@ -129,33 +129,116 @@ fn read_text(file: &FsPath) -> Res<String> {
     std::fs::read_to_string(file).map_err(|e| format!("{name}: cannot read: {e}"))
 }
 
-/// Output files, all checked before any work is done and renamed into place only when the
-/// whole command has succeeded; until then each is a temporary file beside its target, and
-/// dropping the set removes them.
+/// Output files, all checked before any work is done. A regular file (or a new path) is
+/// written atomically: a temporary file beside it, renamed into place only when the whole
+/// command has succeeded, and removed when the set is dropped. A symlink is followed and its
+/// target written so (the link stays a link). A device, FIFO or socket (`/dev/null`,
+/// `/dev/stdout`) is written through as every Unix tool does: it cannot be renamed over, and
+/// replacing it would clobber the system's file.
 struct Outputs {
     pending: Vec<(PathBuf, PathBuf)>,
+    /// Where each output lands (symlinks resolved), with the option that named it, so that two
+    /// outputs to one file, or an output over an input, are refused before anything is written.
+    claimed: Vec<(PathBuf, String)>,
+}
+
+/// What one output path is, once symlinks are followed.
+enum Target {
+    /// A regular file or a path that does not exist yet: written atomically at `PathBuf`.
+    File(PathBuf),
+    /// A device, FIFO or socket: written through.
+    Special(PathBuf),
+}
+
+impl Target {
+    fn of(path: &FsPath) -> Res<Target> {
+        let name = path.display();
+        let cannot = |e: std::io::Error| format!("{name}: cannot write: {e}");
+        match std::fs::metadata(path) {
+            Ok(m) if m.is_dir() => Err(format!("{name}: is a directory")),
+            // The kernel follows the links (`/dev/stdout` leads to a pipe with no path).
+            Ok(m) if !m.is_file() => Ok(Target::Special(path.to_path_buf())),
+            Ok(_) => Ok(Target::File(std::fs::canonicalize(path).map_err(cannot)?)),
+            Err(_) => {
+                // A new path, or a dangling symlink: then the file it names is created.
+                let mut real = path.to_path_buf();
+                for _ in 0..40 {
+                    match std::fs::symlink_metadata(&real) {
+                        Ok(m) if m.file_type().is_symlink() => {
+                            let link = std::fs::read_link(&real).map_err(cannot)?;
+                            real = real.parent().map_or(link.clone(), |dir| dir.join(&link));
+                        }
+                        _ => return Ok(Target::File(real)),
+                    }
+                }
+                Err(format!(
+                    "{name}: cannot write: too many levels of symbolic links"
+                ))
+            }
+        }
+    }
+}
+
+/// A path made absolute with its folder resolved, to compare two paths that may be written
+/// differently (`./a`, `dir/../a`, a symlink to the folder).
+fn identity(path: &FsPath) -> PathBuf {
+    if let Ok(p) = std::fs::canonicalize(path) {
+        return p;
+    }
+    match (path.parent(), path.file_name()) {
+        (Some(dir), Some(file)) => {
+            let dir = if dir.as_os_str().is_empty() {
+                FsPath::new(".")
+            } else {
+                dir
+            };
+            std::fs::canonicalize(dir).map_or_else(|_| path.to_path_buf(), |d| d.join(file))
+        }
+        _ => path.to_path_buf(),
+    }
 }
 
 impl Outputs {
-    fn new() -> Self {
-        Outputs { pending: vec![] }
+    /// `inputs`: the files the command reads, with their options; no output may be one of them.
+    fn new(inputs: &[(&FsPath, &str)]) -> Self {
+        Outputs {
+            pending: vec![],
+            claimed: inputs
+                .iter()
+                .map(|(p, opt)| (identity(p), format!("the input {opt}")))
+                .collect(),
+        }
     }
 
-    /// Opens the temporary file for `target` (which proves the folder exists and is writable).
-    fn open(&mut self, target: &FsPath) -> Res<File> {
+    /// Opens the file that `option` writes to `target` (a temporary file beside a regular one,
+    /// which proves the folder exists and is writable).
+    fn open(&mut self, target: &FsPath, option: &str) -> Res<File> {
         let name = target.display();
-        if target.is_dir() {
-            return Err(format!("{name}: is a directory"));
+        let resolved = Target::of(target)?;
+        if let Target::File(real) = &resolved {
+            let id = identity(real);
+            if let Some((_, other)) = self.claimed.iter().find(|(c, _)| *c == id) {
+                return Err(format!("{name}: {option} names the same file as {other}"));
+            }
+            self.claimed.push((id, option.to_string()));
         }
-        let file_name = target
-            .file_name()
-            .ok_or_else(|| format!("{name}: names no file"))?
-            .to_string_lossy()
-            .into_owned();
-        let tmp = target.with_file_name(format!(".{file_name}.{}.tmp", std::process::id()));
-        let file = File::create(&tmp).map_err(|e| format!("{name}: cannot write: {e}"))?;
-        self.pending.push((tmp, target.to_path_buf()));
-        Ok(file)
+        match resolved {
+            Target::Special(real) => std::fs::OpenOptions::new()
+                .write(true)
+                .open(real)
+                .map_err(|e| format!("{name}: cannot write: {e}")),
+            Target::File(real) => {
+                let file_name = real
+                    .file_name()
+                    .ok_or_else(|| format!("{name}: names no file"))?
+                    .to_string_lossy()
+                    .into_owned();
+                let tmp = real.with_file_name(format!(".{file_name}.{}.tmp", std::process::id()));
+                let file = File::create(&tmp).map_err(|e| format!("{name}: cannot write: {e}"))?;
+                self.pending.push((tmp, real));
+                Ok(file)
+            }
+        }
     }
 
     /// Renames every temporary file into place.
@@ -179,7 +262,11 @@ impl Drop for Outputs {
 fn write_to(file: &mut File, target: &FsPath, text: &str) -> Res<()> {
     file.write_all(text.as_bytes())
         .and_then(|_| file.write_all(b"\n"))
-        .and_then(|_| file.sync_all())
+        // A device or a pipe has nothing to sync (and fsync refuses it).
+        .and_then(|_| match file.metadata() {
+            Ok(m) if m.is_file() => file.sync_all(),
+            _ => Ok(()),
+        })
         .map_err(|e| format!("{}: cannot write: {e}", target.display()))
 }
 
@@ -204,10 +291,12 @@ fn run(cmd: Command) -> Res<ExitCode> {
             plot,
         } => {
             let p = read_problem(&problem)?;
-            let mut outs = Outputs::new();
+            let mut outs = Outputs::new(&[(&problem, "problem")]);
             let mut files = vec![];
-            for target in [&output, &csv, &plot].into_iter().flatten() {
-                files.push((outs.open(target)?, target.clone()));
+            for (target, option) in [(&output, "-o"), (&csv, "--csv"), (&plot, "--plot")] {
+                if let Some(target) = target {
+                    files.push((outs.open(target, option)?, target.clone()));
+                }
             }
             let done = tool::refine(&p).map_err(|e| e.to_string())?;
             let law = serde_json::to_string(&done.file).map_err(|e| format!("output: {e}"))?;
@@ -241,9 +330,12 @@ fn run(cmd: Command) -> Res<ExitCode> {
             no_retime,
         } => {
             let p = read_problem(&problem)?;
-            let mut outs = Outputs::new();
-            let log_file = output.as_ref().map(|t| outs.open(t)).transpose()?;
-            let plot_file = plot.as_ref().map(|t| outs.open(t)).transpose()?;
+            let mut inputs = vec![(problem.as_path(), "problem")];
+            inputs.extend(timing.as_deref().map(|t| (t, "--timing")));
+            inputs.extend(events.as_deref().map(|t| (t, "--events")));
+            let mut outs = Outputs::new(&inputs);
+            let log_file = output.as_ref().map(|t| outs.open(t, "-o")).transpose()?;
+            let plot_file = plot.as_ref().map(|t| outs.open(t, "--plot")).transpose()?;
             let geo = tool::geometry(&p).map_err(|e| e.to_string())?;
             let law = match &timing {
                 Some(file) => Some(
