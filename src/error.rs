@@ -160,6 +160,18 @@ pub enum Error {
         /// Distance from the start position to the path's end point (m).
         distance: f64,
     },
+    /// A control period so long that the sampled controller is nothing like the one it
+    /// samples: its heading would swing by `swing` rad in one period somewhere.
+    PeriodTooLong {
+        /// The input's name.
+        field: &'static str,
+        /// The period asked (s).
+        period: f64,
+        /// The longest period that works on this problem (s).
+        longest: f64,
+        /// The heading swing per period at the limit's speed (rad).
+        swing: f64,
+    },
     /// A combination of options that is not supported.
     Unsupported {
         /// The input's name.
@@ -204,6 +216,7 @@ impl std::fmt::Display for Message<'_> {
             Error::StrictNotMet { rounds, speed_excess, accel_excess } => write!(f, "strict: after {rounds} solves the dense resampling still exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); refine the grid"),
             Error::BoundaryTooFast { value, largest, note, .. } => write!(f, "{value} m/s cannot be met: the largest admissible is {largest} m/s{note}"),
             Error::StartAtEnd { distance } => write!(f, "projects onto the end of the path, {distance} m from it: the robot would stop at once; start before the end"),
+            Error::PeriodTooLong { period, longest, swing, .. } => write!(f, "{period} s is too long for this robot and limit: the sampled heading would swing by {swing:.3} rad in a period (at most 0.1); the longest period that works here is {longest:.3e} s"),
             Error::Unsupported { reason, .. } => write!(f, "{reason}"),
         }
     }
@@ -250,6 +263,7 @@ impl Error {
             | Error::TimingPathMismatch { field, .. }
             | Error::FunctionNotFinite { field, .. }
             | Error::BoundaryTooFast { field, .. }
+            | Error::PeriodTooLong { field, .. }
             | Error::Unsupported { field, .. } => Some(field),
             Error::StartAtEnd { .. } => Some("start.position"),
             Error::EndNotReached { .. }

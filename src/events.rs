@@ -59,7 +59,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{Command, PathFollower};
+use crate::controller::{Command, PathFollower, Progress};
 use crate::error::{finite, non_negative, scale, Error, Result};
 use crate::refine::{
     Changes, LimitChange, Limits, Placement, RefinedTiming, RetimeState, Retimed, Retimer,
@@ -149,6 +149,11 @@ pub struct EventSettings {
     /// How far the robot may be from its predicted closed-loop curve before the loop is
     /// spliced from where it is and the law re-timed (m). Default 0.01.
     pub deviation: f64,
+    /// Let the time limit follow the laws in force: each re-time (and each wait) moves it to
+    /// at least twice what is left of the law plus a second, so that a scenario whose events
+    /// slow the robot is not cut short; at most [`crate::MAX_TICKS`] periods run in all.
+    /// Default off: the run stops at `sim.max_time`.
+    pub follow_law: bool,
 }
 
 impl Default for EventSettings {
@@ -157,6 +162,7 @@ impl Default for EventSettings {
             sim: SimSettings::default(),
             retime: true,
             deviation: 0.01,
+            follow_law: false,
         }
     }
 }
@@ -287,6 +293,8 @@ trait Laws {
     fn deviation(&self, followers: &[PathFollower], pose: &Pose) -> Option<f64>;
     /// Splices the closed loop from the first robot's `pose`.
     fn splice(&mut self, followers: &[PathFollower], pose: &Pose) -> Result<Splice>;
+    /// What each robot's odometer is corrected by along its laws (`None`: the odometer alone).
+    fn progress(&self) -> Vec<Option<Progress>>;
     /// Re-times from `state` under `changes`: what the record reports, and each robot's law.
     fn retime(
         &mut self,
@@ -337,6 +345,15 @@ impl Laws for Retimer<'_> {
         Retimer::splice(self, followers[0].path(), followers[0].travel(), *pose)
     }
 
+    fn progress(&self) -> Vec<Option<Progress>> {
+        let (geometry, spliced) = self.progress_along();
+        let p = Progress::new(geometry);
+        vec![Some(match spliced {
+            Some((shift, from)) => p.spliced(shift, from),
+            None => p,
+        })]
+    }
+
     fn state(&self, followers: &[PathFollower]) -> RetimeState {
         let travel = followers[0].travel().min(self.travel());
         RetimeState {
@@ -374,6 +391,12 @@ impl Laws for Fleet<'_, '_, '_> {
 
     fn deviation(&self, _: &[PathFollower], _: &Pose) -> Option<f64> {
         None
+    }
+
+    fn progress(&self) -> Vec<Option<Progress>> {
+        // The members' laws share one parameter: their odometers stay as they are, so that
+        // the rod's robots stay in step.
+        vec![None; self.retimer.original().members.len()]
     }
 
     fn splice(&mut self, _: &[PathFollower], _: &Pose) -> Result<Splice> {
@@ -516,7 +539,12 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
     order.sort_by(|&a, &b| events[a].time().total_cmp(&events[b].time()));
     let limits = laws.limits();
     let n = followers.len();
-    for (f, law) in followers.iter_mut().zip(laws.originals()) {
+    for ((f, law), progress) in followers
+        .iter_mut()
+        .zip(laws.originals())
+        .zip(laws.progress())
+    {
+        f.set_progress(progress);
         f.reset();
         f.set_law(law);
         f.set_wheel_limit(Some(limits.wheel_speed))?;
@@ -533,10 +561,19 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
     let mut standing: Option<f64> = None;
     let mut commands: Vec<Command> = Vec::with_capacity(n);
     let mut active: Vec<usize> = Vec::with_capacity(n);
-    let steps = (sim.max_time / sim.period).ceil() as usize;
+    let mut steps = (sim.max_time / sim.period).ceil() as usize;
+    let most = crate::simulation::MAX_TICKS as usize;
+    // Moves the time limit to `until` when the laws in force are followed.
+    let extend = |steps: &mut usize, until: f64| {
+        if settings.follow_law {
+            *steps = (*steps).max(((until / sim.period).ceil() as usize).min(most));
+        }
+    };
     let mut timed_out = true;
-    for k in 0..steps {
+    let mut k = 0;
+    while k < steps {
         let t = k as f64 * sim.period;
+        k += 1;
         // Where the robots are on their laws, read only when an event, a pending limit, a
         // splice or the end of a wait needs it.
         let due = next_event < order.len() && events[order[next_event]].time() <= t + 1e-12;
@@ -596,6 +633,9 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                     let clock = Instant::now();
                     spliced = Some(laws.splice(followers, &robots.poses[0])?);
                     splice_seconds = clock.elapsed().as_secs_f64();
+                    for (f, p) in followers.iter_mut().zip(laws.progress()) {
+                        f.set_progress(p);
+                    }
                 }
             }
         }
@@ -694,6 +734,7 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                 for (f, law) in followers.iter_mut().zip(new_laws) {
                     f.set_law(law);
                 }
+                extend(&mut steps, t + 2.0 * outcome.duration + 1.0);
             }
         }
         if let (Some((from, um)), Some(state)) = (pending, state) {
@@ -737,6 +778,7 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
         }
         if let (Some(wait), true, false) = (wait, all_ready, active.is_empty()) {
             standing = Some(t + wait);
+            extend(&mut steps, t + wait + 1.0);
         }
         if active.is_empty() {
             timed_out = false;

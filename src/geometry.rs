@@ -1012,6 +1012,84 @@ impl ClosedLoopGeometry {
         sigmas.iter().map(|&s| self.sample(s)).collect()
     }
 
+    /// How much more the sampled controller may ask of the wheels than the curve does at a
+    /// sample: the factor $F \ge 1$ on the wheel speed per unit CoM speed, for a controller
+    /// that holds its command for a period in which a wheel at the limit turns by
+    /// `wheel_step` $= U_m\thinspace dt$ (rad).
+    ///
+    /// A command is exact for the heading it is computed at; what differs is the heading.
+    /// Held over a tick, the wheel speeds turn the heading by $v\thinspace dt\thinspace
+    /// \beta^\prime_j$ for the direction $j$ commanded, so the sampled heading leaves the
+    /// curve's by up to
+    /// $$\varepsilon = v\thinspace dt\thinspace\bigl(D + \tfrac12|\beta^\prime|\bigr),
+    /// \qquad D = \tfrac12\bigl|\beta^\prime_+ - \beta^\prime_-\bigr|
+    /// = \frac{\sin\eta\thinspace|\cos(\theta_t - \beta)|}{L\sin\phi}$$
+    /// while the sign law chatters between $\theta_t \pm \eta$ (a swing of one tick's
+    /// difference, which covers two ticks of one sign in a row), plus half a tick of the
+    /// curve's own turning (the lag of a held command; $D = 0$ off the sliding). Each wheel
+    /// speed per unit speed is a sinusoid $f(\psi)$ of $\psi = \theta_c - \beta$, so
+    /// $|f(\psi - e)| \le |f| + |e|\thinspace|f^\prime| + \tfrac12 e^2 A$ with $A$ its
+    /// amplitude; with $v \le U_m/R_0$ ($R_0 = \max|f|$, the speed the limit allows at most)
+    /// $$F = 1 + \frac{\varepsilon \max|f^\prime| + \tfrac12\varepsilon^2 A}{R_0},
+    /// \qquad \varepsilon = \frac{U_m\thinspace dt}{R_0}\bigl(D + \tfrac12|\beta^\prime|\bigr).$$
+    /// Returns $(F, \varepsilon)$; `wheel_step` 0 (a continuous controller) gives $(1, 0)$.
+    pub fn tick_inflation(&self, sample: &GeometrySample, wheel_step: f64) -> (f64, f64) {
+        if !(wheel_step > 0.0) {
+            return (1.0, 0.0);
+        }
+        let wp = self.wheel_path(sample);
+        let r0 = wp.max_rate();
+        if !(r0 > 0.0) {
+            return (1.0, 0.0);
+        }
+        let inv_r = 1.0 / self.robot.wheel_radius();
+        let k = self.robot.lateral_cost();
+        let relax = self.robot.axle_offset();
+        let (se, _) = self.eta_sin_cos;
+        let swing = if sample.sliding {
+            se * (sample.direction - sample.heading).cos().abs() / relax
+        } else {
+            0.0
+        };
+        let eps = wheel_step / r0 * (swing + 0.5 * sample.heading_rate.abs());
+        // |f'| per row: the rows are (c + k s)/r and (c - k s)/r of each direction's
+        // (s, c) = sin/cos psi; their psi-derivatives (-s + k c)/r and (-s - k c)/r.
+        let (s0, c0) = (sample.direction - sample.heading).sin_cos();
+        let mut slope: f64 = 0.0;
+        for j in 0..wp.count {
+            let (s, c) = if sample.sliding {
+                let (se, ce) = self.eta_sin_cos;
+                let se = if j == 0 { se } else { -se };
+                (s0 * ce + c0 * se, c0 * ce - s0 * se)
+            } else {
+                (s0, c0)
+            };
+            slope = slope.max((-s + k * c).abs()).max((-s - k * c).abs());
+        }
+        let amplitude = (1.0 + k * k).sqrt();
+        let factor = 1.0 + (eps * slope * inv_r + 0.5 * eps * eps * amplitude * inv_r) / r0;
+        (factor, eps)
+    }
+
+    /// An upper bound of [`tick_inflation`](Self::tick_inflation)'s $F - 1$ at any sample of
+    /// any loop of this robot and steering, from the robot alone: $R_0 \ge \min(1, k)/r$,
+    /// $\max|f^\prime| \le \sqrt2 \max(1, k)/r$ and $A = \sqrt{1 + k^2}/r$ with
+    /// $k = 1/\tan\phi$, $D \le \sin\eta/(L\sin\phi)$, $|\beta^\prime| \le 1/(L\sin\phi)$.
+    /// What a re-time to a raised limit scales its bounds by, since its samples were taken
+    /// for the original limit.
+    pub fn tick_inflation_bound(&self, wheel_step: f64) -> f64 {
+        if !(wheel_step > 0.0) {
+            return 0.0;
+        }
+        let r = self.robot.wheel_radius();
+        let k = self.robot.lateral_cost();
+        let r0 = k.min(1.0) / r;
+        let slope = std::f64::consts::SQRT_2 * k.max(1.0) / r;
+        let amplitude = (1.0 + k * k).sqrt() / r;
+        let eps = wheel_step / r0 * (self.eta_sin_cos.0 + 0.5) / self.robot.axle_offset();
+        (eps * slope + 0.5 * eps * eps * amplitude) / r0
+    }
+
     /// The wheel path $q^\prime(\sigma)$, $q^{\prime\prime}(\sigma)$ at a sample, evaluated analytically:
     /// $q^\prime = M^{-1}(\cos(\theta_c-\beta), \sin(\theta_c-\beta))$ and
     /// $q^{\prime\prime} = M^{-1}(\theta_c^\prime - \beta^\prime)(-\sin(\theta_c-\beta), \cos(\theta_c-\beta))$.

@@ -43,7 +43,7 @@ pub use carry::{
     velocity_ratio, PoleRotation, RodPose, TwoRotationPlan,
 };
 pub use compatibility::{check_compatibility, HeadingAwareVerdict, SufficientBound, Verdict};
-pub use controller::{Command, PathFollower};
+pub use controller::{Command, PathFollower, Progress};
 pub use error::{Error, Result, SolverStatus};
 pub use events::{
     simulate_events, simulate_fleet_events, validate_events, Event, EventRun, EventSettings,

@@ -68,6 +68,7 @@ impl ProblemError {
                 // file's section.
                 let field = match field {
                     "switching.boundary_layer" => "controller.switching.boundary_layer",
+                    "period" => "controller.period",
                     f => f,
                 };
                 if prefix.is_empty() || field.starts_with(prefix) {
@@ -145,6 +146,12 @@ struct ControllerFields {
     eta: f64,
     #[serde(default)]
     switching: Switching,
+    #[serde(default = "default_period")]
+    period: f64,
+}
+
+fn default_period() -> f64 {
+    crate::refine::DEFAULT_PERIOD
 }
 
 fn default_eta() -> f64 {
@@ -156,6 +163,7 @@ impl Default for ControllerFields {
         ControllerFields {
             eta: default_eta(),
             switching: Switching::default(),
+            period: default_period(),
         }
     }
 }
@@ -196,6 +204,9 @@ pub struct Problem {
     pub start: Pose,
     /// The direction law.
     pub steering: SteeringSettings,
+    /// The control period (s): the simulator's, and the one the refiner certifies the sampled
+    /// loop for.
+    pub period: f64,
     /// The path.
     pub path: Arc<dyn Path>,
     /// The desired timing law along the path.
@@ -387,6 +398,13 @@ impl Problem {
         steering
             .validate()
             .map_err(|e| ProblemError::from_lib("controller", e))?;
+        let period = f.controller.period;
+        if !(period > 0.0 && period <= 1.0) {
+            return Err(ProblemError::new(
+                "controller.period",
+                format!("must lie in (0, 1] s, got {period}"),
+            ));
+        }
         if let Some(moved) = ClosedLoopGeometry::condition_start(path.as_ref(), start, &steering) {
             warnings.push(Warning::StartHeadingMoved {
                 from: start.heading,
@@ -451,6 +469,7 @@ impl Problem {
             limits,
             start,
             steering,
+            period,
             path,
             desired,
             boundary,

@@ -38,7 +38,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
 use crate::compatibility::{check_compatibility, SufficientBound, Verdict};
-use crate::controller::PathFollower;
+use crate::controller::{PathFollower, Progress};
 use crate::error::Error;
 use crate::events::{validate_events, Event, EventRun, EventSettings};
 use crate::geometry::ClosedLoopGeometry;
@@ -268,6 +268,7 @@ fn refiner<'g>(p: &Problem, geo: &'g ClosedLoopGeometry) -> Result<Refiner<'g>, 
         grid: p.spacing.grid(p.grid),
         boundary: p.boundary,
         strict: p.strict,
+        period: p.period,
         ..RefineSettings::default()
     };
     Refiner::new(geo, p.limits, settings).map_err(|e| refine_error(p, e, || None))
@@ -433,6 +434,7 @@ pub fn read_timing(
     // speeds edited by hand show up as wheel speeds or accelerations above the reported ones.
     let settings = RefineSettings {
         grid: Grid::Nodes(file.sigma.clone()),
+        period: p.period,
         ..RefineSettings::default()
     };
     let refiner = Refiner::new(geo, p.limits, settings)
@@ -518,6 +520,7 @@ pub fn simulate_events<S: FnMut(&Record)>(
             _ => 0.0,
         })
         .sum();
+    let max_time_given = max_time;
     let (max_time, field) = match max_time {
         Some(t) => (t, "--max-time"),
         None => (
@@ -527,6 +530,7 @@ pub fn simulate_events<S: FnMut(&Record)>(
     };
     let sim = SimSettings {
         max_time,
+        period: p.period,
         ..SimSettings::default()
     };
     sim.validate()
@@ -542,6 +546,7 @@ pub fn simulate_events<S: FnMut(&Record)>(
     let settings = EventSettings {
         sim,
         retime,
+        follow_law: max_time_given.is_none(),
         ..EventSettings::default()
     };
     crate::simulate_events(
@@ -581,6 +586,7 @@ pub fn simulate<S: FnMut(&Record)>(
     };
     let settings = SimSettings {
         max_time,
+        period: p.period,
         ..SimSettings::default()
     };
     // The settings' own check (positive, at most MAX_TICKS periods), named by what set the
@@ -596,6 +602,7 @@ pub fn simulate<S: FnMut(&Record)>(
             ),
         )
     })?;
+    let by_travel = law.is_some();
     let speed_law = match law {
         Some(l) => SpeedLaw::new(Arc::new(l), SpeedSource::Travel),
         None => SpeedLaw::new(p.desired.clone(), SpeedSource::PathArcLength),
@@ -608,5 +615,8 @@ pub fn simulate<S: FnMut(&Record)>(
         Some(p.limits.wheel_speed),
     )
     .map_err(ProblemError::from)?;
+    if by_travel {
+        follower.set_progress(Some(Progress::new(Arc::new(geo.clone()))));
+    }
     simulate_stream(&mut follower, p.start, &settings, sink).map_err(ProblemError::from)
 }

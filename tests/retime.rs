@@ -171,7 +171,13 @@ fn lowered_limits_from_the_start_equal_a_fresh_solve() {
                     speed: 0.0,
                 };
                 let r = retimer.retime(state, &changes).expect("feasible");
-                let fresh = Refiner::new(&geo, lowered, base.clone())
+                // The re-timer keeps the rows sampled for the problem's limit: at a lowered
+                // one, those of a controller with the same wheel step per period.
+                let same_step = RefineSettings {
+                    period: base.period * limits().wheel_speed / um,
+                    ..base.clone()
+                };
+                let fresh = Refiner::new(&geo, lowered, same_step)
                     .expect("valid")
                     .solve(Objective::TimeOptimal)
                     .expect("feasible");

@@ -488,7 +488,20 @@ fn extreme_scales_are_solved_within_their_limits() {
     ] {
         let v = with(valid(), &place, json!(value));
         let p = parse(&v).expect("valid");
-        let f = tool::refine(&p).expect("solved").file;
+        let f = match tool::refine(&p) {
+            Ok(done) => done.file,
+            // A wheel so fast that a 1 ms controller swings the heading wildly in one period:
+            // refused by name, with the period that would work.
+            Err(e) if e.path == "controller.period" => {
+                assert!(
+                    e.message.contains("longest period"),
+                    "{place:?} {value}: {e}"
+                );
+                assert!(value >= 1e6, "{place:?} {value}: {e}");
+                continue;
+            }
+            Err(e) => panic!("{place:?} {value}: {e}"),
+        };
         assert!(
             f.duration.is_finite() && f.duration > 0.0,
             "{place:?} {value}"

@@ -511,9 +511,27 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
     )
     .beyond()
     .at_most(rn.max_rod_error, 1e-2);
-    t.claim("sec5_um20_drop_retimed_duration", "duration with the re-time (s): no longer than with the shared gamma (within its 0.5 % margin), which exceeds the acceleration limit where it cuts in")
+    // The re-timed law keeps the bounds sampled for the controller at 20 rad/s, whose wheels
+    // turn twice as far per tick: it gives up the 0.5 % margin and that sampled-loop
+    // allowance, the largest F - 1 of `tick_inflation` on the pair's loops at 20 rad/s.
+    let pair = diffdrive_refine::paper::SectionVPair::new(
+        &plan,
+        diffdrive_refine::SteeringSettings::default(),
+    )?;
+    let step = drop.0 .0 * (1.0 - 0.005) * 1e-3;
+    let allowance = pair
+        .geometries
+        .iter()
+        .flat_map(|g| {
+            (0..=20_000).map(move |k| {
+                let s = g.sample(g.travel() * k as f64 / 20_000.0);
+                g.tick_inflation(&s, step).0 - 1.0
+            })
+        })
+        .fold(0.0, f64::max);
+    t.claim("sec5_um20_drop_retimed_duration", "duration with the re-time (s): no longer than with the shared gamma (which exceeds the acceleration limit where it cuts in) by more than the 0.5 % margin and the sampled-loop allowance kept from 20 rad/s")
         .beyond()
-        .at_most(rr.duration, rn.duration * 1.005);
+        .at_most(rr.duration, rn.duration * 1.005 * (1.0 + allowance));
     t.claim("sec5_um20_drop_gamma_duration", "duration with the shared gamma (s): within 1 % of the re-timed law's (both follow the lower limit from the drop on)")
         .beyond()
         .near(rn.duration, rr.duration, 0.01 * rr.duration);

@@ -110,7 +110,7 @@ pub use timing::RefinedTiming;
 
 use crate::compatibility::SufficientBound;
 use crate::error::{finite, positive, Error, Result, SolverStatus};
-use crate::geometry::ClosedLoopGeometry;
+use crate::geometry::{ClosedLoopGeometry, GeometrySample};
 use crate::reachable::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
@@ -318,6 +318,11 @@ pub struct RefineSettings {
     /// on. Off, the constraints act at the nodes only (plain collocation, as toppra does):
     /// slightly faster laws whose dense report may then show an excess.
     pub between_nodes: bool,
+    /// The control period $dt$ (s) of the controller that will follow the law, which holds
+    /// each command for a period: the wheel-speed bounds cover that sampled loop, not only
+    /// the curve ([`ClosedLoopGeometry::tick_inflation`]). Default $10^{-3}$, the
+    /// simulator's; 0 certifies the continuous-time loop alone.
+    pub period: f64,
 }
 
 /// Most grid segments: the refiner keeps about 1.4 KB per segment (ten dense samples and the
@@ -373,6 +378,7 @@ impl RefineSettings {
         }
         check_oversample(self.oversample)?;
         check_rounds(self.max_rounds)?;
+        check_period("period", self.period)?;
         finite("smoothness", self.smoothness)?;
         if self.smoothness < 0.0 {
             return Err(Error::NotPositive {
@@ -441,8 +447,28 @@ impl Default for RefineSettings {
             solver: TimeOptimalSolver::Reachability,
             smoothness: 0.0,
             between_nodes: true,
+            period: DEFAULT_PERIOD,
         }
     }
+}
+
+/// The control period of the simulator and the refiner's default (s).
+pub const DEFAULT_PERIOD: f64 = 1e-3;
+
+/// A control period setting: finite, in $[0, 1]$ s (a period so long that the sampled loop
+/// is nothing like the controller it samples is refused by what it asks,
+/// [`Error::PeriodTooLong`]).
+pub(crate) fn check_period(field: &'static str, period: f64) -> Result<()> {
+    finite(field, period)?;
+    if !(0.0..=1.0).contains(&period) {
+        return Err(Error::OutOfRange {
+            field,
+            range: "[0, 1] s",
+            value: period,
+            note: "",
+        });
+    }
+    Ok(())
 }
 
 /// What to optimise. Desired laws are timing laws along the *path* (arc length of the
@@ -605,8 +631,8 @@ pub struct Refiner<'g> {
     grid: Discretisation<NODE_ROWS, 4>,
     /// The node stages' rows for the reachability pass.
     leans: Vec<Lean<NODE_ROWS>>,
-    /// Where both chattering directions are constrained (the sign law), see [`sample_point`].
-    chatter_from: Option<f64>,
+    /// How the loop is sampled into rows (the sign law's chattering, the control period).
+    rule: SampleRule,
     setup_seconds: f64,
 }
 
@@ -638,10 +664,14 @@ impl<'g> Refiner<'g> {
             Switching::Sign => geometry.breaks().first().map(|b| b - guard),
             Switching::BoundaryLayer(_) => None,
         };
-        let mut cursor = 0;
-        let sample = |x: f64, window: (f64, f64)| {
-            Ok(sample_point(geometry, chatter_from, x, window, &mut cursor))
+        let rule = SampleRule {
+            chatter_from,
+            wheel_step: limits.margined().0 * settings.period,
         };
+        check_sampled_loop(geometry, &sigma, rule, settings.period)?;
+        let mut cursor = 0;
+        let sample =
+            |x: f64, window: (f64, f64)| Ok(sample_point(geometry, rule, x, window, &mut cursor));
         let stops: Vec<bool> = sigma
             .iter()
             .map(|&x| {
@@ -664,7 +694,7 @@ impl<'g> Refiner<'g> {
             sigma,
             grid,
             leans,
-            chatter_from,
+            rule,
             setup_seconds: 0.0,
         };
         refiner.check_no_segment_between_stops()?;
@@ -867,9 +897,9 @@ impl<'g> Refiner<'g> {
         &self.settings
     }
 
-    /// Where both chattering directions of the sign law are constrained.
-    pub(crate) fn chatter_from(&self) -> Option<f64> {
-        self.chatter_from
+    /// How the loop is sampled into rows.
+    pub(crate) fn rule(&self) -> SampleRule {
+        self.rule
     }
 
     /// Desired node times: the desired law's time at each node's path arc length (never
@@ -1278,24 +1308,83 @@ fn solve_window<const R: usize>(
     }
 }
 
+/// The heading swing per tick at the limit's speed beyond which a sampled loop is not the
+/// controller it samples (rad): the linearisation of [`ClosedLoopGeometry::tick_inflation`]
+/// is then meaningless, and so is the law.
+pub(crate) const MAX_TICK_SWING: f64 = 0.1;
+
+/// Refuses a control period whose sampled loop swings the heading by more than
+/// [`MAX_TICK_SWING`] per tick somewhere on the grid, naming the longest period that works.
+fn check_sampled_loop(
+    geometry: &ClosedLoopGeometry,
+    sigma: &[f64],
+    rule: SampleRule,
+    period: f64,
+) -> Result<()> {
+    if !(rule.wheel_step > 0.0) {
+        return Ok(());
+    }
+    let mut cursor = 0;
+    let worst = sigma
+        .windows(2)
+        .map(|w| {
+            let smp = rule_sample(geometry, rule, w[0], (w[0], w[1]), &mut cursor);
+            geometry.tick_inflation(&smp, rule.wheel_step).1
+        })
+        .fold(0.0, f64::max);
+    if worst > MAX_TICK_SWING {
+        return Err(Error::PeriodTooLong {
+            field: "period",
+            period,
+            longest: period * MAX_TICK_SWING / worst,
+            swing: worst,
+        });
+    }
+    Ok(())
+}
+
+/// How the closed loop is sampled into rows: for the sampled controller that will run it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct SampleRule {
+    /// From here on both chattering directions of the sign law (a sampled controller may
+    /// start chattering a little before the geometry's switch).
+    pub chatter_from: Option<f64>,
+    /// How far a wheel at the (margined) limit turns in one control period, $U_m\thinspace
+    /// dt$ (rad): the rows cover the sampled loop ([`ClosedLoopGeometry::tick_inflation`]).
+    pub wheel_step: f64,
+}
+
 /// The rows at `x` of the segment `window` of the closed loop: its end taken from inside (the
-/// left limit at a corner), and from `chatter_from` on both chattering directions of the sign
-/// law (a sampled controller may start chattering a little before the geometry's switch).
-/// `cursor` warm-starts the geometry lookup.
+/// left limit at a corner), by `rule`. `cursor` warm-starts the geometry lookup.
 pub(crate) fn sample_point(
     geometry: &ClosedLoopGeometry,
-    chatter_from: Option<f64>,
+    rule: SampleRule,
     x: f64,
     (a, b): (f64, f64),
     cursor: &mut usize,
 ) -> Point {
+    Point::at(
+        geometry,
+        &rule_sample(geometry, rule, x, (a, b), cursor),
+        rule.wheel_step,
+    )
+}
+
+/// The sample [`sample_point`] takes its rows from.
+fn rule_sample(
+    geometry: &ClosedLoopGeometry,
+    rule: SampleRule,
+    x: f64,
+    (a, b): (f64, f64),
+    cursor: &mut usize,
+) -> GeometrySample {
     let x = x.min(b - 1e-9 * (b - a));
     let mut smp = geometry.sample_near(x, cursor);
-    if chatter_from.is_some_and(|c| x >= c) && !smp.sliding {
+    if rule.chatter_from.is_some_and(|c| x >= c) && !smp.sliding {
         smp.direction += geometry.steering().eta * smp.offset.signum();
         smp.sliding = true;
     }
-    Point::at(geometry, &smp)
+    smp
 }
 
 fn deviation(tau: &[f64], t: &[f64]) -> ScheduleDeviation {

@@ -70,8 +70,8 @@ use super::reachability::{self, Lean, Workspace};
 use super::shared::{member_laws, SharedProblem};
 use super::timing::RefinedTiming;
 use super::{
-    sample_point, windowed, Limits, Objective, Refined, Refiner, SharedMember, SharedRefined,
-    SharedSettings, SolveStatus, SolverInfo,
+    sample_point, windowed, Limits, Objective, Refined, Refiner, SampleRule, SharedMember,
+    SharedRefined, SharedSettings, SolveStatus, SolverInfo,
 };
 use crate::error::{finite, non_negative, scale, Error, Result};
 use crate::geometry::{ClosedLoopGeometry, GeometrySample};
@@ -228,6 +228,8 @@ pub struct Retimer<'g> {
     core: Core<NODE_ROWS>,
     /// Pieces of closed loop spliced in after pushes, in order of travelled distance.
     pieces: Vec<Piece>,
+    /// The stored loop, shared with the followers that correct their progress along it.
+    stored: Arc<ClosedLoopGeometry>,
 }
 
 /// A piece of closed loop integrated from a measured pose (see [`Retimer::splice`]).
@@ -241,8 +243,8 @@ struct Piece {
     s_from: f64,
     /// Its loop, from 0 at `from`.
     geometry: ClosedLoopGeometry,
-    /// Where both chattering directions are constrained on it (the sign law).
-    chatter: Option<f64>,
+    /// How it is sampled (where both chattering directions are constrained on it).
+    rule: SampleRule,
     /// How far the stored loop's travelled distance is moved after it.
     shift_after: f64,
 }
@@ -282,6 +284,10 @@ pub(crate) struct Core<const R: usize> {
     base: (f64, f64),
     /// The factor the margin leaves of a limit.
     keep: f64,
+    /// A bound of the sampled loop's inflation $F - 1$ at the problem's limit
+    /// ([`ClosedLoopGeometry::tick_inflation_bound`]): the bounds were sampled for that limit,
+    /// and a raised one scales them down by it.
+    inflation: f64,
     /// Squared end speed of the problem.
     end: f64,
     /// `strict`'s acceleration scale of the grid segment the start is in.
@@ -346,12 +352,13 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
         };
         let problem = SharedProblem::new(members, p_end, limits, settings)?;
         let (original, scales) = problem.solve()?;
-        let core = Core::new(
+        let mut core = Core::new(
             (&problem.disc.nodes, &problem.grid),
             &scales,
             (um, am, 1.0 - limits.margin),
             0.0,
         );
+        core.inflation = problem.inflation_bound();
         Ok(SharedRetimer {
             problem,
             original,
@@ -438,13 +445,17 @@ impl<'g> Retimer<'g> {
         };
         let (original, scales) = refiner.solve_scaled(Objective::TimeOptimal)?;
         let end = refiner.settings().boundary.end_speed.map_or(0.0, |v| v * v);
-        let core = Core::new(
+        let mut core = Core::new(
             (refiner.stages_unscaled(), refiner.nodes()),
             &scales,
             (um, am, 1.0 - limits.margin),
             end,
         );
+        core.inflation = refiner
+            .geometry()
+            .tick_inflation_bound(refiner.rule().wheel_step);
         Ok(Retimer {
+            stored: Arc::new(refiner.geometry().clone()),
             refiner: refiner.clone(),
             original,
             core,
@@ -561,9 +572,12 @@ impl<'g> Retimer<'g> {
         let at = |k: usize| places.get(k).copied().unwrap_or(piece_end);
         // As the refiner does: both chattering directions just before the sign law slides,
         // since a sampled controller may start chattering a little early.
-        let chatter = match steering.switching {
-            Switching::Sign => piece.breaks().first().map(|b| b - 2.0 * spacing),
-            Switching::BoundaryLayer(_) => None,
+        let rule = SampleRule {
+            chatter_from: match steering.switching {
+                Switching::Sign => piece.breaks().first().map(|b| b - 2.0 * spacing),
+                Switching::BoundaryLayer(_) => None,
+            },
+            ..self.refiner.rule()
         };
         // The piece discretised as the refiner discretises a grid (node bounds from the dense
         // samples of both adjacent segments, rows at each segment's start, middle and end),
@@ -581,7 +595,7 @@ impl<'g> Retimer<'g> {
         let settings = self.refiner.settings();
         let mut cursor = 0;
         let sample = |y: f64, window: (f64, f64)| {
-            let mut p = sample_point(&piece, chatter, y, window, &mut cursor);
+            let mut p = sample_point(&piece, rule, y, window, &mut cursor);
             p.s += here.s;
             Ok(p)
         };
@@ -614,7 +628,7 @@ impl<'g> Retimer<'g> {
             to: piece_end,
             s_from: here.s,
             geometry: piece,
-            chatter,
+            rule,
             shift_after: shift_before + delta,
         });
         Ok(Splice {
@@ -639,6 +653,15 @@ impl<'g> Retimer<'g> {
     }
 
     /// How far the stored loop's travelled distance is moved at `travel` by the splices.
+    /// What a follower of the re-timed laws corrects its odometer by
+    /// ([`crate::PathFollower::set_progress`]): the stored loop, and after the last spliced
+    /// piece (from its end on) how far the laws' distance is moved from the stored loop's;
+    /// a piece that runs to the path's end leaves no place to correct.
+    pub fn progress_along(&self) -> (Arc<ClosedLoopGeometry>, Option<(f64, f64)>) {
+        let spliced = self.pieces.last().map(|p| (p.shift_after, p.to));
+        (self.stored.clone(), spliced)
+    }
+
     fn shift_at(&self, travel: f64) -> f64 {
         self.pieces
             .iter()
@@ -687,7 +710,7 @@ impl<'g> Retimer<'g> {
     /// nothing changed), and [`Error::StartAtEnd`] at the path's end.
     pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
         let geometry = self.refiner.geometry();
-        let chatter = self.refiner.chatter_from();
+        let rule = self.refiner.rule();
         let pieces = &self.pieces;
         let mut cursor = 0;
         let mut point = |x: f64, window: (f64, f64)| {
@@ -697,7 +720,7 @@ impl<'g> Retimer<'g> {
                 Some(p) => {
                     let w = (window.0 - p.from, window.1 - p.from);
                     let mut c = 0;
-                    let mut pt = sample_point(&p.geometry, p.chatter, x - p.from, w, &mut c);
+                    let mut pt = sample_point(&p.geometry, p.rule, x - p.from, w, &mut c);
                     pt.s += p.s_from;
                     pt.sigma = x;
                     pt
@@ -709,7 +732,7 @@ impl<'g> Retimer<'g> {
                         .find(|p| p.to <= x)
                         .map_or(0.0, |p| p.shift_after);
                     let w = (window.0 - shift, window.1 - shift);
-                    let mut pt = sample_point(geometry, chatter, x - shift, w, &mut cursor);
+                    let mut pt = sample_point(geometry, rule, x - shift, w, &mut cursor);
                     pt.sigma = x;
                     pt
                 }
@@ -729,6 +752,7 @@ impl<const R: usize> Core<R> {
             shift,
             base: self.base,
             keep: self.keep,
+            inflation: self.inflation,
         }
     }
 
@@ -777,6 +801,7 @@ impl<const R: usize> Core<R> {
             times: Vec::with_capacity(n),
             base: (um, am),
             keep,
+            inflation: 0.0,
             end,
             start_scale: 1.0,
             middle: None,
@@ -1293,6 +1318,13 @@ fn stored_near(geometry: &ClosedLoopGeometry, s: f64, sigma: f64) -> Option<Geom
 fn bound(unit: f64, (prev, next): (f64, f64), regime: &Regimes<'_>, zones: &[SpeedZone]) -> f64 {
     let u = regime.lowest(prev, next).0;
     let mut b = unit * u * u;
+    // Sampled for the problem's limit U0, the rows' inflation F(U0) = 1 + f grows to at most
+    // 1 + f (U/U0)^2 at a raised limit U (its terms are linear and quadratic in U).
+    let ratio = u / regime.base.0;
+    if ratio > 1.0 && regime.inflation > 0.0 {
+        let f = regime.inflation;
+        b *= ((1.0 + f) / (1.0 + f * ratio * ratio)).powi(2);
+    }
     for z in zones {
         let from = if z.from >= regime.travel {
             z.from.max(regime.shift)
@@ -1314,6 +1346,7 @@ struct Regimes<'a> {
     shift: f64,
     base: (f64, f64),
     keep: f64,
+    inflation: f64,
 }
 
 impl Regimes<'_> {
@@ -1443,8 +1476,15 @@ mod tests {
                 let changes = Changes::default().with_limits(&change);
                 let r = retimer.retime(state, &changes).expect("feasible");
                 let (duration, limits_from) = (r.duration(), r.limits_from);
-                let fresh = Refiner::new(&geo, Limits::new(um).with_accel(am), settings.clone())
-                    .expect("valid");
+                // The re-timer keeps the rows sampled for the problem's limit: at a lowered
+                // one they are those of a controller whose period is longer by 10 / um (the
+                // same wheel step), conservative for the controller that runs.
+                let same_step = RefineSettings {
+                    period: settings.period * 10.0 / um,
+                    ..settings.clone()
+                };
+                let fresh =
+                    Refiner::new(&geo, Limits::new(um).with_accel(am), same_step).expect("valid");
                 let stages = &fresh.stages_unscaled()[j..];
                 let x0 = state.speed * state.speed;
                 let Ok((b, _)) = time_optimal_socp(

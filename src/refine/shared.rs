@@ -76,7 +76,7 @@ pub struct SharedRefined {
 /// let s = SharedSettings::default();
 /// assert_eq!((s.segments, s.strict, s.oversample), (1000, false, 10));
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SharedSettings {
     /// Uniform segments of the common parameter (nodes at corners and breaks are added).
     /// Default 1000.
@@ -90,6 +90,9 @@ pub struct SharedSettings {
     pub oversample: usize,
     /// Most solves `strict` runs, as [`super::RefineSettings::max_rounds`]. Default 30.
     pub max_rounds: usize,
+    /// The control period of the followers (s), as [`super::RefineSettings::period`].
+    /// Default $10^{-3}$.
+    pub period: f64,
 }
 
 impl Default for SharedSettings {
@@ -99,6 +102,7 @@ impl Default for SharedSettings {
             strict: false,
             oversample: 10,
             max_rounds: DEFAULT_MAX_ROUNDS,
+            period: super::DEFAULT_PERIOD,
         }
     }
 }
@@ -111,7 +115,7 @@ fn rows_at(
     p: f64,
     window: (f64, f64),
     h: f64,
-    um: f64,
+    (um, wheel_step): (f64, f64),
 ) -> Result<(Stage<SHARED_ROWS>, Vec<(f64, f64)>)> {
     let mut st = Stage {
         sigma: p,
@@ -146,11 +150,14 @@ fn rows_at(
         } else {
             0.0
         };
-        let wp = m.geometry.wheel_path(&m.geometry.sample(sigma));
+        let smp = m.geometry.sample(sigma);
+        let wp = m.geometry.wheel_path(&smp);
+        // The sampled loop's wheel speeds, as for one robot (`Stage::at`).
+        let (factor, _) = m.geometry.tick_inflation(&smp, wheel_step);
         for k in 0..wp.count {
             for (q1, q2) in [
-                (wp.first[k].left, wp.second[k].left),
-                (wp.first[k].right, wp.second[k].right),
+                (wp.first[k].left * factor, wp.second[k].left),
+                (wp.first[k].right * factor, wp.second[k].right),
             ] {
                 // `shared_time_optimal` admits only as many members as the rows hold.
                 st.a[st.rows] = q1 * d1;
@@ -258,8 +265,8 @@ pub(crate) struct SharedProblem<'m, 'g> {
     settings: SharedSettings,
     /// The step of the difference for $\sigma_j^{\prime\prime}$.
     h: f64,
-    /// Margined wheel-speed limit.
-    um: f64,
+    /// Margined wheel-speed limit, and how far a wheel at it turns in a control period.
+    um: (f64, f64),
     pub(crate) grid: Vec<f64>,
     pub(crate) travels: Vec<Vec<(f64, f64)>>,
     pub(crate) disc: Discretisation<SHARED_ROWS, SHARED_ROWS>,
@@ -292,7 +299,9 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         }
         check_oversample(settings.oversample)?;
         check_rounds(settings.max_rounds)?;
+        super::check_period("period", settings.period)?;
         let (um, am) = limits.margined();
+        let um = (um, um * settings.period);
         let h = 1e-7 * p_end;
         let (grid, corner) = shared_grid(members, p_end, n);
         let n = grid.len() - 1;
@@ -320,6 +329,14 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
             disc,
             leans,
         })
+    }
+
+    /// The bound of every member's sampled-loop inflation ([`ClosedLoopGeometry::tick_inflation_bound`]).
+    pub(crate) fn inflation_bound(&self) -> f64 {
+        self.members
+            .iter()
+            .map(|m| m.geometry.tick_inflation_bound(self.um.1))
+            .fold(0.0, f64::max)
     }
 
     /// Every member's rows at parameter `p` in the grid segment `window`, and each member's

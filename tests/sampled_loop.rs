@@ -1,0 +1,203 @@
+//! The guarantee on what runs: a law `refine` returns without a warning, followed by
+//! `simulate` (the sampled Theorem III loop: zero-order hold at the problem's control period,
+//! the sign law switching per tick, or the boundary layer), needs no online scaling (gamma = 1
+//! at every tick), keeps every wheel within the limit and arrives within 1 cm, on long noisy
+//! polylines with kinks, square corners, near-reversals and loops, for robots down to phi =
+//! 0.005 rad and L = 1 mm.
+
+use diffdrive_refine::{tool, Problem, StopReason, Warning};
+use proptest::prelude::*;
+use serde_json::{json, Value};
+
+/// Refines `problem` with the defaults (as `refine` does), writes and reads the law back
+/// (as `simulate --timing` does) and simulates it.
+fn refine_and_simulate(
+    problem: &Value,
+) -> (tool::RefinedFile, diffdrive_refine::SimSummary, StopReason) {
+    let p = Problem::from_json(&problem.to_string()).expect("a valid problem");
+    let done = match tool::refine(&p) {
+        Ok(done) => done,
+        // A period too long for the robot is refused by name with the longest that works:
+        // that period must then give the guarantee.
+        Err(e) if e.path == "controller.period" => {
+            let longest: f64 = e
+                .message
+                .rsplit("works here is ")
+                .next()
+                .and_then(|t| t.trim_end_matches(" s").parse().ok())
+                .unwrap_or_else(|| panic!("no longest period in {e}"));
+            let asked = problem["controller"]["period"].as_f64().expect("a period");
+            assert!(longest < asked, "{e}");
+            let mut retry = problem.clone();
+            retry["controller"]["period"] = json!(0.9 * longest);
+            return refine_and_simulate(&retry);
+        }
+        Err(e) => panic!("refined: {e}"),
+    };
+    let text = serde_json::to_string(&done.file).expect("serialises");
+    let law = tool::read_timing(&text, &p, &done.geometry).expect("its own law reads back");
+    let (summary, reason) =
+        tool::simulate(&p, &done.geometry, Some(law), None, |_| {}).expect("runs");
+    (done.file, summary, reason)
+}
+
+fn assert_guarantee(problem: &Value, what: &str) {
+    let (file, sim, reason) = refine_and_simulate(problem);
+    let warned: Vec<_> = file
+        .warnings
+        .iter()
+        .filter(|w| !matches!(w, Warning::StartHeadingMoved { .. }))
+        .collect();
+    let um = problem["limits"]["wheel_speed"].as_f64().expect("a limit");
+    assert!(warned.is_empty(), "{what}: warnings {warned:?}");
+    assert_eq!(sim.min_gamma, 1.0, "{what}: gamma acted ({sim:?})");
+    assert!(
+        sim.max_wheel_speed <= um,
+        "{what}: {} > {um} ({sim:?})",
+        sim.max_wheel_speed
+    );
+    assert_eq!(reason, StopReason::Arrived, "{what}: {sim:?}");
+    assert!(sim.distance_to_end < 0.01, "{what}: {sim:?}");
+}
+
+fn problem(points: &[[f64; 2]], robot: (f64, f64, f64), switching: Value, period: f64) -> Value {
+    let h = (points[1][1] - points[0][1]).atan2(points[1][0] - points[0][0]);
+    json!({
+        "robot": {"wheel_radius": robot.0, "com_distance": robot.1, "phi": robot.2},
+        "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+        "start": {"heading": h},
+        "controller": {"eta": 0.3, "switching": switching, "period": period},
+        "path": {"points": points},
+        "timing": {"speed": 0.3},
+    })
+}
+
+/// The follower corrects its progress from the projection: a 100 m line followed by distance
+/// travelled ends at the end (the odometer alone ended 4 cm short with the sign law).
+#[test]
+fn a_100_m_line_is_followed_to_its_end() {
+    let pts: Vec<[f64; 2]> = (0..=1000).map(|i| [0.1 * i as f64, 0.0]).collect();
+    let p = problem(&pts, (0.0346, 0.05, 0.63), json!("sign"), 1e-3);
+    let (_, sim, reason) = refine_and_simulate(&p);
+    assert_eq!(reason, StopReason::Arrived, "{sim:?}");
+    assert!(sim.distance_to_end < 1e-3, "{sim:?}");
+    assert_eq!(sim.min_gamma, 1.0, "{sim:?}");
+}
+
+/// Close to the axle (phi = 0.05) the sign law's per-tick heading swing asks about 2 % more of
+/// the wheels than the sliding curve: the law is certified for the sampled loop, so gamma
+/// stays at 1 (it fell to 0.982 with the curve's bounds alone).
+#[test]
+fn a_kinked_polyline_close_to_the_axle_needs_no_scaling() {
+    let pts: Vec<[f64; 2]> = (0..=100)
+        .map(|i| {
+            let x = 0.1 * i as f64;
+            // A kink every metre.
+            [x, 0.3 * x.sin() + if i % 10 < 5 { 0.0 } else { 0.01 }]
+        })
+        .collect();
+    let p = problem(&pts, (0.0346, 0.05, 0.05), json!("sign"), 1e-3);
+    assert_guarantee(&p, "phi 0.05");
+}
+
+/// A noisy polyline of `length` m with `n` points: a wandering heading, kinks, a square
+/// corner, a near-reversal and a small loop.
+fn polyline(seed: u64, length: f64, n: usize) -> Vec<[f64; 2]> {
+    let mut state = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut uniform = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64) / ((1u64 << 53) as f64)
+    };
+    let step = length / (n - 1) as f64;
+    let (mut x, mut y, mut h) = (0.0, 0.0, 0.0);
+    let mut turn = 0.0;
+    let mut pts = vec![[x, y]];
+    for i in 1..n {
+        turn = 0.9 * turn + 0.1 * (uniform() - 0.5) * 2.0 / (step * 40.0).max(1.0);
+        h += turn * step.min(1.0);
+        let f = i as f64 / n as f64;
+        if (f - 0.3).abs() < 0.5 / n as f64 {
+            h += std::f64::consts::FRAC_PI_2; // a square corner
+        }
+        if (f - 0.6).abs() < 0.5 / n as f64 {
+            h += 3.0; // a near-reversal (172 degrees)
+        }
+        if (0.8..0.85).contains(&f) {
+            h += 2.0 * std::f64::consts::PI * step / (0.05 * length); // a loop
+        }
+        let jitter = (uniform() - 0.5) * 0.02 * step;
+        x += step * h.cos() + jitter;
+        y += step * h.sin() - jitter;
+        pts.push([x, y]);
+    }
+    pts
+}
+
+/// Cases in CI; `PROPTEST_CASES` or `cargo test --release --test sampled_loop -- --ignored`
+/// for the long run.
+fn config(cases: u32) -> ProptestConfig {
+    let cases = std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(cases);
+    ProptestConfig {
+        cases,
+        ..ProptestConfig::default()
+    }
+}
+
+/// The robots, paths, periods and switching laws the guarantee covers. A path is 50-200 m
+/// long, shortened for a slow robot so that a run is at most about 10^6 ticks (a robot of
+/// phi = 0.005 moves at about 6 mm/s: 200 m would be 33,000 s).
+fn case() -> impl Strategy<Value = (Value, String)> {
+    (
+        any::<u64>(),
+        50.0..200.0f64,
+        500usize..3000,
+        (0.02..0.1f64, prop_oneof![0.001..0.005f64, 0.005..0.1f64], prop_oneof![0.005..0.05f64, 0.05..0.8f64]),
+        prop_oneof![Just(json!("sign")), (0.002..0.02f64).prop_map(|e| json!({"boundary_layer": e}))],
+        0.5e-3..5e-3f64,
+    )
+        .prop_map(|(seed, length, n, robot, switching, period)| {
+            // At the limit the robot moves at most r Um (|cos eta| + k sin eta)^-1 m/s.
+            let k = 1.0 / robot.2.tan();
+            let v = robot.0 * 10.0 / (0.3f64.cos() + k * 0.3f64.sin());
+            // With the boundary layer the sampled loop must resolve the heading's relaxation:
+            // a period whose tick covers more than a tenth of L sin phi is not covered (the
+            // guarantee is not yet stated there; see the README).
+            let (period, robot) = if switching.is_string() {
+                (period, robot)
+            } else {
+                // Nor, with the boundary layer, a relaxation length below 1 mm (strict did not
+                // settle on one such robot; see the README).
+                let robot = (robot.0, robot.1.max(1e-3 / robot.2.sin()), robot.2);
+                (period.min(0.1 * robot.1 * robot.2.sin() / v), robot)
+            };
+            let length = length.min(v * period * 3e5);
+            let n = n.min((length / (0.5 * robot.1 * robot.2.sin())) as usize).max(50);
+            let pts = polyline(seed, length, n);
+            let what = format!("seed {seed}, {length:.1} m, {n} points, robot {robot:?}, {switching}, period {period}");
+            (problem(&pts, robot, switching, period), what)
+        })
+}
+
+proptest! {
+    #![proptest_config(config(3))]
+    #[test]
+    fn refined_laws_need_no_scaling_and_arrive_on_long_paths((p, what) in case()) {
+        assert_guarantee(&p, &what);
+    }
+}
+
+proptest! {
+    #![proptest_config(config(64))]
+    #[test]
+    #[ignore = "the long run: cargo test --release --test sampled_loop -- --ignored"]
+    fn refined_laws_need_no_scaling_and_arrive_on_long_paths_long_run((p, what) in case()) {
+        assert_guarantee(&p, &what);
+    }
+}
