@@ -17,8 +17,8 @@
 //! A refined law is indexed by the distance $\sigma$ travelled along the closed-loop curve
 //! ([`crate::ClosedLoopGeometry`]). The odometer $\sum \gamma v\thinspace dt$ measures the
 //! sampled loop, whose sign law chatters about the sliding the curve models: over a long path
-//! its distance drifts from the curve's (about $5\cdot10^{-4}$ of the distance at 1 kHz for
-//! the robot of Table I), the law runs out that far before the end, and its speeds, which
+//! its distance drifts from the curve's in proportion to the distance, the law runs out that
+//! far before the end, and its speeds, which
 //! belong to places, are applied a little off their place (where the bound rises out of a
 //! corner, above it). With [`PathFollower::set_progress`] the odometer is corrected every
 //! tick from the projection: where the curve follows the path ($ds/d\sigma > 1/2$) and the
@@ -45,8 +45,8 @@ use std::sync::Arc;
 use nalgebra::Vector2;
 
 use crate::error::{positive, Result};
-use crate::geometry::ClosedLoopGeometry;
-use crate::path::{Path, Projection};
+use crate::geometry::Progress;
+use crate::path::Path;
 use crate::robot::{Robot, WheelSpeeds};
 use crate::steering::{Pose, SteeringSettings};
 use crate::timing::SpeedLaw;
@@ -91,56 +91,6 @@ pub struct PathFollower {
     progress: Option<Progress>,
     /// The CoM speed of the last command ($\gamma v$), which bounds a progress correction.
     last_speed: f64,
-}
-
-/// The closed-loop curve a law by distance travelled is indexed by, which corrects the
-/// follower's odometer from its projection (see the module docs).
-#[derive(Debug, Clone)]
-pub struct Progress {
-    geometry: Arc<ClosedLoopGeometry>,
-    /// The law's distance minus the curve's (a splice moves the stored loop after it).
-    shift: f64,
-    /// No correction below this law distance (the spliced piece before it is not the curve).
-    from: f64,
-    cursor: usize,
-}
-
-impl Progress {
-    /// Progress along `geometry`, whose travelled distance is the law's.
-    pub fn new(geometry: Arc<ClosedLoopGeometry>) -> Self {
-        Progress {
-            geometry,
-            shift: 0.0,
-            from: f64::NEG_INFINITY,
-            cursor: 0,
-        }
-    }
-
-    /// After a splice: the law's distance is the curve's plus `shift` from `from` on, and the
-    /// law before `from` follows a piece that is not the curve (no correction there).
-    pub fn spliced(mut self, shift: f64, from: f64) -> Self {
-        self.shift = shift;
-        self.from = from;
-        self
-    }
-
-    /// The odometer `travel` corrected from the projection `pr` of a robot commanded at
-    /// `speed` for `dt`.
-    fn correct(&mut self, travel: f64, pr: &Projection, speed: f64, dt: f64) -> f64 {
-        if travel < self.from {
-            return travel;
-        }
-        let m = self
-            .geometry
-            .sample_near(travel - self.shift, &mut self.cursor);
-        let step = speed * dt;
-        let tol = 0.25 * self.geometry.robot().axle_offset() + 2.0 * step;
-        if !(m.s_rate > 0.5) || (pr.offset - m.offset).abs() > tol {
-            return travel;
-        }
-        let cap = 0.05 * step;
-        travel + ((pr.s - m.s) / m.s_rate).clamp(-cap, cap)
-    }
 }
 
 impl PathFollower {
@@ -258,7 +208,7 @@ impl PathFollower {
         self.travel = 0.0;
         self.last_speed = 0.0;
         if let Some(p) = &mut self.progress {
-            p.cursor = 0;
+            p.rewind();
         }
     }
 

@@ -171,6 +171,8 @@ pub enum Error {
         longest: f64,
         /// The heading swing per period at the limit's speed (rad).
         swing: f64,
+        /// The largest swing allowed (rad).
+        most: f64,
     },
     /// A combination of options that is not supported.
     Unsupported {
@@ -216,7 +218,7 @@ impl std::fmt::Display for Message<'_> {
             Error::StrictNotMet { rounds, speed_excess, accel_excess } => write!(f, "strict: after {rounds} solves the dense resampling still exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); refine the grid"),
             Error::BoundaryTooFast { value, largest, note, .. } => write!(f, "{value} m/s cannot be met: the largest admissible is {largest} m/s{note}"),
             Error::StartAtEnd { distance } => write!(f, "projects onto the end of the path, {distance} m from it: the robot would stop at once; start before the end"),
-            Error::PeriodTooLong { period, longest, swing, .. } => write!(f, "{period} s is too long for this robot and limit: the sampled heading would swing by {swing:.3} rad in a period (at most 0.1); the longest period that works here is {longest:.3e} s"),
+            Error::PeriodTooLong { period, longest, swing, most, .. } => write!(f, "{period} s is too long for this robot and limit: the sampled heading would swing by {swing:.3} rad in a period (at most {most}); the longest period that works here is {longest:.3e} s"),
             Error::Unsupported { reason, .. } => write!(f, "{reason}"),
         }
     }

@@ -59,8 +59,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{Command, PathFollower, Progress};
+use crate::controller::{Command, PathFollower};
 use crate::error::{finite, non_negative, scale, Error, Result};
+use crate::geometry::Progress;
 use crate::refine::{
     Changes, LimitChange, Limits, Placement, RefinedTiming, RetimeState, Retimed, Retimer,
     SharedRetimer, SolveStatus, SpeedZone, Splice,
@@ -346,12 +347,7 @@ impl Laws for Retimer<'_> {
     }
 
     fn progress(&self) -> Vec<Option<Progress>> {
-        let (geometry, spliced) = self.progress_along();
-        let p = Progress::new(geometry);
-        vec![Some(match spliced {
-            Some((shift, from)) => p.spliced(shift, from),
-            None => p,
-        })]
+        vec![Some(Retimer::progress(self))]
     }
 
     fn state(&self, followers: &[PathFollower]) -> RetimeState {

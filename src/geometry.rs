@@ -106,6 +106,10 @@ pub struct WheelPath {
     pub first: [WheelSpeeds; 2],
     /// $q^{\prime\prime}(\sigma)$: $\dot u = \ddot\sigma\thinspace q^\prime + \dot\sigma^2 q^{\prime\prime}$.
     pub second: [WheelSpeeds; 2],
+    /// $\partial q^\prime/\partial\psi$ for each direction, $\psi = \theta_c - \beta$: how the
+    /// wheel speeds per unit speed change with the heading
+    /// ($q^{\prime\prime} = (\theta_c^\prime - \beta^\prime)\thinspace\partial q^\prime/\partial\psi$).
+    pub turning: [WheelSpeeds; 2],
     /// How many of the two entries are used (1 or 2).
     pub count: usize,
 }
@@ -1042,32 +1046,20 @@ impl ClosedLoopGeometry {
         if !(r0 > 0.0) {
             return (1.0, 0.0);
         }
-        let inv_r = 1.0 / self.robot.wheel_radius();
         let k = self.robot.lateral_cost();
-        let relax = self.robot.axle_offset();
-        let (se, _) = self.eta_sin_cos;
         let swing = if sample.sliding {
-            se * (sample.direction - sample.heading).cos().abs() / relax
+            self.eta_sin_cos.0 * (sample.direction - sample.heading).cos().abs()
+                / self.robot.axle_offset()
         } else {
             0.0
         };
         let eps = wheel_step / r0 * (swing + 0.5 * sample.heading_rate.abs());
-        // |f'| per row: the rows are (c + k s)/r and (c - k s)/r of each direction's
-        // (s, c) = sin/cos psi; their psi-derivatives (-s + k c)/r and (-s - k c)/r.
-        let (s0, c0) = (sample.direction - sample.heading).sin_cos();
-        let mut slope: f64 = 0.0;
-        for j in 0..wp.count {
-            let (s, c) = if sample.sliding {
-                let (se, ce) = self.eta_sin_cos;
-                let se = if j == 0 { se } else { -se };
-                (s0 * ce + c0 * se, c0 * ce - s0 * se)
-            } else {
-                (s0, c0)
-            };
-            slope = slope.max((-s + k * c).abs()).max((-s - k * c).abs());
-        }
-        let amplitude = (1.0 + k * k).sqrt();
-        let factor = 1.0 + (eps * slope * inv_r + 0.5 * eps * eps * amplitude * inv_r) / r0;
+        let slope = wp.turning[..wp.count]
+            .iter()
+            .map(WheelSpeeds::max_abs)
+            .fold(0.0, f64::max);
+        let amplitude = (1.0 + k * k).sqrt() / self.robot.wheel_radius();
+        let factor = 1.0 + (eps * slope + 0.5 * eps * eps * amplitude) / r0;
         (factor, eps)
     }
 
@@ -1102,6 +1094,7 @@ impl ClosedLoopGeometry {
         let k = self.robot.lateral_cost();
         let mut first = [WheelSpeeds::default(); 2];
         let mut second = [WheelSpeeds::default(); 2];
+        let mut turning = [WheelSpeeds::default(); 2];
         let (s0, c0) = (sample.direction - sample.heading).sin_cos();
         for j in 0..count {
             // Body-frame components of the unit direction and of its sigma-derivative:
@@ -1118,6 +1111,10 @@ impl ClosedLoopGeometry {
                 left: (c + s * k) * inv_r,
                 right: (c - s * k) * inv_r,
             };
+            turning[j] = WheelSpeeds {
+                left: (-s + c * k) * inv_r,
+                right: (-s - c * k) * inv_r,
+            };
             second[j] = WheelSpeeds {
                 left: rate * (-s + c * k) * inv_r,
                 right: rate * (-s - c * k) * inv_r,
@@ -1126,11 +1123,69 @@ impl ClosedLoopGeometry {
         if count == 1 {
             first[1] = first[0];
             second[1] = second[0];
+            turning[1] = turning[0];
         }
         WheelPath {
             first,
             second,
+            turning,
             count,
         }
+    }
+}
+
+/// The closed-loop curve a law by distance travelled is indexed by, which corrects the
+/// follower's odometer from its projection ([`crate::PathFollower::set_progress`], the
+/// `controller` module docs).
+#[derive(Debug, Clone)]
+pub struct Progress {
+    geometry: Arc<ClosedLoopGeometry>,
+    /// The law's distance minus the curve's (a splice moves the stored loop after it).
+    shift: f64,
+    /// No correction below this law distance (the spliced piece before it is not the curve).
+    from: f64,
+    cursor: usize,
+}
+
+impl Progress {
+    /// Progress along `geometry`, whose travelled distance is the law's.
+    pub fn new(geometry: Arc<ClosedLoopGeometry>) -> Self {
+        Progress {
+            geometry,
+            shift: 0.0,
+            from: f64::NEG_INFINITY,
+            cursor: 0,
+        }
+    }
+
+    /// After a splice: the law's distance is the curve's plus `shift` from `from` on, and the
+    /// law before `from` follows a piece that is not the curve (no correction there).
+    pub fn spliced(mut self, shift: f64, from: f64) -> Self {
+        self.shift = shift;
+        self.from = from;
+        self
+    }
+
+    /// The odometer `travel` corrected from the projection `pr` of a robot commanded at
+    /// `speed` for `dt`.
+    /// Forgets the lookup cursor (a new run).
+    pub(crate) fn rewind(&mut self) {
+        self.cursor = 0;
+    }
+
+    pub(crate) fn correct(&mut self, travel: f64, pr: &Projection, speed: f64, dt: f64) -> f64 {
+        if travel < self.from {
+            return travel;
+        }
+        let m = self
+            .geometry
+            .sample_near(travel - self.shift, &mut self.cursor);
+        let step = speed * dt;
+        let tol = 0.25 * self.geometry.robot().axle_offset() + 2.0 * step;
+        if !(m.s_rate > 0.5) || (pr.offset - m.offset).abs() > tol {
+            return travel;
+        }
+        let cap = 0.05 * step;
+        travel + ((pr.s - m.s) / m.s_rate).clamp(-cap, cap)
     }
 }

@@ -43,14 +43,14 @@ pub use carry::{
     velocity_ratio, PoleRotation, RodPose, TwoRotationPlan,
 };
 pub use compatibility::{check_compatibility, HeadingAwareVerdict, SufficientBound, Verdict};
-pub use controller::{Command, PathFollower, Progress};
+pub use controller::{Command, PathFollower};
 pub use error::{Error, Result, SolverStatus};
 pub use events::{
     simulate_events, simulate_fleet_events, validate_events, Event, EventRun, EventSettings,
     FleetEventRun, RetimeRecord, MAX_EVENTS,
 };
 pub use geometry::{
-    ClosedLoopGeometry, GeometryOptions, GeometrySample, WheelPath, UNSTABLE_HEADING_BAND,
+    ClosedLoopGeometry, GeometryOptions, GeometrySample, Progress, WheelPath, UNSTABLE_HEADING_BAND,
 };
 pub use path::{
     wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, Parametric, Path, Projection,

@@ -398,13 +398,11 @@ impl Problem {
         steering
             .validate()
             .map_err(|e| ProblemError::from_lib("controller", e))?;
+        // The refiner's rule, and positive: the simulator runs at it.
         let period = f.controller.period;
-        if !(period > 0.0 && period <= 1.0) {
-            return Err(ProblemError::new(
-                "controller.period",
-                format!("must lie in (0, 1] s, got {period}"),
-            ));
-        }
+        crate::refine::check_period("controller.period", period)
+            .and_then(|_| crate::error::positive("controller.period", period))
+            .map_err(ProblemError::from)?;
         if let Some(moved) = ClosedLoopGeometry::condition_start(path.as_ref(), start, &steering) {
             warnings.push(Warning::StartHeadingMoved {
                 from: start.heading,

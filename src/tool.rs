@@ -38,10 +38,10 @@ use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
 use crate::compatibility::{check_compatibility, SufficientBound, Verdict};
-use crate::controller::{PathFollower, Progress};
+use crate::controller::PathFollower;
 use crate::error::Error;
 use crate::events::{validate_events, Event, EventRun, EventSettings};
-use crate::geometry::ClosedLoopGeometry;
+use crate::geometry::{ClosedLoopGeometry, Progress};
 use crate::problem::{Problem, ProblemError};
 use crate::reachable::{ReachableSet, SpeedBound};
 use crate::refine::{

@@ -518,7 +518,7 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
         &plan,
         diffdrive_refine::SteeringSettings::default(),
     )?;
-    let step = drop.0 .0 * (1.0 - 0.005) * 1e-3;
+    let step = drop.0 .0 * (1.0 - diffdrive_refine::DEFAULT_MARGIN) * PERIOD;
     let allowance = pair
         .geometries
         .iter()

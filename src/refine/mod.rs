@@ -110,7 +110,7 @@ pub use timing::RefinedTiming;
 
 use crate::compatibility::SufficientBound;
 use crate::error::{finite, positive, Error, Result, SolverStatus};
-use crate::geometry::{ClosedLoopGeometry, GeometrySample};
+use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
@@ -668,10 +668,13 @@ impl<'g> Refiner<'g> {
             chatter_from,
             wheel_step: limits.margined().0 * settings.period,
         };
-        check_sampled_loop(geometry, &sigma, rule, settings.period)?;
         let mut cursor = 0;
-        let sample =
-            |x: f64, window: (f64, f64)| Ok(sample_point(geometry, rule, x, window, &mut cursor));
+        let mut swing: f64 = 0.0;
+        let sample = |x: f64, window: (f64, f64)| {
+            let (p, s) = sample_point(geometry, rule, x, window, &mut cursor);
+            swing = swing.max(s);
+            Ok(p)
+        };
         let stops: Vec<bool> = sigma
             .iter()
             .map(|&x| {
@@ -680,6 +683,7 @@ impl<'g> Refiner<'g> {
             })
             .collect();
         let mut grid = discretise(&sigma, &stops, m, settings.between_nodes, sample)?;
+        check_swing("period", swing, settings.period)?;
         // Not pruned: for one solve the pruning costs more than it saves.
         let leans = reachability::leans(&grid.nodes, &sigma, false);
         // The solvers take the node bounds for the margined limit.
@@ -1313,31 +1317,17 @@ fn solve_window<const R: usize>(
 /// is then meaningless, and so is the law.
 pub(crate) const MAX_TICK_SWING: f64 = 0.1;
 
-/// Refuses a control period whose sampled loop swings the heading by more than
-/// [`MAX_TICK_SWING`] per tick somewhere on the grid, naming the longest period that works.
-fn check_sampled_loop(
-    geometry: &ClosedLoopGeometry,
-    sigma: &[f64],
-    rule: SampleRule,
-    period: f64,
-) -> Result<()> {
-    if !(rule.wheel_step > 0.0) {
-        return Ok(());
-    }
-    let mut cursor = 0;
-    let worst = sigma
-        .windows(2)
-        .map(|w| {
-            let smp = rule_sample(geometry, rule, w[0], (w[0], w[1]), &mut cursor);
-            geometry.tick_inflation(&smp, rule.wheel_step).1
-        })
-        .fold(0.0, f64::max);
+/// Refuses a control `period` (the setting `field`) whose sampled loop swings the heading by
+/// `worst` rad per tick somewhere, more than [`MAX_TICK_SWING`], naming the longest period
+/// that works (the swing is proportional to the period).
+pub(crate) fn check_swing(field: &'static str, worst: f64, period: f64) -> Result<()> {
     if worst > MAX_TICK_SWING {
         return Err(Error::PeriodTooLong {
-            field: "period",
+            field,
             period,
             longest: period * MAX_TICK_SWING / worst,
             swing: worst,
+            most: MAX_TICK_SWING,
         });
     }
     Ok(())
@@ -1355,36 +1345,23 @@ pub(crate) struct SampleRule {
 }
 
 /// The rows at `x` of the segment `window` of the closed loop: its end taken from inside (the
-/// left limit at a corner), by `rule`. `cursor` warm-starts the geometry lookup.
+/// left limit at a corner), by `rule`; and the sampled loop's heading swing per tick there
+/// ([`ClosedLoopGeometry::tick_inflation`]). `cursor` warm-starts the geometry lookup.
 pub(crate) fn sample_point(
     geometry: &ClosedLoopGeometry,
     rule: SampleRule,
     x: f64,
     (a, b): (f64, f64),
     cursor: &mut usize,
-) -> Point {
-    Point::at(
-        geometry,
-        &rule_sample(geometry, rule, x, (a, b), cursor),
-        rule.wheel_step,
-    )
-}
-
-/// The sample [`sample_point`] takes its rows from.
-fn rule_sample(
-    geometry: &ClosedLoopGeometry,
-    rule: SampleRule,
-    x: f64,
-    (a, b): (f64, f64),
-    cursor: &mut usize,
-) -> GeometrySample {
+) -> (Point, f64) {
     let x = x.min(b - 1e-9 * (b - a));
     let mut smp = geometry.sample_near(x, cursor);
     if rule.chatter_from.is_some_and(|c| x >= c) && !smp.sliding {
         smp.direction += geometry.steering().eta * smp.offset.signum();
         smp.sliding = true;
     }
-    smp
+    let (factor, swing) = geometry.tick_inflation(&smp, rule.wheel_step);
+    (Point::at(geometry, &smp, factor), swing)
 }
 
 fn deviation(tau: &[f64], t: &[f64]) -> ScheduleDeviation {

@@ -37,16 +37,10 @@ pub(crate) type Point = Stage<4>;
 
 impl<const R: usize> Stage<R> {
     /// The rows at a sample, with the speed bound for a unit limit ($U_m = 1$): solvers scale
-    /// it by $U_m^2$. The wheel-speed rows and the bound cover the sampled controller whose
-    /// wheels at the limit turn by `wheel_step` in a period: the rows are scaled by
-    /// [`ClosedLoopGeometry::tick_inflation`]'s factor (0: the curve's own rows).
-    pub(crate) fn at(
-        geometry: &ClosedLoopGeometry,
-        sample: &GeometrySample,
-        wheel_step: f64,
-    ) -> Self {
+    /// it by $U_m^2$. The wheel-speed rows and the bound are scaled by `factor`, the sampled
+    /// controller's [`ClosedLoopGeometry::tick_inflation`] (1: the curve's own rows).
+    pub(crate) fn at(geometry: &ClosedLoopGeometry, sample: &GeometrySample, factor: f64) -> Self {
         let wp = geometry.wheel_path(sample);
-        let (factor, _) = geometry.tick_inflation(sample, wheel_step);
         let mut st = Stage {
             sigma: sample.sigma,
             s: sample.s,

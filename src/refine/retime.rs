@@ -74,7 +74,7 @@ use super::{
     SharedRefined, SharedSettings, SolveStatus, SolverInfo,
 };
 use crate::error::{finite, non_negative, scale, Error, Result};
-use crate::geometry::{ClosedLoopGeometry, GeometrySample};
+use crate::geometry::{ClosedLoopGeometry, GeometrySample, Progress};
 use crate::path::{wrap_angle, Path, SubPath};
 use crate::steering::{Pose, Switching};
 
@@ -385,7 +385,7 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
     /// $\dot p$), and a member's projection that does not move at the state.
     pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
         let problem = &self.problem;
-        let mut point = |p: f64, window: (f64, f64)| Ok(problem.rows_at(p, window)?.0);
+        let mut point = |p: f64, window: (f64, f64)| Ok(problem.rows_at(p, window)?.stage);
         self.core.retime(state, changes, &mut point)
     }
 
@@ -411,7 +411,7 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
                 } else {
                     // The start (or its middle node): sampled on its own partial segment.
                     let next = sigma.get(w + 1).copied().unwrap_or(sigma[w]);
-                    Ok(self.problem.rows_at(sigma[w], (sigma[w], next))?.1)
+                    Ok(self.problem.rows_at(sigma[w], (sigma[w], next))?.travels)
                 }
             })
             .collect::<Result<Vec<_>>>()?;
@@ -595,7 +595,7 @@ impl<'g> Retimer<'g> {
         let settings = self.refiner.settings();
         let mut cursor = 0;
         let sample = |y: f64, window: (f64, f64)| {
-            let mut p = sample_point(&piece, rule, y, window, &mut cursor);
+            let (mut p, _) = sample_point(&piece, rule, y, window, &mut cursor);
             p.s += here.s;
             Ok(p)
         };
@@ -654,12 +654,15 @@ impl<'g> Retimer<'g> {
 
     /// How far the stored loop's travelled distance is moved at `travel` by the splices.
     /// What a follower of the re-timed laws corrects its odometer by
-    /// ([`crate::PathFollower::set_progress`]): the stored loop, and after the last spliced
-    /// piece (from its end on) how far the laws' distance is moved from the stored loop's;
-    /// a piece that runs to the path's end leaves no place to correct.
-    pub fn progress_along(&self) -> (Arc<ClosedLoopGeometry>, Option<(f64, f64)>) {
-        let spliced = self.pieces.last().map(|p| (p.shift_after, p.to));
-        (self.stored.clone(), spliced)
+    /// ([`crate::PathFollower::set_progress`]): the stored loop, moved by the splices from the
+    /// end of the last spliced piece on (a piece that runs to the path's end leaves no place
+    /// to correct).
+    pub fn progress(&self) -> Progress {
+        let p = Progress::new(self.stored.clone());
+        match self.pieces.last() {
+            Some(piece) => p.spliced(piece.shift_after, piece.to),
+            None => p,
+        }
     }
 
     fn shift_at(&self, travel: f64) -> f64 {
@@ -720,7 +723,7 @@ impl<'g> Retimer<'g> {
                 Some(p) => {
                     let w = (window.0 - p.from, window.1 - p.from);
                     let mut c = 0;
-                    let mut pt = sample_point(&p.geometry, p.rule, x - p.from, w, &mut c);
+                    let (mut pt, _) = sample_point(&p.geometry, p.rule, x - p.from, w, &mut c);
                     pt.s += p.s_from;
                     pt.sigma = x;
                     pt
@@ -732,7 +735,7 @@ impl<'g> Retimer<'g> {
                         .find(|p| p.to <= x)
                         .map_or(0.0, |p| p.shift_after);
                     let w = (window.0 - shift, window.1 - shift);
-                    let mut pt = sample_point(geometry, rule, x - shift, w, &mut cursor);
+                    let (mut pt, _) = sample_point(geometry, rule, x - shift, w, &mut cursor);
                     pt.sigma = x;
                     pt
                 }

@@ -107,6 +107,14 @@ impl Default for SharedSettings {
     }
 }
 
+/// Every member's rows at one parameter, each member's travelled distance and rate there,
+/// and the largest heading swing per tick of their sampled loops.
+pub(crate) struct SharedRows {
+    pub stage: Stage<SHARED_ROWS>,
+    pub travels: Vec<(f64, f64)>,
+    swing: f64,
+}
+
 /// The rows of every member at parameter `p` in the grid segment `window`, and each member's
 /// travelled distance and rate. The difference for $\sigma_j^{\prime\prime}$ stays inside the window: at a
 /// corner $ds_j/dp$ jumps, and a stencil across it would see the jump.
@@ -116,7 +124,7 @@ fn rows_at(
     window: (f64, f64),
     h: f64,
     (um, wheel_step): (f64, f64),
-) -> Result<(Stage<SHARED_ROWS>, Vec<(f64, f64)>)> {
+) -> Result<SharedRows> {
     let mut st = Stage {
         sigma: p,
         s: p,
@@ -127,6 +135,7 @@ fn rows_at(
         accel_scale: 1.0,
     };
     let mut at = vec![];
+    let mut swing: f64 = 0.0;
     // Strictly inside the segment: at a corner the parameter maps jump, and each segment
     // must see its own side (the node's rows are the right limit, the end's the left one).
     let inset = 1e-9 * (window.1 - window.0);
@@ -153,7 +162,8 @@ fn rows_at(
         let smp = m.geometry.sample(sigma);
         let wp = m.geometry.wheel_path(&smp);
         // The sampled loop's wheel speeds, as for one robot (`Stage::at`).
-        let (factor, _) = m.geometry.tick_inflation(&smp, wheel_step);
+        let (factor, s) = m.geometry.tick_inflation(&smp, wheel_step);
+        swing = swing.max(s);
         for k in 0..wp.count {
             for (q1, q2) in [
                 (wp.first[k].left * factor, wp.second[k].left),
@@ -168,7 +178,11 @@ fn rows_at(
         }
         at.push((sigma, d1));
     }
-    Ok((st, at))
+    Ok(SharedRows {
+        stage: st,
+        travels: at,
+        swing,
+    })
 }
 
 /// Each member's travelled distance must be a smooth function of the common parameter: on
@@ -309,13 +323,19 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         let mut travels = Vec::with_capacity(n + 1);
         for (i, &p) in grid.iter().enumerate() {
             let window = (grid[i.min(n - 1)], grid[(i + 1).min(n)]);
-            travels.push(rows_at(members, p.min(p_end), window, h, um)?.1);
+            travels.push(rows_at(members, p.min(p_end), window, h, um)?.travels);
         }
         check_smooth(members, &travels, &grid)?;
         let stops: Vec<bool> = corner.iter().map(|&c| c && am.is_some()).collect();
-        let sample = |p: f64, window: (f64, f64)| Ok(rows_at(members, p, window, h, um)?.0);
+        let mut swing: f64 = 0.0;
+        let sample = |p: f64, window: (f64, f64)| {
+            let rows = rows_at(members, p, window, h, um)?;
+            swing = swing.max(rows.swing);
+            Ok(rows.stage)
+        };
         let disc: Discretisation<SHARED_ROWS, SHARED_ROWS> =
             discretise(&grid, &stops, settings.oversample, true, sample)?;
+        super::check_swing("period", swing, settings.period)?;
         // The rows for the pass do not depend on the acceleration scales strict changes.
         let leans = super::reachability::leans(&disc.nodes, &grid, false);
         Ok(SharedProblem {
@@ -341,11 +361,7 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
 
     /// Every member's rows at parameter `p` in the grid segment `window`, and each member's
     /// travelled distance and rate there.
-    pub(crate) fn rows_at(
-        &self,
-        p: f64,
-        window: (f64, f64),
-    ) -> Result<(Stage<SHARED_ROWS>, Vec<(f64, f64)>)> {
+    pub(crate) fn rows_at(&self, p: f64, window: (f64, f64)) -> Result<SharedRows> {
         rows_at(self.members, p, window, self.h, self.um)
     }
 
