@@ -161,7 +161,7 @@ pub enum Error {
         distance: f64,
     },
     /// A control period so long that the sampled controller is nothing like the one it
-    /// samples: its heading would swing by `swing` rad in one period somewhere.
+    /// samples (`ClosedLoopGeometry::tick_inflation`'s strain over 1 somewhere).
     PeriodTooLong {
         /// The input's name.
         field: &'static str,
@@ -169,10 +169,6 @@ pub enum Error {
         period: f64,
         /// The longest period that works on this problem (s).
         longest: f64,
-        /// The heading swing per period at the limit's speed (rad).
-        swing: f64,
-        /// The largest swing allowed (rad).
-        most: f64,
     },
     /// A combination of options that is not supported.
     Unsupported {
@@ -218,7 +214,7 @@ impl std::fmt::Display for Message<'_> {
             Error::StrictNotMet { rounds, speed_excess, accel_excess } => write!(f, "strict: after {rounds} solves the dense resampling still exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); refine the grid"),
             Error::BoundaryTooFast { value, largest, note, .. } => write!(f, "{value} m/s cannot be met: the largest admissible is {largest} m/s{note}"),
             Error::StartAtEnd { distance } => write!(f, "projects onto the end of the path, {distance} m from it: the robot would stop at once; start before the end"),
-            Error::PeriodTooLong { period, longest, swing, most, .. } => write!(f, "{period} s is too long for this robot and limit: the sampled heading would swing by {swing:.3} rad in a period (at most {most}); the longest period that works here is {longest:.3e} s"),
+            Error::PeriodTooLong { period, longest, .. } => write!(f, "{period} s is too long for this robot and limit: where the robot runs at the limit, one period would swing or relax its heading further than the sampled loop can be bounded for; the longest period that works here is {longest:.3e} s"),
             Error::Unsupported { reason, .. } => write!(f, "{reason}"),
         }
     }

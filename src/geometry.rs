@@ -41,6 +41,25 @@ use crate::path::{Path, Projection};
 use crate::robot::{Robot, WheelSpeeds};
 use crate::steering::{Pose, SteeringSettings, Switching};
 
+/// The largest heading swing per control tick, at the limit's speed, for which
+/// [`ClosedLoopGeometry::tick_inflation`] bounds the sampled loop (rad).
+pub const MAX_TICK_SWING: f64 = 0.1;
+
+/// The largest relaxation of the heading per control tick, $\lambda$ of
+/// [`ClosedLoopGeometry::tick_inflation`], for which it bounds the sampled loop.
+pub const MAX_TICK_RELAXATION: f64 = 0.1;
+
+/// What the sampled controller asks beyond the curve at one sample
+/// ([`ClosedLoopGeometry::tick_inflation`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickInflation {
+    /// The factor $F \ge 1$ on the wheel speeds per unit speed.
+    pub factor: f64,
+    /// How near the period is to the longest for which $F$ holds: at most 1 where it
+    /// holds, and the period over `strain` is that longest period.
+    pub strain: f64,
+}
+
 /// Options of the geometry integration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GeometryOptions {
@@ -1036,15 +1055,27 @@ impl ClosedLoopGeometry {
     /// amplitude; with $v \le U_m/R_0$ ($R_0 = \max|f|$, the speed the limit allows at most)
     /// $$F = 1 + \frac{\varepsilon \max|f^\prime| + \tfrac12\varepsilon^2 A}{R_0},
     /// \qquad \varepsilon = \frac{U_m\thinspace dt}{R_0}\bigl(D + \tfrac12|\beta^\prime|\bigr).$$
-    /// Returns $(F, \varepsilon)$; `wheel_step` 0 (a continuous controller) gives $(1, 0)$.
-    pub fn tick_inflation(&self, sample: &GeometrySample, wheel_step: f64) -> (f64, f64) {
+    ///
+    /// The bound holds while a tick is short against the heading's dynamics: the swing
+    /// $\varepsilon$ small ([`MAX_TICK_SWING`]) and the held command's relaxation of the
+    /// heading per tick, $\lambda = v\thinspace dt\thinspace|\partial\beta^\prime/\partial\beta|$
+    /// with $\partial\beta^\prime/\partial\beta = \cos(\theta_c - \beta)/(L\sin\phi)$ (times
+    /// $\cos\eta$ while sliding), well inside the explicit step's stability limit of 2
+    /// ([`MAX_TICK_RELAXATION`]). `strain` is the larger of the two against its limit, and
+    /// since both grow with the period, the period divided by it is the longest for which
+    /// the bound holds here. `wheel_step` 0 (a continuous controller) gives $F = 1$.
+    pub fn tick_inflation(&self, sample: &GeometrySample, wheel_step: f64) -> TickInflation {
+        let none = TickInflation {
+            factor: 1.0,
+            strain: 0.0,
+        };
         if !(wheel_step > 0.0) {
-            return (1.0, 0.0);
+            return none;
         }
         let wp = self.wheel_path(sample);
         let r0 = wp.max_rate();
         if !(r0 > 0.0) {
-            return (1.0, 0.0);
+            return none;
         }
         let k = self.robot.lateral_cost();
         let swing = if sample.sliding {
@@ -1053,14 +1084,22 @@ impl ClosedLoopGeometry {
         } else {
             0.0
         };
-        let eps = wheel_step / r0 * (swing + 0.5 * sample.heading_rate.abs());
+        let tick = wheel_step / r0;
+        let eps = tick * (swing + 0.5 * sample.heading_rate.abs());
+        let (_, ce) = self.eta_sin_cos;
+        let stiffness = (sample.direction - sample.heading).cos().abs()
+            * if sample.sliding { ce } else { 1.0 }
+            / self.robot.axle_offset();
+        let strain = (eps / MAX_TICK_SWING).max(tick * stiffness / MAX_TICK_RELAXATION);
         let slope = wp.turning[..wp.count]
             .iter()
             .map(WheelSpeeds::max_abs)
             .fold(0.0, f64::max);
         let amplitude = (1.0 + k * k).sqrt() / self.robot.wheel_radius();
-        let factor = 1.0 + (eps * slope + 0.5 * eps * eps * amplitude) / r0;
-        (factor, eps)
+        TickInflation {
+            factor: 1.0 + (eps * slope + 0.5 * eps * eps * amplitude) / r0,
+            strain,
+        }
     }
 
     /// An upper bound of [`tick_inflation`](Self::tick_inflation)'s $F - 1$ at any sample of

@@ -50,7 +50,8 @@ pub use events::{
     FleetEventRun, RetimeRecord, MAX_EVENTS,
 };
 pub use geometry::{
-    ClosedLoopGeometry, GeometryOptions, GeometrySample, Progress, WheelPath, UNSTABLE_HEADING_BAND,
+    ClosedLoopGeometry, GeometryOptions, GeometrySample, Progress, TickInflation, WheelPath,
+    MAX_TICK_RELAXATION, MAX_TICK_SWING, UNSTABLE_HEADING_BAND,
 };
 pub use path::{
     wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, Parametric, Path, Projection,

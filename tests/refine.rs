@@ -604,7 +604,14 @@ proptest! {
         // Such ill-conditioned starts are measured and left out.
         prop_assume!(heading_amplification(&geo, path.clone(), start) <= 100.0);
         let limits = Limits { wheel_accel: accel, ..Limits::new(um) };
-        let refiner = Refiner::new(&geo, limits, RefineSettings::default()).expect("valid");
+        // The hold must be short against the heading's relaxation length L sin(phi): the sign
+        // law's sampled chattering drifts the heading from the geometry's sliding average by
+        // a term that grows faster than v dt / (L sin phi). At 5e-4 of it, at the fastest the
+        // robot can go (Theorem I), the default margin holds; the refiner certifies that period.
+        let fastest_speed = robot.wheel_radius() * um * robot.phi().tan().max(1.0);
+        let period = (5e-4 * robot.axle_offset() / fastest_speed).min(1e-3);
+        let refine = RefineSettings { period, ..RefineSettings::default() };
+        let refiner = Refiner::new(&geo, limits, refine).expect("valid");
         let fastest = refiner.solve(Objective::TimeOptimal).expect("feasible");
         // Half the cases follow the minimal warp of a constant-speed schedule instead, from
         // well inside the limits to beyond them (pace against the fastest law's mean speed).
@@ -615,11 +622,6 @@ proptest! {
         } else {
             fastest
         };
-        // The hold must be short against the heading's relaxation length L sin(phi): the sign
-        // law's sampled chattering drifts the heading from the geometry's sliding average by
-        // a term that grows faster than v dt / (L sin phi). At 5e-4 of it the default margin holds.
-        let peak = refined.timing.max_speed().speed;
-        let period = (5e-4 * robot.axle_offset() / peak).min(1e-3);
         let settings = SimSettings { period, max_time: 10.0 * refined.report.duration + 1.0, ..SimSettings::default() };
         let steering = SteeringSettings { eta: 0.3, switching };
         let mut f = PathFollower::new(robot, path, steering, refined.speed_law(), Some(um)).expect("valid");
@@ -761,7 +763,7 @@ proptest! {
             reach.report.warnings.iter().all(|w| matches!(w, Warning::DenseExcess { .. })),
             "{:?}", reach.report.warnings
         );
-        let strict = RefineSettings { strict: true, grid, ..RefineSettings::default() };
+        let strict = RefineSettings { strict: true, grid, period: 0.0, ..RefineSettings::default() };
         let tight = Refiner::new(&geo, limits, strict)
             .expect("valid")
             .solve(Objective::TimeOptimal)
@@ -797,9 +799,12 @@ fn a_window_entering_just_below_the_greedy_state_grows() {
 /// Both time-optimal solvers on `geo` on `grid`.
 fn reach_and_socp_n(geo: &ClosedLoopGeometry, limits: Limits, grid: Grid) -> (Refined, Refined) {
     let solve = |solver| {
+        // The solvers are compared on one discretisation: the curve's rows (period 0), so that
+        // a random robot too quick for a 1 ms controller is compared too.
         let s = RefineSettings {
             solver,
             grid: grid.clone(),
+            period: 0.0,
             ..RefineSettings::default()
         };
         Refiner::new(geo, limits, s)

@@ -525,7 +525,7 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
         .flat_map(|g| {
             (0..=20_000).map(move |k| {
                 let s = g.sample(g.travel() * k as f64 / 20_000.0);
-                g.tick_inflation(&s, step).0 - 1.0
+                g.tick_inflation(&s, step).factor - 1.0
             })
         })
         .fold(0.0, f64::max);

@@ -669,10 +669,10 @@ impl<'g> Refiner<'g> {
             wheel_step: limits.margined().0 * settings.period,
         };
         let mut cursor = 0;
-        let mut swing: f64 = 0.0;
+        let mut strain: f64 = 0.0;
         let sample = |x: f64, window: (f64, f64)| {
             let (p, s) = sample_point(geometry, rule, x, window, &mut cursor);
-            swing = swing.max(s);
+            strain = strain.max(s);
             Ok(p)
         };
         let stops: Vec<bool> = sigma
@@ -683,7 +683,7 @@ impl<'g> Refiner<'g> {
             })
             .collect();
         let mut grid = discretise(&sigma, &stops, m, settings.between_nodes, sample)?;
-        check_swing("period", swing, settings.period)?;
+        check_strain("period", strain, settings.period)?;
         // Not pruned: for one solve the pruning costs more than it saves.
         let leans = reachability::leans(&grid.nodes, &sigma, false);
         // The solvers take the node bounds for the margined limit.
@@ -1312,22 +1312,15 @@ fn solve_window<const R: usize>(
     }
 }
 
-/// The heading swing per tick at the limit's speed beyond which a sampled loop is not the
-/// controller it samples (rad): the linearisation of [`ClosedLoopGeometry::tick_inflation`]
-/// is then meaningless, and so is the law.
-pub(crate) const MAX_TICK_SWING: f64 = 0.1;
-
-/// Refuses a control `period` (the setting `field`) whose sampled loop swings the heading by
-/// `worst` rad per tick somewhere, more than [`MAX_TICK_SWING`], naming the longest period
-/// that works (the swing is proportional to the period).
-pub(crate) fn check_swing(field: &'static str, worst: f64, period: f64) -> Result<()> {
-    if worst > MAX_TICK_SWING {
+/// Refuses a control `period` (the setting `field`) whose sampled loop is strained beyond
+/// what [`ClosedLoopGeometry::tick_inflation`] bounds (`strain` over 1 somewhere), naming
+/// the longest period that works.
+pub(crate) fn check_strain(field: &'static str, strain: f64, period: f64) -> Result<()> {
+    if strain > 1.0 {
         return Err(Error::PeriodTooLong {
             field,
             period,
-            longest: period * MAX_TICK_SWING / worst,
-            swing: worst,
-            most: MAX_TICK_SWING,
+            longest: period / strain,
         });
     }
     Ok(())
@@ -1345,7 +1338,7 @@ pub(crate) struct SampleRule {
 }
 
 /// The rows at `x` of the segment `window` of the closed loop: its end taken from inside (the
-/// left limit at a corner), by `rule`; and the sampled loop's heading swing per tick there
+/// left limit at a corner), by `rule`; and the sampled loop's strain there
 /// ([`ClosedLoopGeometry::tick_inflation`]). `cursor` warm-starts the geometry lookup.
 pub(crate) fn sample_point(
     geometry: &ClosedLoopGeometry,
@@ -1360,8 +1353,8 @@ pub(crate) fn sample_point(
         smp.direction += geometry.steering().eta * smp.offset.signum();
         smp.sliding = true;
     }
-    let (factor, swing) = geometry.tick_inflation(&smp, rule.wheel_step);
-    (Point::at(geometry, &smp, factor), swing)
+    let tick = geometry.tick_inflation(&smp, rule.wheel_step);
+    (Point::at(geometry, &smp, tick.factor), tick.strain)
 }
 
 fn deviation(tau: &[f64], t: &[f64]) -> ScheduleDeviation {

@@ -108,11 +108,11 @@ impl Default for SharedSettings {
 }
 
 /// Every member's rows at one parameter, each member's travelled distance and rate there,
-/// and the largest heading swing per tick of their sampled loops.
+/// and the largest strain of their sampled loops (`ClosedLoopGeometry::tick_inflation`).
 pub(crate) struct SharedRows {
     pub stage: Stage<SHARED_ROWS>,
     pub travels: Vec<(f64, f64)>,
-    swing: f64,
+    strain: f64,
 }
 
 /// The rows of every member at parameter `p` in the grid segment `window`, and each member's
@@ -135,7 +135,7 @@ fn rows_at(
         accel_scale: 1.0,
     };
     let mut at = vec![];
-    let mut swing: f64 = 0.0;
+    let mut strain: f64 = 0.0;
     // Strictly inside the segment: at a corner the parameter maps jump, and each segment
     // must see its own side (the node's rows are the right limit, the end's the left one).
     let inset = 1e-9 * (window.1 - window.0);
@@ -162,8 +162,9 @@ fn rows_at(
         let smp = m.geometry.sample(sigma);
         let wp = m.geometry.wheel_path(&smp);
         // The sampled loop's wheel speeds, as for one robot (`Stage::at`).
-        let (factor, s) = m.geometry.tick_inflation(&smp, wheel_step);
-        swing = swing.max(s);
+        let tick = m.geometry.tick_inflation(&smp, wheel_step);
+        let factor = tick.factor;
+        strain = strain.max(tick.strain);
         for k in 0..wp.count {
             for (q1, q2) in [
                 (wp.first[k].left * factor, wp.second[k].left),
@@ -181,7 +182,7 @@ fn rows_at(
     Ok(SharedRows {
         stage: st,
         travels: at,
-        swing,
+        strain,
     })
 }
 
@@ -327,15 +328,15 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         }
         check_smooth(members, &travels, &grid)?;
         let stops: Vec<bool> = corner.iter().map(|&c| c && am.is_some()).collect();
-        let mut swing: f64 = 0.0;
+        let mut strain: f64 = 0.0;
         let sample = |p: f64, window: (f64, f64)| {
             let rows = rows_at(members, p, window, h, um)?;
-            swing = swing.max(rows.swing);
+            strain = strain.max(rows.strain);
             Ok(rows.stage)
         };
         let disc: Discretisation<SHARED_ROWS, SHARED_ROWS> =
             discretise(&grid, &stops, settings.oversample, true, sample)?;
-        super::check_swing("period", swing, settings.period)?;
+        super::check_strain("period", strain, settings.period)?;
         // The rows for the pass do not depend on the acceleration scales strict changes.
         let leans = super::reachability::leans(&disc.nodes, &grid, false);
         Ok(SharedProblem {
