@@ -86,7 +86,9 @@ pub struct PathFollower {
     steering: SteeringSettings,
     law: SpeedLaw,
     limit: Option<f64>,
-    hint: Option<f64>,
+    /// Where the projection searches from, along the arc length: the last projection, and the
+    /// path's start before the first (a loop's start is also its end).
+    hint: f64,
     travel: f64,
     progress: Option<Progress>,
     /// The CoM speed of the last command ($\gamma v$), which bounds a progress correction.
@@ -116,7 +118,7 @@ impl PathFollower {
             steering,
             law,
             limit: wheel_limit,
-            hint: None,
+            hint: 0.0,
             travel: 0.0,
             progress: None,
             last_speed: 0.0,
@@ -126,8 +128,8 @@ impl PathFollower {
     /// The command at time `t` for the measured pose, to be held for `dt`. Updates only the
     /// projection hint.
     pub fn command(&mut self, t: f64, pose: &Pose, dt: f64) -> Command {
-        let pr = self.path.project(pose.position(), self.hint);
-        self.hint = Some(pr.s);
+        let pr = self.path.project(pose.position(), Some(self.hint));
+        self.hint = pr.s;
         if let Some(p) = &mut self.progress {
             self.travel = p.correct(self.travel, &pr, self.last_speed, dt);
         }
@@ -139,7 +141,14 @@ impl PathFollower {
             .wheel_speeds(pose.heading, Vector2::new(cs, sn) * speed);
         let peak = unscaled.max_abs();
         let gamma = match self.limit {
-            Some(um) if peak > um => um / peak,
+            Some(um) if peak > um => {
+                // Eq. (18), rounded down where the product would round above the limit.
+                let mut g = um / peak;
+                while peak * g > um {
+                    g = g.next_down();
+                }
+                g
+            }
             _ => 1.0,
         };
         Command {
@@ -202,9 +211,9 @@ impl PathFollower {
         Ok(())
     }
 
-    /// Forgets the projection hint and the odometer (a new run).
+    /// Forgets the projection hint and the odometer (a new run from the path's start).
     pub fn reset(&mut self) {
-        self.hint = None;
+        self.hint = 0.0;
         self.travel = 0.0;
         self.last_speed = 0.0;
         if let Some(p) = &mut self.progress {

@@ -160,6 +160,15 @@ pub enum Error {
         /// Distance from the start position to the path's end point (m).
         distance: f64,
     },
+    /// The path turns back on itself at a point ([`Path::cusps`](crate::Path::cusps)).
+    Cusp {
+        /// Arc length of the cusp (m).
+        s: f64,
+        /// Where it is (m).
+        x: f64,
+        /// Where it is (m).
+        y: f64,
+    },
     /// A control period so long that the sampled controller is nothing like the one it
     /// samples (`ClosedLoopGeometry::tick_inflation`'s strain over 1 somewhere).
     PeriodTooLong {
@@ -213,6 +222,7 @@ impl std::fmt::Display for Message<'_> {
             Error::Solver { problem, status, iterations } => write!(f, "the {problem} solver stopped with status {status} after {iterations} iterations"),
             Error::StrictNotMet { rounds, speed_excess, accel_excess } => write!(f, "strict: after {rounds} solves the dense resampling still exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); refine the grid"),
             Error::BoundaryTooFast { value, largest, note, .. } => write!(f, "{value} m/s cannot be met: the largest admissible is {largest} m/s{note}"),
+            Error::Cusp { s, x, y } => write!(f, "turns back on itself at s = {s} m, ({x}, {y}): the tangent reverses there, which no controller can follow (the closest point is ambiguous on both sides and the heading would have to reverse at once); end the path there and start a second one, or round the turn"),
             Error::StartAtEnd { distance } => write!(f, "projects onto the end of the path, {distance} m from it: the robot would stop at once; start before the end"),
             Error::PeriodTooLong { period, longest, .. } => write!(f, "{period} s is too long for this robot and limit: where the robot runs at the limit, one period would swing or relax its heading further than the sampled loop can be bounded for; the longest period that works here is {longest:.3e} s"),
             Error::Unsupported { reason, .. } => write!(f, "{reason}"),
@@ -264,6 +274,7 @@ impl Error {
             | Error::PeriodTooLong { field, .. }
             | Error::Unsupported { field, .. } => Some(field),
             Error::StartAtEnd { .. } => Some("start.position"),
+            Error::Cusp { .. } => Some("path"),
             Error::EndNotReached { .. }
             | Error::Infeasible { .. }
             | Error::Solver { .. }
@@ -461,6 +472,11 @@ mod tests {
                 note: "",
             },
             Error::StartAtEnd { distance: 0.1 },
+            Error::Cusp {
+                s: 1.0,
+                x: 1.0,
+                y: 0.0,
+            },
             Error::Unsupported {
                 field: "a",
                 reason: "why",

@@ -733,14 +733,8 @@ impl ClosedLoopGeometry {
         start: Pose,
         steering: &SteeringSettings,
     ) -> Option<Pose> {
-        let p0 = path.project(start.position(), None);
-        let sliding = matches!(steering.switching, Switching::Sign) && p0.offset == 0.0;
-        let equilibrium = if sliding {
-            p0.tangent_angle
-        } else {
-            steering.direction(&p0)
-        };
-        let dev = crate::path::wrap_angle(start.heading - equilibrium);
+        let dev =
+            crate::path::wrap_angle(start.heading - Self::facing(path, start.position(), steering));
         if !(dev.abs() < UNSTABLE_HEADING_BAND) {
             return None;
         }
@@ -753,6 +747,50 @@ impl ClosedLoopGeometry {
             heading: start.heading + (edge - dev),
             ..start
         })
+    }
+
+    /// The heading's unstable equilibrium $\theta_c$ for a robot at `position`: facing where
+    /// the controller sends its CoM (on the path with the sign law, the tangent at the start's
+    /// projection). The projection searches from the path's start.
+    pub fn facing(path: &dyn Path, position: Vector2<f64>, steering: &SteeringSettings) -> f64 {
+        let p0 = path.project(position, Some(0.0));
+        let sliding = matches!(steering.switching, Switching::Sign) && p0.offset == 0.0;
+        if sliding {
+            p0.tangent_angle
+        } else {
+            steering.direction(&p0)
+        }
+    }
+
+    /// The steady heading at `position`, $\theta_c + \pi$ in $(-\pi, \pi]$: the stable
+    /// equilibrium the heading relaxes to (eq. 21), so that a robot started there has no
+    /// heading transient.
+    ///
+    /// # Examples
+    /// ```
+    /// use diffdrive_refine::*;
+    /// use nalgebra::Vector2;
+    /// let line = Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?;
+    /// let steady = ClosedLoopGeometry::steady_heading(&line, Vector2::zeros(),
+    ///                                                 &SteeringSettings::default());
+    /// assert_eq!(steady, std::f64::consts::PI);
+    /// # Ok::<(), diffdrive_refine::Error>(())
+    /// ```
+    pub fn steady_heading(
+        path: &dyn Path,
+        position: Vector2<f64>,
+        steering: &SteeringSettings,
+    ) -> f64 {
+        crate::path::wrap_angle(Self::facing(path, position, steering) + std::f64::consts::PI)
+    }
+
+    /// Whether a robot started at `start` turns round (its heading swings by more than
+    /// $\pi/2$ on its way to the steady heading): it faces within $\pi/2$ of $\theta_c$, as a
+    /// robot placed facing along the path does.
+    pub fn turns_round(path: &dyn Path, start: Pose, steering: &SteeringSettings) -> bool {
+        let dev =
+            crate::path::wrap_angle(start.heading - Self::facing(path, start.position(), steering));
+        dev.abs() < std::f64::consts::FRAC_PI_2
     }
 
     /// [`compute`](Self::compute) with the default [`GeometryOptions`].
@@ -805,10 +843,18 @@ impl ClosedLoopGeometry {
             relax: 1.0 / robot.axle_offset(),
             hint: 0.0,
         };
-        let p0 = path.project(start.position(), None);
+        let p0 = path.project(start.position(), Some(0.0));
         if p0.s >= len {
             return Err(Error::StartAtEnd {
                 distance: (start.position() - path.point(len)).norm(),
+            });
+        }
+        if let Some(&c) = path.cusps().iter().find(|&&c| c >= p0.s) {
+            let at = path.point(c);
+            return Err(Error::Cusp {
+                s: c,
+                x: at.x,
+                y: at.y,
             });
         }
         it.hint = p0.s;

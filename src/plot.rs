@@ -128,10 +128,13 @@ impl Panel {
             ))
             .map_err(|e| err(&e))?;
         }
+        // About one column per pixel of the plotting area (the label area and margins off).
+        let columns = (size.0 as usize).saturating_sub(90).max(1);
         for (i, (name, pts)) in self.series.iter().enumerate() {
             let c = PALETTE[i % PALETTE.len()];
+            let pts = envelope(pts, xr.clone(), columns);
             let drawn = ch
-                .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(1)))
+                .draw_series(LineSeries::new(pts, c.stroke_width(1)))
                 .map_err(|e| err(&e))?;
             if !name.is_empty() {
                 drawn
@@ -145,6 +148,134 @@ impl Panel {
             .draw()
             .map_err(|e| err(&e))?;
         Ok(())
+    }
+}
+
+/// A signal against a non-decreasing x with more points than `columns` (a pixel column
+/// each) reduced to its envelope: per column its smallest and largest value, in the order
+/// they came, so that a chattering signal draws as the band it fills rather than as whichever
+/// side a stride happens to land on. Other series (a trajectory in the plane) as they are.
+fn envelope(points: &[(f64, f64)], x: Range<f64>, columns: usize) -> Vec<(f64, f64)> {
+    let monotone = points.windows(2).all(|w| w[0].0 <= w[1].0);
+    if !monotone || points.len() <= 2 * columns || !(x.end > x.start) {
+        return points.to_vec();
+    }
+    let column = |px: f64| ((px - x.start) / (x.end - x.start) * columns as f64).floor() as i64;
+    let mut out = Vec::with_capacity(2 * columns + 2);
+    let mut k = 0;
+    while k < points.len() {
+        let c = column(points[k].0);
+        let (mut lo, mut hi) = (points[k], points[k]);
+        let mut order = (k, k);
+        let mut j = k + 1;
+        while j < points.len() && column(points[j].0) == c {
+            let p = points[j];
+            if p.1 < lo.1 {
+                (lo, order.0) = (p, j);
+            }
+            if p.1 > hi.1 {
+                (hi, order.1) = (p, j);
+            }
+            j += 1;
+        }
+        if order.0 <= order.1 {
+            out.extend([lo, hi]);
+        } else {
+            out.extend([hi, lo]);
+        }
+        k = j;
+    }
+    out
+}
+
+/// The extremes of a long signal in bounded memory, for a plot of a run whose length is not
+/// known in advance: samples fall into buckets of consecutive samples, each keeping its
+/// smallest and largest value; when `cap` buckets are full, neighbours merge and a bucket
+/// takes twice the samples. Every sample's value stays inside its bucket's range, which is
+/// what a pixel column of the plot shows ([`Panel`] draws each column's range).
+///
+/// # Examples
+/// ```
+/// use diffdrive_refine::plot::Envelope;
+/// let mut e = Envelope::new(100);
+/// for k in 0..100_000 {
+///     // The sign law's chattering: a stride of any even step would see only +1.
+///     e.push(k as f64, if k % 2 == 0 { 1.0 } else { -1.0 });
+/// }
+/// let pts = e.points();
+/// assert!(pts.len() <= 200);
+/// assert!(pts.iter().any(|p| p.1 == -1.0) && pts.iter().any(|p| p.1 == 1.0));
+/// ```
+#[derive(Debug, Clone)]
+pub struct Envelope {
+    cap: usize,
+    /// Samples per bucket.
+    width: usize,
+    /// Samples in the last bucket.
+    filled: usize,
+    /// Per bucket, its smallest and largest sample (x, y), in the order they came.
+    buckets: Vec<[(f64, f64); 2]>,
+}
+
+impl Envelope {
+    /// At most `cap` buckets (rounded up to an even number, at least 2), so at most twice
+    /// that many points.
+    pub fn new(cap: usize) -> Self {
+        Envelope {
+            cap: (cap + cap % 2).max(2),
+            width: 1,
+            filled: 0,
+            buckets: Vec::new(),
+        }
+    }
+
+    /// Adds the next sample.
+    pub fn push(&mut self, x: f64, y: f64) {
+        if let Some(b) = self.buckets.last_mut() {
+            if self.filled < self.width {
+                *b = merge(*b, [(x, y), (x, y)]);
+                self.filled += 1;
+                return;
+            }
+        }
+        if self.buckets.len() == self.cap {
+            // `cap` is even: the merged buckets are all full at the doubled width.
+            self.buckets = self
+                .buckets
+                .chunks_exact(2)
+                .map(|c| merge(c[0], c[1]))
+                .collect();
+            self.width *= 2;
+        }
+        self.buckets.push([(x, y), (x, y)]);
+        self.filled = 1;
+    }
+
+    /// Each bucket's two extremes, in the order they came.
+    pub fn points(&self) -> Vec<(f64, f64)> {
+        self.buckets
+            .iter()
+            .flat_map(|b| b.iter().copied())
+            .collect()
+    }
+}
+
+/// Two buckets' extremes as one (the earlier first): the smaller minimum and the larger
+/// maximum, each with its x, ordered by x.
+fn merge(a: [(f64, f64); 2], b: [(f64, f64); 2]) -> [(f64, f64); 2] {
+    let all = [a[0], a[1], b[0], b[1]];
+    let lo = all
+        .iter()
+        .copied()
+        .fold(all[0], |m, p| if p.1 < m.1 { p } else { m });
+    let hi = all
+        .iter()
+        .copied()
+        .fold(all[0], |m, p| if p.1 > m.1 { p } else { m });
+    if lo.0 <= hi.0 {
+        [lo, hi]
+    } else {
+        [hi, lo]
     }
 }
 
@@ -168,4 +299,87 @@ pub fn svg(panels: &[Panel], size: (u32, u32)) -> Result<String, String> {
         root.present().map_err(|e| format!("plot: {e}"))?;
     }
     Ok(text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chattering signal with a slow trend: per pixel column the envelope keeps exactly the
+    /// smallest and largest sample (against a direct pass over each column), in at most two
+    /// points per column; a curve in the plane is left as it is.
+    #[test]
+    fn the_envelope_keeps_each_columns_extremes() {
+        let pts: Vec<(f64, f64)> = (0..100_003)
+            .map(|k| {
+                let t = k as f64 * 1e-3;
+                let chatter = if (k * 7919) % 3 == 0 { 0.5 } else { -0.5 };
+                (t, t.sin() + chatter)
+            })
+            .collect();
+        let x = 0.0..100.1;
+        let columns = 910;
+        let out = envelope(&pts, x.clone(), columns);
+        assert!(out.len() <= 2 * columns, "{}", out.len());
+        let col = |px: f64| ((px - x.start) / (x.end - x.start) * columns as f64).floor() as i64;
+        for c in 0..columns as i64 {
+            let direct = pts.iter().filter(|p| col(p.0) == c).map(|p| p.1);
+            let kept = out.iter().filter(|p| col(p.0) == c).map(|p| p.1);
+            let range = |v: &mut dyn Iterator<Item = f64>| {
+                v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+                    (a.min(y), b.max(y))
+                })
+            };
+            assert_eq!(
+                range(&mut direct.into_iter()),
+                range(&mut kept.into_iter()),
+                "column {c}"
+            );
+        }
+        assert!(out.windows(2).all(|w| w[0].0 <= w[1].0));
+        let circle: Vec<(f64, f64)> = (0..10_000)
+            .map(|k| (f64::from(k).cos(), f64::from(k).sin()))
+            .collect();
+        assert_eq!(envelope(&circle, -1.0..1.0, 10), circle);
+    }
+
+    /// Streamed through an `Envelope`, the buckets are the signal's consecutive runs of the
+    /// smallest power-of-two width that fits the cap (`n <= cap * width`), and each keeps
+    /// exactly its run's smallest and largest sample (against a direct pass over the runs).
+    #[test]
+    fn a_streamed_envelope_keeps_the_extremes_of_each_run() {
+        for (n, cap) in [
+            (1usize, 4usize),
+            (7, 4),
+            (4096, 64),
+            (100_001, 100),
+            (54_321, 7),
+        ] {
+            let y = |k: usize| ((k * 2_654_435_761) % 1000) as f64 / 1000.0 - 0.5 * (k % 2) as f64;
+            let mut e = Envelope::new(cap);
+            for k in 0..n {
+                e.push(k as f64, y(k));
+            }
+            let cap = cap + cap % 2;
+            let mut width = 1;
+            while n > cap * width {
+                width *= 2;
+            }
+            let pts = e.points();
+            let runs: Vec<Vec<usize>> = (0..n)
+                .collect::<Vec<_>>()
+                .chunks(width)
+                .map(<[usize]>::to_vec)
+                .collect();
+            assert_eq!(pts.len(), 2 * runs.len(), "{n} {cap}");
+            for (run, kept) in runs.iter().zip(pts.chunks(2)) {
+                let lo = run.iter().map(|&k| y(k)).fold(f64::INFINITY, f64::min);
+                let hi = run.iter().map(|&k| y(k)).fold(f64::NEG_INFINITY, f64::max);
+                assert_eq!(kept[0].1.min(kept[1].1), lo, "{n} {cap}");
+                assert_eq!(kept[0].1.max(kept[1].1), hi, "{n} {cap}");
+                assert!(kept[0].0 <= kept[1].0);
+                assert!(run.contains(&(kept[0].0 as usize)) && run.contains(&(kept[1].0 as usize)));
+            }
+        }
+    }
 }

@@ -100,6 +100,7 @@ impl From<Error> for ProblemError {
 struct File {
     robot: RobotSpec,
     limits: LimitsFields,
+    #[serde(default)]
     start: StartFields,
     #[serde(default)]
     controller: ControllerFields,
@@ -131,10 +132,11 @@ struct LimitsFields {
     margin: Option<f64>,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct StartFields {
-    heading: f64,
+    #[serde(default)]
+    heading: Option<f64>,
     #[serde(default)]
     position: Option<[f64; 2]>,
 }
@@ -383,14 +385,6 @@ impl Problem {
             Some(p) => finite_pair("start.position", p)?,
             None => first,
         };
-        if !(f.start.heading.abs() <= MAX_HEADING) {
-            return Err(ProblemError::new(
-                "start.heading",
-                format!("must lie in [-{MAX_HEADING:e}, {MAX_HEADING:e}] rad, got {}: an angle that large has lost its fraction of a turn", f.start.heading),
-            ));
-        }
-        let mut start = Pose::new(position.x, position.y, f.start.heading)
-            .map_err(|e| ProblemError::from_lib("start", e))?;
         let steering = SteeringSettings {
             eta: f.controller.eta,
             switching: f.controller.switching,
@@ -398,6 +392,19 @@ impl Problem {
         steering
             .validate()
             .map_err(|e| ProblemError::from_lib("controller", e))?;
+        let heading = match f.start.heading {
+            Some(h) if !(h.abs() <= MAX_HEADING) => {
+                return Err(ProblemError::new(
+                    "start.heading",
+                    format!("must lie in [-{MAX_HEADING:e}, {MAX_HEADING:e}] rad, got {h}: an angle that large has lost its fraction of a turn"),
+                ));
+            }
+            Some(h) => h,
+            // No transient: the heading the closed loop settles to.
+            None => ClosedLoopGeometry::steady_heading(path.as_ref(), position, &steering),
+        };
+        let mut start = Pose::new(position.x, position.y, heading)
+            .map_err(|e| ProblemError::from_lib("start", e))?;
         // The refiner's rule, and positive: the simulator runs at it.
         let period = f.controller.period;
         crate::refine::check_period("controller.period", period)
@@ -409,6 +416,11 @@ impl Problem {
                 to: moved.heading,
             });
             start = moved;
+        } else if ClosedLoopGeometry::turns_round(path.as_ref(), start, &steering) {
+            warnings.push(Warning::StartTurnsRound {
+                heading: start.heading,
+                steady: ClosedLoopGeometry::steady_heading(path.as_ref(), position, &steering),
+            });
         }
         let desired: Arc<dyn TimingLaw> = match (&f.timing, &f.path) {
             (TimingSpec::Speed(v), _) => Arc::new({

@@ -54,6 +54,14 @@ pub enum Warning {
         /// The heading used (rad).
         to: f64,
     },
+    /// The start heading faces within $\pi/2$ of where the controller sends the robot (as a
+    /// robot placed facing along the path does): it turns round before it follows the path.
+    StartTurnsRound {
+        /// The heading given (rad).
+        heading: f64,
+        /// The steady heading at the start (rad), which has no such transient.
+        steady: f64,
+    },
     /// Fewer than 100 grid segments.
     CoarseGrid {
         /// Segments.
@@ -75,7 +83,8 @@ impl std::fmt::Display for Warning {
             Warning::StrictNotApplicable => write!(f, "strict does not apply to this baseline: its excess is reported as measured"),
             Warning::WarpQpFailed { reason } => write!(f, "minimal warp: a Gauss-Newton QP failed ({reason}); the law is the last admissible iterate"),
             Warning::WarpNotSettled { rounds, last_decrease } => write!(f, "minimal warp: the Gauss-Newton sequence used all its {rounds} QPs and was still improving (last relative decrease {last_decrease:.1e}); the law is admissible, but a closer one may exist"),
-            Warning::StartHeadingMoved { from, to } => write!(f, "start.heading: {from} rad lies within {UNSTABLE_HEADING_BAND} rad of the heading's unstable equilibrium (facing where the controller sends the robot), where no law can predict where it turns round; moved to {to} rad, for the refined law and the simulation alike"),
+            Warning::StartHeadingMoved { from, to } => write!(f, "start.heading: {from} rad lies within {UNSTABLE_HEADING_BAND} rad of the heading's unstable equilibrium (facing where the controller sends the robot), where no law can predict where it turns round; moved to {to} rad, for the refined law and the simulation alike (the robot turns round; omit start.heading to start in the steady heading)"),
+            Warning::StartTurnsRound { heading, steady } => write!(f, "start.heading: at {heading} rad the robot faces within pi/2 of where the controller sends it, so it turns round before it follows the path (the law includes that transient); the steady heading there is {steady} rad, which omitting start.heading gives"),
             Warning::CoarseGrid { segments } => write!(f, "grid: {segments} segments make a coarse timing law; set \"grid\" (e.g. 1000) for a finer one"),
             Warning::EndsBesidePath { offset } => write!(f, "the closed loop reaches the end of the path {offset} m beside it: the robot will not arrive there (start nearer the path, or a larger controller.eta)"),
         }

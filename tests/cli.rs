@@ -519,3 +519,83 @@ fn simulate_with_events_retimes_and_reports_each_retime() {
     let out = run(&["simulate", p, "--events", e, "--timing", e, "-o", l]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// Every warning goes to stderr as well as into the law, and a run that does not arrive says
+/// why there (besides exit 3 and the summary's `stop`).
+#[test]
+fn warnings_and_non_arrival_are_printed_on_stderr() {
+    let mut p = valid();
+    // Facing along the path: the robot turns round, which the user is told.
+    p["start"] = json!({"heading": 1.0});
+    let file = tmp("warned.json");
+    std::fs::write(&file, p.to_string()).expect("write");
+    let f = file.to_str().expect("utf-8");
+    let law = tmp("warned.law.json");
+    let out = run(&["refine", f, "-o", law.to_str().expect("utf-8")]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("warning: start.heading: at 1 rad the robot faces within pi/2"),
+        "{stderr}"
+    );
+    let log = tmp("warned.csv");
+    let out = run(&[
+        "simulate",
+        f,
+        "--max-time",
+        "0.5",
+        "-o",
+        log.to_str().expect("utf-8"),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{stderr}");
+    assert!(stderr.contains("warning: start.heading"), "{stderr}");
+    assert!(
+        stderr.contains("not arrived: the time limit of 0.5 s passed"),
+        "{stderr}"
+    );
+    // The steady start has nothing to warn about.
+    p["start"] = json!({});
+    std::fs::write(&file, p.to_string()).expect("write");
+    let out = run(&["refine", f, "-o", law.to_str().expect("utf-8")]);
+    assert!(out.status.success());
+    assert_eq!(String::from_utf8_lossy(&out.stderr), "");
+}
+
+/// `simulate --plot` adds a panel of gamma where gamma acts (the desired law, faster than the
+/// wheels allow), and none for a refined law, which needs none; the scaled wheel speeds
+/// never round above the limit.
+#[test]
+fn simulation_plots_show_gamma_where_it_acts() {
+    let file = tmp("plotted.json");
+    std::fs::write(&file, valid().to_string()).expect("write");
+    let f = file.to_str().expect("utf-8");
+    let (law, log, svg) = (
+        tmp("plotted.law.json"),
+        tmp("plotted.csv"),
+        tmp("plotted.svg"),
+    );
+    let s = |p: &PathBuf| p.to_str().expect("utf-8").to_string();
+    for timed in [false, true] {
+        let mut args = vec!["simulate".to_string(), f.to_string(), "-o".into(), s(&log)];
+        args.extend(["--plot".into(), s(&svg)]);
+        if timed {
+            let out = run(&["refine", f, "-o", &s(&law)]);
+            assert!(out.status.success());
+            args.extend(["--timing".into(), s(&law)]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let out = run(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary: Value = serde_json::from_slice(&out.stdout).expect("a summary");
+        assert!(summary["max_wheel_speed"].as_f64().expect("a number") <= 10.0);
+        let gamma = summary["min_gamma"].as_f64().expect("a number");
+        let drawn = std::fs::read_to_string(&svg).expect("a plot");
+        assert_eq!(gamma < 1.0, !timed, "{summary}");
+        assert_eq!(drawn.contains("Online speed scaling gamma"), gamma < 1.0);
+    }
+}

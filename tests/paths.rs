@@ -297,3 +297,49 @@ proptest! {
         }
     }
 }
+
+/// A cusp is where the path turns back on itself: points that go out and back along one line
+/// (found where the spline's x is largest, by a dense sampling), a joint of lines that turns
+/// by pi; not a sharp turn that still goes round (points off the line, a 170-degree joint),
+/// nor a smooth path.
+#[test]
+fn cusps_are_where_the_path_turns_back_on_itself() {
+    let back = Spline::new(&[[0.0, 0.0], [1.0, 0.0], [0.5, 0.0]]).expect("valid");
+    let cusps = back.cusps();
+    assert_eq!(cusps.len(), 1, "{cusps:?}");
+    let len = back.length();
+    let (mut far, mut at) = (f64::NEG_INFINITY, 0.0);
+    for k in 0..=200_000 {
+        let s = len * k as f64 / 200_000.0;
+        if back.point(s).x > far {
+            (far, at) = (back.point(s).x, s);
+        }
+    }
+    assert!((cusps[0] - at).abs() < 1e-4, "{} against {at}", cusps[0]);
+    // The tip itself: at least as far as any sample (x falls off linearly in s there).
+    let tip = back.point(cusps[0]).x;
+    assert!(
+        tip >= far - 1e-12 && tip - far < 1e-4,
+        "{tip} against {far}"
+    );
+    let there_and_back = Spline::new(&[[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]]).expect("valid");
+    assert_eq!(there_and_back.cusps().len(), 1);
+    assert!((there_and_back.cusps()[0] - 1.0).abs() < 1e-9);
+    let round = Spline::new(&[[0.0, 0.0], [1.0, 0.0], [0.0, 0.1]]).expect("valid");
+    assert!(round.cusps().is_empty(), "{:?}", round.cusps());
+    let wavy: Vec<[f64; 2]> = (0..=300)
+        .map(|i| [0.02 * i as f64, (0.1 * i as f64).sin()])
+        .collect();
+    assert!(Spline::new(&wavy).expect("valid").cusps().is_empty());
+
+    let joint = |end: Vector2<f64>| {
+        Composite::new(vec![
+            Box::new(Line::new(v(0.0, 0.0), v(1.0, 0.0)).expect("valid")),
+            Box::new(Line::new(v(1.0, 0.0), end).expect("valid")),
+        ])
+        .expect("joined")
+    };
+    assert_eq!(joint(v(0.0, 0.0)).cusps(), vec![1.0]);
+    let a = 170f64.to_radians();
+    assert!(joint(v(1.0 + a.cos(), a.sin())).cusps().is_empty());
+}

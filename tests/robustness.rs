@@ -538,7 +538,15 @@ fn a_path_of_100000_points_is_refined() {
     let p = parse(&v).expect("valid");
     assert_eq!(p.grid, 100_000);
     let f = tool::refine(&p).expect("refined").file;
-    assert!(f.warnings.is_empty(), "{:?}", f.warnings);
+    // Facing along the path (a heading transient as the robot turns round), and told so.
+    assert!(
+        matches!(
+            f.warnings[..],
+            [diffdrive_refine::Warning::StartTurnsRound { .. }]
+        ),
+        "{:?}",
+        f.warnings
+    );
     assert_eq!(
         f.status,
         diffdrive_refine::SolveStatus::Solved,
@@ -824,7 +832,7 @@ fn check_mutated(place: &[&str], m: &Mutation) -> Result<(), TestCaseError> {
         }
     }
     if let Mutation::Missing = m {
-        let required = ["robot", "limits", "start", "path", "timing"];
+        let required = ["robot", "limits", "path", "timing"];
         let req = required.contains(&place[0])
             && matches!(
                 place.last(),
@@ -832,7 +840,6 @@ fn check_mutated(place: &[&str], m: &Mutation) -> Result<(), TestCaseError> {
                     | Some(&"com_distance")
                     | Some(&"phi")
                     | Some(&"wheel_speed")
-                    | Some(&"heading")
                     | Some(&"path")
                     | Some(&"timing")
             );

@@ -53,7 +53,13 @@ fn assert_guarantee(problem: &Value, what: &str) -> bool {
     let warned: Vec<_> = file
         .warnings
         .iter()
-        .filter(|w| !matches!(w, Warning::StartHeadingMoved { .. }))
+        // What the start does is no warning about the law.
+        .filter(|w| {
+            !matches!(
+                w,
+                Warning::StartHeadingMoved { .. } | Warning::StartTurnsRound { .. }
+            )
+        })
         .collect();
     let um = problem["limits"]["wheel_speed"].as_f64().expect("a limit");
     assert!(warned.is_empty(), "{what}: warnings {warned:?}");
@@ -126,6 +132,132 @@ fn a_period_too_long_is_refused_with_one_that_works() {
     assert!(err.message.contains("longest period that works"), "{err}");
     // `refine_and_simulate` retries at 0.9 of the longest period named.
     assert!(assert_guarantee(&p, "refused at 1.8 ms"), "no law");
+}
+
+/// A closed square loop whose start lies 5 cm up its closing leg: the start's projection
+/// searches from the path's start, not the whole loop (which found the closing leg and gave a
+/// 5 cm law, "arrived"), so the law and the robot go round the whole loop.
+#[test]
+fn a_loop_is_followed_round_from_a_start_on_its_closing_leg() {
+    let pts = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.0, 0.0]];
+    for switching in [json!("sign"), json!({"boundary_layer": 0.01})] {
+        let mut p = problem(&pts, (0.0346, 0.05, 0.63), switching.clone(), 1e-3);
+        p["start"]["position"] = json!([0.0, 0.05]);
+        p["grid"] = json!(400);
+        let what = format!("square loop, {switching}");
+        assert!(assert_guarantee(&p, &what), "no law");
+        let (file, sim, _) = refine_and_simulate(&p).expect("a law");
+        let length =
+            diffdrive_refine::Spline::new(&pts).map(|s| diffdrive_refine::Path::length(&s));
+        let length = length.expect("a spline");
+        assert!(
+            file.s[0] < 0.01,
+            "{what}: the law starts at s = {}",
+            file.s[0]
+        );
+        assert!((file.s[file.s.len() - 1] - length).abs() < 1e-9, "{what}");
+        // Round the loop at most at r Um: at least length / (r Um) seconds.
+        assert!(sim.duration > length / (0.0346 * 10.0), "{what}: {sim:?}");
+    }
+}
+
+/// Paths that come back near themselves are followed from where the robot is, never
+/// jumping to the other branch: out and back round a hairpin 0.3 m wide, and a figure
+/// eight through its crossing.
+#[test]
+fn out_and_back_paths_and_figure_eights_are_followed_to_the_end() {
+    let mut hairpin: Vec<[f64; 2]> = (0..=100).map(|i| [0.05 * i as f64, 0.0]).collect();
+    hairpin.extend((1..20).map(|i| {
+        let a = std::f64::consts::PI * i as f64 / 20.0;
+        [5.0 + 0.15 * a.sin(), 0.15 - 0.15 * a.cos()]
+    }));
+    hairpin.extend((0..=100).map(|i| [5.0 - 0.05 * i as f64, 0.3]));
+    let eight: Vec<[f64; 2]> = (0..=400)
+        .map(|i| {
+            let a = 2.0 * std::f64::consts::PI * i as f64 / 400.0;
+            [1.5 * a.sin(), 1.5 * a.sin() * a.cos()]
+        })
+        .collect();
+    for (pts, name) in [(&hairpin, "hairpin"), (&eight, "figure eight")] {
+        for switching in [json!("sign"), json!({"boundary_layer": 0.01})] {
+            let p = problem(pts, (0.0346, 0.05, 0.63), switching.clone(), 1e-3);
+            assert!(
+                assert_guarantee(&p, &format!("{name}, {switching}")),
+                "no law"
+            );
+        }
+    }
+}
+
+/// Points that go out and back along one line make a cusp: refused by name with its place,
+/// where the follower used to chatter at the tip and stop 0.48 m from the end.
+#[test]
+fn a_cusp_is_refused_with_its_place() {
+    let p = problem(
+        &[[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]],
+        (0.0346, 0.05, 0.63),
+        json!("sign"),
+        1e-3,
+    );
+    let parsed = Problem::from_json(&p.to_string()).expect("a valid problem");
+    let Err(err) = tool::refine(&parsed) else {
+        panic!("the U-turn was refined");
+    };
+    assert_eq!(err.path, "path", "{err}");
+    assert!(err.message.contains("s = 1 m, (1, 0)"), "{err}");
+}
+
+/// Omitted, `start.heading` is the steady heading: the path's direction at its start plus
+/// pi (here the direction of a straight first stretch), with no warning and the guarantee.
+/// Facing within pi/2 of the path's direction the robot turns round first, and is warned.
+#[test]
+fn the_start_heading_defaults_to_the_steady_one() {
+    let pts: Vec<[f64; 2]> = (0..=200)
+        .map(|i| {
+            let t = 0.02 * i as f64;
+            let bend = if t > 1.0 {
+                0.3 * (t - 1.0).powi(2)
+            } else {
+                0.0
+            };
+            [0.6 * t - 0.8 * bend, 0.8 * t + 0.6 * bend]
+        })
+        .collect();
+    let along = 0.8f64.atan2(0.6);
+    for switching in [json!("sign"), json!({"boundary_layer": 0.01})] {
+        let mut p = problem(&pts, (0.0346, 0.05, 0.63), switching.clone(), 1e-3);
+        p["start"] = json!({});
+        let parsed = Problem::from_json(&p.to_string()).expect("a valid problem");
+        let steady = along - std::f64::consts::PI;
+        assert!(
+            (parsed.start.heading - steady).abs() < 1e-9,
+            "{}",
+            parsed.start.heading
+        );
+        assert!(parsed.warnings.is_empty(), "{:?}", parsed.warnings);
+        assert!(
+            assert_guarantee(&p, &format!("steady start, {switching}")),
+            "no law"
+        );
+        for (offset, turns) in [
+            (0.5, true),
+            (-1.5, true),
+            (2.0, false),
+            (std::f64::consts::PI, false),
+        ] {
+            p["start"] = json!({"heading": along + offset});
+            let parsed = Problem::from_json(&p.to_string()).expect("a valid problem");
+            let warned = parsed
+                .warnings
+                .iter()
+                .any(|w| matches!(w, Warning::StartTurnsRound { .. }));
+            assert_eq!(
+                warned, turns,
+                "heading along + {offset}: {:?}",
+                parsed.warnings
+            );
+        }
+    }
 }
 
 /// A noisy polyline of `length` m with `n` points: a wandering heading, kinks, a square

@@ -9,7 +9,7 @@ use crate::scenario::Run;
 
 type Res = Result<(), Box<dyn std::error::Error>>;
 
-/// Every how many ticks a point is plotted (the logs run at 1 kHz).
+/// Every how many ticks a point of a trajectory is plotted (the logs run at 1 kHz).
 const DECIMATE: usize = 10;
 
 /// `panel` with every named series of `series` added.
@@ -25,6 +25,14 @@ fn write(file: &FsPath, panel: Panel) -> Res {
     Ok(())
 }
 
+/// Panels stacked in one SVG file.
+fn write_panels(file: &FsPath, panels: &[Panel]) -> Res {
+    std::fs::write(file, svg(panels, (900, 450 * panels.len() as u32))?)?;
+    Ok(())
+}
+
+/// Every tick's wheel speeds (the panel draws each pixel column's range: the sign law's
+/// chattering is a band, not the side a stride would land on).
 fn wheel_series(logs: &[SimLog]) -> Vec<(String, Vec<(f64, f64)>)> {
     let mut out = vec![];
     for (i, log) in logs.iter().enumerate() {
@@ -32,7 +40,6 @@ fn wheel_series(logs: &[SimLog]) -> Vec<(String, Vec<(f64, f64)>)> {
             let pts = log
                 .records
                 .iter()
-                .step_by(DECIMATE)
                 .map(|r| {
                     (
                         r.t,
@@ -48,6 +55,17 @@ fn wheel_series(logs: &[SimLog]) -> Vec<(String, Vec<(f64, f64)>)> {
         }
     }
     out
+}
+
+/// Every tick's gamma of eq. (18), per robot.
+fn gamma_series(logs: &[SimLog]) -> Vec<(String, Vec<(f64, f64)>)> {
+    logs.iter()
+        .enumerate()
+        .map(|(i, log)| {
+            let pts = log.records.iter().map(|r| (r.t, r.command.gamma)).collect();
+            (format!("robot {} gamma", i + 1), pts)
+        })
+        .collect()
 }
 
 pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> Res {
@@ -158,18 +176,25 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
         .limit(20.0)
         .limit(-20.0),
     )?;
-    write(
+    write_panels(
         &dir.join("fig7_wheel_speeds_um10.svg"),
-        with(
-            Panel::new(
-                "Wheel speeds, Um = 10 (gamma of eq. 18 acting)",
-                "t (s)",
-                "u (rad/s)",
-            ),
-            wheel_series(&um10.logs),
-        )
-        .limit(10.0)
-        .limit(-10.0),
+        &[
+            with(
+                Panel::new(
+                    "Wheel speeds, Um = 10 (gamma of eq. 18 acting)",
+                    "t (s)",
+                    "u (rad/s)",
+                ),
+                wheel_series(&um10.logs),
+            )
+            .limit(10.0)
+            .limit(-10.0),
+            with(
+                Panel::new("Online speed scaling gamma (eq. 18)", "t (s)", "gamma"),
+                gamma_series(&um10.logs),
+            )
+            .limit(1.0),
+        ],
     )?;
     // Fig. 8: the two limits compared.
     let mut both = traj(um20, "Um = 20");

@@ -105,6 +105,29 @@ def test_keyword_problem_equals_its_file(tmp_path):
     assert close(p.refine().t, q.refine().t, 0.0)
 
 
+def test_omitted_heading_is_the_steady_one_and_the_period_reaches_the_file(tmp_path):
+    pts = np.c_[np.linspace(0.0, 2.0, 40), 0.3 * np.sin(np.linspace(0.0, 3.0, 40))]
+    robot = ddr.Robot.table_i()
+    p = ddr.problem(robot, ddr.points(pts), 10.0, wheel_accel=40.0, period=2e-3)
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps({
+        "robot": {"wheel_radius": robot.wheel_radius, "com_distance": robot.com_distance,
+                  "phi": robot.phi},
+        "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+        "controller": {"period": 2e-3},
+        "path": {"points": pts.tolist()},
+        "timing": {"speed": 0.3},
+    }))
+    q = ddr.load_problem(f)
+    assert close(p.refine().t, q.refine().t, 0.0)
+    assert [w["kind"] for w in p.warnings] == ["coarse_grid"]
+    # Facing along the path the robot turns round first, and is told so.
+    tangent = float(np.arctan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0]))
+    along = ddr.problem(robot, ddr.points(pts), 10.0, wheel_accel=40.0, heading=tangent + 0.3)
+    assert [w["kind"] for w in along.warnings] == ["start_turns_round", "coarse_grid"]
+    assert along.refine().duration > p.refine().duration
+
+
 def test_spacing_defaults_to_graded_and_uniform_is_kept(tmp_path):
     text = json.loads((EXAMPLES / "section_v_robot2.json").read_text())
     graded = ddr.Problem.from_json(json.dumps(text))

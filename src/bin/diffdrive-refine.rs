@@ -14,7 +14,8 @@ use std::path::{Path as FsPath, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use diffdrive_refine::{tool, Problem, Record, StopReason};
+use diffdrive_refine::plot::Envelope;
+use diffdrive_refine::{tool, Problem, Record, StopReason, Warning};
 
 const EXAMPLES: &str = "Examples:
   diffdrive-refine check examples/data/section_v_robot2.json
@@ -270,6 +271,13 @@ fn write_to(file: &mut File, target: &FsPath, text: &str) -> Res<()> {
         .map_err(|e| format!("{}: cannot write: {e}", target.display()))
 }
 
+/// Every warning on stderr, one per line, besides the files that carry them.
+fn warn(warnings: &[Warning]) {
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+}
+
 fn print(text: &str) -> Res<()> {
     let mut out = std::io::stdout().lock();
     out.write_all(text.as_bytes())
@@ -281,6 +289,7 @@ fn run(cmd: Command) -> Res<ExitCode> {
     match cmd {
         Command::Check { problem } => {
             let p = read_problem(&problem)?;
+            warn(&p.warnings);
             print(&tool::check(&p).map_err(|e| e.to_string())?.to_string())?;
             Ok(ExitCode::SUCCESS)
         }
@@ -299,6 +308,8 @@ fn run(cmd: Command) -> Res<ExitCode> {
                 }
             }
             let done = tool::refine(&p).map_err(|e| e.to_string())?;
+            // The problem's warnings are among the law's.
+            warn(&done.file.warnings);
             let law = serde_json::to_string(&done.file).map_err(|e| format!("output: {e}"))?;
             let mut texts = vec![];
             let to_stdout = output.is_none();
@@ -336,6 +347,7 @@ fn run(cmd: Command) -> Res<ExitCode> {
             let mut outs = Outputs::new(&inputs);
             let log_file = output.as_ref().map(|t| outs.open(t, "-o")).transpose()?;
             let plot_file = plot.as_ref().map(|t| outs.open(t, "--plot")).transpose()?;
+            warn(&p.warnings);
             let geo = tool::geometry(&p).map_err(|e| e.to_string())?;
             let law = match &timing {
                 Some(file) => Some(
@@ -372,6 +384,23 @@ fn run(cmd: Command) -> Res<ExitCode> {
                 write_to(&mut file, target, &plots::simulation(&p, &kept)?)?;
             }
             outs.commit()?;
+            let far = summary.distance_to_end;
+            match reason {
+                StopReason::Arrived => {}
+                StopReason::StoppedAway => eprintln!(
+                    "not arrived: the robot stopped {far} m from the end of the path (stopped_away)"
+                ),
+                StopReason::TimeLimit => eprintln!(
+                    "not arrived: the time limit of {} s passed with the robot {far} m from the end of the path (time_limit; --max-time sets it)",
+                    summary.duration
+                ),
+            }
+            if summary.min_gamma < 1.0 {
+                eprintln!(
+                    "warning: the online scaling gamma acted (down to {}): the law asked more of the wheels than their limit",
+                    summary.min_gamma
+                );
+            }
             let reason = match reason {
                 StopReason::Arrived => "arrived",
                 StopReason::StoppedAway => "stopped_away",
@@ -403,9 +432,19 @@ struct Log {
     out: Box<dyn Write>,
     error: Option<std::io::Error>,
     keep: bool,
-    kept: Vec<Record>,
+    kept: Kept,
     every: usize,
     seen: usize,
+}
+
+/// What a plot of the run keeps: the poses at a stride (a trajectory), and the wheel speeds
+/// and gamma as envelopes, so that the sign law's per-tick chattering shows as the band it
+/// fills, not as whichever side a stride lands on.
+struct Kept {
+    records: Vec<Record>,
+    left: Envelope,
+    right: Envelope,
+    gamma: Envelope,
 }
 
 /// Records a plot keeps at most (every second one is dropped when it fills up).
@@ -421,7 +460,12 @@ impl Log {
             out,
             error: None,
             keep,
-            kept: vec![],
+            kept: Kept {
+                records: vec![],
+                left: Envelope::new(PLOT_RECORDS),
+                right: Envelope::new(PLOT_RECORDS),
+                gamma: Envelope::new(PLOT_RECORDS),
+            },
             every: 1,
             seen: 0,
         }
@@ -446,11 +490,15 @@ impl Log {
             r.t, r.pose.x, r.pose.y, r.pose.heading, c.u.left, c.u.right, c.gamma, c.offset, c.s
         ));
         if self.keep {
+            let kept = &mut self.kept;
+            kept.left.push(r.t, c.u.left);
+            kept.right.push(r.t, c.u.right);
+            kept.gamma.push(r.t, c.gamma);
             if self.seen.is_multiple_of(self.every) {
-                self.kept.push(*r);
-                if self.kept.len() == PLOT_RECORDS {
+                kept.records.push(*r);
+                if kept.records.len() == PLOT_RECORDS {
                     let mut k = 0;
-                    self.kept.retain(|_| {
+                    kept.records.retain(|_| {
                         k += 1;
                         k % 2 == 1
                     });
@@ -461,7 +509,7 @@ impl Log {
         }
     }
 
-    fn finish(mut self, target: Option<&FsPath>) -> Res<Vec<Record>> {
+    fn finish(mut self, target: Option<&FsPath>) -> Res<Kept> {
         let name = target.map_or("stdout".to_string(), |t| t.display().to_string());
         if let Some(e) = self.error.take() {
             return Err(format!("{name}: cannot write: {e}"));
@@ -469,7 +517,7 @@ impl Log {
         self.out
             .flush()
             .map_err(|e| format!("{name}: cannot write: {e}"))?;
-        Ok(std::mem::take(&mut self.kept))
+        Ok(self.kept)
     }
 }
 
@@ -486,7 +534,7 @@ fn refined_csv(f: &tool::RefinedFile) -> String {
 
 mod plots {
     use diffdrive_refine::plot::{svg, Panel};
-    use diffdrive_refine::{tool::Refinement, Path, Problem, Record};
+    use diffdrive_refine::{tool::Refinement, Path, Problem};
 
     /// Size of the two-panel figures.
     const SIZE: (u32, u32) = (1000, 900);
@@ -515,11 +563,12 @@ mod plots {
             .zip(r.timing.node_times())
             .zip(&speeds)
         {
-            // Per wheel, the larger of the two chattering directions (with its sign).
+            // Both directions the sign law chatters between: the plot draws their range.
             let wp = geo.wheel_path(&geo.sample(sigma));
-            let pick = |a: f64, b: f64| if a.abs() >= b.abs() { a } else { b };
-            ul.push((t, v * pick(wp.first[0].left, wp.first[1].left)));
-            ur.push((t, v * pick(wp.first[0].right, wp.first[1].right)));
+            for side in &wp.first {
+                ul.push((t, v * side.left));
+                ur.push((t, v * side.right));
+            }
         }
         let um = p.limits.wheel_speed;
         let speed = Panel::new(
@@ -530,7 +579,7 @@ mod plots {
         .series("desired", desired)
         .series("refined", refined);
         let wheels = Panel::new(
-            "Wheel speeds of the refined law (limits in grey)",
+            "Wheel speeds of the refined law, both sides of the chattering (limits in grey)",
             "t (s)",
             "rad/s",
         )
@@ -541,7 +590,8 @@ mod plots {
         svg(&[speed, wheels], SIZE)
     }
 
-    pub fn simulation(p: &Problem, records: &[Record]) -> Result<String, String> {
+    pub fn simulation(p: &Problem, kept: &super::Kept) -> Result<String, String> {
+        let records = &kept.records;
         let len = p.path.length();
         let path: Vec<(f64, f64)> = (0..=1000)
             .map(|k| {
@@ -550,18 +600,28 @@ mod plots {
             })
             .collect();
         let robot: Vec<(f64, f64)> = records.iter().map(|r| (r.pose.x, r.pose.y)).collect();
-        let ul = records.iter().map(|r| (r.t, r.command.u.left)).collect();
-        let ur = records.iter().map(|r| (r.t, r.command.u.right)).collect();
         let um = p.limits.wheel_speed;
         let track = Panel::new("Path and CoM trajectory", "X (m)", "Y (m)")
             .series("path", path)
             .series("robot", robot)
             .equal_axes();
-        let wheels = Panel::new("Wheel speeds (limits in grey)", "t (s)", "rad/s")
-            .series("uL", ul)
-            .series("uR", ur)
-            .limit(um)
-            .limit(-um);
-        svg(&[track, wheels], SIZE)
+        let wheels = Panel::new(
+            "Wheel speeds, each tick's range (limits in grey)",
+            "t (s)",
+            "rad/s",
+        )
+        .series("uL", kept.left.points())
+        .series("uR", kept.right.points())
+        .limit(um)
+        .limit(-um);
+        let gamma = kept.gamma.points();
+        if gamma.iter().all(|g| g.1 >= 1.0) {
+            return svg(&[track, wheels], SIZE);
+        }
+        // Where the law asked more than the wheels have, how much the commands were scaled.
+        let scaling = Panel::new("Online speed scaling gamma (eq. 18)", "t (s)", "gamma")
+            .series("gamma", gamma)
+            .limit(1.0);
+        svg(&[track, wheels, scaling], (SIZE.0, SIZE.1 * 3 / 2))
     }
 }

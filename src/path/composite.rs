@@ -42,6 +42,8 @@ pub struct Composite {
 const DEFAULT_JOINT_TOLERANCE: f64 = 1e-9;
 /// Tangent jumps below this (rad) are not reported as kinks.
 const KINK_ANGLE: f64 = 1e-9;
+/// A joint that turns by more than $\pi$ less this (rad) reverses the path: a cusp.
+const CUSP_ANGLE: f64 = 1e-6;
 
 impl Composite {
     /// Chains `pieces`, each of which must start where the previous one ends, within
@@ -139,6 +141,19 @@ impl Path for Composite {
             out.extend(piece.corners().into_iter().map(|c| c + self.starts[k]));
             if let Some(kink) = self.kinks.iter().find(|kink| kink.index == k) {
                 out.push(kink.s);
+            }
+        }
+        out
+    }
+
+    fn cusps(&self) -> Vec<f64> {
+        let mut out = vec![];
+        for (k, piece) in self.pieces.iter().enumerate() {
+            out.extend(piece.cusps().into_iter().map(|c| c + self.starts[k]));
+            if let Some(kink) = self.kinks.iter().find(|kink| kink.index == k) {
+                if kink.angle.abs() >= std::f64::consts::PI - CUSP_ANGLE {
+                    out.push(kink.s);
+                }
             }
         }
         out

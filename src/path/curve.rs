@@ -33,6 +33,11 @@ pub(crate) trait Curve: Send + Sync + std::fmt::Debug {
     }
     /// Parameter values where the curve is less smooth (spline knots); panels start there.
     fn breaks(&self) -> Vec<f64>;
+    /// Parameter values where $c^\prime$ vanishes and the curve turns back on itself (see
+    /// [`Path::cusps`](super::Path::cusps)); none by default.
+    fn cusps(&self) -> Vec<f64> {
+        Vec::new()
+    }
 }
 
 // Gauss-Legendre nodes and weights on [-1, 1], 4 points (exact for degree 7). A low order
@@ -317,6 +322,14 @@ impl<C: Curve> Path for ArcLength<C> {
                 .unwrap_or_else(|| super::project_sampled(self, p, Some(h))),
             None => super::project_sampled(self, p, None),
         }
+    }
+
+    fn cusps(&self) -> Vec<f64> {
+        self.curve
+            .cusps()
+            .into_iter()
+            .map(|u| self.s_of_u(u))
+            .collect()
     }
 }
 

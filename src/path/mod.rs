@@ -118,6 +118,15 @@ pub trait Path: Send + Sync + std::fmt::Debug {
     fn corners(&self) -> Vec<f64> {
         Vec::new()
     }
+
+    /// Arc lengths where the path turns back on itself (its tangent reverses at a point:
+    /// points that go out and back along one line, a joint of pieces that turns by
+    /// $\pi$), in increasing order. The closest point is ambiguous on both sides of a cusp and
+    /// the controller's heading would have to reverse at once, so the closed loop refuses
+    /// them ([`Error::Cusp`](crate::Error::Cusp)).
+    fn cusps(&self) -> Vec<f64> {
+        Vec::new()
+    }
 }
 
 /// Implements every method of [`Path`] by forwarding: `forward_path!(deref)` through a
@@ -150,6 +159,9 @@ macro_rules! forward_path {
         }
         fn corners(&$s) -> Vec<f64> {
             $target.corners()
+        }
+        fn cusps(&$s) -> Vec<f64> {
+            $target.cusps()
         }
     };
 }
@@ -185,6 +197,17 @@ impl SubPath {
     }
 }
 
+impl SubPath {
+    /// The arc lengths of the inner path strictly inside the piece, from its start.
+    fn inside(&self, at: Vec<f64>) -> Vec<f64> {
+        let (a, b) = (self.from, self.to);
+        at.into_iter()
+            .filter(|&c| c > a && c < b)
+            .map(|c| c - a)
+            .collect()
+    }
+}
+
 impl Path for SubPath {
     fn length(&self) -> f64 {
         self.to - self.from
@@ -211,13 +234,11 @@ impl Path for SubPath {
     }
 
     fn corners(&self) -> Vec<f64> {
-        let (a, b) = (self.from, self.to);
-        self.inner
-            .corners()
-            .into_iter()
-            .filter(|&c| c > a && c < b)
-            .map(|c| c - a)
-            .collect()
+        self.inside(self.inner.corners())
+    }
+
+    fn cusps(&self) -> Vec<f64> {
+        self.inside(self.inner.cusps())
     }
 }
 

@@ -146,7 +146,64 @@ impl Curve for Cubic {
     fn breaks(&self) -> Vec<f64> {
         self.u.clone()
     }
+
+    /// Where $\Vert c^\prime\Vert$ has a minimum below [`CUSP_SPEED`]: on each piece at its
+    /// start, at the zeros of $\tfrac12 (\Vert c^\prime\Vert^2)^\prime = c^\prime\cdot
+    /// c^{\prime\prime}$ (a cubic: bracketed on a sampling of the piece, then bisected), and at
+    /// the spline's end.
+    fn cusps(&self) -> Vec<f64> {
+        const SAMPLES: usize = 16;
+        let last = self.cx.len() - 1;
+        let mut out = vec![];
+        for k in 0..=last {
+            let h = self.u[k + 1] - self.u[k];
+            let (cx, cy) = (&self.cx[k], &self.cy[k]);
+            let speed = |t: f64| slope(cx, t).hypot(slope(cy, t));
+            let turn = |t: f64| {
+                let (_, dx, ddx) = horner(cx, t);
+                let (_, dy, ddy) = horner(cy, t);
+                dx * ddx + dy * ddy
+            };
+            let mut candidates = vec![0.0];
+            if k == last {
+                candidates.push(h);
+            }
+            let mut a = 0.0;
+            let mut fa = turn(a);
+            for i in 1..=SAMPLES {
+                let b = h * i as f64 / SAMPLES as f64;
+                let fb = turn(b);
+                if fa < 0.0 && fb >= 0.0 {
+                    let (mut lo, mut hi) = (a, b);
+                    for _ in 0..60 {
+                        let m = 0.5 * (lo + hi);
+                        if turn(m) < 0.0 {
+                            lo = m;
+                        } else {
+                            hi = m;
+                        }
+                    }
+                    candidates.push(0.5 * (lo + hi));
+                }
+                (a, fa) = (b, fb);
+            }
+            out.extend(
+                candidates
+                    .into_iter()
+                    .filter(|&t| speed(t) < CUSP_SPEED)
+                    .map(|t| self.u[k] + t),
+            );
+        }
+        // A minimum at an interior knot is found from both of its pieces: kept once.
+        out.dedup_by(|b, a| *b - *a <= 1e-9 * (1.0 + a.abs()));
+        out
+    }
 }
+
+/// The spline's speed $\Vert c^\prime(u)\Vert$ in its chord-length parameter (one on a
+/// straight piece, at least one on average over any piece) below which it turns back on
+/// itself: the tangent reverses over an arc length too short for any controller.
+pub const CUSP_SPEED: f64 = 1e-6;
 
 /// The natural cubic spline through `points`, parameterised by arc length.
 ///

@@ -130,10 +130,11 @@ def problem(
     *,
     wheel_accel: Optional[float] = None,
     margin: Optional[float] = None,
-    heading: float,
+    heading: Optional[float] = None,
     position: Optional[Sequence[float]] = None,
     eta: Optional[float] = None,
     boundary_layer: Optional[float] = None,
+    period: Optional[float] = None,
     speed: Optional[float] = None,
     times: Optional[Any] = None,
     start_speed: Optional[float] = None,
@@ -146,9 +147,10 @@ def problem(
 
     ``wheel_speed`` is Um (rad/s) and ``wheel_accel`` Am (rad/s^2, None: not limited);
     ``margin`` tightens both (default 0.005). The robot starts at ``position`` (default the
-    path's first point) with heading ``heading`` (rad). The Theorem III follower approaches
-    the path at ``eta`` (default 0.3 rad) with the sign law, or a boundary layer of
-    ``boundary_layer`` metres. The desired timing is a constant ``speed`` (m/s, default
+    path's first point) with heading ``heading`` (rad; None: the steady heading there, with no
+    transient). The Theorem III follower approaches the path at ``eta`` (default 0.3 rad)
+    with the sign law, or a boundary layer of ``boundary_layer`` metres, sampled every
+    ``period`` seconds (default 1e-3; the law is certified for that sampled loop). The desired timing is a constant ``speed`` (m/s, default
     0.3) or ``times`` (one per path point, with :func:`points`). ``start_speed`` and
     ``end_speed`` (m/s) default to rest. ``grid`` segments default to the number of path
     points for :func:`points`, else 1000; ``strict`` re-solves until the dense resampling
@@ -159,7 +161,7 @@ def problem(
         limits["wheel_accel"] = wheel_accel
     if margin is not None:
         limits["margin"] = margin
-    start: Dict[str, Any] = {"heading": heading}
+    start: Dict[str, Any] = {} if heading is None else {"heading": heading}
     if position is not None:
         start["position"] = _pair(position, "start.position")
     controller: Dict[str, Any] = {}
@@ -167,6 +169,8 @@ def problem(
         controller["eta"] = eta
     if boundary_layer is not None:
         controller["switching"] = {"boundary_layer": boundary_layer}
+    if period is not None:
+        controller["period"] = period
     if times is not None:
         timing: Dict[str, Any] = {"times": _np.asarray(times, dtype=float).tolist()}
     else:
