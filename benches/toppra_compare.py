@@ -2,7 +2,8 @@
 """Runs our time-optimal solver and toppra 0.6.10 on the same problems, in one go.
 
     pip install toppra==0.6.10
-    python3 benches/toppra_compare.py            # N = 1000 and 10000, the S-curve, steady
+    python3 benches/toppra_compare.py            # N = 1000 and 10000: the S-curve, and a 50 m
+                                                 # track of 1001 points (steady, facing along)
     python3 benches/toppra_compare.py --starts   # also the 1001-point path from every start
 
 Three of ours against toppra's one: collocation at the nodes of a uniform grid (toppra's
@@ -99,7 +100,7 @@ def toppra_solve(p):
 def main():
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     sizes = [int(a) for a in args] or [1000, 10000]
-    cases = [("s-curve", "steady")]
+    cases = [("s-curve", "steady"), ("track-50m", "steady"), ("track-50m", "facing-along")]
     if "--starts" in sys.argv:
         cases += [("points-1001", s) for s in ("steady", "facing-along", "facing-across", "off-path")]
     print("same problem (constraints at the nodes, as toppra's collocation); our times: everything")
@@ -131,6 +132,12 @@ def main():
     for case, n, p, d_t, t_t in rows:
         g = p["ours_default"]
         print(line(case, n, g, d_t, t_t) + f"   dense max |du/dt| {g['max_wheel_accel_dense']:.4f}")
+    print("end to end: ours from the problem (closed loop and heading profile, wheel path, solve,")
+    print("dense report; the sampled-loop certificate at 1 ms) against toppra given our wheel path:")
+    for case, n, p, d_t, t_t in rows:
+        e = p["ours_default"]["end_to_end_seconds_median"]
+        print(f"{case:>26} {n:>6} {p['length']:>7.1f} m  ours {e * 1e3:>8.3f}ms  toppra"
+              f" {t_t * 1e3:>8.3f}ms  {t_t / e:>5.1f}x")
 
 
 if __name__ == "__main__":

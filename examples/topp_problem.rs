@@ -7,7 +7,8 @@
 //!
 //! `cargo run --release --example topp_problem -- N [PATH [START]]` with PATH `s-curve`
 //! (3.4 m, 4 points, the boundary layer: the refine benches' problem; default) or
-//! `points-1001` (12 m, 1001 points, the sign law) and START `steady` (default),
+//! `points-1001` (12 m, 1001 points, the sign law) or `track-50m` (a 50 m noisy track
+//! centre line through 1001 points, the sign law) and START `steady` (default),
 //! `facing-along`, `facing-across` or `off-path` (0.3 m off, facing along).
 
 use std::error::Error;
@@ -41,6 +42,10 @@ fn main() -> Result<(), Box<dyn Error>> {
             Arc::new(Spline::new(&starts::points_1001())?),
             Switching::Sign,
         ),
+        "track-50m" => (
+            Arc::new(Spline::new(&starts::track_50m())?),
+            Switching::Sign,
+        ),
         other => return Err(format!("path: unknown {other}").into()),
     };
     let start = starts::user_starts(path.as_ref())
@@ -53,7 +58,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         switching,
     };
     let robot = Robot::table_i();
-    let geo = ClosedLoopGeometry::new(robot, path, start, steering)?;
+    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering)?;
     let limits = Limits::new(10.0).with_accel(40.0);
     // Medians of: everything from the geometry (Refiner::new + solve), the solve given the
     // discretised problem (both passes + dense report), and the passes alone.
@@ -88,6 +93,18 @@ fn main() -> Result<(), Box<dyn Error>> {
     let (guarded, guarded_times) = timed(Grid::Uniform(n), true)?;
     // As by default: the graded grid (same N) with the guard.
     let (default, default_times) = timed(Grid::Graded(n), true)?;
+    // End to end as `refine` runs it: the closed loop and its heading profile too.
+    let mut whole = vec![];
+    for _ in 0..15 {
+        let t0 = Instant::now();
+        let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering)?;
+        let settings = RefineSettings {
+            grid: Grid::Graded(n),
+            ..RefineSettings::default()
+        };
+        Refiner::new(&geo, limits, settings)?.solve(Objective::TimeOptimal)?;
+        whole.push(t0.elapsed().as_secs_f64());
+    }
     let sigma = refined.timing.nodes().to_vec();
     // Four columns: both wheels for both directions (the same twice where only one is
     // commanded), as our stages hold them.
@@ -128,7 +145,9 @@ fn main() -> Result<(), Box<dyn Error>> {
             "given_problem_seconds_median": default_times[1],
             "passes_seconds_median": default_times[2],
             "max_wheel_accel_dense": default.report.max_wheel_accel,
+            "end_to_end_seconds_median": median(whole),
         },
+        "length": path.length(),
     });
     println!("{out}");
     Ok(())

@@ -37,7 +37,7 @@ use std::sync::Arc;
 use nalgebra::Vector2;
 
 use crate::error::{positive, Error, Result};
-use crate::path::{Path, Projection};
+use crate::path::{Frame, Path, Projection};
 use crate::robot::{Robot, WheelSpeeds};
 use crate::steering::{Pose, SteeringSettings, Switching};
 
@@ -228,6 +228,9 @@ struct Integrator<'a> {
     /// 1 / (L sin phi).
     relax: f64,
     hint: f64,
+    /// The last frame evaluated while sliding, by arc length: a step's last right-hand side
+    /// and the node it accepts read the same one.
+    frame: std::cell::Cell<(f64, Frame)>,
 }
 
 impl Integrator<'_> {
@@ -275,10 +278,21 @@ impl Integrator<'_> {
         (out, k4)
     }
 
+    /// The path's frame at `s`, the last one again when it is asked twice.
+    fn frame(&self, s: f64) -> Frame {
+        let (at, f) = self.frame.get();
+        if at == s {
+            return f;
+        }
+        let f = self.path.frame(s);
+        self.frame.set((s, f));
+        f
+    }
+
     /// Sliding right-hand side: (ds, dbeta).
     fn slide_rhs(&self, s: f64, beta: f64) -> [f64; 2] {
         let ce = self.steering.eta.cos();
-        let th = self.path.tangent_angle(s);
+        let th = self.frame(s).tangent_angle;
         [ce, -ce * (th - beta).sin() * self.relax]
     }
 
@@ -353,7 +367,7 @@ impl Integrator<'_> {
     }
 
     fn slide_node(&self, sigma: f64, s: f64, beta: f64, prev_theta: f64) -> Node {
-        let f = self.path.frame(s);
+        let f = self.frame(s);
         let th = unwrap_near(f.tangent_angle, prev_theta);
         let ce = self.steering.eta.cos();
         let rate = -ce * (f.tangent_angle - beta).sin() * self.relax;
@@ -842,6 +856,7 @@ impl ClosedLoopGeometry {
             steering: &steering,
             relax: 1.0 / robot.axle_offset(),
             hint: 0.0,
+            frame: std::cell::Cell::new((f64::NAN, path.frame(0.0))),
         };
         let p0 = path.project(start.position(), Some(0.0));
         if p0.s >= len {

@@ -5,6 +5,7 @@
 //! quadrature into a table of panels; $u(s)$ is then found by Newton's method inside a panel
 //! ($du/ds = 1/\Vert c^\prime\Vert $). Curvature is $\kappa = (c^\prime \times c^{\prime\prime})/\Vert c^\prime\Vert ^3$.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use nalgebra::Vector2;
@@ -57,9 +58,14 @@ fn gauss<F: Fn(f64) -> f64>(f: &F, a: f64, b: f64) -> f64 {
 }
 
 /// A [`Curve`] with its arc-length table.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub(crate) struct ArcLength<C> {
     curve: C,
+    /// The panel of the last arc-length lookup, tried first: lookups come in runs along the
+    /// path (an integrator's steps, a projection's iterations), where the binary search over
+    /// ten thousand panels cost a quarter of a closed loop's integration. Only a hint, so a
+    /// relaxed atomic (the path is shared between threads).
+    last: AtomicUsize,
     /// Panel boundaries in the curve parameter.
     u: Vec<f64>,
     /// Arc length at each panel boundary.
@@ -67,6 +73,18 @@ pub(crate) struct ArcLength<C> {
     /// Speed $\Vert c^\prime(u)\Vert$ at each panel boundary: the slopes $du/ds = 1/v$ of the
     /// inverse's Hermite guess.
     v: Vec<f64>,
+}
+
+impl<C: Clone> Clone for ArcLength<C> {
+    fn clone(&self) -> Self {
+        ArcLength {
+            curve: self.curve.clone(),
+            last: AtomicUsize::new(self.last.load(Ordering::Relaxed)),
+            u: self.u.clone(),
+            s: self.s.clone(),
+            v: self.v.clone(),
+        }
+    }
 }
 
 impl<C: Curve> ArcLength<C> {
@@ -108,7 +126,13 @@ impl<C: Curve> ArcLength<C> {
             return Err(Error::ZeroLength { field });
         }
         let v = u.iter().map(|&x| curve.speed(x)).collect();
-        Ok(ArcLength { curve, u, s, v })
+        Ok(ArcLength {
+            curve,
+            last: AtomicUsize::new(0),
+            u,
+            s,
+            v,
+        })
     }
 
     pub(crate) fn curve(&self) -> &C {
@@ -130,12 +154,33 @@ impl<C: Curve> ArcLength<C> {
         self.s[k] + gauss(&speed, self.u[k], u)
     }
 
+    /// The panel holding arc length `s` (in the length): the last one or its neighbours when
+    /// they hold it, as [`panel`] finds it.
+    fn panel_of_s(&self, s: f64) -> usize {
+        let last = self.s.len() - 2;
+        let holds = |k: usize| (k == 0 || self.s[k] <= s) && (k == last || s < self.s[k + 1]);
+        let hint = self.last.load(Ordering::Relaxed).min(last);
+        let k = if holds(hint) {
+            hint
+        } else if hint < last && holds(hint + 1) {
+            hint + 1
+        } else if hint > 0 && holds(hint - 1) {
+            hint - 1
+        } else {
+            panel(&self.s, s)
+        };
+        if k != hint {
+            self.last.store(k, Ordering::Relaxed);
+        }
+        k
+    }
+
     /// The panel of arc length `s` (clamped to the length) and a guess of the parameter there
     /// (cubic Hermite interpolation of the inverse in the panel).
     fn panel_guess(&self, s: f64) -> (usize, f64) {
         let len = self.s[self.s.len() - 1];
         let s = s.clamp(0.0, len);
-        let k = panel(&self.s, s);
+        let k = self.panel_of_s(s);
         let (ua, ub) = (self.u[k], self.u[k + 1]);
         let (sa, sb) = (self.s[k], self.s[k + 1]);
         let (va, vb) = (self.v[k], self.v[k + 1]);

@@ -159,6 +159,12 @@ impl Curve for Cubic {
             let h = self.u[k + 1] - self.u[k];
             let (cx, cy) = (&self.cx[k], &self.cy[k]);
             let speed = |t: f64| slope(cx, t).hypot(slope(cy, t));
+            // On [0, h] c' moves from c'(0) by at most (|2 c_2| + |3 c_3| h) h per axis: a
+            // piece whose speed cannot come near zero needs no search (nearly all of them).
+            let reach = |c: &[f64; 4]| (2.0 * c[2].abs() + 3.0 * c[3].abs() * h) * h;
+            if speed(0.0) - reach(cx).hypot(reach(cy)) > CUSP_SPEED {
+                continue;
+            }
             let turn = |t: f64| {
                 let (_, dx, ddx) = horner(cx, t);
                 let (_, dy, ddy) = horner(cy, t);
