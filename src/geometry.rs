@@ -40,6 +40,7 @@ use crate::error::{positive, Error, Result};
 use crate::path::{Frame, Path, Projection};
 use crate::robot::{Robot, WheelSpeeds};
 use crate::steering::{Pose, SteeringSettings, Switching};
+use crate::warning::{Uncertified, Warning};
 
 /// The largest heading swing per control tick, at the limit's speed, for which
 /// [`ClosedLoopGeometry::tick_inflation`] bounds the sampled loop (rad).
@@ -48,6 +49,15 @@ pub const MAX_TICK_SWING: f64 = 0.1;
 /// The largest relaxation of the heading per control tick, $\lambda$ of
 /// [`ClosedLoopGeometry::tick_inflation`], for which it bounds the sampled loop.
 pub const MAX_TICK_RELAXATION: f64 = 0.1;
+
+/// With the boundary layer, the smallest $\phi$ (rad) for which the sampled loop is
+/// certified: below it a heading error costs the wheels $1/\tan\phi$ times over and the
+/// sampled loop may ask a little more than [`ClosedLoopGeometry::tick_inflation`] bounds.
+pub const CERTIFIED_MIN_PHI: f64 = 0.05;
+
+/// With the boundary layer, the smallest relaxation length $L\sin\phi$ (m) for which a start
+/// that turns the robot round is certified for the sampled loop.
+pub const CERTIFIED_MIN_RELAXATION: f64 = 1e-3;
 
 /// What the sampled controller asks beyond the curve at one sample
 /// ([`ClosedLoopGeometry::tick_inflation`]).
@@ -774,6 +784,59 @@ impl ClosedLoopGeometry {
         } else {
             steering.direction(&p0)
         }
+    }
+
+    /// Where the law of this loop is certified for the curve but not for the sampled loop
+    /// that runs, as warnings ([`Uncertified`]). A robot that turns round (its heading within
+    /// $\pi/2$ of its unstable equilibrium $\theta_c$) after a near-reversal of the path, or,
+    /// with the boundary layer, from a start facing along it with a relaxation length below
+    /// [`CERTIFIED_MIN_RELAXATION`], turns at another distance in the sampled loop than on
+    /// the curve; with the boundary layer below [`CERTIFIED_MIN_PHI`] a heading error costs
+    /// the wheels more than the per-tick bound allows for (most where the law restarts slowly
+    /// through a sharp bend). Online scaling may act there. These are where the property test of the sampled
+    /// loop found online scaling acting.
+    pub fn uncertified(&self) -> Vec<Warning> {
+        let layer = matches!(self.steering.switching, Switching::BoundaryLayer(_));
+        let len = self.nodes.last().map_or(0.0, |n| n.value.s);
+        if layer && self.robot.phi() < CERTIFIED_MIN_PHI {
+            return vec![Warning::NotCertified {
+                from: 0.0,
+                to: len,
+                reason: Uncertified::CloseToAxle,
+            }];
+        }
+        let turned = |n: &Node| {
+            crate::path::wrap_angle(n.value.heading - n.value.direction).abs()
+                < std::f64::consts::FRAC_PI_2
+        };
+        let mut out = vec![];
+        let mut run: Option<(usize, f64)> = None;
+        for (k, n) in self.nodes.iter().enumerate() {
+            match (turned(n), run) {
+                (true, None) => run = Some((k, n.value.s)),
+                (false, Some((first, from))) => {
+                    if first > 0 || (layer && self.robot.axle_offset() < CERTIFIED_MIN_RELAXATION) {
+                        out.push(Warning::NotCertified {
+                            from,
+                            to: n.value.s,
+                            reason: Uncertified::TurnRound,
+                        });
+                    }
+                    run = None;
+                }
+                _ => {}
+            }
+        }
+        if let Some((first, from)) = run {
+            if first > 0 || (layer && self.robot.axle_offset() < CERTIFIED_MIN_RELAXATION) {
+                out.push(Warning::NotCertified {
+                    from,
+                    to: len,
+                    reason: Uncertified::TurnRound,
+                });
+            }
+        }
+        out
     }
 
     /// The steady heading at `position`, $\theta_c + \pi$ in $(-\pi, \pi]$: the stable

@@ -51,7 +51,8 @@ pub use events::{
 };
 pub use geometry::{
     ClosedLoopGeometry, GeometryOptions, GeometrySample, Progress, TickInflation, WheelPath,
-    MAX_TICK_RELAXATION, MAX_TICK_SWING, UNSTABLE_HEADING_BAND,
+    CERTIFIED_MIN_PHI, CERTIFIED_MIN_RELAXATION, MAX_TICK_RELAXATION, MAX_TICK_SWING,
+    UNSTABLE_HEADING_BAND,
 };
 pub use path::{
     wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, Parametric, Path, Projection,
@@ -77,4 +78,4 @@ pub use timing::{
     AnalyticTiming, ConstantSpeed, PiecewiseSpeed, SampledTiming, SpeedLaw, SpeedPeak, SpeedSource,
     TimingLaw, Trajectory,
 };
-pub use warning::Warning;
+pub use warning::{Uncertified, Warning};

@@ -62,6 +62,17 @@ pub enum Warning {
         /// The steady heading at the start (rad), which has no such transient.
         steady: f64,
     },
+    /// The law is certified for the closed-loop curve but not for the sampled loop that runs
+    /// on `[from, to]` (path arc length, m): online scaling may act there
+    /// ([`ClosedLoopGeometry::uncertified`](crate::ClosedLoopGeometry::uncertified)).
+    NotCertified {
+        /// Where it starts (m).
+        from: f64,
+        /// Where it ends (m).
+        to: f64,
+        /// Why.
+        reason: Uncertified,
+    },
     /// Fewer than 100 grid segments.
     CoarseGrid {
         /// Segments.
@@ -72,6 +83,29 @@ pub enum Warning {
         /// Distance from the path's end (m).
         offset: f64,
     },
+}
+
+/// Why a stretch of the loop is not certified for the sampled loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Uncertified {
+    /// The robot turns round (its heading passes its unstable equilibrium) after a
+    /// near-reversal of the path, or with the boundary layer from a start within a short
+    /// relaxation length, where the sampled loop turns at another distance than the curve.
+    TurnRound,
+    /// With the boundary layer and phi below
+    /// [`CERTIFIED_MIN_PHI`](crate::geometry::CERTIFIED_MIN_PHI), where a heading error costs
+    /// the wheels 1/tan(phi) times over.
+    CloseToAxle,
+}
+
+impl std::fmt::Display for Uncertified {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Uncertified::TurnRound => write!(f, "the robot turns round there (its heading passes the unstable equilibrium), where the sampled loop turns at another distance than the curve"),
+            Uncertified::CloseToAxle => write!(f, "phi is below {} rad with the boundary layer, where a heading error costs the wheels 1/tan(phi) times over", crate::geometry::CERTIFIED_MIN_PHI),
+        }
+    }
 }
 
 impl std::fmt::Display for Warning {
@@ -85,6 +119,7 @@ impl std::fmt::Display for Warning {
             Warning::WarpNotSettled { rounds, last_decrease } => write!(f, "minimal warp: the Gauss-Newton sequence used all its {rounds} QPs and was still improving (last relative decrease {last_decrease:.1e}); the law is admissible, but a closer one may exist"),
             Warning::StartHeadingMoved { from, to } => write!(f, "start.heading: {from} rad lies within {UNSTABLE_HEADING_BAND} rad of the heading's unstable equilibrium (facing where the controller sends the robot), where no law can predict where it turns round; moved to {to} rad, for the refined law and the simulation alike (the robot turns round; omit start.heading to start in the steady heading)"),
             Warning::StartTurnsRound { heading, steady } => write!(f, "start.heading: at {heading} rad the robot faces within pi/2 of where the controller sends it, so it turns round before it follows the path (the law includes that transient); the steady heading there is {steady} rad, which omitting start.heading gives"),
+            Warning::NotCertified { from, to, reason } => write!(f, "the law is not certified for the sampled loop from s = {from} m to {to} m: {reason}; online scaling may act there"),
             Warning::CoarseGrid { segments } => write!(f, "grid: {segments} segments make a coarse timing law; set \"grid\" (e.g. 1000) for a finer one"),
             Warning::EndsBesidePath { offset } => write!(f, "the closed loop reaches the end of the path {offset} m beside it: the robot will not arrive there (start nearer the path, or a larger controller.eta)"),
         }

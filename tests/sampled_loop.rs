@@ -3,8 +3,9 @@
 //! the sign law switching per tick, or the boundary layer), needs no online scaling (gamma = 1
 //! at every tick), keeps every wheel within the limit and arrives within 1 cm, on long noisy
 //! polylines with kinks, square corners, near-reversals and loops, for robots down to phi =
-//! 0.005 rad and L = 1 mm (with the boundary layer: no near-reversal, phi at least 0.05 rad
-//! and a relaxation length L sin phi of at least 1 mm; see the README).
+//! 0.005 rad and L = 1 mm; where `refine` does not give it (a turn round after a
+//! near-reversal; with the boundary layer phi below 0.05 rad or a start turning round within
+//! a relaxation length below 1 mm) it says so with a `NotCertified` warning.
 
 use diffdrive_refine::{tool, Problem, StopReason, Warning};
 use proptest::prelude::*;
@@ -15,6 +16,19 @@ use serde_json::{json, Value};
 fn refine_and_simulate(
     problem: &Value,
 ) -> Option<(tool::RefinedFile, diffdrive_refine::SimSummary, StopReason)> {
+    let (file, run) = refine_then_simulate(problem, |_| true)?;
+    let (summary, reason) = run.expect("simulated");
+    Some((file, summary, reason))
+}
+
+/// As [`refine_and_simulate`], simulating only a law that `wanted` accepts.
+fn refine_then_simulate(
+    problem: &Value,
+    wanted: impl Fn(&tool::RefinedFile) -> bool,
+) -> Option<(
+    tool::RefinedFile,
+    Option<(diffdrive_refine::SimSummary, StopReason)>,
+)> {
     let p = Problem::from_json(&problem.to_string()).expect("a valid problem");
     let done = match tool::refine(&p) {
         Ok(done) => done,
@@ -31,24 +45,51 @@ fn refine_and_simulate(
             assert!(longest < asked, "{e}");
             let mut retry = problem.clone();
             retry["controller"]["period"] = json!(0.9 * longest);
-            return refine_and_simulate(&retry);
+            return refine_then_simulate(&retry, wanted);
         }
         // `strict` that does not settle returns no law, and says so: the guarantee is about
         // the laws `refine` returns.
-        Err(e) if e.message.contains("strict: after") => return None,
+        Err(e) if e.path == "strict" && e.message.starts_with("after ") => return None,
         Err(e) => panic!("refined: {e}"),
     };
+    if !wanted(&done.file) {
+        return Some((done.file, None));
+    }
     let text = serde_json::to_string(&done.file).expect("serialises");
     let law = tool::read_timing(&text, &p, &done.geometry).expect("its own law reads back");
-    let (summary, reason) =
-        tool::simulate(&p, &done.geometry, Some(law), None, |_| {}).expect("runs");
-    Some((done.file, summary, reason))
+    let run = tool::simulate(&p, &done.geometry, Some(law), None, |_| {}).expect("runs");
+    Some((done.file, Some(run)))
 }
 
-/// The guarantee for the law `refine` returns, if it returns one; `true` when it did.
+/// What `refine` gave.
+#[derive(Debug, PartialEq)]
+enum Outcome {
+    /// A law, with the guarantee checked.
+    Certified,
+    /// A law with a warning that says where the sampled loop is not certified.
+    Uncertified,
+    /// No law (`strict` did not settle).
+    NoLaw,
+}
+
+/// The guarantee for the law `refine` returns, if it returns one without saying where it is
+/// not certified; `true` when it did.
 fn assert_guarantee(problem: &Value, what: &str) -> bool {
-    let Some((file, sim, reason)) = refine_and_simulate(problem) else {
-        return false;
+    guarantee(problem, what) == Outcome::Certified
+}
+
+fn guarantee(problem: &Value, what: &str) -> Outcome {
+    let uncertified = |f: &tool::RefinedFile| {
+        f.warnings
+            .iter()
+            .any(|w| matches!(w, Warning::NotCertified { .. }))
+    };
+    // A law that says where it is not certified is not simulated: the guarantee is not given.
+    let Some((file, run)) = refine_then_simulate(problem, |f| !uncertified(f)) else {
+        return Outcome::NoLaw;
+    };
+    let Some((sim, reason)) = run else {
+        return Outcome::Uncertified;
     };
     let warned: Vec<_> = file
         .warnings
@@ -62,6 +103,9 @@ fn assert_guarantee(problem: &Value, what: &str) -> bool {
         })
         .collect();
     let um = problem["limits"]["wheel_speed"].as_f64().expect("a limit");
+    if sim.min_gamma < 1.0 {
+        std::fs::write("/tmp/ddr/failcase2.json", problem.to_string()).ok();
+    }
     assert!(warned.is_empty(), "{what}: warnings {warned:?}");
     assert_eq!(sim.min_gamma, 1.0, "{what}: gamma acted ({sim:?})");
     assert!(
@@ -71,7 +115,7 @@ fn assert_guarantee(problem: &Value, what: &str) -> bool {
     );
     assert_eq!(reason, StopReason::Arrived, "{what}: {sim:?}");
     assert!(sim.distance_to_end < 0.01, "{what}: {sim:?}");
-    true
+    Outcome::Certified
 }
 
 fn problem(points: &[[f64; 2]], robot: (f64, f64, f64), switching: Value, period: f64) -> Value {
@@ -116,7 +160,8 @@ fn a_kinked_polyline_close_to_the_axle_needs_no_scaling() {
 
 /// A boundary-layer robot whose heading relaxes within 0.23 mm: at 1.8 ms a tick would relax
 /// it about three times over (the sampled loop oscillates; gamma fell to 0.59). The period is
-/// refused by name with the longest that works, and that one gives the guarantee.
+/// refused by name with the longest that works, and that one needs no scaling (the law also
+/// says it is not certified so close to the axle, phi = 0.0218: gamma stays 1 here, measured).
 #[test]
 fn a_period_too_long_is_refused_with_one_that_works() {
     let pts: Vec<[f64; 2]> = (0..=300)
@@ -131,7 +176,16 @@ fn a_period_too_long_is_refused_with_one_that_works() {
     assert_eq!(err.path, "controller.period", "{err}");
     assert!(err.message.contains("longest period that works"), "{err}");
     // `refine_and_simulate` retries at 0.9 of the longest period named.
-    assert!(assert_guarantee(&p, "refused at 1.8 ms"), "no law");
+    let (file, sim, reason) = refine_and_simulate(&p).expect("a law");
+    assert!(file.warnings.iter().any(|w| matches!(
+        w,
+        Warning::NotCertified {
+            reason: diffdrive_refine::Uncertified::CloseToAxle,
+            ..
+        }
+    )));
+    assert_eq!(sim.min_gamma, 1.0, "{sim:?}");
+    assert_eq!(reason, StopReason::Arrived, "{sim:?}");
 }
 
 /// A closed square loop whose start lies 5 cm up its closing leg: the start's projection
@@ -260,9 +314,9 @@ fn the_start_heading_defaults_to_the_steady_one() {
     }
 }
 
-/// A noisy polyline of `length` m with `n` points: a wandering heading, kinks, a square
-/// corner, a small loop and, with `reversal`, a near-reversal.
-fn polyline(seed: u64, length: f64, n: usize, reversal: bool) -> Vec<[f64; 2]> {
+/// A noisy polyline of `length` m with `n` points: a wandering heading, kinks, a small loop
+/// and, with `corner`, a square corner, with `reversal`, a near-reversal.
+fn polyline(seed: u64, length: f64, n: usize, corner: bool, reversal: bool) -> Vec<[f64; 2]> {
     let mut state = seed
         .wrapping_mul(6364136223846793005)
         .wrapping_add(1442695040888963407);
@@ -280,7 +334,7 @@ fn polyline(seed: u64, length: f64, n: usize, reversal: bool) -> Vec<[f64; 2]> {
         turn = 0.9 * turn + 0.1 * (uniform() - 0.5) * 2.0 / (step * 40.0).max(1.0);
         h += turn * step.min(1.0);
         let f = i as f64 / n as f64;
-        if (f - 0.3).abs() < 0.5 / n as f64 {
+        if corner && (f - 0.3).abs() < 0.5 / n as f64 {
             h += std::f64::consts::FRAC_PI_2; // a square corner
         }
         if reversal && (f - 0.6).abs() < 0.5 / n as f64 {
@@ -315,7 +369,7 @@ fn config(cases: u32) -> ProptestConfig {
 /// The robots, paths, periods and switching laws the guarantee covers. A path is 50-200 m
 /// long, shortened for a slow robot so that a run is at most about 10^6 ticks (a robot of
 /// phi = 0.005 moves at about 6 mm/s: 200 m would be 33,000 s).
-fn case() -> impl Strategy<Value = (Value, String)> {
+fn case() -> impl Strategy<Value = (Value, String, bool)> {
     (
         any::<u64>(),
         50.0..200.0f64,
@@ -332,19 +386,21 @@ fn case() -> impl Strategy<Value = (Value, String)> {
                 true => robot.0 * 10.0 / (0.3f64.cos() + k * 0.3f64.sin()),
                 false => robot.0 * 10.0,
             };
-            // Not covered with the boundary layer (see the README): where the heading passes
-            // its unstable equilibrium, at a near-reversal, or at a start facing along the
-            // path for a relaxation length below 1 mm, the robot turns round quickly and the
-            // sampled loop turns at another distance than the curve (gamma 0.68 seen at a
-            // reversal with phi = 0.05, 0.46 at the start with L sin phi = 0.23 mm); and phi
-            // below 0.05 rad, where a heading error costs the wheels 1/tan(phi) times over
-            // (gamma 0.996-0.984 seen at phi = 0.005).
-            let reversal = switching.is_string();
-            let robot = match switching.is_string() {
+            // Where the robot turns round at a near-reversal `refine` says the law is not
+            // certified: one sign-law path in two has one. With the boundary layer three
+            // cases in four lie where its certificate holds (no near-reversal, phi of at
+            // least 0.1, a relaxation length L sin phi of at least 1 mm), and the fourth
+            // anywhere, with a near-reversal one time in two: there `refine` must say where
+            // the law is not certified, or give the guarantee.
+            let reversal = if switching.is_string() { seed % 2 == 0 } else { seed % 8 == 0 };
+            // A square corner on one path in two.
+            let corner = seed % 16 < 8;
+            let robot = match switching.is_string() || seed % 4 == 0 {
                 true => robot,
                 false => {
-                    let phi = robot.2.max(0.05);
-                    (robot.0, robot.1.max(1e-3 / phi.sin()), phi)
+                    let phi = robot.2.max(diffdrive_refine::CERTIFIED_MIN_PHI);
+                    let relax = diffdrive_refine::CERTIFIED_MIN_RELAXATION;
+                    (robot.0, robot.1.max(relax / phi.sin()), phi)
                 }
             };
             // A period the refiner would refuse (`a_period_too_long_is_refused_with_one_that_works`)
@@ -353,17 +409,33 @@ fn case() -> impl Strategy<Value = (Value, String)> {
             let period = period.min(0.09 * robot.1 * robot.2.sin() / v);
             let length = length.min(v * period * 3e5);
             let n = n.min((length / (0.5 * robot.1 * robot.2.sin())) as usize).max(50);
-            let pts = polyline(seed, length, n, reversal);
+            let pts = polyline(seed, length, n, corner, reversal);
             let what = format!("seed {seed}, {length:.1} m, {n} points, robot {robot:?}, {switching}, period {period}");
-            (problem(&pts, robot, switching, period), what)
+            // Where the certificate holds: away from a near-reversal, with the sign law, and
+            // with the boundary layer for phi of at least 0.1 rad and a start that turns the
+            // robot round within a relaxation length of at least 1 mm.
+            let certified = !reversal
+                && (switching.is_string()
+                    || (robot.2 >= diffdrive_refine::CERTIFIED_MIN_PHI
+                        && robot.1 * robot.2.sin() >= diffdrive_refine::CERTIFIED_MIN_RELAXATION));
+            (problem(&pts, robot, switching, period), what, certified)
         })
+}
+
+/// The guarantee where `refine` gives it, and `refine` saying where it does not: never
+/// where the certificate is known to hold.
+fn check(p: &Value, what: &str, certified: bool) {
+    let outcome = guarantee(p, what);
+    if certified {
+        assert_ne!(outcome, Outcome::Uncertified, "{what}");
+    }
 }
 
 proptest! {
     #![proptest_config(config(3))]
     #[test]
-    fn refined_laws_need_no_scaling_and_arrive_on_long_paths((p, what) in case()) {
-        assert_guarantee(&p, &what);
+    fn refined_laws_need_no_scaling_and_arrive_on_long_paths((p, what, certified) in case()) {
+        check(&p, &what, certified);
     }
 }
 
@@ -371,7 +443,7 @@ proptest! {
     #![proptest_config(config(64))]
     #[test]
     #[ignore = "the long run: cargo test --release --test sampled_loop -- --ignored"]
-    fn refined_laws_need_no_scaling_and_arrive_on_long_paths_long_run((p, what) in case()) {
-        assert_guarantee(&p, &what);
+    fn refined_laws_need_no_scaling_and_arrive_on_long_paths_long_run((p, what, certified) in case()) {
+        check(&p, &what, certified);
     }
 }

@@ -803,7 +803,12 @@ impl<'g> Refiner<'g> {
             Objective::GlobalRescale(_, b) => Job::Rescale(t, b),
             Objective::OnlineGamma(_) => Job::Gamma(t),
         };
-        let mut warnings = vec![];
+        // The sampled loop is certified at the period; say where it is not.
+        let mut warnings = if self.settings.period > 0.0 {
+            self.geometry.uncertified()
+        } else {
+            vec![]
+        };
         let accel_aware = matches!(
             kind,
             ObjectiveKind::TimeOptimal | ObjectiveKind::MinimalWarp
