@@ -1189,6 +1189,17 @@ impl ClosedLoopGeometry {
     /// since both grow with the period, the period divided by it is the longest for which
     /// the bound holds here. `wheel_step` 0 (a continuous controller) gives $F = 1$.
     pub fn tick_inflation(&self, sample: &GeometrySample, wheel_step: f64) -> TickInflation {
+        self.tick_inflation_of(sample, &self.wheel_path(sample), wheel_step)
+    }
+
+    /// [`tick_inflation`](Self::tick_inflation) with the sample's wheel path `wp` already
+    /// computed (the refiner's rows need it too).
+    pub(crate) fn tick_inflation_of(
+        &self,
+        sample: &GeometrySample,
+        wp: &WheelPath,
+        wheel_step: f64,
+    ) -> TickInflation {
         let none = TickInflation {
             factor: 1.0,
             strain: 0.0,
@@ -1196,24 +1207,21 @@ impl ClosedLoopGeometry {
         if !(wheel_step > 0.0) {
             return none;
         }
-        let wp = self.wheel_path(sample);
         let r0 = wp.max_rate();
         if !(r0 > 0.0) {
             return none;
         }
         let k = self.robot.lateral_cost();
+        let cos_rel = (sample.direction - sample.heading).cos().abs();
         let swing = if sample.sliding {
-            self.eta_sin_cos.0 * (sample.direction - sample.heading).cos().abs()
-                / self.robot.axle_offset()
+            self.eta_sin_cos.0 * cos_rel / self.robot.axle_offset()
         } else {
             0.0
         };
         let tick = wheel_step / r0;
         let eps = tick * (swing + 0.5 * sample.heading_rate.abs());
         let (_, ce) = self.eta_sin_cos;
-        let stiffness = (sample.direction - sample.heading).cos().abs()
-            * if sample.sliding { ce } else { 1.0 }
-            / self.robot.axle_offset();
+        let stiffness = cos_rel * if sample.sliding { ce } else { 1.0 } / self.robot.axle_offset();
         let strain = (eps / MAX_TICK_SWING).max(tick * stiffness / MAX_TICK_RELAXATION);
         let slope = wp.turning[..wp.count]
             .iter()

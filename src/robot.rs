@@ -47,6 +47,8 @@ pub struct Robot {
     l: f64,
     phi: f64,
     tan_phi: f64,
+    /// $L\sin\phi$, read in every sample of the refiner's dense resampling.
+    axle_offset: f64,
 }
 
 /// The plain fields of a [`Robot`], as stored in files; converted with validation.
@@ -156,6 +158,7 @@ impl Robot {
             l,
             phi,
             tan_phi: phi.tan(),
+            axle_offset: l * phi.sin(),
         })
     }
 
@@ -166,6 +169,7 @@ impl Robot {
             l: 0.05,
             phi: 0.63,
             tan_phi: 0.63f64.tan(),
+            axle_offset: 0.05 * 0.63f64.sin(),
         }
     }
 
@@ -191,7 +195,7 @@ impl Robot {
 
     /// Distance $L\sin\phi$ from the axle to the CoM (the CoM sits behind the axle).
     pub fn axle_offset(&self) -> f64 {
-        self.l * self.phi.sin()
+        self.axle_offset
     }
 
     fn m(&self) -> Matrix2<f64> {

@@ -1358,8 +1358,10 @@ pub(crate) fn sample_point(
         smp.direction += geometry.steering().eta * smp.offset.signum();
         smp.sliding = true;
     }
-    let tick = geometry.tick_inflation(&smp, rule.wheel_step);
-    (Point::at(geometry, &smp, tick.factor), tick.strain)
+    // One wheel path for both: the rows and the sampled loop's factor on them.
+    let wp = geometry.wheel_path(&smp);
+    let tick = geometry.tick_inflation_of(&smp, &wp, rule.wheel_step);
+    (Point::at(&smp, &wp, tick.factor), tick.strain)
 }
 
 fn deviation(tau: &[f64], t: &[f64]) -> ScheduleDeviation {

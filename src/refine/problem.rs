@@ -2,7 +2,7 @@
 
 use super::timing::RefinedTiming;
 use super::ROUNDING_EXCESS;
-use crate::geometry::{ClosedLoopGeometry, GeometrySample};
+use crate::geometry::{GeometrySample, WheelPath};
 
 /// One grid node: where it is, and the rows of its wheel constraints.
 #[derive(Debug, Clone, Copy)]
@@ -36,11 +36,11 @@ pub(crate) const SHARED_ROWS: usize = 6 * NODE_ROWS;
 pub(crate) type Point = Stage<4>;
 
 impl<const R: usize> Stage<R> {
-    /// The rows at a sample, with the speed bound for a unit limit ($U_m = 1$): solvers scale
-    /// it by $U_m^2$. The wheel-speed rows and the bound are scaled by `factor`, the sampled
-    /// controller's [`ClosedLoopGeometry::tick_inflation`] (1: the curve's own rows).
-    pub(crate) fn at(geometry: &ClosedLoopGeometry, sample: &GeometrySample, factor: f64) -> Self {
-        let wp = geometry.wheel_path(sample);
+    /// The rows at a sample (its wheel path `wp`), with the speed bound for a unit limit
+    /// ($U_m = 1$): solvers scale it by $U_m^2$. The wheel-speed rows and the bound are scaled
+    /// by `factor`, the sampled controller's [`ClosedLoopGeometry::tick_inflation`] (1: the
+    /// curve's own rows).
+    pub(crate) fn at(sample: &GeometrySample, wp: &WheelPath, factor: f64) -> Self {
         let mut st = Stage {
             sigma: sample.sigma,
             s: sample.s,
