@@ -6,7 +6,9 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use diffdrive_refine::{ClosedLoopGeometry, Grid, Objective, Problem, RefineSettings, Refiner};
+use diffdrive_refine::{
+    ClosedLoopGeometry, Grid, Objective, Problem, RefineSettings, Refiner, TimingLaw,
+};
 use proptest::prelude::*;
 use serde_json::{json, Value};
 
@@ -418,8 +420,21 @@ fn parse_and_refine(text: &str) {
                 ..RefineSettings::default()
             };
             if let Ok(r) = Refiner::new(&geo, p.limits, settings) {
-                let _ = r.solve(Objective::TimeOptimal);
-                let _ = r.solve(Objective::MinimalWarp(p.desired.as_ref()));
+                for objective in [
+                    Objective::TimeOptimal,
+                    Objective::MinimalWarp(p.desired.as_ref()),
+                ] {
+                    // A law that moves in finite time along strictly increasing node times,
+                    // or an error that says what it is.
+                    match r.solve(objective) {
+                        Ok(law) => {
+                            let t = law.timing.node_times();
+                            assert!(t.windows(2).all(|w| w[1] > w[0]), "{text}");
+                            assert!(law.timing.duration().is_finite(), "{text}");
+                        }
+                        Err(e) => assert!(!e.to_string().trim().is_empty(), "{text}"),
+                    }
+                }
             }
         }
     }
@@ -430,7 +445,13 @@ proptest! {
 
     #[test]
     fn arbitrary_json_never_panics(v in any_json()) {
-        let _ = Problem::from_json(&v.to_string());
+        // A problem only from an object with every required key; else an error that says what.
+        match Problem::from_json(&v.to_string()) {
+            Ok(_) => prop_assert!(["robot", "limits", "path", "timing"]
+                .iter()
+                .all(|k| v.get(k).is_some()), "{v}"),
+            Err(e) => prop_assert!(!e.message.trim().is_empty(), "{v}"),
+        }
     }
 }
 

@@ -304,7 +304,7 @@ fn minimal_warp_says_when_its_qp_sequence_did_not_settle() {
         "{:?}",
         warp.report.warnings
     );
-    assert!(warp.report.speed_excess < 1e-6 && warp.report.accel_excess < Some(1e-6));
+    assert!(warp.report.speed_excess < 1e-6 && warp.report.accel_excess.is_some_and(|e| e < 1e-6));
 }
 
 #[test]
@@ -319,7 +319,10 @@ fn minimal_warp_under_an_acceleration_limit() {
             let desired = ConstantSpeed::new(speed, path.length()).expect("valid");
             let warp = r.solve(Objective::MinimalWarp(&desired)).expect("feasible");
             // Within the limits on the dense resampling, at rest at both ends.
-            assert!(warp.report.speed_excess < 1e-6 && warp.report.accel_excess < Some(1e-6));
+            assert!(
+                warp.report.speed_excess < 1e-6
+                    && warp.report.accel_excess.is_some_and(|e| e < 1e-6)
+            );
             let v = warp.timing.node_speeds();
             assert!(v[0] == 0.0 && v[v.len() - 1] == 0.0);
             // Never faster than the fastest law under the same limits, to the accuracy of the
