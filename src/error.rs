@@ -128,8 +128,8 @@ pub enum Error {
     },
     /// The convex solver stopped without a usable solution.
     Solver {
-        /// Which problem (`"time-optimal SOCP"`, `"minimal-warp QP"`).
-        problem: &'static str,
+        /// Which problem.
+        problem: ConvexProblem,
         /// How Clarabel stopped.
         status: SolverStatus,
         /// Iterations run.
@@ -184,8 +184,88 @@ pub enum Error {
         /// The input's name.
         field: &'static str,
         /// Why.
-        reason: &'static str,
+        why: Why,
     },
+}
+
+/// The convex problems handed to Clarabel ([`Error::Solver`]); `Display` gives the name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ConvexProblem {
+    /// The time-optimal law as one SOCP.
+    TimeOptimalSocp,
+    /// The minimal warp under speed limits, one QP.
+    MinimalWarpQp,
+    /// One QP of the minimal warp's Gauss-Newton sequence under an acceleration limit.
+    MinimalWarpGaussNewton,
+}
+
+impl ConvexProblem {
+    /// Whether it is one of the minimal warp's problems (a desired timing too far from what
+    /// the limits allow makes it fail).
+    pub fn is_minimal_warp(self) -> bool {
+        matches!(
+            self,
+            ConvexProblem::MinimalWarpQp | ConvexProblem::MinimalWarpGaussNewton
+        )
+    }
+}
+
+impl std::fmt::Display for ConvexProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ConvexProblem::TimeOptimalSocp => "time-optimal SOCP",
+            ConvexProblem::MinimalWarpQp => "minimal-warp QP",
+            ConvexProblem::MinimalWarpGaussNewton => "minimal-warp QP (Gauss-Newton)",
+        })
+    }
+}
+
+/// Why a request is not supported ([`Error::Unsupported`]); `Display` gives the text.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Why {
+    /// A push on one robot of a fleet: the shared re-timer does not splice its loop.
+    FleetPush,
+    /// A push in a fleet's scenario (the rod would not hold either).
+    FleetPushScenario,
+    /// Holds, zones or stops without re-timing, which only a re-timed law honours.
+    HoldWithoutRetime,
+    /// A boundary layer so thin that the closed loop needs more than 4 million steps.
+    LayerTooThin,
+    /// A start so far from the path that the closed loop needs more than 4 million steps.
+    StartTooFar,
+    /// A path so long against the robot's relaxation length that the closed loop needs more than 4 million steps.
+    PathTooLong,
+    /// A re-time without an acceleration limit.
+    RetimeWithoutAccel,
+    /// A request that needs a re-time first.
+    NoRetimeYet,
+    /// A grid segment with a stop at both ends, which no law crosses.
+    StopsAtBothEnds,
+    /// A law that stands still on a segment (two stops in a row).
+    StandsStill,
+    /// More robots than one shared warp holds (six).
+    TooManyRobots,
+}
+
+impl std::fmt::Display for Why {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let text = match self {
+            Why::FleetPush => "push a robot of a fleet, whose loops the shared re-timer does not splice",
+            Why::FleetPushScenario => "push a robot of a fleet: the shared re-timer does not splice one robot's loop (the rod would not hold either)",
+            Why::HoldWithoutRetime => "hold zones or stops, which only a re-timed law can honour (re-timing is off)",
+            Why::LayerTooThin => "is so thin against the path that the closed loop needs more than 4 million integration steps (steps of at most eps / (2 eta)); widen it",
+            Why::StartTooFar => "is so far from the path against the robot's relaxation length L sin(phi) (robot.com_distance, robot.phi) that the closed loop needs more than 4 million integration steps",
+            Why::PathTooLong => "is so long against the robot's relaxation length L sin(phi) (robot.com_distance, robot.phi) that the closed loop needs more than 4 million integration steps",
+            Why::RetimeWithoutAccel => "is needed to re-time: without an acceleration limit the speed may jump, so the time-optimal law is each segment at its bound",
+            Why::NoRetimeYet => "needs a re-time first",
+            Why::StopsAtBothEnds => "has a segment with a stop at both ends (the ends at rest, or a corner, under an acceleration limit), which no law crosses: use more segments",
+            Why::StandsStill => "gives a law that stands still on a segment (two stops in a row): use more segments",
+            Why::TooManyRobots => "at most six robots share one warp (four constraint rows each)",
+        };
+        f.write_str(text)
+    }
 }
 
 /// `field: message` where the error is about one input, else the message.
@@ -225,7 +305,7 @@ impl std::fmt::Display for Message<'_> {
             Error::Cusp { s, x, y } => write!(f, "turns back on itself at s = {s} m, ({x}, {y}): the tangent reverses there, which no controller can follow (the closest point is ambiguous on both sides and the heading would have to reverse at once); end the path there and start a second one, or round the turn"),
             Error::StartAtEnd { distance } => write!(f, "projects onto the end of the path, {distance} m from it: the robot would stop at once; start before the end"),
             Error::PeriodTooLong { period, longest, .. } => write!(f, "{period} s is too long for this robot and limit: where the robot runs at the limit, one period would swing or relax its heading further than the sampled loop can be bounded for; the longest period that works here is {longest:.3e} s"),
-            Error::Unsupported { reason, .. } => write!(f, "{reason}"),
+            Error::Unsupported { why, .. } => write!(f, "{why}"),
         }
     }
 }
@@ -456,7 +536,7 @@ mod tests {
                 reason: "why",
             },
             Error::Solver {
-                problem: "p",
+                problem: ConvexProblem::MinimalWarpQp,
                 status: SolverStatus::MaxIterations,
                 iterations: 9,
             },
@@ -479,7 +559,7 @@ mod tests {
             },
             Error::Unsupported {
                 field: "a",
-                reason: "why",
+                why: Why::NoRetimeYet,
             },
         ];
         for e in all {

@@ -60,7 +60,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{Command, PathFollower};
-use crate::error::{finite, non_negative, scale, Error, Result};
+use crate::error::{finite, non_negative, scale, Error, Result, Why};
 use crate::geometry::Progress;
 use crate::refine::{
     Changes, LimitChange, Limits, Placement, RefinedTiming, RetimeState, Retimed, Retimer,
@@ -398,7 +398,7 @@ impl Laws for Fleet<'_, '_, '_> {
     fn splice(&mut self, _: &[PathFollower], _: &Pose) -> Result<Splice> {
         Err(Error::Unsupported {
             field: "events",
-            reason: "push a robot of a fleet, whose loops the shared re-timer does not splice",
+            why: Why::FleetPush,
         })
     }
 
@@ -496,7 +496,7 @@ pub fn simulate_fleet_events<S: FnMut(usize, &Record)>(
     if events.iter().any(|e| matches!(e, Event::Push { .. })) {
         return Err(Error::Unsupported {
             field: "events",
-            reason: "push a robot of a fleet: the shared re-timer does not splice one robot's loop (the rod would not hold either)",
+            why: Why::FleetPushScenario,
         });
     }
     let mut fleet = Fleet { retimer, parameter };
@@ -527,7 +527,7 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
     if !settings.retime && events.iter().any(needs_retime) {
         return Err(Error::Unsupported {
             field: "events",
-            reason: "hold zones or stops, which only a re-timed law can honour (re-timing is off)",
+            why: Why::HoldWithoutRetime,
         });
     }
     // In time order; the records name events by their index as given.

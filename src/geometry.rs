@@ -36,7 +36,7 @@ use std::sync::Arc;
 
 use nalgebra::Vector2;
 
-use crate::error::{positive, Error, Result};
+use crate::error::{positive, Error, Result, Why};
 use crate::path::{Frame, Path, Projection};
 use crate::robot::{Robot, WheelSpeeds};
 use crate::steering::{Pose, SteeringSettings, Switching};
@@ -945,16 +945,16 @@ impl ClosedLoopGeometry {
                 Switching::BoundaryLayer(eps) if eps / steering.eta < robot.axle_offset() => {
                     Error::Unsupported {
                         field: "switching.boundary_layer",
-                        reason: "is so thin against the path that the closed loop needs more than 4 million integration steps (steps of at most eps / (2 eta)); widen it",
+                        why: Why::LayerTooThin,
                     }
                 }
                 _ if (start.position() - p0.point).norm() > len => Error::Unsupported {
                     field: "start.position",
-                    reason: "is so far from the path against the robot's relaxation length L sin(phi) (robot.com_distance, robot.phi) that the closed loop needs more than 4 million integration steps",
+                    why: Why::StartTooFar,
                 },
                 _ => Error::Unsupported {
                     field: "path",
-                    reason: "is so long against the robot's relaxation length L sin(phi) (robot.com_distance, robot.phi) that the closed loop needs more than 4 million integration steps",
+                    why: Why::PathTooLong,
                 },
             });
         }

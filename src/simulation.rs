@@ -95,8 +95,9 @@ pub struct Record {
     pub command: Command,
 }
 
-/// Why a simulation stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Why a simulation stopped; in files by its snake-case name (`"stopped_away"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum StopReason {
     /// Every robot stopped (its projection reached the end of its path, or its speed law ran
     /// out, see [`crate::SpeedLaw::is_over`]) with its CoM within

@@ -218,7 +218,7 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
             problem,
             status,
             iterations,
-        } if problem.contains("minimal-warp") => {
+        } if problem.is_minimal_warp() => {
             let against = fastest().map_or(String::new(), |f| {
                 format!(" against the fastest admissible {f:.6e} s")
             });

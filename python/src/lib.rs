@@ -531,12 +531,11 @@ impl SimResult {
             min_gamma: s.min_gamma,
             max_wheel_speed: s.max_wheel_speed,
             max_wheel_accel: s.max_wheel_accel,
-            stop_reason: match reason {
-                StopReason::Arrived => "arrived",
-                StopReason::StoppedAway => "stopped_away",
-                StopReason::TimeLimit => "time_limit",
-            }
-            .to_string(),
+            // The name the CLI's summary uses.
+            stop_reason: serde_json::to_value(reason)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default(),
         }
     }
 }

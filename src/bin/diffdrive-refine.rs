@@ -401,13 +401,8 @@ fn run(cmd: Command) -> Res<ExitCode> {
                     summary.min_gamma
                 );
             }
-            let reason = match reason {
-                StopReason::Arrived => "arrived",
-                StopReason::StoppedAway => "stopped_away",
-                StopReason::TimeLimit => "time_limit",
-            };
             let mut line = serde_json::to_value(summary).map_err(|e| format!("summary: {e}"))?;
-            line["stop"] = reason.into();
+            line["stop"] = serde_json::to_value(reason).map_err(|e| format!("stop: {e}"))?;
             if let Some(retimes) = retimes {
                 line["retimes"] =
                     serde_json::to_value(retimes).map_err(|e| format!("retimes: {e}"))?;

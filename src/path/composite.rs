@@ -3,7 +3,7 @@
 use nalgebra::Vector2;
 
 use super::{wrap_angle, Frame, Path, Projection};
-use crate::error::{positive, Error, Result};
+use crate::error::{finite, positive, Error, Result};
 
 /// A joint where the tangent of a [`Composite`] jumps.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,7 +50,8 @@ impl Composite {
     /// $10^{-9}(1 + s)$ m at a joint at arc length $s$.
     ///
     /// # Errors
-    /// [`Error::TooFewPoints`] for an empty list, [`Error::Discontinuous`] for a gap.
+    /// [`Error::TooFewPoints`] for an empty list, [`Error::Discontinuous`] for a gap, and
+    /// [`Error::NotFinite`] for pieces whose lengths add up past the largest double.
     pub fn new(pieces: Vec<Box<dyn Path>>) -> Result<Self> {
         Self::with_tolerance(pieces, DEFAULT_JOINT_TOLERANCE)
     }
@@ -72,6 +73,8 @@ impl Composite {
         let mut kinks = vec![];
         for (i, piece) in pieces.iter().enumerate() {
             let end = starts[i] + piece.length();
+            // Pieces of finite lengths can still add up past the largest double.
+            finite("composite.length", end)?;
             if let Some(next) = pieces.get(i + 1) {
                 let gap = (piece.point(piece.length()) - next.point(0.0)).norm();
                 if !(gap <= tolerance * (1.0 + end)) {

@@ -47,7 +47,7 @@ use clarabel::solver::{
 
 use super::problem::{fixed_speeds, restore, speed_scale, Ends, Stage};
 use super::{SolveStatus, SolverInfo};
-use crate::error::{Error, Result, SolverStatus};
+use crate::error::{ConvexProblem, Error, Result, SolverStatus};
 use crate::warning::Warning;
 
 /// Rows of `A x + s = b` as triplets, with the cone of each block.
@@ -75,7 +75,7 @@ impl Builder {
 }
 
 fn run(
-    problem: &'static str,
+    problem: ConvexProblem,
     p: CscMatrix<f64>,
     q: Vec<f64>,
     a: Builder,
@@ -220,7 +220,7 @@ pub(crate) fn time_optimal_socp<const R: usize>(
     ];
     cones.extend((0..ncones + n).map(|_| SupportedConeT::SecondOrderConeT(3)));
     let p = CscMatrix::zeros((nvar, nvar));
-    let (x, info) = run("time-optimal SOCP", p, q, a, cones)?;
+    let (x, info) = run(ConvexProblem::TimeOptimalSocp, p, q, a, cones)?;
     let b = (0..=n).map(|i| x[ib + i] * scale);
     Ok((restore(b, stages, (start, end)), info))
 }
@@ -269,7 +269,7 @@ pub(crate) fn minimal_warp_qp(
         SupportedConeT::ZeroConeT(1),
         SupportedConeT::NonnegativeConeT(n),
     ];
-    let (mut tau, info) = run("minimal-warp QP", p, q, a, cones)?;
+    let (mut tau, info) = run(ConvexProblem::MinimalWarpQp, p, q, a, cones)?;
     // Interior-point solutions meet the constraints to the solver's tolerance; make the
     // segment durations exact so no segment is faster than its limit.
     tau[0] = 0.0;
@@ -522,7 +522,7 @@ impl<const R: usize> WarpProblem<'_, R> {
         let (pi, pv): (Vec<usize>, Vec<f64>) = diag.into_iter().unzip();
         let p = CscMatrix::new_from_triplets(nvar, nvar, pi.clone(), pi, pv);
         let q = vec![0.0; nvar];
-        let (x, info) = run("minimal-warp QP (Gauss-Newton)", p, q, a, cones)?;
+        let (x, info) = run(ConvexProblem::MinimalWarpGaussNewton, p, q, a, cones)?;
         let b = (0..=n).map(|i| bar[i] + x[ib + i]);
         Ok((restore(b, stages, (start, end)), info))
     }

@@ -109,7 +109,7 @@ pub use shared::{shared_time_optimal, SharedMember, SharedRefined, SharedSetting
 pub use timing::RefinedTiming;
 
 use crate::compatibility::SufficientBound;
-use crate::error::{finite, positive, Error, Result, SolverStatus};
+use crate::error::{finite, positive, Error, Result, SolverStatus, Why};
 use crate::geometry::ClosedLoopGeometry;
 use crate::reachable::ReachableSet;
 use crate::steering::Switching;
@@ -725,7 +725,7 @@ impl<'g> Refiner<'g> {
         match (0..n).find(|&i| stops(i) && stops(i + 1)) {
             Some(_) => Err(Error::Unsupported {
                 field: "grid",
-                reason: "has a segment with a stop at both ends (the ends at rest, or a corner, under an acceleration limit), which no law crosses: use more segments",
+                why: Why::StopsAtBothEnds,
             }),
             None => Ok(()),
         }
@@ -839,7 +839,7 @@ impl<'g> Refiner<'g> {
                 if !law.duration().is_finite() {
                     return Err(Error::Unsupported {
                         field: "grid",
-                        reason: "gives a law that stands still on a segment (two stops in a row): use more segments",
+                        why: Why::StandsStill,
                     });
                 }
                 let per_segment = self.dense_extremes(&law, previous.as_ref());

@@ -73,7 +73,7 @@ use super::{
     sample_point, windowed, Limits, Objective, Refined, Refiner, SampleRule, SharedMember,
     SharedRefined, SharedSettings, SolveStatus, SolverInfo,
 };
-use crate::error::{finite, non_negative, scale, Error, Result};
+use crate::error::{finite, non_negative, scale, Error, Result, Why};
 use crate::geometry::{ClosedLoopGeometry, GeometrySample, Progress};
 use crate::path::{wrap_angle, Path, SubPath};
 use crate::steering::{Pose, Switching};
@@ -347,7 +347,7 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
         let Some(am) = am else {
             return Err(Error::Unsupported {
                 field: "limits.wheel_accel",
-                reason: "is needed to re-time: without an acceleration limit the speed may jump, so the time-optimal law is each segment at its bound",
+                why: Why::RetimeWithoutAccel,
             });
         };
         let problem = SharedProblem::new(members, p_end, limits, settings)?;
@@ -399,7 +399,7 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
         let Some((first, last)) = self.core.last_span else {
             return Err(Error::Unsupported {
                 field: "member_laws",
-                reason: "needs a re-time first",
+                why: Why::NoRetimeYet,
             });
         };
         let sigma = &self.core.sigma;
@@ -440,7 +440,7 @@ impl<'g> Retimer<'g> {
         let Some(am) = am else {
             return Err(Error::Unsupported {
                 field: "limits.wheel_accel",
-                reason: "is needed to re-time: without an acceleration limit the speed may jump, so the time-optimal law is each segment at its bound",
+                why: Why::RetimeWithoutAccel,
             });
         };
         let (original, scales) = refiner.solve_scaled(Objective::TimeOptimal)?;

@@ -28,7 +28,7 @@ use super::{
     check_oversample, check_rounds, time_optimal, Limits, RefinedTiming, TimeOptimalSolver,
     DEFAULT_MAX_ROUNDS, ROUNDING_EXCESS,
 };
-use crate::error::{positive, Error, Result};
+use crate::error::{positive, Error, Result, Why};
 use crate::geometry::ClosedLoopGeometry;
 use crate::timing::TimingLaw;
 use crate::warning::Warning;
@@ -309,7 +309,7 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         if members.len() > SHARED_ROWS / NODE_ROWS {
             return Err(Error::Unsupported {
                 field: "members",
-                reason: "at most six robots share one warp (four constraint rows each)",
+                why: Why::TooManyRobots,
             });
         }
         check_oversample(settings.oversample)?;
