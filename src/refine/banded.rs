@@ -31,12 +31,11 @@
 //! $r = \nabla F + G^T\lambda$. The method stops when $\lambda^T s$ is at most [`GAP`] of
 //! the duration and $\Vert r\Vert _\infty$ at most [`RESIDUAL`] of $\Vert \nabla F\Vert _\infty$; the second
 //! term is then second order near the optimum (tests: the duration equals the SOCP's to
-//! 1e-9). Windows take 8 to 17 iterations. Fixed nodes (stops at corners, a fixed end at
-//! rest) are constants. Rows are scaled by their largest coefficient and the states by the
+//! 1e-9). Fixed nodes (stops at corners, a fixed end at rest) are constants. Rows are scaled by their largest coefficient and the states by the
 //! largest speed bound, as in the SOCP. Each row enters as its two sides, and only the sides
 //! that bind somewhere below the node's own bound ([`Lean::sides`]): on that range the
-//! others are implied, so the feasible set is the same (a 224-node window of a heading
-//! transient keeps 4.7 sides per node of 24, and took 0.7 ms instead of 1.1).
+//! others are implied, so the feasible set is the same and each iteration's factorisation
+//! smaller (the iteration counts and costs are in BENCHMARKS.md).
 //!
 //! **Start.** The method needs a strictly feasible point. The rows are homogeneous in $x$, so
 //! from a feasible sequence (the greedy pass's, for a window) [`Chain::interior`] builds one.
@@ -57,8 +56,8 @@ const GAP: f64 = 1e-11;
 /// $r^T(x - x^*)$, is second order near the optimum.
 const RESIDUAL: f64 = 1e-7;
 
-/// Iterations after which the method gives up (the caller then uses the SOCP). The windows
-/// of the heading transients take 8 to 17.
+/// Iterations after which the method gives up (the caller then uses the SOCP): several
+/// times what the windows of heading transients need (BENCHMARKS.md).
 const MAX_ITERATIONS: u32 = 100;
 
 /// Scale of the strictly feasible start: the feasible sequence times this.

@@ -49,12 +49,9 @@ use crate::error::{finite, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
 
 /// The largest density $\rho$: a transient gets at most four times the nodes of the
-/// stretch with the fewest. The error keeps falling with a higher cap (unbounded: 1.1e-4
-/// against 2.4e-4 at N = 1000 on the S-curve from 0.2 rad), but the exact windows of the
-/// reachability pass span the transient's distance, and their cost grows with the nodes in
-/// it (at N = 10000 facing along the 1001-point path the passes took 41 ms unbounded and
-/// 4.4 ms at this cap, 2.4-3.5 ms on the uniform grid; 5-6 ms at this cap since the windows'
-/// certificate is held to 1e-9).
+/// stretch with the fewest. The discretisation error keeps falling with a higher cap, but
+/// the exact windows of the reachability pass span the transient's distance, and their cost
+/// grows with the nodes in it (BENCHMARKS.md, "Convergence", has both).
 const MAX_DENSITY: f64 = 2.0;
 
 /// The nodes of `grid` on `geometry`, from 0 to its travel, with every corner and break a

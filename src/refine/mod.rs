@@ -61,9 +61,8 @@
 //!    and any perturbation, the hold's or a real robot's, grows by up to
 //!    $e^{\sigma/(L\sin\phi)}$. No offline law is robust there. The property test measures
 //!    the amplification of a start-heading error with a second geometry and leaves out starts
-//!    above 100. One random case was at 5500 and reached $|u| = 5.4$ against $U_m = 5$; the
-//!    same robot and path from headings a few hundredths of a radian away (amplification
-//!    30 to 100) hold $\gamma = 1$.
+//!    above 100, where a start heading a few hundredths of a radian away would follow
+//!    another law.
 //!
 //! # Optimality of the reachability pass
 //! The greedy forward pass is exactly optimal when every bound that decides its choice rises

@@ -143,9 +143,8 @@ pub(crate) fn segment_extremes<'a, const R: usize>(
 /// Why neighbours and twice: a segment's peak between its rows does not scale with its
 /// limit (the $q^{\prime\prime}\dot\sigma^2$ part of the wheel acceleration does not change), so the
 /// ratio alone leaves part of the excess; and slowing a segment's nodes changes its
-/// neighbours' accelerations, which then exceed. Tightened by the ratio alone and on its own,
-/// `strict` needed three solves from transient starts; so it needs two (at 1e-5 to 1e-7 of
-/// the duration, measured on the 1001-point path from four starts).
+/// neighbours' accelerations, which then exceed; tightened by the ratio alone, each segment
+/// on its own, `strict` needs more solves.
 pub(crate) fn tighten<'a>(
     scales: impl IntoIterator<Item = &'a mut f64>,
     peaks: &[f64],
