@@ -65,7 +65,7 @@ pub use refine::{
     Placement, RefineSettings, Refined, RefinedTiming, Refiner, Report, RetimeState, Retimed,
     Retimer, ScheduleDeviation, SharedMember, SharedRefined, SharedRetimer, SharedSettings,
     SolveStatus, SolverInfo, Spacing, SpeedZone, Splice, TimeOptimalSolver, DEFAULT_MARGIN,
-    MAX_GRID, ROUNDING_EXCESS,
+    MAX_GRID, MAX_SHARED_SEGMENTS, ROUNDING_EXCESS,
 };
 pub use rescale::{rescale_to_bound, ScaledTiming};
 pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};

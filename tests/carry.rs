@@ -163,3 +163,33 @@ fn shared_gamma_takes_the_smallest() {
         }
     );
 }
+
+/// The shared warp's settings are checked by one rule before any work: the segments within
+/// [1, MAX_SHARED_SEGMENTS] by name (none was reported as too few members), and the
+/// refiner's rules for the rest.
+#[test]
+fn shared_settings_are_validated_by_name() {
+    let ok = SharedSettings::default();
+    assert!(ok.validate().is_ok());
+    for segments in [0, MAX_SHARED_SEGMENTS + 1, 1_000_000] {
+        let bad = SharedSettings {
+            segments,
+            ..SharedSettings::default()
+        };
+        let err = bad.validate().expect_err("out of range");
+        assert_eq!(err.field(), Some("segments"), "{err}");
+    }
+    let edge = SharedSettings {
+        segments: MAX_SHARED_SEGMENTS,
+        ..SharedSettings::default()
+    };
+    assert!(edge.validate().is_ok());
+    let period = SharedSettings {
+        period: -1.0,
+        ..SharedSettings::default()
+    };
+    assert_eq!(
+        period.validate().expect_err("negative").field(),
+        Some("period")
+    );
+}

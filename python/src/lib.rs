@@ -655,6 +655,25 @@ fn shared_time_optimal(
             ),
         ));
     }
+    // The followers' period, and the settings checked before any closed loop is integrated.
+    let settings = SharedSettings {
+        segments,
+        strict,
+        period: first.period,
+        ..SharedSettings::default()
+    };
+    settings
+        .validate()
+        .map_err(|e| raise(py, ProblemError::from(e)))?;
+    if let Some(i) = list.iter().position(|p| p.period != first.period) {
+        return Err(raise(
+            py,
+            ProblemError::new(
+                format!("problems[{i}].controller.period"),
+                "differs from problems[0].controller.period: the robots share one control period",
+            ),
+        ));
+    }
     py.detach(move || -> Result<SharedRefined, ProblemError> {
         let geometries = list
             .iter()
@@ -677,11 +696,6 @@ fn shared_time_optimal(
                 }
             })
             .collect();
-        let settings = SharedSettings {
-            segments,
-            strict,
-            ..SharedSettings::default()
-        };
         core_shared(&members, 1.0, limits, settings).map_err(ProblemError::from)
     })
     .map_err(|e| raise(py, e))

@@ -313,3 +313,13 @@ def test_the_shared_law_is_no_faster_than_its_slowest_robot():
     with pytest.raises(ddr.ProblemError) as info:
         ddr.shared_time_optimal([inner, other])
     assert info.value.field == "problems[1].limits"
+    # The grid is bounded before any work: a million segments asked 13 GB and aborted.
+    for too_many in (0, 20_001, 10**6, 10**7):
+        with pytest.raises(ddr.ProblemError) as info:
+            ddr.shared_time_optimal([inner, outer], segments=too_many)
+        assert info.value.field == "segments", info.value
+        assert "[1, 20000]" in str(info.value)
+    slow = ddr.problem(robot, ddr.arc((0.0, 0.0), 1.5, -np.pi / 2, 1.5), 10.0, period=2e-3, **kw)
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.shared_time_optimal([inner, slow])
+    assert info.value.field == "problems[1].controller.period"

@@ -104,7 +104,9 @@ pub use retime::{
     Changes, LimitChange, Placement, RetimeState, Retimed, Retimer, SharedRetimer, SpeedZone,
     Splice,
 };
-pub use shared::{shared_time_optimal, SharedMember, SharedRefined, SharedSettings};
+pub use shared::{
+    shared_time_optimal, SharedMember, SharedRefined, SharedSettings, MAX_SHARED_SEGMENTS,
+};
 pub use timing::RefinedTiming;
 
 use crate::compatibility::SufficientBound;

@@ -95,6 +95,33 @@ pub struct SharedSettings {
     pub period: f64,
 }
 
+/// Most segments a shared warp may have: each keeps every member's rows at its dense
+/// samples, about 13 KB per segment for a pair.
+pub const MAX_SHARED_SEGMENTS: usize = 20_000;
+// The range in the error's text.
+const _: () = assert!(MAX_SHARED_SEGMENTS == 20_000);
+
+impl SharedSettings {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] for `segments` outside `[1, MAX_SHARED_SEGMENTS]`, and the
+    /// refiner's rules for `oversample`, `max_rounds` and `period`.
+    pub fn validate(&self) -> Result<()> {
+        if !(1..=MAX_SHARED_SEGMENTS).contains(&self.segments) {
+            return Err(Error::OutOfRange {
+                field: "segments",
+                range: "[1, 20000] segments",
+                value: self.segments as f64,
+                note: " (a shared warp keeps about 13 KB of memory per segment)",
+            });
+        }
+        check_oversample(self.oversample)?;
+        check_rounds(self.max_rounds)?;
+        super::check_period("period", self.period)
+    }
+}
+
 impl Default for SharedSettings {
     fn default() -> Self {
         SharedSettings {
@@ -257,10 +284,12 @@ fn shared_grid(members: &[SharedMember<'_>], p_end: f64, n: usize) -> (Vec<f64>,
 /// limit, free ends without.
 ///
 /// # Errors
-/// Invalid limits, fewer than two or more than six members, a parameter map that leaves a
-/// member's path, a member whose closed loop does not advance smoothly with the parameter
-/// (its projection standing still or jumping while the robot moves off the path: at the
-/// start, or at a corner with a boundary layer), and [`Error::Infeasible`] as for one robot.
+/// Invalid limits or settings ([`SharedSettings::validate`]: at most
+/// [`MAX_SHARED_SEGMENTS`] segments), fewer than two or more than six members, a parameter
+/// map that leaves a member's path, a member whose closed loop does not advance smoothly
+/// with the parameter (its projection standing still or jumping while the robot moves off
+/// the path: at the start, or at a corner with a boundary layer), and [`Error::Infeasible`]
+/// as for one robot.
 pub fn shared_time_optimal(
     members: &[SharedMember<'_>],
     p_end: f64,
@@ -298,8 +327,9 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
     ) -> Result<Self> {
         limits.validate()?;
         positive("p_end", p_end)?;
+        settings.validate()?;
         let n = settings.segments;
-        if members.len() < 2 || n < 1 {
+        if members.len() < 2 {
             return Err(Error::TooFewPoints {
                 field: "members",
                 required: 2,
@@ -312,9 +342,6 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
                 why: Why::TooManyRobots,
             });
         }
-        check_oversample(settings.oversample)?;
-        check_rounds(settings.max_rounds)?;
-        super::check_period("period", settings.period)?;
         let (um, am) = limits.margined();
         let um = (um, um * settings.period);
         let h = 1e-7 * p_end;
