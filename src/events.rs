@@ -584,6 +584,9 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                     wheel_accel,
                     ..
                 } => {
+                    // New limits from here on supersede any change not yet in force here
+                    // (one the law was still slowing down for).
+                    changes.retain(|c| c.from < at);
                     changes.push(LimitChange {
                         from: at,
                         wheel_speed,

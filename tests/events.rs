@@ -240,6 +240,61 @@ fn without_retiming_gamma_acts_and_with_it_the_law_is_met() {
     assert!(runs[1].retimes.is_empty());
 }
 
+/// Limit changes in quick succession, before the robot has slowed down for the first, are a
+/// valid scenario: the later supersedes what is not yet in force (a drop to 3 then a rise to
+/// 9 a tenth of a second later ended the run with an internal error), and so is a long run
+/// of them. Every re-time keeps gamma at 1 and the robot arrives.
+#[test]
+fn limit_changes_in_quick_succession_are_a_valid_scenario() {
+    let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
+    let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
+    let steering = SteeringSettings::default();
+    let robot = Robot::table_i();
+    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+    let refiner = Refiner::new(
+        &geo,
+        Limits::new(10.0).with_accel(40.0),
+        RefineSettings::default(),
+    )
+    .expect("valid");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let original = retimer.original().report.duration;
+    let limits = |time: f64, wheel_speed: f64| Event::Limits {
+        time,
+        wheel_speed,
+        wheel_accel: None,
+    };
+    let pair = vec![
+        limits(0.3 * original, 3.0),
+        limits(0.3 * original + 0.1, 9.0),
+    ];
+    let many: Vec<Event> = (0..400)
+        .map(|i| {
+            limits(
+                0.1 * original + 0.05 * i as f64,
+                if i % 2 == 0 { 3.0 } else { 9.0 },
+            )
+        })
+        .collect();
+    for events in [pair, many] {
+        let law = retimer.original().speed_law();
+        let mut f =
+            PathFollower::new(robot, path.clone(), steering, law, Some(10.0)).expect("valid");
+        let run = simulate_events(
+            &mut retimer,
+            &mut f,
+            start,
+            &events,
+            &EventSettings::default(),
+            |_| {},
+        )
+        .expect("a valid scenario");
+        assert_eq!(run.reason, StopReason::Arrived, "{:?}", run.summary);
+        assert_eq!(run.summary.min_gamma, 1.0, "{:?}", run.summary);
+        assert!(run.retimes.len() >= 2);
+    }
+}
+
 #[test]
 fn bad_events_name_their_field() {
     let field = |events: &[Event]| validate_events(events).err().and_then(|e| e.field());
