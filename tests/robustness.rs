@@ -3,7 +3,7 @@
 //! that name their field, refined-law files checked against their problem, and a fuzz test of
 //! mutated problem files through the same code as the tool.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use diffdrive_refine::{tool, Problem, ProblemError, StopReason, Warning, MAX_GRID};
@@ -959,4 +959,50 @@ fn outputs_write_through_devices_and_symlinks_and_never_onto_an_input() {
             "{args:?} changed the input"
         );
     }
+}
+
+/// A run ended by a signal leaves no temporary file behind: `simulate` holds its log's
+/// temporary file while it waits to open a FIFO for its plot; SIGTERM then removes the file
+/// and the process exits as the signal would (128 + 15), with no output written.
+#[test]
+fn a_signal_removes_the_temporary_files() {
+    let fifo = tmp("plot.fifo");
+    let _ = std::fs::remove_file(&fifo);
+    let made = Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .expect("mkfifo runs");
+    assert!(made.success());
+    let log = tmp("signalled.csv");
+    let problem = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data/section_v_robot2.json");
+    let mut child = bin()
+        .arg("simulate")
+        .arg(&problem)
+        .arg("-o")
+        .arg(&log)
+        .arg("--plot")
+        .arg(&fifo)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("the binary runs");
+    let temporary = log.with_file_name(format!(".signalled.csv.{}.tmp", child.id()));
+    let waited = std::time::Instant::now();
+    while !temporary.exists() {
+        assert!(
+            waited.elapsed().as_secs() < 20,
+            "no temporary file appeared"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let sent = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success());
+    let status = child.wait().expect("it ends");
+    assert_eq!(status.code(), Some(128 + 15));
+    assert!(!temporary.exists(), "{} left behind", temporary.display());
+    assert!(!log.exists());
+    let _ = std::fs::remove_file(&fifo);
 }

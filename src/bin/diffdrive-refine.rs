@@ -12,6 +12,8 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path as FsPath, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
 
 use clap::{Parser, Subcommand};
 use diffdrive_refine::plot::Envelope;
@@ -97,7 +99,35 @@ enum Command {
     },
 }
 
+/// Temporary files of the outputs not yet renamed into place: removed when a signal ends the
+/// process ([`guard_signals`]) as when a command fails ([`Outputs`]'s drop).
+static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn pending() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    // A panic while holding the list leaves it as valid as before.
+    PENDING.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// On SIGINT, SIGTERM and SIGHUP, removes the temporary files and exits as the signal would
+/// have (status 128 + its number). A file-size limit (SIGXFSZ) no longer kills the process:
+/// the write fails (EFBIG) and the command fails with it, which removes them too.
+fn guard_signals() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM, SIGXFSZ};
+    let _ = signal_hook::flag::register(SIGXFSZ, Arc::new(AtomicBool::new(false)));
+    if let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) {
+        std::thread::spawn(move || {
+            if let Some(signal) = signals.forever().next() {
+                for tmp in pending().drain(..) {
+                    let _ = std::fs::remove_file(tmp);
+                }
+                std::process::exit(128 + signal);
+            }
+        });
+    }
+}
+
 fn main() -> ExitCode {
+    guard_signals();
     let cli = Cli::parse();
     match run(cli.command) {
         Ok(code) => code,
@@ -235,6 +265,8 @@ impl Outputs {
                     .to_string_lossy()
                     .into_owned();
                 let tmp = real.with_file_name(format!(".{file_name}.{}.tmp", std::process::id()));
+                // Listed before it exists, so that a signal in between still removes it.
+                pending().push(tmp.clone());
                 let file = File::create(&tmp).map_err(|e| format!("{name}: cannot write: {e}"))?;
                 self.pending.push((tmp, real));
                 Ok(file)
@@ -244,9 +276,15 @@ impl Outputs {
 
     /// Renames every temporary file into place.
     fn commit(mut self) -> Res<()> {
-        for (tmp, target) in std::mem::take(&mut self.pending) {
-            std::fs::rename(&tmp, &target)
-                .map_err(|e| format!("{}: cannot write: {e}", target.display()))?;
+        while !self.pending.is_empty() {
+            let (tmp, target) = self.pending.remove(0);
+            let renamed = std::fs::rename(&tmp, &target);
+            pending().retain(|p| *p != tmp);
+            if let Err(e) = renamed {
+                // This one and, when `self` drops, the rest.
+                let _ = std::fs::remove_file(&tmp);
+                return Err(format!("{}: cannot write: {e}", target.display()));
+            }
         }
         Ok(())
     }
@@ -254,8 +292,10 @@ impl Outputs {
 
 impl Drop for Outputs {
     fn drop(&mut self) {
+        let mut listed = pending();
         for (tmp, _) in &self.pending {
             let _ = std::fs::remove_file(tmp);
+            listed.retain(|p| p != tmp);
         }
     }
 }
