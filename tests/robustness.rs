@@ -1006,3 +1006,36 @@ fn a_signal_removes_the_temporary_files() {
     assert!(!log.exists());
     let _ = std::fs::remove_file(&fifo);
 }
+
+/// A device as a problem or a timing file is read up to the size limit, not until memory
+/// runs out (its size is 0 to `stat`): `/dev/zero` is refused by name.
+#[test]
+fn an_endless_input_is_read_up_to_the_limit() {
+    let law = tmp("from-zero.json");
+    let out = bin()
+        .args(["refine", "/dev/zero", "-o"])
+        .arg(&law)
+        .output()
+        .expect("the binary runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.starts_with("error: /dev/zero: has more than"),
+        "{stderr}"
+    );
+    assert!(!law.exists());
+    let problem = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data/section_v_robot2.json");
+    let out = bin()
+        .arg("simulate")
+        .arg(&problem)
+        .args(["--timing", "/dev/zero", "-o"])
+        .arg(tmp("from-zero.csv"))
+        .output()
+        .expect("the binary runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("error: /dev/zero: has more than"),
+        "{stderr}"
+    );
+}

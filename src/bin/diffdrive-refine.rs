@@ -146,18 +146,34 @@ fn read_problem(file: &FsPath) -> Res<Problem> {
 }
 
 /// A file's text, refusing one too large to be a problem or a law (a file is read whole).
+/// The bound holds while reading too: a device or a pipe (`/dev/zero`) has no size to check
+/// first.
 fn read_text(file: &FsPath) -> Res<String> {
+    use std::io::Read;
     const MAX_BYTES: u64 = 256 << 20;
     let name = file.display();
-    let size = std::fs::metadata(file)
-        .map_err(|e| format!("{name}: cannot read: {e}"))?
-        .len();
+    let cannot = |e: std::io::Error| format!("{name}: cannot read: {e}");
+    let size = std::fs::metadata(file).map_err(cannot)?.len();
+    let too_large = |size: u64| format!("{name}: is {size} bytes; at most {MAX_BYTES} are read");
     if size > MAX_BYTES {
+        return Err(too_large(size));
+    }
+    let mut bytes = Vec::new();
+    File::open(file)
+        .and_then(|f| f.take(MAX_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(cannot)?;
+    if bytes.len() as u64 > MAX_BYTES {
         return Err(format!(
-            "{name}: is {size} bytes; at most {MAX_BYTES} are read"
+            "{name}: has more than {MAX_BYTES} bytes; at most {MAX_BYTES} are read"
         ));
     }
-    std::fs::read_to_string(file).map_err(|e| format!("{name}: cannot read: {e}"))
+    // The text std::fs::read_to_string gives.
+    String::from_utf8(bytes).map_err(|_| {
+        cannot(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            "stream did not contain valid UTF-8",
+        ))
+    })
 }
 
 /// Output files, all checked before any work is done. A regular file (or a new path) is
