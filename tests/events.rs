@@ -295,6 +295,58 @@ fn limit_changes_in_quick_succession_are_a_valid_scenario() {
     }
 }
 
+/// Raising the limits never slows the law, however far: the re-time's bound for a raised
+/// limit is the best the sampled loop's certificate allows for any limit up to it (a raise
+/// to 1e4-1e6 rad/s made the re-timed law 17 to 1700 times slower, and the run of 1e6 take
+/// hours of ticks). The run ends no later than the original law, with gamma 1.
+#[test]
+fn a_raised_limit_never_slows_the_law() {
+    let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
+    let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
+    let steering = SteeringSettings::default();
+    let robot = Robot::table_i();
+    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+    let refiner = Refiner::new(
+        &geo,
+        Limits::new(10.0).with_accel(40.0),
+        RefineSettings::default(),
+    )
+    .expect("valid");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let original = retimer.original().report.duration;
+    for raised in [12.0, 100.0, 1e4, 1e6] {
+        let events = [Event::Limits {
+            time: 0.3 * original,
+            wheel_speed: raised,
+            wheel_accel: Some(4.0 * raised),
+        }];
+        let law = retimer.original().speed_law();
+        let mut f =
+            PathFollower::new(robot, path.clone(), steering, law, Some(raised)).expect("valid");
+        let run = simulate_events(
+            &mut retimer,
+            &mut f,
+            start,
+            &events,
+            &EventSettings::default(),
+            |_| {},
+        )
+        .expect("a valid scenario");
+        assert_eq!(
+            run.reason,
+            StopReason::Arrived,
+            "{raised}: {:?}",
+            run.summary
+        );
+        assert_eq!(run.summary.min_gamma, 1.0, "{raised}: {:?}", run.summary);
+        assert!(
+            run.summary.duration <= original + 2e-3,
+            "{raised}: {} against {original}",
+            run.summary.duration
+        );
+    }
+}
+
 #[test]
 fn bad_events_name_their_field() {
     let field = |events: &[Event]| validate_events(events).err().and_then(|e| e.field());

@@ -1322,11 +1322,16 @@ fn bound(unit: f64, (prev, next): (f64, f64), regime: &Regimes<'_>, zones: &[Spe
     let u = regime.lowest(prev, next).0;
     let mut b = unit * u * u;
     // Sampled for the problem's limit U0, the rows' inflation F(U0) = 1 + f grows to at most
-    // 1 + f (U/U0)^2 at a raised limit U (its terms are linear and quadratic in U).
-    let ratio = u / regime.base.0;
-    if ratio > 1.0 && regime.inflation > 0.0 {
+    // 1 + f (V/U0)^2 when certified for a limit V (its terms are linear and quadratic in V).
+    // Any V in [U0, U] certifies the law for the raised limit U; the bound
+    // V^2 ((1 + f) / (1 + f (V/U0)^2))^2 is largest at V = U0 / sqrt(f), so a limit raised
+    // past that takes the bound there: raising a limit never slows the law.
+    let u0 = regime.base.0;
+    if u > u0 && regime.inflation > 0.0 {
         let f = regime.inflation;
-        b *= ((1.0 + f) / (1.0 + f * ratio * ratio)).powi(2);
+        let v = u.min(u0 / f.sqrt()).max(u0);
+        let ratio = v / u0;
+        b = unit * v * v * ((1.0 + f) / (1.0 + f * ratio * ratio)).powi(2);
     }
     for z in zones {
         let from = if z.from >= regime.travel {
