@@ -629,6 +629,16 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
         if settings.retime && standing.is_none() {
             if let Some(d) = laws.deviation(followers, &robots.poses[0]) {
                 if d > settings.deviation {
+                    // A splice integrates the closed loop back from where the robot is:
+                    // within the path's length of the path, as a start is.
+                    let path = followers[0].path();
+                    let at = robots.poses[0].position();
+                    if (at - path.project(at, None).point).norm() > path.length() {
+                        return Err(Error::Unsupported {
+                            field: "events",
+                            why: Why::PushTooFar,
+                        });
+                    }
                     let clock = Instant::now();
                     spliced = Some(laws.splice(followers, &robots.poses[0])?);
                     splice_seconds = clock.elapsed().as_secs_f64();

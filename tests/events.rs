@@ -347,6 +347,53 @@ fn a_raised_limit_never_slows_the_law() {
     }
 }
 
+/// What one events file may cost is bounded: pushes that carry the robot farther from the
+/// path than the path is long end the run by name (10,000 pushes of 10 m each took 12 GB and
+/// more than two minutes, each splice integrating back from farther away), while many small
+/// pushes are followed.
+#[test]
+fn pushes_far_from_the_path_are_refused_by_name() {
+    let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
+    let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
+    let steering = SteeringSettings::default();
+    let robot = Robot::table_i();
+    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+    let refiner = Refiner::new(
+        &geo,
+        Limits::new(10.0).with_accel(40.0),
+        RefineSettings::default(),
+    )
+    .expect("valid");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let push = |i: usize, dx: f64, dy: f64| Event::Push {
+        time: 1.0 + 0.01 * i as f64,
+        dx,
+        dy,
+    };
+    let far: Vec<Event> = (0..10_000).map(|i| push(i, 10.0, 0.0)).collect();
+    let small: Vec<Event> = (0..200)
+        .map(|i| push(i, 0.0, if i % 2 == 0 { 0.005 } else { -0.005 }))
+        .collect();
+    for (events, refused) in [(far, true), (small, false)] {
+        let law = retimer.original().speed_law();
+        let mut f =
+            PathFollower::new(robot, path.clone(), steering, law, Some(10.0)).expect("valid");
+        let run = simulate_events(
+            &mut retimer,
+            &mut f,
+            start,
+            &events,
+            &EventSettings::default(),
+            |_| {},
+        );
+        match run {
+            Err(e) if refused => assert_eq!(e.field(), Some("events"), "{e}"),
+            Ok(run) if !refused => assert_eq!(run.reason, StopReason::Arrived),
+            other => panic!("{refused}: {other:?}"),
+        }
+    }
+}
+
 #[test]
 fn bad_events_name_their_field() {
     let field = |events: &[Event]| validate_events(events).err().and_then(|e| e.field());
