@@ -31,7 +31,7 @@ use crate::error::{Error, SolverStatus};
 use crate::geometry::ClosedLoopGeometry;
 use crate::path::{CircularArc, Composite, Line, Path, Spline};
 use crate::refine::{Boundary, Limits, ObjectiveKind, RefineSettings, Spacing, DEFAULT_MARGIN};
-use crate::robot::{Robot, RobotSpec};
+use crate::robot::Robot;
 use crate::steering::{Pose, SteeringSettings, Switching};
 use crate::timing::{ConstantSpeed, SampledTiming, TimingLaw};
 use crate::warning::Warning;
@@ -98,7 +98,7 @@ impl From<Error> for ProblemError {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct File {
-    robot: RobotSpec,
+    robot: RobotFields,
     limits: LimitsFields,
     #[serde(default)]
     start: StartFields,
@@ -120,6 +120,52 @@ struct File {
 
 fn default_strict() -> bool {
     true
+}
+
+/// The robot as the paper gives it (`com_distance`, `phi`) or by its dimensions
+/// (`track_width`, `point_ahead`, see [`Robot::from_dimensions`]).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotFields {
+    wheel_radius: f64,
+    #[serde(default)]
+    com_distance: Option<f64>,
+    #[serde(default)]
+    phi: Option<f64>,
+    #[serde(default)]
+    track_width: Option<f64>,
+    #[serde(default)]
+    point_ahead: Option<f64>,
+}
+
+impl RobotFields {
+    fn robot(&self) -> Result<Robot, ProblemError> {
+        let lib = |e| ProblemError::from_lib("robot", e);
+        match (
+            self.com_distance,
+            self.phi,
+            self.track_width,
+            self.point_ahead,
+        ) {
+            (Some(l), Some(phi), None, None) => Robot::new(self.wheel_radius, l, phi).map_err(lib),
+            (None, None, Some(w), Some(a)) => {
+                Robot::from_dimensions(self.wheel_radius, w, a).map_err(lib)
+            }
+            (l, phi, w, a) => {
+                let paper = l.is_some() || phi.is_some();
+                let sized = w.is_some() || a.is_some();
+                let (field, message) = match (paper, sized) {
+                    (true, true) => ("robot", "give either com_distance and phi, or track_width and point_ahead, not both"),
+                    (true, false) if l.is_none() => ("robot.com_distance", "missing (with phi; or give track_width and point_ahead)"),
+                    (true, false) => ("robot.phi", "missing (with com_distance; or give track_width and point_ahead)"),
+                    (false, true) if w.is_none() => ("robot.track_width", "missing (with point_ahead)"),
+                    (false, true) => ("robot.point_ahead", "missing (with track_width)"),
+                    (false, false) => ("robot.com_distance", "missing (with phi; or give track_width and point_ahead)"),
+                };
+                Err(ProblemError::new(field, message))
+            }
+        }
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -363,7 +409,7 @@ impl Problem {
 
     fn build(f: File) -> Result<Self, ProblemError> {
         let mut warnings = vec![];
-        let robot = Robot::try_from(f.robot).map_err(|e| ProblemError::from_lib("robot", e))?;
+        let robot = f.robot.robot()?;
         let limits = Limits {
             wheel_speed: f.limits.wheel_speed,
             wheel_accel: f.limits.wheel_accel,

@@ -162,6 +162,35 @@ impl Robot {
         })
     }
 
+    /// A robot from what a user measures: the wheel radius, the track width $w$ (the distance
+    /// between the wheels' contact points) and the distance $a$ of the controlled point (the
+    /// paper's CoM) ahead of the axle's midpoint. The point lies at $L$ from each wheel
+    /// contact, at the angle $\phi$ to the axle:
+    /// $$L = \sqrt{(w/2)^2 + a^2}, \qquad \phi = \operatorname{atan2}(a, w/2).$$
+    ///
+    /// # Examples
+    /// ```
+    /// use diffdrive_refine::Robot;
+    /// let r = Robot::from_dimensions(0.0346, 0.08, 0.03)?;
+    /// assert!((r.com_distance() - 0.05).abs() < 1e-15);
+    /// assert!((r.phi() - (0.03f64).atan2(0.04)).abs() < 1e-15);
+    /// # Ok::<(), diffdrive_refine::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`] or [`Error::NotPositive`] (or out of the accepted scales) for
+    /// `wheel_radius`, `track_width` or `point_ahead`.
+    pub fn from_dimensions(wheel_radius: f64, track_width: f64, point_ahead: f64) -> Result<Self> {
+        crate::error::scale("track_width", track_width)?;
+        crate::error::scale("point_ahead", point_ahead)?;
+        let half = 0.5 * track_width;
+        Robot::new(
+            wheel_radius,
+            half.hypot(point_ahead),
+            point_ahead.atan2(half),
+        )
+    }
+
     /// The robot of Table I: r = 0.0346 m, L = 0.05 m, phi = 0.63 rad.
     pub fn table_i() -> Self {
         Robot {

@@ -620,3 +620,23 @@ fn simulation_plots_show_gamma_where_it_acts() {
         assert_eq!(drawn.contains("Online speed scaling gamma"), gamma < 1.0);
     }
 }
+
+/// A robot by its dimensions in the problem file is the robot of the paper's (L, phi) that
+/// they give: the same law to the last bit.
+#[test]
+fn a_robot_by_its_dimensions_refines_as_its_l_and_phi() {
+    let (w, a) = (0.08_f64, 0.03_f64);
+    let mut sized = valid();
+    sized["robot"] = json!({"wheel_radius": 0.0346, "track_width": w, "point_ahead": a});
+    let mut paper = valid();
+    paper["robot"] = json!({
+        "wheel_radius": 0.0346,
+        "com_distance": (w / 2.0).hypot(a),
+        "phi": a.atan2(w / 2.0),
+    });
+    let law = |v: &Value| {
+        let p = Problem::from_json(&v.to_string()).expect("a valid problem");
+        diffdrive_refine::tool::refine(&p).expect("refined").file.t
+    };
+    assert_eq!(law(&sized), law(&paper));
+}

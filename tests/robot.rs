@@ -138,3 +138,39 @@ proptest! {
         prop_assert!((b[(2, 0)] * ul + b[(2, 1)] * ur - beta_dot).abs() < 1e-12);
     }
 }
+
+/// A robot by its dimensions: the controlled point `a` ahead of the axle's midpoint, the
+/// wheels `w` apart. Checked against the geometry itself: the point's distance to each
+/// wheel's contact is L, and the angle between that line and the axle (from the dot product)
+/// is phi.
+#[test]
+fn a_robot_from_its_dimensions_matches_its_geometry() {
+    for (r, w, a) in [(0.0346, 0.08, 0.03), (0.1, 0.5, 0.01), (0.02, 0.02, 0.2)] {
+        let robot = Robot::from_dimensions(r, w, a).expect("valid");
+        let point = nalgebra::Vector2::new(a, 0.0);
+        let wheels = [
+            nalgebra::Vector2::new(0.0, w / 2.0),
+            nalgebra::Vector2::new(0.0, -w / 2.0),
+        ];
+        for wheel in wheels {
+            let to_wheel = wheel - point;
+            assert!((to_wheel.norm() - robot.com_distance()).abs() < 1e-15);
+            let axle = (wheels[0] - wheels[1]).normalize();
+            let angle = (to_wheel.normalize().dot(&axle)).abs().acos();
+            assert!(
+                (angle - robot.phi()).abs() < 1e-12,
+                "{angle} {}",
+                robot.phi()
+            );
+        }
+        assert_eq!(robot.wheel_radius(), r);
+    }
+    for (w, a, field) in [
+        (0.0, 0.03, "track_width"),
+        (0.08, -0.01, "point_ahead"),
+        (f64::NAN, 0.03, "track_width"),
+    ] {
+        let err = Robot::from_dimensions(0.03, w, a).expect_err("invalid");
+        assert_eq!(err.field(), Some(field), "{err}");
+    }
+}

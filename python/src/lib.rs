@@ -99,6 +99,21 @@ impl Robot {
             .map_err(|e| raise_lib(py, e))
     }
 
+    /// A robot from what a user measures: wheel radius, track width (between the wheels'
+    /// contact points) and the distance of the controlled point ahead of the axle's midpoint
+    /// (m); L = hypot(track_width / 2, point_ahead), phi = atan2(point_ahead, track_width / 2).
+    #[staticmethod]
+    fn from_dimensions(
+        py: Python<'_>,
+        wheel_radius: f64,
+        track_width: f64,
+        point_ahead: f64,
+    ) -> PyResult<Self> {
+        CoreRobot::from_dimensions(wheel_radius, track_width, point_ahead)
+            .map(|inner| Robot { inner })
+            .map_err(|e| raise_lib(py, e))
+    }
+
     /// The robot of the paper's Table I (r = 0.0346 m, L = 0.05 m, phi = 0.63 rad).
     #[staticmethod]
     fn table_i() -> Self {

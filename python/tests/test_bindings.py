@@ -323,3 +323,12 @@ def test_the_shared_law_is_no_faster_than_its_slowest_robot():
     with pytest.raises(ddr.ProblemError) as info:
         ddr.shared_time_optimal([inner, slow])
     assert info.value.field == "problems[1].controller.period"
+
+
+def test_a_robot_by_its_dimensions_is_the_papers_robot():
+    r = ddr.Robot.from_dimensions(0.0346, 0.08, 0.03)
+    assert r.com_distance == pytest.approx(0.05, abs=1e-15)
+    assert r.phi == pytest.approx(np.arctan2(0.03, 0.04), abs=1e-15)
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.Robot.from_dimensions(0.0346, -0.08, 0.03)
+    assert info.value.field == "track_width"
