@@ -792,9 +792,7 @@ impl ClosedLoopGeometry {
     /// with the boundary layer, from a start facing along it with a relaxation length below
     /// [`CERTIFIED_MIN_RELAXATION`], turns at another distance in the sampled loop than on
     /// the curve; with the boundary layer below [`CERTIFIED_MIN_PHI`] a heading error costs
-    /// the wheels more than the per-tick bound allows for (most where the law restarts slowly
-    /// through a sharp bend). Online scaling may act there. These are where the property test of the sampled
-    /// loop found online scaling acting.
+    /// the wheels more than the per-tick bound allows for. Online scaling may act there.
     pub fn uncertified(&self) -> Vec<Warning> {
         let layer = matches!(self.steering.switching, Switching::BoundaryLayer(_));
         let len = self.nodes.last().map_or(0.0, |n| n.value.s);
@@ -809,32 +807,22 @@ impl ClosedLoopGeometry {
             crate::path::wrap_angle(n.value.heading - n.value.direction).abs()
                 < std::f64::consts::FRAC_PI_2
         };
+        // The start's own turn round is certified but for the boundary layer's short
+        // relaxation lengths; one after a reversal never is.
+        let start_certified = !(layer && self.robot.axle_offset() < CERTIFIED_MIN_RELAXATION);
         let mut out = vec![];
-        let mut run: Option<(usize, f64)> = None;
-        for (k, n) in self.nodes.iter().enumerate() {
-            match (turned(n), run) {
-                (true, None) => run = Some((k, n.value.s)),
-                (false, Some((first, from))) => {
-                    if first > 0 || (layer && self.robot.axle_offset() < CERTIFIED_MIN_RELAXATION) {
-                        out.push(Warning::NotCertified {
-                            from,
-                            to: n.value.s,
-                            reason: Uncertified::TurnRound,
-                        });
-                    }
-                    run = None;
-                }
-                _ => {}
-            }
-        }
-        if let Some((first, from)) = run {
-            if first > 0 || (layer && self.robot.axle_offset() < CERTIFIED_MIN_RELAXATION) {
+        let mut first = 0;
+        for run in self.nodes.chunk_by(|a, b| turned(a) == turned(b)) {
+            let next = first + run.len();
+            if turned(&run[0]) && (first > 0 || !start_certified) {
                 out.push(Warning::NotCertified {
-                    from,
-                    to: len,
+                    from: run[0].value.s,
+                    // To the node where the heading is back beyond pi/2 of theta_c.
+                    to: self.nodes.get(next).map_or(len, |n| n.value.s),
                     reason: Uncertified::TurnRound,
                 });
             }
+            first = next;
         }
         out
     }

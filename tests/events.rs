@@ -152,19 +152,70 @@ proptest! {
     }
 }
 
+/// The scenario several tests share: the robot of Table I on a 4-point spline, started at
+/// its first point facing 1 rad, the default steering, its law for Um = 10, Am = 40.
+struct SCurve {
+    path: Arc<dyn Path>,
+    start: Pose,
+    steering: SteeringSettings,
+    robot: Robot,
+    geo: ClosedLoopGeometry,
+}
+
+impl SCurve {
+    fn new() -> Self {
+        let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
+        let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
+        let steering = SteeringSettings::default();
+        let robot = Robot::table_i();
+        let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+        SCurve {
+            path,
+            start,
+            steering,
+            robot,
+            geo,
+        }
+    }
+
+    fn retimer(&self) -> Retimer<'_> {
+        let limits = Limits::new(10.0).with_accel(40.0);
+        let refiner = Refiner::new(&self.geo, limits, RefineSettings::default()).expect("valid");
+        Retimer::new(&refiner).expect("valid")
+    }
+
+    /// The follower of `law` with the online gamma at `limit`.
+    fn follower(&self, law: SpeedLaw, limit: f64) -> PathFollower {
+        PathFollower::new(
+            self.robot,
+            self.path.clone(),
+            self.steering,
+            law,
+            Some(limit),
+        )
+        .expect("valid")
+    }
+
+    /// `events` from the start on the re-timer's original law, the online gamma at `limit`.
+    fn run(
+        &self,
+        retimer: &mut Retimer<'_>,
+        events: &[Event],
+        settings: &EventSettings,
+        limit: f64,
+    ) -> Result<EventRun> {
+        let mut f = self.follower(retimer.original().speed_law(), limit);
+        simulate_events(retimer, &mut f, self.start, events, settings, |_| {})
+    }
+}
+
 #[test]
 fn a_hold_waits_and_a_stop_for_good_does_not_arrive() {
-    let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
-    let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
-    let steering = SteeringSettings::default();
-    let robot = Robot::table_i();
-    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
-    let limits = Limits::new(10.0).with_accel(40.0);
-    let refiner = Refiner::new(&geo, limits, RefineSettings::default()).expect("valid");
-    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let sc = SCurve::new();
+    let mut retimer = sc.retimer();
     let law = retimer.original().speed_law();
     let original = retimer.original().report.duration;
-    let mut f = PathFollower::new(robot, path, steering, law, Some(10.0)).expect("valid");
+    let mut f = sc.follower(law, 10.0);
     let settings = EventSettings::default();
     // A hold of 2 s: the run is about 2 s longer (and the stop and start cost a little).
     let hold = [Event::Stop {
@@ -173,18 +224,18 @@ fn a_hold_waits_and_a_stop_for_good_does_not_arrive() {
         wait: Some(2.0),
     }];
     let run =
-        simulate_events(&mut retimer, &mut f, start, &hold, &settings, |_| {}).expect("valid");
+        simulate_events(&mut retimer, &mut f, sc.start, &hold, &settings, |_| {}).expect("valid");
     assert_eq!(run.reason, StopReason::Arrived);
     let extra = run.summary.duration - original;
     assert!(extra > 2.0 && extra < 2.0 + 0.2 * original, "{extra}");
     // A stop for good at 60 % of the way: the robot stops there, not at the end.
     let stop = [Event::Stop {
         time: 0.1 * original,
-        at: Some(0.6 * geo.travel()),
+        at: Some(0.6 * sc.geo.travel()),
         wait: None,
     }];
     let run =
-        simulate_events(&mut retimer, &mut f, start, &stop, &settings, |_| {}).expect("valid");
+        simulate_events(&mut retimer, &mut f, sc.start, &stop, &settings, |_| {}).expect("valid");
     assert_eq!(run.reason, StopReason::StoppedAway);
     assert!(run.retimes[0].stop.is_some_and(|s| s.honoured()));
     // Without re-timing a stop cannot be honoured: said so.
@@ -192,24 +243,14 @@ fn a_hold_waits_and_a_stop_for_good_does_not_arrive() {
         retime: false,
         ..settings
     };
-    let err = simulate_events(&mut retimer, &mut f, start, &stop, &off, |_| {}).err();
+    let err = simulate_events(&mut retimer, &mut f, sc.start, &stop, &off, |_| {}).err();
     assert_eq!(err.and_then(|e| e.field()), Some("events"));
 }
 
 #[test]
 fn without_retiming_gamma_acts_and_with_it_the_law_is_met() {
-    let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
-    let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
-    let steering = SteeringSettings::default();
-    let robot = Robot::table_i();
-    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
-    let refiner = Refiner::new(
-        &geo,
-        Limits::new(10.0).with_accel(40.0),
-        RefineSettings::default(),
-    )
-    .expect("valid");
-    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let sc = SCurve::new();
+    let mut retimer = sc.retimer();
     let original = retimer.original().report.duration;
     let drop = [Event::Limits {
         time: 0.3 * original,
@@ -217,15 +258,15 @@ fn without_retiming_gamma_acts_and_with_it_the_law_is_met() {
         wheel_accel: None,
     }];
     let law = retimer.original().speed_law();
-    let mut f = PathFollower::new(robot, path, steering, law, Some(10.0)).expect("valid");
+    let mut f = sc.follower(law, 10.0);
     let mut runs = vec![];
     for retime in [true, false] {
         let settings = EventSettings {
             retime,
             ..EventSettings::default()
         };
-        let run =
-            simulate_events(&mut retimer, &mut f, start, &drop, &settings, |_| {}).expect("valid");
+        let run = simulate_events(&mut retimer, &mut f, sc.start, &drop, &settings, |_| {})
+            .expect("valid");
         assert_eq!(run.reason, StopReason::Arrived);
         runs.push(run);
     }
@@ -242,22 +283,12 @@ fn without_retiming_gamma_acts_and_with_it_the_law_is_met() {
 
 /// Limit changes in quick succession, before the robot has slowed down for the first, are a
 /// valid scenario: the later supersedes what is not yet in force (a drop to 3 then a rise to
-/// 9 a tenth of a second later ended the run with an internal error), and so is a long run
-/// of them. Every re-time keeps gamma at 1 and the robot arrives.
+/// 9 a tenth of a second later), and so is a long run of them. Every re-time keeps gamma at
+/// 1 and the robot arrives.
 #[test]
 fn limit_changes_in_quick_succession_are_a_valid_scenario() {
-    let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
-    let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
-    let steering = SteeringSettings::default();
-    let robot = Robot::table_i();
-    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
-    let refiner = Refiner::new(
-        &geo,
-        Limits::new(10.0).with_accel(40.0),
-        RefineSettings::default(),
-    )
-    .expect("valid");
-    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let sc = SCurve::new();
+    let mut retimer = sc.retimer();
     let original = retimer.original().report.duration;
     let limits = |time: f64, wheel_speed: f64| Event::Limits {
         time,
@@ -277,18 +308,9 @@ fn limit_changes_in_quick_succession_are_a_valid_scenario() {
         })
         .collect();
     for events in [pair, many] {
-        let law = retimer.original().speed_law();
-        let mut f =
-            PathFollower::new(robot, path.clone(), steering, law, Some(10.0)).expect("valid");
-        let run = simulate_events(
-            &mut retimer,
-            &mut f,
-            start,
-            &events,
-            &EventSettings::default(),
-            |_| {},
-        )
-        .expect("a valid scenario");
+        let run = sc
+            .run(&mut retimer, &events, &EventSettings::default(), 10.0)
+            .expect("a valid scenario");
         assert_eq!(run.reason, StopReason::Arrived, "{:?}", run.summary);
         assert_eq!(run.summary.min_gamma, 1.0, "{:?}", run.summary);
         assert!(run.retimes.len() >= 2);
@@ -296,23 +318,13 @@ fn limit_changes_in_quick_succession_are_a_valid_scenario() {
 }
 
 /// Raising the limits never slows the law, however far: the re-time's bound for a raised
-/// limit is the best the sampled loop's certificate allows for any limit up to it (a raise
-/// to 1e4-1e6 rad/s made the re-timed law 17 to 1700 times slower, and the run of 1e6 take
-/// hours of ticks). The run ends no later than the original law, with gamma 1.
+/// limit is the best the sampled loop's certificate allows for any limit up to it, however
+/// far past the problem's the limit is raised. The run ends no later than the original law,
+/// with gamma 1.
 #[test]
 fn a_raised_limit_never_slows_the_law() {
-    let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
-    let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
-    let steering = SteeringSettings::default();
-    let robot = Robot::table_i();
-    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
-    let refiner = Refiner::new(
-        &geo,
-        Limits::new(10.0).with_accel(40.0),
-        RefineSettings::default(),
-    )
-    .expect("valid");
-    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let sc = SCurve::new();
+    let mut retimer = sc.retimer();
     let original = retimer.original().report.duration;
     for raised in [12.0, 100.0, 1e4, 1e6] {
         let events = [Event::Limits {
@@ -320,18 +332,9 @@ fn a_raised_limit_never_slows_the_law() {
             wheel_speed: raised,
             wheel_accel: Some(4.0 * raised),
         }];
-        let law = retimer.original().speed_law();
-        let mut f =
-            PathFollower::new(robot, path.clone(), steering, law, Some(raised)).expect("valid");
-        let run = simulate_events(
-            &mut retimer,
-            &mut f,
-            start,
-            &events,
-            &EventSettings::default(),
-            |_| {},
-        )
-        .expect("a valid scenario");
+        let run = sc
+            .run(&mut retimer, &events, &EventSettings::default(), raised)
+            .expect("a valid scenario");
         assert_eq!(
             run.reason,
             StopReason::Arrived,
@@ -348,23 +351,13 @@ fn a_raised_limit_never_slows_the_law() {
 }
 
 /// What one events file may cost is bounded: pushes that carry the robot farther from the
-/// path than the path is long end the run by name (10,000 pushes of 10 m each took 12 GB and
-/// more than two minutes, each splice integrating back from farther away), while many small
+/// path than the path is long end the run by name (each splice integrates back from where
+/// the robot is, so ten thousand of them would integrate ever farther), while many small
 /// pushes are followed.
 #[test]
 fn pushes_far_from_the_path_are_refused_by_name() {
-    let path = spline(&[[0.0, 0.0], [1.0, 0.4], [2.0, 0.0], [3.0, -0.3]]);
-    let start = Pose::new(0.0, 0.0, 1.0).expect("valid");
-    let steering = SteeringSettings::default();
-    let robot = Robot::table_i();
-    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
-    let refiner = Refiner::new(
-        &geo,
-        Limits::new(10.0).with_accel(40.0),
-        RefineSettings::default(),
-    )
-    .expect("valid");
-    let mut retimer = Retimer::new(&refiner).expect("valid");
+    let sc = SCurve::new();
+    let mut retimer = sc.retimer();
     let push = |i: usize, dx: f64, dy: f64| Event::Push {
         time: 1.0 + 0.01 * i as f64,
         dx,
@@ -375,17 +368,7 @@ fn pushes_far_from_the_path_are_refused_by_name() {
         .map(|i| push(i, 0.0, if i % 2 == 0 { 0.005 } else { -0.005 }))
         .collect();
     for (events, refused) in [(far, true), (small, false)] {
-        let law = retimer.original().speed_law();
-        let mut f =
-            PathFollower::new(robot, path.clone(), steering, law, Some(10.0)).expect("valid");
-        let run = simulate_events(
-            &mut retimer,
-            &mut f,
-            start,
-            &events,
-            &EventSettings::default(),
-            |_| {},
-        );
+        let run = sc.run(&mut retimer, &events, &EventSettings::default(), 10.0);
         match run {
             Err(e) if refused => assert_eq!(e.field(), Some("events"), "{e}"),
             Ok(run) if !refused => assert_eq!(run.reason, StopReason::Arrived),

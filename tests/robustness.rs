@@ -1011,31 +1011,26 @@ fn a_signal_removes_the_temporary_files() {
 /// runs out (its size is 0 to `stat`): `/dev/zero` is refused by name.
 #[test]
 fn an_endless_input_is_read_up_to_the_limit() {
-    let law = tmp("from-zero.json");
-    let out = bin()
-        .args(["refine", "/dev/zero", "-o"])
-        .arg(&law)
-        .output()
-        .expect("the binary runs");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.starts_with("error: /dev/zero: has more than"),
-        "{stderr}"
-    );
-    assert!(!law.exists());
     let problem = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data/section_v_robot2.json");
-    let out = bin()
-        .arg("simulate")
-        .arg(&problem)
-        .args(["--timing", "/dev/zero", "-o"])
-        .arg(tmp("from-zero.csv"))
-        .output()
-        .expect("the binary runs");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("error: /dev/zero: has more than"),
-        "{stderr}"
-    );
+    let problem = problem.to_str().expect("utf-8");
+    let (law, log) = (tmp("from-zero.json"), tmp("from-zero.csv"));
+    for (args, output) in [
+        (vec!["refine", "/dev/zero"], &law),
+        (vec!["simulate", problem, "--timing", "/dev/zero"], &log),
+    ] {
+        let out = bin()
+            .args(args)
+            .arg("-o")
+            .arg(output)
+            .output()
+            .expect("the binary runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        // After the problem's warnings, if any.
+        assert!(
+            stderr.contains("error: /dev/zero: has more than"),
+            "{stderr}"
+        );
+        assert!(!output.exists());
+    }
 }

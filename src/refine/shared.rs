@@ -96,7 +96,7 @@ pub struct SharedSettings {
 }
 
 /// Most segments a shared warp may have: each keeps every member's rows at its dense
-/// samples, about 13 KB per segment for a pair.
+/// samples (BENCHMARKS.md has the memory per segment).
 pub const MAX_SHARED_SEGMENTS: usize = 20_000;
 // The range in the error's text.
 const _: () = assert!(MAX_SHARED_SEGMENTS == 20_000);
