@@ -25,7 +25,11 @@
 //!    robot slides along the path: the Filippov average of the two directions
 //!    $\theta_t \pm \eta$ gives $ds/d\sigma = \cos\eta$ and
 //!    $d\beta/d\sigma = -\cos\eta\thinspace \sin(\theta_t - \beta)/(L\sin\phi)$. The wheel-speed
-//!    constraints downstream then cover both chattering directions.
+//!    constraints downstream then cover both chattering directions. While sliding, the steps
+//!    are taken in the path's own parameter where it has one (a spline's chord parameter:
+//!    no arc-length inversion per stage), on the heading's unit vector (no sine or cosine
+//!    per stage), and end at the spline's knots, where RK4's error estimate would not see
+//!    the loss of order.
 //! 3. Steps are also cut where the projection reaches a corner of the path
 //!    ([`Path::corners`]), with one node on each side of the jump in direction, and where
 //!    it reaches the end of the path.
@@ -37,7 +41,7 @@ use std::sync::Arc;
 use nalgebra::Vector2;
 
 use crate::error::{positive, Error, Result, Why};
-use crate::path::{Frame, Path, Projection};
+use crate::path::{Frame, NativeParameter, Path, Projection};
 use crate::robot::{Robot, WheelSpeeds};
 use crate::steering::{Pose, SteeringSettings, Switching};
 use crate::warning::{Uncertified, Warning};
@@ -234,13 +238,72 @@ pub struct ClosedLoopGeometry {
 
 struct Integrator<'a> {
     path: &'a dyn Path,
+    /// Where the sliding phase steps.
+    chart: Chart<'a>,
     steering: &'a SteeringSettings,
     /// 1 / (L sin phi).
     relax: f64,
     hint: f64,
-    /// The last frame evaluated while sliding, by arc length: a step's last right-hand side
-    /// and the node it accepts read the same one.
+    /// The last frame evaluated while sliding, by the chart's parameter: a step's last
+    /// right-hand side and the node it accepts read the same one.
     frame: std::cell::Cell<(f64, Frame)>,
+    /// The last $c^\prime(p)$, by the chart's parameter: an RK4 step's two middle stages
+    /// read the same one.
+    velocity: std::cell::Cell<(f64, Vector2<f64>)>,
+}
+
+/// The parameter $p$ the sliding phase steps in: the path's own
+/// ([`Path::native`]) where it has one, so that a step reads $c^\prime(p)$ instead of
+/// inverting the arc length four times; else the arc length. With $ds/dp = \Vert
+/// c^\prime\Vert$, $d\beta/dp = \omega = -\Vert c^\prime\Vert \sin(\theta_t - \beta)/(L\sin\phi)
+/// = -(c^\prime_y\cos\beta - c^\prime_x\sin\beta)/(L\sin\phi)$. The integrated state is the
+/// heading's unit vector $e = (\cos\beta, \sin\beta)$, $de/dp = \omega\thinspace (-e_y, e_x)$,
+/// renormalised after each step: its right-hand side needs no sine or cosine.
+#[derive(Clone, Copy)]
+enum Chart<'a> {
+    ArcLength(&'a dyn Path),
+    Native(&'a dyn NativeParameter),
+}
+
+impl Chart<'_> {
+    /// The chart of `path`: its own parameter when it has one and no corners (a step is
+    /// cut at a corner by its arc length).
+    fn of(path: &dyn Path) -> Chart<'_> {
+        match path.native() {
+            Some(native) if path.corners().is_empty() => Chart::Native(native),
+            _ => Chart::ArcLength(path),
+        }
+    }
+
+    fn p_at(&self, s: f64) -> f64 {
+        match self {
+            Chart::ArcLength(_) => s,
+            Chart::Native(n) => n.parameter_at(s),
+        }
+    }
+
+    fn s_at(&self, p: f64) -> f64 {
+        match self {
+            Chart::ArcLength(_) => p,
+            Chart::Native(n) => n.arc_length_at(p),
+        }
+    }
+
+    /// Where the chart's parameter is less smooth: steps are cut there.
+    fn breaks(&self) -> Vec<f64> {
+        match self {
+            Chart::ArcLength(_) => Vec::new(),
+            Chart::Native(n) => n.breaks(),
+        }
+    }
+
+    /// $ds/dp$.
+    fn speed(&self, p: f64) -> f64 {
+        match self {
+            Chart::ArcLength(_) => 1.0,
+            Chart::Native(n) => n.velocity(p).norm(),
+        }
+    }
 }
 
 impl Integrator<'_> {
@@ -288,34 +351,59 @@ impl Integrator<'_> {
         (out, k4)
     }
 
-    /// The path's frame at `s`, the last one again when it is asked twice.
-    fn frame(&self, s: f64) -> Frame {
+    /// The path's frame at the chart's parameter `p`, the last one again when it is asked
+    /// twice.
+    fn frame(&self, p: f64) -> Frame {
         let (at, f) = self.frame.get();
-        if at == s {
+        if at == p {
             return f;
         }
-        let f = self.path.frame(s);
-        self.frame.set((s, f));
+        let f = match self.chart {
+            Chart::ArcLength(path) => path.frame(p),
+            Chart::Native(n) => n.frame_at(p),
+        };
+        self.frame.set((p, f));
         f
     }
 
-    /// Sliding right-hand side: (ds, dbeta).
-    fn slide_rhs(&self, s: f64, beta: f64) -> [f64; 2] {
-        let ce = self.steering.eta.cos();
-        let th = self.frame(s).tangent_angle;
-        [ce, -ce * (th - beta).sin() * self.relax]
+    /// $c^\prime(p)$ of the chart (the unit tangent for the arc length), the last one again
+    /// when it is asked twice.
+    fn velocity(&self, p: f64) -> Vector2<f64> {
+        let (at, v) = self.velocity.get();
+        if at == p {
+            return v;
+        }
+        let v = match self.chart {
+            Chart::ArcLength(_) => self.frame(p).tangent(),
+            Chart::Native(n) => n.velocity(p),
+        };
+        self.velocity.set((p, v));
+        v
     }
 
-    /// One RK4 step from `y` with right-hand side `k1` there; also returns `k4`.
-    fn slide_step(&self, y: [f64; 2], k1: [f64; 2], h: f64) -> ([f64; 2], [f64; 2]) {
-        let k2 = self.slide_rhs(y[0] + 0.5 * h * k1[0], y[1] + 0.5 * h * k1[1]);
-        let k3 = self.slide_rhs(y[0] + 0.5 * h * k2[0], y[1] + 0.5 * h * k2[1]);
-        let k4 = self.slide_rhs(y[0] + h * k3[0], y[1] + h * k3[1]);
-        let out = [
-            y[0] + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-            y[1] + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-        ];
-        (out, k4)
+    /// $\omega = d\beta/dp$ with the heading's unit vector `e`.
+    fn slide_omega(&self, p: f64, e: Vector2<f64>) -> f64 {
+        let v = self.velocity(p);
+        -(v.y * e.x - v.x * e.y) * self.relax
+    }
+
+    /// Sliding right-hand side in the chart's parameter: $de/dp$.
+    fn slide_rhs(&self, p: f64, e: Vector2<f64>) -> Vector2<f64> {
+        self.slide_omega(p, e) * Vector2::new(-e.y, e.x)
+    }
+
+    /// One RK4 step in `p` from `e` with right-hand side `k1` there; also returns `k4`.
+    fn slide_step(
+        &self,
+        p: f64,
+        e: Vector2<f64>,
+        k1: Vector2<f64>,
+        h: f64,
+    ) -> (Vector2<f64>, Vector2<f64>) {
+        let k2 = self.slide_rhs(p + 0.5 * h, e + 0.5 * h * k1);
+        let k3 = self.slide_rhs(p + 0.5 * h, e + 0.5 * h * k2);
+        let k4 = self.slide_rhs(p + h, e + h * k3);
+        (e + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), k4)
     }
 
     /// A node in free motion, with analytic sigma-derivatives.
@@ -376,12 +464,25 @@ impl Integrator<'_> {
         self.direction_rate_with(self.path.curvature(n.value.s), n, inside)
     }
 
-    fn slide_node(&self, sigma: f64, s: f64, beta: f64, prev_theta: f64) -> Node {
-        let f = self.frame(s);
+    /// A sliding node at arc length `s`, where the path's frame is `f`.
+    fn slide_node(&self, sigma: f64, s: f64, f: Frame, beta: f64, prev_theta: f64) -> Node {
         let th = unwrap_near(f.tangent_angle, prev_theta);
         let ce = self.steering.eta.cos();
         let rate = -ce * (f.tangent_angle - beta).sin() * self.relax;
-        let t = f.tangent();
+        self.slide_node_with(sigma, s, (f, f.tangent()), (beta, rate), th)
+    }
+
+    /// A sliding node with the path's frame and unit tangent there, the heading and its
+    /// rate, and the tangent angle unwrapped.
+    fn slide_node_with(
+        &self,
+        sigma: f64,
+        s: f64,
+        (f, t): (Frame, Vector2<f64>),
+        (beta, rate): (f64, f64),
+        th: f64,
+    ) -> Node {
+        let ce = self.steering.eta.cos();
         Node {
             sigma,
             value: LoopState {
@@ -498,7 +599,7 @@ impl Run<'_> {
         let mut node = it.free_node(0.0, y, frozen(sg), first_theta);
         let mut sliding = sign_law && sg == 0.0;
         if sliding {
-            node = it.slide_node(0.0, p0.s, start.heading, first_theta);
+            node = it.slide_node(0.0, p0.s, it.path.frame(p0.s), start.heading, first_theta);
         }
         nodes.push(node);
         let mut k1 = it.free_rhs(y, frozen(sg));
@@ -540,7 +641,8 @@ impl Run<'_> {
                     sliding = true;
                     nodes.push(nn);
                     breaks.push(sigma + hn);
-                    nn = it.slide_node(sigma + hn, nn.value.s, next[2], nn.value.direction);
+                    let f = it.path.frame(nn.value.s);
+                    nn = it.slide_node(sigma + hn, nn.value.s, f, next[2], nn.value.direction);
                 } else {
                     // At the layer's edge the derivative of theta_c jumps: the interval before
                     // it gets the derivative from the side it came from.
@@ -562,7 +664,9 @@ impl Run<'_> {
         Ok(Some(node))
     }
 
-    /// Sliding along the path from `node` (the sign law only) to its end.
+    /// Sliding along the path from `node` (the sign law only) to its end, in steps of the
+    /// [`Chart`]'s parameter $p$: the arc length follows from $p$, and the travel from
+    /// $ds/d\sigma = \cos\eta$.
     fn slide(&mut self, mut node: Node) -> Result<()> {
         let Run {
             it,
@@ -575,70 +679,105 @@ impl Run<'_> {
             corner_sigmas,
             ..
         } = self;
-        let (steering, len) = (it.steering, *len);
+        let len = *len;
         let Controller {
             tol,
             h_min,
             h_max,
             budget,
         } = *ctl;
-        let (mut sigma, mut h) = (*sigma_out, *h_out);
         let (shrink, grow) = Self::factors(tol);
-        let corner_after = |s: f64| corner_after(corners, s);
-        // Sliding along the path (sign law only).
-        let ce = steering.eta.cos();
-        let mut z = [node.value.s, node.value.heading];
-        let mut kz = [node.rate.s, node.rate.heading];
-        while z[0] < len {
+        let chart = it.chart;
+        let ce = it.steering.eta.cos();
+        let (sigma0, s0) = (*sigma_out, node.value.s);
+        let mut sigma = sigma0;
+        let p_end = chart.p_at(len);
+        let mut p = chart.p_at(s0);
+        let mut beta = node.value.heading;
+        let mut e = Vector2::new(beta.cos(), beta.sin());
+        let mut k = it.slide_rhs(p, e);
+        // RK4's error estimate is blind to a right-hand side that changes with p alone
+        // (k4 = k5 there); within a spline's piece that change is a polynomial RK4
+        // integrates, across a knot it is not, so steps end at the knots.
+        let knots = chart.breaks();
+        let ahead = |b: f64, p: f64| b > p + 1e-12 * (1.0 + b.abs());
+        let mut knot = knots.partition_point(|&b| !ahead(b, p));
+        // Steps are controlled in travel: dp/dsigma = cos(eta) / |c'(p)|.
+        let to_p = |h: f64, v: f64| h * ce / v;
+        let mut v = chart.speed(p);
+        let mut hp = to_p(*h_out, v);
+        while p < p_end {
             if sigma > budget || nodes.len() as f64 > 2.0 * MAX_STEPS {
                 return Err(Error::EndNotReached {
                     travelled: sigma,
-                    s: z[0],
+                    s: node.value.s,
                     length: len,
                 });
             }
-            let corner = corner_after(z[0]);
-            let room = (len.min(corner) - z[0]) / ce;
-            let (zn, hn) = loop {
-                let hn = h.min(room);
-                let (zz, k4) = it.slide_step(z, kz, hn);
-                let k5 = it.slide_rhs(zz[0].min(len), zz[1]);
-                let err = gap(&k4, &k5, hn);
-                if err <= tol || hn <= h_min {
-                    if hn == h {
-                        h = (h * grow(err)).min(h_max);
-                    }
-                    break (zz, hn);
-                }
-                h = (hn * shrink(err)).max(h_min);
+            let corner = corner_after(corners, node.value.s);
+            let corner_p = if corner.is_finite() {
+                chart.p_at(corner)
+            } else {
+                f64::INFINITY
             };
-            z = zn;
-            sigma += hn;
-            if len - z[0] < 1e-12 * (1.0 + len) {
-                z[0] = len;
+            while knot < knots.len() && !ahead(knots[knot], p) {
+                knot += 1;
             }
-            if z[0] < len && corner.is_finite() && (corner - z[0]).abs() <= 1e-12 * (1.0 + corner) {
+            let next_knot = knots.get(knot).copied().unwrap_or(f64::INFINITY);
+            let room = p_end.min(corner_p).min(next_knot) - p;
+            let (p_min, p_max) = (to_p(h_min, v), to_p(h_max, v));
+            hp = hp.min(p_max);
+            let (next, k_next, hn) = loop {
+                let hn = hp.min(room);
+                let (en, k4) = it.slide_step(p, e, k, hn);
+                let k5 = it.slide_rhs((p + hn).min(p_end), en);
+                let err = hn / 6.0 * (k4 - k5).amax();
+                if err <= tol || hn <= p_min {
+                    if hn == hp {
+                        hp = (hp * grow(err)).min(p_max);
+                    }
+                    break (en, k5, hn);
+                }
+                hp = (hn * shrink(err)).max(p_min);
+            };
+            let stepped = p + hn;
+            p = stepped;
+            // The step keeps |e| = 1 to its error; the heading is e's angle.
+            e = next.normalize();
+            beta = unwrap_near(e.y.atan2(e.x), beta);
+            if p_end - p < 1e-12 * (1.0 + p_end.abs()) {
+                p = p_end;
+            }
+            let s = if p >= p_end { len } else { chart.s_at(p) };
+            sigma = sigma0 + (s - s0) / ce;
+            if p < p_end && corner.is_finite() && (corner_p - p).abs() <= 1e-12 * (1.0 + corner_p) {
                 // The tangent jumps at a corner: one node with the old tangent, one with the new.
-                let mut before = it.slide_node(
-                    sigma,
-                    corner - 1e-12 * (1.0 + corner),
-                    z[1],
-                    node.value.direction,
-                );
-                before.value.s = corner;
+                let f = it.frame(corner_p - 1e-12 * (1.0 + corner_p));
+                let before = it.slide_node(sigma, corner, f, beta, node.value.direction);
                 nodes.push(before);
                 corner_sigmas.push(sigma);
-                z[0] = corner;
-                node = it.slide_node(sigma, corner, z[1], before.value.direction);
+                p = corner_p;
+                node = it.slide_node(sigma, corner, it.frame(p), beta, before.value.direction);
                 nodes.push(node);
-                kz = [node.rate.s, node.rate.heading];
+                k = it.slide_rhs(p, e);
                 continue;
             }
-            node = it.slide_node(sigma, z[0].min(len), z[1], node.value.direction);
+            if p != stepped {
+                k = it.slide_rhs(p, e);
+            } else {
+                k = k_next;
+            }
+            // The node's heading rate from omega: d beta/d sigma = omega cos(eta) / |c'|.
+            let vel = it.velocity(p);
+            v = vel.norm();
+            let omega = it.slide_omega(p, e);
+            let f = it.frame(p);
+            let th = unwrap_near(f.tangent_angle, node.value.direction);
+            node = it.slide_node_with(sigma, s, (f, vel / v), (beta, omega * ce / v), th);
             nodes.push(node);
-            kz = [node.rate.s, node.rate.heading];
         }
-        (*sigma_out, *h_out) = (sigma, h);
+        *sigma_out = sigma;
+        *h_out = hp * v / ce;
         Ok(())
     }
 }
@@ -905,9 +1044,11 @@ impl ClosedLoopGeometry {
         let mut it = Integrator {
             path: path.as_ref(),
             steering: &steering,
+            chart: Chart::of(path.as_ref()),
             relax: 1.0 / robot.axle_offset(),
             hint: 0.0,
             frame: std::cell::Cell::new((f64::NAN, path.frame(0.0))),
+            velocity: std::cell::Cell::new((f64::NAN, Vector2::zeros())),
         };
         let p0 = path.project(start.position(), Some(0.0));
         if p0.s >= len {

@@ -55,8 +55,8 @@ pub use geometry::{
     UNSTABLE_HEADING_BAND,
 };
 pub use path::{
-    wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, Parametric, Path, Projection,
-    Spline,
+    wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, NativeParameter, Parametric,
+    Path, Projection, Spline,
 };
 pub use problem::{Problem, ProblemError, MAX_POINTS};
 pub use reachable::{ReachableSet, SpeedBound};

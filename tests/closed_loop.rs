@@ -164,6 +164,82 @@ fn adaptive_steps_match_a_fine_fixed_step() {
     assert!(ClosedLoopGeometry::compute(robot, path, start, steering, bad).is_err());
 }
 
+/// A spline seen through its arc length only: no [`Path::native`], so the geometry slides
+/// in arc-length steps.
+#[derive(Debug)]
+struct ByArcLength(Spline);
+
+impl Path for ByArcLength {
+    fn length(&self) -> f64 {
+        self.0.length()
+    }
+    fn frame(&self, s: f64) -> Frame {
+        self.0.frame(s)
+    }
+    fn project(&self, p: Vector2<f64>, hint: Option<f64>) -> Projection {
+        self.0.project(p, hint)
+    }
+}
+
+/// Points 2 to 8 cm apart with a few millimetres of noise on a wavy line, as a survey gives
+/// them: a curvature that changes within every piece.
+fn noisy_points() -> impl Strategy<Value = Vec<[f64; 2]>> {
+    (
+        prop::collection::vec(-1.0f64..1.0, 60..240),
+        0.02f64..0.08,
+        0.0f64..0.004,
+        0.1f64..2.0,
+    )
+        .prop_map(|(noise, step, size, wave)| {
+            noise
+                .iter()
+                .enumerate()
+                .map(|(i, n)| {
+                    let x = step * i as f64;
+                    [x, 0.3 * (wave * x).sin() + size * n]
+                })
+                .collect()
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Sliding in the spline's own parameter (no arc-length inversion) integrates the same
+    /// equation as sliding in arc-length steps: at a tight tolerance the two headings agree
+    /// along the whole path, and so do the travels; at the default tolerance both stay near it.
+    #[test]
+    fn sliding_in_the_splines_parameter_matches_arc_length_steps(
+        points in noisy_points(), robot in practical_robot(), turn in -0.3f64..0.3,
+    ) {
+        let native: Arc<dyn Path> = Arc::new(Spline::new(&points).expect("distinct points"));
+        let plain: Arc<dyn Path> = Arc::new(ByArcLength(Spline::new(&points).expect("distinct")));
+        prop_assert!(native.native().is_some() && plain.native().is_none());
+        let f = native.frame(0.0);
+        let start = Pose::new(f.point.x, f.point.y, f.tangent_angle + std::f64::consts::PI + turn)
+            .expect("finite");
+        let steering = SteeringSettings::default();
+        let tight = GeometryOptions { tolerance: 1e-11, ..GeometryOptions::default() };
+        let geo = |path: &Arc<dyn Path>, options| {
+            ClosedLoopGeometry::compute(robot, path.clone(), start, steering, options)
+                .expect("reaches the end")
+        };
+        let (a, b) = (geo(&native, tight), geo(&plain, tight));
+        let (c, d) = (geo(&native, GeometryOptions::default()), geo(&plain, GeometryOptions::default()));
+        prop_assert!((a.travel() - b.travel()).abs() < 1e-9 * a.travel());
+        let (mut tight_gap, mut default_gap, mut plain_gap) = (0.0f64, 0.0f64, 0.0f64);
+        for k in 0..=4000 {
+            let sigma = a.travel().min(b.travel()).min(c.travel()) * k as f64 / 4000.0;
+            tight_gap = tight_gap.max((a.sample(sigma).heading - b.sample(sigma).heading).abs());
+            let reference = b.sample(sigma).heading;
+            default_gap = default_gap.max((c.sample(sigma).heading - reference).abs());
+            plain_gap = plain_gap.max((d.sample(sigma).heading - reference).abs());
+        }
+        prop_assert!(tight_gap < 1e-7, "{tight_gap} rad at 1e-11");
+        prop_assert!(default_gap < 1e-4, "{default_gap} rad at the default tolerance ({plain_gap} by arc length)");
+    }
+}
+
 #[test]
 fn projection_rate_at_the_path_start() {
     // Started exactly on the start of a line, heading back along it (the steady heading), the
@@ -402,5 +478,57 @@ proptest! {
             }
         }
         prop_assert!(inside, "never reached the band");
+    }
+}
+
+#[path = "../examples/common/starts.rs"]
+mod starts;
+
+/// The heading profile at the default tolerance against one at 1e-11, every millimetre of
+/// travel, on the long noisy track (50 m, 1001 points: a curvature that changes within every
+/// piece) and the 12 m path of 1001 points, from the steady start and facing along: the
+/// heading within 3.4e-6 rad and the wheel speed per unit speed within 1.8e-6 relative.
+#[test]
+fn the_heading_profile_keeps_its_accuracy_on_long_noisy_paths() {
+    let robot = Robot::table_i();
+    let steering = SteeringSettings::default();
+    for points in [starts::track_50m(), starts::points_1001()] {
+        let path: Arc<dyn Path> = Arc::new(Spline::new(&points).expect("distinct points"));
+        for (name, start) in starts::user_starts(path.as_ref()) {
+            if name == "facing_across" || name == "off_path" {
+                continue;
+            }
+            let geo = |tolerance| {
+                let options = GeometryOptions {
+                    tolerance,
+                    ..GeometryOptions::default()
+                };
+                ClosedLoopGeometry::compute(robot, path.clone(), start, steering, options)
+                    .expect("reaches the end")
+            };
+            let (g, reference) = (geo(GeometryOptions::default().tolerance), geo(1e-11));
+            let travel = g.travel().min(reference.travel());
+            let samples = (travel / 1e-3) as usize;
+            let (mut d_beta, mut d_rate) = (0.0f64, 0.0f64);
+            for k in 0..=samples {
+                let sigma = travel * k as f64 / samples as f64;
+                let (a, b) = (g.sample(sigma), reference.sample(sigma));
+                d_beta = d_beta.max((a.heading - b.heading).abs());
+                let (ra, rb) = (
+                    g.wheel_path(&a).max_rate(),
+                    reference.wheel_path(&b).max_rate(),
+                );
+                d_rate = d_rate.max((ra / rb - 1.0).abs());
+            }
+            let len = path.length();
+            assert!(
+                d_beta < 3.4e-6,
+                "{len} m, {name}: heading off by {d_beta} rad"
+            );
+            assert!(
+                d_rate < 1.8e-6,
+                "{len} m, {name}: wheel rate off by {d_rate}"
+            );
+        }
     }
 }

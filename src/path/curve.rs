@@ -32,6 +32,11 @@ pub(crate) trait Curve: Send + Sync + std::fmt::Debug {
     fn speed(&self, u: f64) -> f64 {
         self.eval(u).d1.norm()
     }
+    /// $c^\prime(u)$; curves with a cheaper first derivative than [`eval`](Curve::eval)
+    /// override it.
+    fn velocity(&self, u: f64) -> Vector2<f64> {
+        self.eval(u).d1
+    }
     /// Parameter values where the curve is less smooth (spline knots); panels start there.
     fn breaks(&self) -> Vec<f64>;
     /// Parameter values where $c^\prime$ vanishes and the curve turns back on itself (see
@@ -154,11 +159,16 @@ impl<C: Curve> ArcLength<C> {
         self.s[k] + gauss(&speed, self.u[k], u)
     }
 
-    /// The panel holding arc length `s` (in the length): the last one or its neighbours when
-    /// they hold it, as [`panel`] finds it.
+    /// The panel holding arc length `s` (in the length).
     fn panel_of_s(&self, s: f64) -> usize {
-        let last = self.s.len() - 2;
-        let holds = |k: usize| (k == 0 || self.s[k] <= s) && (k == last || s < self.s[k + 1]);
+        self.panel_near(&self.s, s)
+    }
+
+    /// The panel of `x` (panel boundaries: [`u`](Self::u) or [`s`](Self::s)) holding `v`:
+    /// the last one or its neighbours when they hold it, as [`panel`] finds it.
+    fn panel_near(&self, x: &[f64], v: f64) -> usize {
+        let last = x.len() - 2;
+        let holds = |k: usize| (k == 0 || x[k] <= v) && (k == last || v < x[k + 1]);
         let hint = self.last.load(Ordering::Relaxed).min(last);
         let k = if holds(hint) {
             hint
@@ -167,7 +177,7 @@ impl<C: Curve> ArcLength<C> {
         } else if hint > 0 && holds(hint - 1) {
             hint - 1
         } else {
-            panel(&self.s, s)
+            panel(x, v)
         };
         if k != hint {
             self.last.store(k, Ordering::Relaxed);
@@ -375,6 +385,41 @@ impl<C: Curve> Path for ArcLength<C> {
             .into_iter()
             .map(|u| self.s_of_u(u))
             .collect()
+    }
+
+    fn native(&self) -> Option<&dyn super::NativeParameter> {
+        Some(self)
+    }
+}
+
+impl<C: Curve> super::NativeParameter for ArcLength<C> {
+    fn domain(&self) -> (f64, f64) {
+        self.curve.domain()
+    }
+
+    fn arc_length_at(&self, t: f64) -> f64 {
+        let (lo, hi) = self.curve.domain();
+        let t = t.clamp(lo, hi);
+        // Steps along the path ask in runs: the panel of the last lookup first.
+        self.s_of_u_near(t, self.panel_near(&self.u, t))
+    }
+
+    fn parameter_at(&self, s: f64) -> f64 {
+        self.u_of_s(s)
+    }
+
+    fn velocity(&self, t: f64) -> Vector2<f64> {
+        let (lo, hi) = self.curve.domain();
+        self.curve.velocity(t.clamp(lo, hi))
+    }
+
+    fn frame_at(&self, t: f64) -> Frame {
+        let (lo, hi) = self.curve.domain();
+        self.frame_at_u(t.clamp(lo, hi))
+    }
+
+    fn breaks(&self) -> Vec<f64> {
+        self.curve.breaks()
     }
 }
 

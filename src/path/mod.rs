@@ -127,6 +127,38 @@ pub trait Path: Send + Sync + std::fmt::Debug {
     fn cusps(&self) -> Vec<f64> {
         Vec::new()
     }
+
+    /// The path in a parameter of its own, where its points and tangents cost no inversion of
+    /// the arc length; `None` (the default) where arc length is the cheapest parameter.
+    fn native(&self) -> Option<&dyn NativeParameter> {
+        None
+    }
+}
+
+/// A path's own parameter $t \in [t_0, t_1]$, increasing with the arc length: a spline's
+/// chord parameter, a curve's $t$. An integrator that steps along the path in $t$ reads
+/// $c^\prime(t)$ where an arc-length step would first invert $s(t)$.
+pub trait NativeParameter: Send + Sync {
+    /// The parameter interval $[t_0, t_1]$.
+    fn domain(&self) -> (f64, f64);
+
+    /// Arc length at `t` (clamped to the domain).
+    fn arc_length_at(&self, t: f64) -> f64;
+
+    /// Parameter at arc length `s` (clamped to the length).
+    fn parameter_at(&self, s: f64) -> f64;
+
+    /// The derivative $c^\prime(t)$ (`t` clamped to the domain).
+    fn velocity(&self, t: f64) -> Vector2<f64>;
+
+    /// Position, tangent angle and curvature at `t` (clamped to the domain), as
+    /// [`Path::frame`] gives them at its arc length.
+    fn frame_at(&self, t: f64) -> Frame;
+
+    /// Parameters where the curve is less smooth than elsewhere (a spline's knots), in
+    /// increasing order, the domain's ends included: a step of an integrator that crosses
+    /// one loses its order there, where its error estimate does not see it.
+    fn breaks(&self) -> Vec<f64>;
 }
 
 /// Implements every method of [`Path`] by forwarding: `forward_path!(deref)` through a
@@ -162,6 +194,9 @@ macro_rules! forward_path {
         }
         fn cusps(&$s) -> Vec<f64> {
             $target.cusps()
+        }
+        fn native(&$s) -> Option<&dyn $crate::path::NativeParameter> {
+            $target.native()
         }
     };
 }

@@ -138,9 +138,12 @@ impl Curve for Cubic {
     }
 
     fn speed(&self, v: f64) -> f64 {
+        self.velocity(v).norm()
+    }
+
+    fn velocity(&self, v: f64) -> Vector2<f64> {
         let (k, t) = self.piece(v);
-        let (dx, dy) = (slope(&self.cx[k], t), slope(&self.cy[k], t));
-        (dx * dx + dy * dy).sqrt()
+        Vector2::new(slope(&self.cx[k], t), slope(&self.cy[k], t))
     }
 
     fn breaks(&self) -> Vec<f64> {
