@@ -103,9 +103,6 @@ fn guarantee(problem: &Value, what: &str) -> Outcome {
         })
         .collect();
     let um = problem["limits"]["wheel_speed"].as_f64().expect("a limit");
-    if sim.min_gamma < 1.0 {
-        std::fs::write("/tmp/ddr/failcase2.json", problem.to_string()).ok();
-    }
     assert!(warned.is_empty(), "{what}: warnings {warned:?}");
     assert_eq!(sim.min_gamma, 1.0, "{what}: gamma acted ({sim:?})");
     assert!(
