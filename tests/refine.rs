@@ -932,3 +932,90 @@ fn an_infeasible_socp_names_the_boundary_speed() {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// Between the dense samples too: the law's wheel speed per unit speed times its speed,
+    /// evaluated at 60 points of every segment, stays within the margined limit, where the
+    /// wheel path changes fast (robots close to the axle, sharp turns, starts facing along
+    /// the path or across it, both switching laws, coarse and fine grids, graded and uniform).
+    #[test]
+    fn the_law_keeps_its_limit_between_the_dense_samples(
+        r in 0.02f64..0.05, l in 0.03f64..0.1, phi in 0.05f64..0.4,
+        turns in prop::collection::vec(-2.0f64..2.0, 3..8), step in 0.1f64..0.5,
+        heading in -3.2f64..3.2, layer in any::<bool>(), graded in any::<bool>(),
+        n in prop::sample::select(vec![100usize, 300, 1000]),
+    ) {
+        // Sharp turns: heading transients in the middle of the path, where a graded grid is
+        // no denser than elsewhere.
+        let mut pts = vec![[0.0, 0.0]];
+        let mut angle = 0.0f64;
+        for t in turns {
+            angle += t;
+            let last = pts[pts.len() - 1];
+            pts.push([last[0] + step * angle.cos(), last[1] + step * angle.sin()]);
+        }
+        let robot = Robot::new(r, l, phi).expect("valid");
+        let path = spline(&pts);
+        let f = path.frame(0.0);
+        let start = Pose::new(f.point.x, f.point.y, heading).expect("finite");
+        let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
+        let steering = SteeringSettings { eta: 0.3, switching };
+        let Ok(geo) = ClosedLoopGeometry::new(robot, path, start, steering) else {
+            return Ok(());
+        };
+        let limits = Limits::new(10.0).with_accel(40.0);
+        let grid = if graded { Grid::Graded(n) } else { Grid::Uniform(n) };
+        let settings = RefineSettings { grid, ..RefineSettings::default() };
+        let refiner = match Refiner::new(&geo, limits, settings) {
+            // A transient too fast for the control period on this grid: refused by name.
+            Err(Error::PeriodTooLong { .. }) => return Ok(()),
+            other => other.expect("valid"),
+        };
+        let refined = refiner.solve(Objective::TimeOptimal).expect("feasible");
+        let law = &refined.timing;
+        let nodes = law.nodes();
+        let margined = limits.wheel_speed * (1.0 - limits.margin);
+        let mut worst: f64 = 0.0;
+        for w in nodes.windows(2) {
+            for j in 0..60 {
+                let sigma = w[0] + (w[1] - w[0]) * (j as f64 + 0.5) / 60.0;
+                let demand = law.speed_at(sigma) * geo.wheel_path(&geo.sample(sigma)).max_rate();
+                worst = worst.max(demand / margined);
+            }
+        }
+        prop_assert!(worst <= 1.0 + 1e-4, "{worst}: {} above the margined limit", worst - 1.0);
+    }
+}
+
+/// A robot close to the axle (phi = 0.05, L sin phi = 4.3 mm, the boundary layer) on a
+/// 9.5 m polyline with square corners from the sampled-loop test: its heading transients
+/// make the wheel path grow sixfold within a segment, and a law whose squared speed is
+/// under the bounds at the ten dense samples of each segment asked up to 0.9 % more than
+/// the margined limit between them (10.037 against 9.95 at 320 nodes). Evaluated at 60
+/// points of every segment, the law now stays within it at every grid.
+#[test]
+fn heading_transients_keep_the_limit_between_the_dense_samples() {
+    let text = std::fs::read_to_string("tests/data/close_to_axle_transients.json").expect("data");
+    for grid in [300, 320, 350, 400] {
+        let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+        v["grid"] = serde_json::json!(grid);
+        let p = Problem::from_json(&v.to_string()).expect("valid problem");
+        let r = tool::refine(&p).expect("a law");
+        let (geo, law) = (&r.geometry, &r.refined.timing);
+        let mut worst: f64 = 0.0;
+        for w in law.nodes().windows(2) {
+            for j in 0..60 {
+                let sigma = w[0] + (w[1] - w[0]) * (j as f64 + 0.5) / 60.0;
+                let demand = law.speed_at(sigma) * geo.wheel_path(&geo.sample(sigma)).max_rate();
+                worst = worst.max(demand);
+            }
+        }
+        let margined = p.limits.wheel_speed * (1.0 - p.limits.margin);
+        assert!(
+            worst <= margined * (1.0 + 1e-6),
+            "grid {grid}: {worst} > {margined}"
+        );
+    }
+}

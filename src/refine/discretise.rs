@@ -9,7 +9,8 @@
 //! Between the nodes:
 //! - the speed bound of a node is the lower of the two its segments allow it, each segment's
 //!   pair from [`segment_corner`], so that $b$, linear between nodes, stays under the bound at
-//!   every dense sample (second order where the bound slopes);
+//!   every dense sample and between them ([`bounds_between`]; second order where the bound
+//!   slopes);
 //! - the acceleration of segment $i$ acts over all of it, so its stage also holds the rows at
 //!   the segment's middle and end ([`Stage::add_segment_point`]).
 //!
@@ -53,6 +54,7 @@ pub(crate) fn discretise<const R: usize, const Q: usize>(
     let mut dense = Vec::with_capacity(n * (m + 1));
     // Each segment's bounds for its two end nodes, taken while its samples are at hand.
     let mut corner_bounds = Vec::with_capacity(n);
+    let mut points = Vec::with_capacity(8 * (m + 1));
     for i in 0..n {
         let window = (grid[i], grid[i + 1]);
         let first = dense.len();
@@ -62,8 +64,9 @@ pub(crate) fn discretise<const R: usize, const Q: usize>(
         }
         let mut end = sample(grid[i + 1], window)?;
         end.sigma = grid[i + 1];
-        corner_bounds.push(segment_corner(&dense[first..], end.b_max));
         dense.push(end);
+        bounds_between(&dense[first..], &mut points);
+        corner_bounds.push(segment_corner(&points));
     }
     let mut out = Discretisation {
         nodes: Vec::with_capacity(n + 1),
@@ -97,32 +100,116 @@ pub(crate) fn discretise<const R: usize, const Q: usize>(
     Ok(out)
 }
 
+/// The speed bounds along one segment as (fraction of the segment, bound on $b$): each
+/// sample's and, between two samples, those of the wheel path interpolated between them at
+/// a quarter, half and three quarters of the way and at any peak of $|q^\prime|$ there.
+/// Where the wheel path changes fast (a heading transient close to the axle, where it grows
+/// several times over within a segment) the bound $\bar b \propto 1/\max_k|q^\prime_k|^2$
+/// curves between the samples, and a linear $b$ under the samples alone passes above it
+/// between them, by more than the margin. Each row $a_k = q^\prime_k$ is taken as the
+/// cubic Hermite interpolant of its values and slopes $c_k = q^{\prime\prime}_k$ at the two
+/// samples (fourth-order accurate), and the bound scaled from the nearer sample's as
+/// $1/\max_k |a_k|^2$ (the bounds carry the squared limit where the sampler puts it in).
+/// Samples whose rows differ (the chattering directions start) add no point between them.
+/// `samples` are the segment's, its end last; the points go to `out` (cleared first).
+fn bounds_between<const Q: usize>(samples: &[Stage<Q>], out: &mut Vec<(f64, f64)>) {
+    // Samples at j / m of the segment, its end at 1.
+    let m = (samples.len() - 1) as f64;
+    let own = |st: &Stage<Q>| st.a[..st.rows].iter().fold(0.0f64, |m, a| m.max(a.abs()));
+    out.clear();
+    for (j, a) in samples.iter().enumerate() {
+        out.push((j as f64 / m, a.b_max));
+        let Some(b) = samples.get(j + 1) else { break };
+        let (ra, rb) = (own(a), own(b));
+        if a.rows != b.rows || !(ra > 0.0 && rb > 0.0) {
+            continue;
+        }
+        let delta = b.sigma - a.sigma;
+        let rows: [Hermite; Q] =
+            std::array::from_fn(|k| Hermite::new(a.a[k], delta * a.c[k], b.a[k], delta * b.c[k]));
+        let rows = &rows[..a.rows];
+        let mut at = |t: f64| {
+            let peak = rows.iter().map(|h| h.at(t).abs()).fold(0.0, f64::max);
+            let (scale, bound) = if t <= 0.5 {
+                (ra, a.b_max)
+            } else {
+                (rb, b.b_max)
+            };
+            if peak > 0.0 {
+                out.push(((j as f64 + t) / m, bound * (scale / peak).powi(2)));
+            }
+        };
+        for t in [0.25, 0.5, 0.75] {
+            at(t);
+        }
+        for t in rows.iter().flat_map(Hermite::extrema) {
+            at(t);
+        }
+    }
+}
+
+/// The cubic Hermite interpolant on $[0, 1]$ with values `p0`, `p1` and slopes `m0`, `m1`
+/// (per unit $t$) at its ends, in power form.
+#[derive(Debug, Clone, Copy)]
+struct Hermite([f64; 4]);
+
+impl Hermite {
+    fn new(p0: f64, m0: f64, p1: f64, m1: f64) -> Self {
+        Hermite([
+            p0,
+            m0,
+            -3.0 * p0 - 2.0 * m0 + 3.0 * p1 - m1,
+            2.0 * p0 + m0 - 2.0 * p1 + m1,
+        ])
+    }
+
+    fn at(&self, t: f64) -> f64 {
+        let c = &self.0;
+        c[0] + t * (c[1] + t * (c[2] + t * c[3]))
+    }
+
+    /// Where $H^\prime = m_0 + 2 c_2 t + 3 c_3 t^2$ vanishes inside $(0, 1)$.
+    fn extrema(&self) -> impl Iterator<Item = f64> {
+        let (qa, qb, qc) = (3.0 * self.0[3], 2.0 * self.0[2], self.0[1]);
+        let roots = if qa.abs() <= 1e-14 * (qb.abs() + qc.abs()) {
+            [(qb != 0.0).then(|| -qc / qb), None]
+        } else {
+            let disc = qb * qb - 4.0 * qa * qc;
+            // The pair of roots without cancellation.
+            let q = -0.5 * (qb + qb.signum() * disc.max(0.0).sqrt());
+            if disc < 0.0 || q == 0.0 {
+                [None, None]
+            } else {
+                [Some(q / qa), Some(qc / q)]
+            }
+        };
+        roots.into_iter().flatten().filter(|t| *t > 0.0 && *t < 1.0)
+    }
+}
+
 /// The bounds $(B_L, B_R)$ a segment allows its two end nodes on the squared speed, given
-/// the bounds $\bar b_j$ at its dense samples (`samples`, from its start, at fractions
-/// $t_j = j/m$) and `end` at its end: any $b_L \le B_L$, $b_R \le B_R$ keep the linear
+/// the bounds $\bar b_j$ at fractions $t_j$ of it (`points`, from its start $t = 0$ to its
+/// end $t = 1$, [`bounds_between`]): any $b_L \le B_L$, $b_R \le B_R$ keep the linear
 /// $b = (1-t) b_L + t b_R$ under every $\bar b_j$.
 ///
-/// One end is held at the least sample bound $\ell$ and the other raised as far as the samples
-/// allow, $B_L = \min_{j<m} (\bar b_j - t_j \ell)/(1 - t_j)$ (or the mirror image); of the two
-/// the one with the larger sum is kept. Both are at least $\ell$ at each end, which bounding
-/// both ends by $\ell$ would give, and where $\bar b$ slopes smoothly the raised end falls
-/// short of its own bound by $O(\Delta^2)$ only, not $O(\Delta)$: the speed-limited stretches
-/// converge at second order.
-pub(crate) fn segment_corner<const Q: usize>(samples: &[Stage<Q>], end: f64) -> (f64, f64) {
-    let m = samples.len() as f64;
-    let least = samples.iter().map(|s| s.b_max).fold(end, f64::min);
-    let t = |j: usize| j as f64 / m;
-    let raised_left = samples
+/// One end is held at the least bound $\ell$ and the other raised as far as the points
+/// allow, $B_L = \min_{t_j<1} (\bar b_j - t_j \ell)/(1 - t_j)$ (or the mirror image); of the
+/// two the one with the larger sum is kept. Both are at least $\ell$ at each end, which
+/// bounding both ends by $\ell$ would give, and where $\bar b$ slopes smoothly the raised end
+/// falls short of its own bound by $O(\Delta^2)$ only, not $O(\Delta)$: the speed-limited
+/// stretches converge at second order.
+pub(crate) fn segment_corner(points: &[(f64, f64)]) -> (f64, f64) {
+    let least = points.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let raised_left = points
         .iter()
-        .enumerate()
-        .map(|(j, s)| (s.b_max - t(j) * least) / (1.0 - t(j)))
+        .filter(|p| p.0 < 1.0)
+        .map(|&(t, b)| (b - t * least) / (1.0 - t))
         .fold(f64::INFINITY, f64::min);
-    let raised_right = samples
+    let raised_right = points
         .iter()
-        .enumerate()
-        .skip(1)
-        .map(|(j, s)| (s.b_max - (1.0 - t(j)) * least) / t(j))
-        .fold(end, f64::min);
+        .filter(|p| p.0 > 0.0)
+        .map(|&(t, b)| (b - (1.0 - t) * least) / t)
+        .fold(f64::INFINITY, f64::min);
     if raised_left >= raised_right {
         (raised_left, least)
     } else {
