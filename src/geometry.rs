@@ -54,6 +54,14 @@ pub const MAX_TICK_SWING: f64 = 0.1;
 /// [`ClosedLoopGeometry::tick_inflation`], for which it bounds the sampled loop.
 pub const MAX_TICK_RELAXATION: f64 = 0.1;
 
+/// A heading within this angle (rad) of the commanded direction $\theta_c$, its unstable
+/// equilibrium, turns round ([`ClosedLoopGeometry::uncertified`]). Away from it the heading
+/// relaxes towards $\theta_c + \pi$ at a rate $|\sin(\beta - \theta_c)|/(L\sin\phi)$ of at
+/// least $\sin(\pi/4)$ of its largest, the way it would from the steady heading: a square
+/// corner, where the commanded direction turns by a right angle and the sign law's $\eta$
+/// more, is not a turn round; a near-reversal is.
+pub const TURN_ROUND_BAND: f64 = std::f64::consts::FRAC_PI_4;
+
 /// With the boundary layer, the smallest $\phi$ (rad) for which the sampled loop is
 /// certified: below it a heading error costs the wheels $1/\tan\phi$ times over and the
 /// sampled loop may ask a little more than [`ClosedLoopGeometry::tick_inflation`] bounds.
@@ -927,7 +935,8 @@ impl ClosedLoopGeometry {
 
     /// Where the law of this loop is certified for the curve but not for the sampled loop
     /// that runs, as warnings ([`Uncertified`]). A robot that turns round (its heading within
-    /// $\pi/2$ of its unstable equilibrium $\theta_c$) after a near-reversal of the path, or,
+    /// [`TURN_ROUND_BAND`] of its unstable equilibrium $\theta_c$) after a near-reversal of the
+    /// path, or,
     /// with the boundary layer, from a start facing along it with a relaxation length below
     /// [`CERTIFIED_MIN_RELAXATION`], turns at another distance in the sampled loop than on
     /// the curve; with the boundary layer below [`CERTIFIED_MIN_PHI`] a heading error costs
@@ -943,8 +952,7 @@ impl ClosedLoopGeometry {
             }];
         }
         let turned = |n: &Node| {
-            crate::path::wrap_angle(n.value.heading - n.value.direction).abs()
-                < std::f64::consts::FRAC_PI_2
+            crate::path::wrap_angle(n.value.heading - n.value.direction).abs() < TURN_ROUND_BAND
         };
         // The start's own turn round is certified but for the boundary layer's short
         // relaxation lengths; one after a reversal never is.
@@ -956,7 +964,7 @@ impl ClosedLoopGeometry {
             if turned(&run[0]) && (first > 0 || !start_certified) {
                 out.push(Warning::NotCertified {
                     from: run[0].value.s,
-                    // To the node where the heading is back beyond pi/2 of theta_c.
+                    // To the node where the heading is back beyond the band.
                     to: self.nodes.get(next).map_or(len, |n| n.value.s),
                     reason: Uncertified::TurnRound,
                 });

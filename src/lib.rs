@@ -52,7 +52,7 @@ pub use events::{
 pub use geometry::{
     ClosedLoopGeometry, GeometryOptions, GeometrySample, Progress, TickInflation, WheelPath,
     CERTIFIED_MIN_PHI, CERTIFIED_MIN_RELAXATION, MAX_TICK_RELAXATION, MAX_TICK_SWING,
-    UNSTABLE_HEADING_BAND,
+    TURN_ROUND_BAND, UNSTABLE_HEADING_BAND,
 };
 pub use path::{
     wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, NativeParameter, Parametric,

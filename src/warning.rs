@@ -89,7 +89,8 @@ pub enum Warning {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Uncertified {
-    /// The robot turns round (its heading passes its unstable equilibrium) after a
+    /// The robot turns round (its heading comes within
+    /// [`TURN_ROUND_BAND`](crate::geometry::TURN_ROUND_BAND) of its unstable equilibrium) after a
     /// near-reversal of the path, or with the boundary layer from a start within a short
     /// relaxation length, where the sampled loop turns at another distance than the curve.
     TurnRound,
@@ -102,7 +103,7 @@ pub enum Uncertified {
 impl std::fmt::Display for Uncertified {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Uncertified::TurnRound => write!(f, "the robot turns round there (its heading passes the unstable equilibrium), where the sampled loop turns at another distance than the curve"),
+            Uncertified::TurnRound => write!(f, "the robot turns round there (its heading comes within pi/4 of the unstable equilibrium), where the sampled loop turns at another distance than the curve"),
             Uncertified::CloseToAxle => write!(f, "phi is below {} rad with the boundary layer, where a heading error costs the wheels 1/tan(phi) times over", crate::geometry::CERTIFIED_MIN_PHI),
         }
     }
