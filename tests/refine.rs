@@ -1004,18 +1004,21 @@ fn heading_transients_keep_the_limit_between_the_dense_samples() {
         let p = Problem::from_json(&v.to_string()).expect("valid problem");
         let r = tool::refine(&p).expect("a law");
         let (geo, law) = (&r.geometry, &r.refined.timing);
-        let mut worst: f64 = 0.0;
+        let (mut worst, mut at): (f64, f64) = (0.0, 0.0);
         for w in law.nodes().windows(2) {
             for j in 0..60 {
                 let sigma = w[0] + (w[1] - w[0]) * (j as f64 + 0.5) / 60.0;
                 let demand = law.speed_at(sigma) * geo.wheel_path(&geo.sample(sigma)).max_rate();
-                worst = worst.max(demand);
+                if demand > worst {
+                    worst = demand;
+                    at = sigma;
+                }
             }
         }
         let margined = p.limits.wheel_speed * (1.0 - p.limits.margin);
         assert!(
             worst <= margined * (1.0 + 1e-6),
-            "grid {grid}: {worst} > {margined}"
+            "grid {grid}: {worst} > {margined} at {at}"
         );
     }
 }

@@ -125,9 +125,27 @@ fn bounds_between<const Q: usize>(samples: &[Stage<Q>], out: &mut Vec<(f64, f64)
             continue;
         }
         let delta = b.sigma - a.sigma;
-        let rows: [Hermite; Q] =
-            std::array::from_fn(|k| Hermite::new(a.a[k], delta * a.c[k], b.a[k], delta * b.c[k]));
-        let rows = &rows[..a.rows];
+        // A row's Hermite interpolant leaves its chord by at most a quarter of its slopes'
+        // largest departure from the chord. A row that stays under both samples' largest
+        // rows cannot bound a linear b there (b stays under the larger sample bound); where
+        // the others' slopes depart from their chords by at most FLAT of those rows, the
+        // samples bound them too: no points.
+        let floor = ra.min(rb);
+        let mut rows = [Hermite([0.0; 4]); Q];
+        let (mut count, mut bent) = (0, false);
+        for k in 0..a.rows {
+            let (m0, m1, chord) = (delta * a.c[k], delta * b.c[k], b.a[k] - a.a[k]);
+            let departure = (m0 - chord).abs().max((m1 - chord).abs());
+            if a.a[k].abs().max(b.a[k].abs()) + 0.25 * departure > floor {
+                bent |= departure > FLAT * floor;
+                rows[count] = Hermite::new(a.a[k], m0, b.a[k], m1);
+                count += 1;
+            }
+        }
+        if !bent {
+            continue;
+        }
+        let rows = &rows[..count];
         let mut at = |t: f64| {
             let peak = rows.iter().map(|h| h.at(t).abs()).fold(0.0, f64::max);
             let (scale, bound) = if t <= 0.5 {
@@ -147,6 +165,12 @@ fn bounds_between<const Q: usize>(samples: &[Stage<Q>], out: &mut Vec<(f64, f64)
         }
     }
 }
+
+/// How far a row's slopes at two dense samples may depart from its chord between them,
+/// relative to the largest row, for [`bounds_between`] to add no point between them: the
+/// bound then leaves the samples' by at most $5\cdot10^{-4}$ of itself there, a tenth of the
+/// default margin.
+const FLAT: f64 = 1e-3;
 
 /// The cubic Hermite interpolant on $[0, 1]$ with values `p0`, `p1` and slopes `m0`, `m1`
 /// (per unit $t$) at its ends, in power form.
