@@ -44,7 +44,7 @@
 
 use super::problem::{fixed_speeds, restore, speed_scale, Ends, Stage};
 use super::reachability::Lean;
-use super::{SolveStatus, SolverInfo};
+use super::results::{SolveStatus, SolverInfo};
 
 /// Certified excess over the optimal duration, relative to it, at which the method stops.
 const GAP: f64 = 1e-11;

@@ -46,7 +46,7 @@ use clarabel::solver::{
 };
 
 use super::problem::{fixed_speeds, restore, speed_scale, Ends, Stage};
-use super::{SolveStatus, SolverInfo};
+use super::results::{SolveStatus, SolverInfo};
 use crate::error::{ConvexProblem, Error, Result, SolverStatus};
 use crate::warning::Warning;
 

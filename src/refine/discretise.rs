@@ -18,8 +18,9 @@
 //! flagged as a stop (a corner under an acceleration limit: only a stop turns the velocity
 //! through it) gets the bound zero.
 
-use super::problem::Stage;
-use crate::error::Result;
+use super::problem::{Point, Stage};
+use crate::error::{Error, Result};
+use crate::geometry::ClosedLoopGeometry;
 
 /// Node stages and dense samples of a grid.
 #[derive(Debug, Clone)]
@@ -239,4 +240,51 @@ pub(crate) fn segment_corner(points: &[(f64, f64)]) -> (f64, f64) {
     } else {
         (least, raised_right)
     }
+}
+
+/// Refuses a control `period` (the setting `field`) whose sampled loop is strained beyond
+/// what [`ClosedLoopGeometry::tick_inflation`] bounds (`strain` over 1 somewhere), naming
+/// the longest period that works.
+pub(crate) fn check_strain(field: &'static str, strain: f64, period: f64) -> Result<()> {
+    if strain > 1.0 {
+        return Err(Error::PeriodTooLong {
+            field,
+            period,
+            longest: period / strain,
+        });
+    }
+    Ok(())
+}
+
+/// How the closed loop is sampled into rows: for the sampled controller that will run it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct SampleRule {
+    /// From here on both chattering directions of the sign law (a sampled controller may
+    /// start chattering a little before the geometry's switch).
+    pub chatter_from: Option<f64>,
+    /// How far a wheel at the (margined) limit turns in one control period, $U_m\thinspace
+    /// dt$ (rad): the rows cover the sampled loop ([`ClosedLoopGeometry::tick_inflation`]).
+    pub wheel_step: f64,
+}
+
+/// The rows at `x` of the segment `window` of the closed loop: its end taken from inside (the
+/// left limit at a corner), by `rule`; and the sampled loop's strain there
+/// ([`ClosedLoopGeometry::tick_inflation`]). `cursor` warm-starts the geometry lookup.
+pub(crate) fn sample_point(
+    geometry: &ClosedLoopGeometry,
+    rule: SampleRule,
+    x: f64,
+    (a, b): (f64, f64),
+    cursor: &mut usize,
+) -> (Point, f64) {
+    let x = x.min(b - 1e-9 * (b - a));
+    let mut smp = geometry.sample_near(x, cursor);
+    if rule.chatter_from.is_some_and(|c| x >= c) && !smp.sliding {
+        smp.direction += geometry.steering().eta * smp.offset.signum();
+        smp.sliding = true;
+    }
+    // One wheel path for both: the rows and the sampled loop's factor on them.
+    let wp = geometry.wheel_path(&smp);
+    let tick = geometry.tick_inflation_of(&smp, &wp, rule.wheel_step);
+    (Point::at(&smp, &wp, tick.factor), tick.strain)
 }

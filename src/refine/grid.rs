@@ -44,7 +44,7 @@
 //! small already, it is up to four times the uniform grid's (8.3e-5 against 4.0e-5 at
 //! N = 1000 on the 1001-point path).
 
-use super::Grid;
+use super::settings::Grid;
 use crate::error::{finite, Error, Result};
 use crate::geometry::ClosedLoopGeometry;
 

@@ -1,7 +1,7 @@
 //! The discretised refinement problem: per node, the wheel path and the speed bound.
 
+use super::settings::ROUNDING_EXCESS;
 use super::timing::RefinedTiming;
-use super::ROUNDING_EXCESS;
 use crate::geometry::{GeometrySample, WheelPath};
 
 /// One grid node: where it is, and the rows of its wheel constraints.

@@ -65,14 +65,16 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 use super::discretise::{discretise, Discretisation};
+use super::discretise::{sample_point, SampleRule};
 use super::problem::{Stage, NODE_ROWS, SHARED_ROWS};
 use super::reachability::{self, Lean, Workspace};
+use super::refiner::Refiner;
+use super::results::{Objective, Refined, SolveStatus, SolverInfo};
+use super::settings::Limits;
 use super::shared::{member_laws, SharedProblem};
+use super::shared::{SharedMember, SharedRefined, SharedSettings};
 use super::timing::RefinedTiming;
-use super::{
-    sample_point, windowed, Limits, Objective, Refined, Refiner, SampleRule, SharedMember,
-    SharedRefined, SharedSettings, SolveStatus, SolverInfo,
-};
+use super::windowed::windowed;
 use crate::error::{finite, non_negative, scale, Error, Result, Why};
 use crate::geometry::{ClosedLoopGeometry, GeometrySample, Progress};
 use crate::path::{wrap_angle, Path, SubPath};

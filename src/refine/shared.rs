@@ -21,13 +21,16 @@
 
 use std::sync::Arc;
 
+use super::discretise::check_strain;
 use super::discretise::{discretise, Discretisation};
 use super::problem::{segment_extremes, until_within, Stage, NODE_ROWS, SHARED_ROWS};
 use super::reachability::Lean;
-use super::{
-    check_oversample, check_rounds, time_optimal, Limits, RefinedTiming, TimeOptimalSolver,
-    DEFAULT_MAX_ROUNDS, ROUNDING_EXCESS,
+use super::settings::{
+    check_oversample, check_period, check_rounds, Limits, TimeOptimalSolver, DEFAULT_MAX_ROUNDS,
+    DEFAULT_PERIOD, ROUNDING_EXCESS,
 };
+use super::timing::RefinedTiming;
+use super::windowed::time_optimal;
 use crate::error::{positive, Error, Result, Why};
 use crate::geometry::ClosedLoopGeometry;
 use crate::timing::TimingLaw;
@@ -118,7 +121,7 @@ impl SharedSettings {
         }
         check_oversample(self.oversample)?;
         check_rounds(self.max_rounds)?;
-        super::check_period("period", self.period)
+        check_period("period", self.period)
     }
 }
 
@@ -129,7 +132,7 @@ impl Default for SharedSettings {
             strict: false,
             oversample: 10,
             max_rounds: DEFAULT_MAX_ROUNDS,
-            period: super::DEFAULT_PERIOD,
+            period: DEFAULT_PERIOD,
         }
     }
 }
@@ -363,7 +366,7 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         };
         let disc: Discretisation<SHARED_ROWS, SHARED_ROWS> =
             discretise(&grid, &stops, settings.oversample, true, sample)?;
-        super::check_strain("period", strain, settings.period)?;
+        check_strain("period", strain, settings.period)?;
         // The rows for the pass do not depend on the acceleration scales strict changes.
         let leans = super::reachability::leans(&disc.nodes, &grid, false);
         Ok(SharedProblem {
