@@ -131,7 +131,7 @@ pub enum Error {
         /// Which problem.
         problem: ConvexProblem,
         /// How Clarabel stopped.
-        status: SolverStatus,
+        status: ConvexFailure,
         /// Iterations run.
         iterations: u32,
     },
@@ -330,7 +330,7 @@ impl Error {
     }
 
     /// How the convex solver stopped, for [`Error::Solver`].
-    pub fn solver_status(&self) -> Option<&SolverStatus> {
+    pub fn solver_status(&self) -> Option<&ConvexFailure> {
         match self {
             Error::Solver { status, .. } => Some(status),
             _ => None,
@@ -370,7 +370,7 @@ impl Error {
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[non_exhaustive]
-pub enum SolverStatus {
+pub enum ConvexFailure {
     /// The constraints admit no point (Clarabel's certificate).
     PrimalInfeasible,
     /// The objective is unbounded below.
@@ -393,19 +393,19 @@ pub enum SolverStatus {
     Other(String),
 }
 
-impl std::fmt::Display for SolverStatus {
+impl std::fmt::Display for ConvexFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            SolverStatus::PrimalInfeasible => write!(f, "primal infeasible"),
-            SolverStatus::DualInfeasible => write!(f, "dual infeasible"),
-            SolverStatus::AlmostPrimalInfeasible => write!(f, "almost primal infeasible"),
-            SolverStatus::AlmostDualInfeasible => write!(f, "almost dual infeasible"),
-            SolverStatus::MaxIterations => write!(f, "iteration limit"),
-            SolverStatus::MaxTime => write!(f, "time limit"),
-            SolverStatus::NumericalError => write!(f, "numerical error"),
-            SolverStatus::InsufficientProgress => write!(f, "insufficient progress"),
-            SolverStatus::Setup(why) => write!(f, "setup failed: {why}"),
-            SolverStatus::Other(what) => write!(f, "{what}"),
+            ConvexFailure::PrimalInfeasible => write!(f, "primal infeasible"),
+            ConvexFailure::DualInfeasible => write!(f, "dual infeasible"),
+            ConvexFailure::AlmostPrimalInfeasible => write!(f, "almost primal infeasible"),
+            ConvexFailure::AlmostDualInfeasible => write!(f, "almost dual infeasible"),
+            ConvexFailure::MaxIterations => write!(f, "iteration limit"),
+            ConvexFailure::MaxTime => write!(f, "time limit"),
+            ConvexFailure::NumericalError => write!(f, "numerical error"),
+            ConvexFailure::InsufficientProgress => write!(f, "insufficient progress"),
+            ConvexFailure::Setup(why) => write!(f, "setup failed: {why}"),
+            ConvexFailure::Other(what) => write!(f, "{what}"),
         }
     }
 }
@@ -540,7 +540,7 @@ mod tests {
             },
             Error::Solver {
                 problem: ConvexProblem::MinimalWarpQp,
-                status: SolverStatus::MaxIterations,
+                status: ConvexFailure::MaxIterations,
                 iterations: 9,
             },
             Error::StrictNotMet {

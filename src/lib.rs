@@ -44,7 +44,7 @@ pub use carry::{
 };
 pub use compatibility::{check_compatibility, HeadingAwareVerdict, SufficientBound, Verdict};
 pub use controller::{Command, PathFollower};
-pub use error::{ConvexProblem, Error, Result, SolverStatus, Why};
+pub use error::{ConvexFailure, ConvexProblem, Error, Result, Why};
 pub use events::{
     simulate_events, simulate_fleet_events, validate_events, Event, EventRun, EventSettings,
     FleetEventRun, RetimeRecord, MAX_EVENTS,

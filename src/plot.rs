@@ -103,11 +103,11 @@ impl Panel {
         &self,
         area: &DrawingArea<DB, plotters::coord::Shift>,
         size: (u32, u32),
-    ) -> Result<(), String>
+    ) -> Result<(), PlotError>
     where
         DB::ErrorType: 'static,
     {
-        let err = |e: &dyn std::fmt::Display| format!("plot: {e}");
+        let err = |e: &dyn std::fmt::Display| PlotError(e.to_string());
         let (xr, yr) = self.ranges(size);
         let mut ch = ChartBuilder::on(area)
             .caption(&self.title, ("sans-serif", 20))
@@ -279,15 +279,27 @@ fn merge(a: [(f64, f64); 2], b: [(f64, f64); 2]) -> [(f64, f64); 2] {
     }
 }
 
+/// A drawing failure of the plotting backend, with its message (`Display`: `plot: ...`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlotError(pub String);
+
+impl std::fmt::Display for PlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "plot: {}", self.0)
+    }
+}
+
+impl std::error::Error for PlotError {}
+
 /// The panels stacked top to bottom in one SVG of `size` pixels.
 ///
 /// # Errors
-/// A drawing failure, as text (`plot: ...`).
-pub fn svg(panels: &[Panel], size: (u32, u32)) -> Result<String, String> {
+/// A drawing failure of the backend ([`PlotError`]).
+pub fn svg(panels: &[Panel], size: (u32, u32)) -> Result<String, PlotError> {
     let mut text = String::new();
     {
         let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| format!("plot: {e}"))?;
+        root.fill(&WHITE).map_err(|e| PlotError(e.to_string()))?;
         let rows = panels.len().max(1) as u32;
         let each = (size.0, size.1 / rows);
         for (panel, area) in panels
@@ -296,7 +308,7 @@ pub fn svg(panels: &[Panel], size: (u32, u32)) -> Result<String, String> {
         {
             panel.draw(&area, each)?;
         }
-        root.present().map_err(|e| format!("plot: {e}"))?;
+        root.present().map_err(|e| PlotError(e.to_string()))?;
     }
     Ok(text)
 }

@@ -27,7 +27,7 @@ use std::sync::Arc;
 use nalgebra::Vector2;
 use serde::Deserialize;
 
-use crate::error::{Error, SolverStatus};
+use crate::error::{ConvexFailure, Error};
 use crate::geometry::ClosedLoopGeometry;
 use crate::path::{CircularArc, Composite, Line, Path, Spline};
 use crate::refine::{Boundary, Limits, ObjectiveKind, RefineSettings, Spacing, DEFAULT_MARGIN};
@@ -46,7 +46,7 @@ pub struct ProblemError {
     pub message: String,
     /// Clarabel's status when a convex solver stopped without a usable solution
     /// ([`Error::Solver`]); `None` for every other error.
-    pub solver_status: Option<SolverStatus>,
+    pub solver_status: Option<ConvexFailure>,
 }
 
 impl ProblemError {

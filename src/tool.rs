@@ -503,7 +503,7 @@ pub fn read_events(text: &str) -> Result<Vec<Event>, ProblemError> {
 /// # Errors
 /// As [`refine`] for the law, [`Retimer::new`] (the problem needs an acceleration limit),
 /// a time limit over [`crate::MAX_TICKS`] periods, and the scenario's errors.
-pub fn simulate_events<S: FnMut(&Record)>(
+pub fn simulate_scenario<S: FnMut(&Record)>(
     p: &Problem,
     geo: &ClosedLoopGeometry,
     events: &[Event],

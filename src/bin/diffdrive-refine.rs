@@ -16,8 +16,8 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 use clap::{Parser, Subcommand};
-use diffdrive_refine::plot::Envelope;
-use diffdrive_refine::{tool, Problem, Record, StopReason, Warning};
+use diffdrive_refine::plot::{Envelope, PlotError};
+use diffdrive_refine::{tool, Problem, ProblemError, Record, StopReason, Warning};
 
 const EXAMPLES: &str = "Examples:
   diffdrive-refine check examples/data/section_v_robot2.json
@@ -138,11 +138,55 @@ fn main() -> ExitCode {
     }
 }
 
-type Res<T> = Result<T, String>;
+/// Why the tool stops with exit status 2; its `Display` is the line printed after `error: `.
+#[derive(Debug)]
+enum CliError {
+    /// A problem, law or events file that does not hold, naming its field.
+    Problem(ProblemError),
+    /// A file that cannot be read or written (or two outputs to one file), a stream that
+    /// cannot be written, a value that cannot be written out: the place and why.
+    At { place: String, reason: String },
+    /// A figure that cannot be drawn.
+    Plot(PlotError),
+}
+
+impl std::fmt::Display for CliError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CliError::Problem(e) => write!(f, "{e}"),
+            CliError::At { place, reason } => write!(f, "{place}: {reason}"),
+            CliError::Plot(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl From<ProblemError> for CliError {
+    fn from(e: ProblemError) -> Self {
+        CliError::Problem(e)
+    }
+}
+
+impl From<PlotError> for CliError {
+    fn from(e: PlotError) -> Self {
+        CliError::Plot(e)
+    }
+}
+
+/// [`CliError::At`] `place` with the reason formatted from the rest.
+macro_rules! err_at {
+    ($place:expr, $($reason:tt)*) => {
+        CliError::At {
+            place: $place.to_string(),
+            reason: format!($($reason)*),
+        }
+    };
+}
+
+type Res<T> = Result<T, CliError>;
 
 fn read_problem(file: &FsPath) -> Res<Problem> {
     let text = read_text(file)?;
-    Problem::from_json(&text).map_err(|e| e.to_string())
+    Ok(Problem::from_json(&text)?)
 }
 
 /// A file's text, refusing one too large to be a problem or a law (a file is read whole).
@@ -152,9 +196,9 @@ fn read_text(file: &FsPath) -> Res<String> {
     use std::io::Read;
     const MAX_BYTES: u64 = 256 << 20;
     let name = file.display();
-    let cannot = |e: std::io::Error| format!("{name}: cannot read: {e}");
+    let cannot = |e: std::io::Error| err_at!(name, "cannot read: {e}");
     let size = std::fs::metadata(file).map_err(cannot)?.len();
-    let too_large = |size: u64| format!("{name}: is {size} bytes; at most {MAX_BYTES} are read");
+    let too_large = |size: u64| err_at!(name, "is {size} bytes; at most {MAX_BYTES} are read");
     if size > MAX_BYTES {
         return Err(too_large(size));
     }
@@ -163,8 +207,9 @@ fn read_text(file: &FsPath) -> Res<String> {
         .and_then(|f| f.take(MAX_BYTES + 1).read_to_end(&mut bytes))
         .map_err(cannot)?;
     if bytes.len() as u64 > MAX_BYTES {
-        return Err(format!(
-            "{name}: has more than {MAX_BYTES} bytes; at most {MAX_BYTES} are read"
+        return Err(err_at!(
+            name,
+            "has more than {MAX_BYTES} bytes; at most {MAX_BYTES} are read"
         ));
     }
     // The text std::fs::read_to_string gives.
@@ -200,9 +245,9 @@ enum Target {
 impl Target {
     fn of(path: &FsPath) -> Res<Target> {
         let name = path.display();
-        let cannot = |e: std::io::Error| format!("{name}: cannot write: {e}");
+        let cannot = |e: std::io::Error| err_at!(name, "cannot write: {e}");
         match std::fs::metadata(path) {
-            Ok(m) if m.is_dir() => Err(format!("{name}: is a directory")),
+            Ok(m) if m.is_dir() => Err(err_at!(name, "is a directory")),
             // The kernel follows the links (`/dev/stdout` leads to a pipe with no path).
             Ok(m) if !m.is_file() => Ok(Target::Special(path.to_path_buf())),
             Ok(_) => Ok(Target::File(std::fs::canonicalize(path).map_err(cannot)?)),
@@ -218,8 +263,9 @@ impl Target {
                         _ => return Ok(Target::File(real)),
                     }
                 }
-                Err(format!(
-                    "{name}: cannot write: too many levels of symbolic links"
+                Err(err_at!(
+                    name,
+                    "cannot write: too many levels of symbolic links"
                 ))
             }
         }
@@ -265,7 +311,7 @@ impl Outputs {
         if let Target::File(real) = &resolved {
             let id = identity(real);
             if let Some((_, other)) = self.claimed.iter().find(|(c, _)| *c == id) {
-                return Err(format!("{name}: {option} names the same file as {other}"));
+                return Err(err_at!(name, "{option} names the same file as {other}"));
             }
             self.claimed.push((id, option.to_string()));
         }
@@ -273,17 +319,17 @@ impl Outputs {
             Target::Special(real) => std::fs::OpenOptions::new()
                 .write(true)
                 .open(real)
-                .map_err(|e| format!("{name}: cannot write: {e}")),
+                .map_err(|e| err_at!(name, "cannot write: {e}")),
             Target::File(real) => {
                 let file_name = real
                     .file_name()
-                    .ok_or_else(|| format!("{name}: names no file"))?
+                    .ok_or_else(|| err_at!(name, "names no file"))?
                     .to_string_lossy()
                     .into_owned();
                 let tmp = real.with_file_name(format!(".{file_name}.{}.tmp", std::process::id()));
                 // Listed before it exists, so that a signal in between still removes it.
                 pending().push(tmp.clone());
-                let file = File::create(&tmp).map_err(|e| format!("{name}: cannot write: {e}"))?;
+                let file = File::create(&tmp).map_err(|e| err_at!(name, "cannot write: {e}"))?;
                 self.pending.push((tmp, real));
                 Ok(file)
             }
@@ -299,7 +345,7 @@ impl Outputs {
             if let Err(e) = renamed {
                 // This one and, when `self` drops, the rest.
                 let _ = std::fs::remove_file(&tmp);
-                return Err(format!("{}: cannot write: {e}", target.display()));
+                return Err(err_at!(target.display(), "cannot write: {e}"));
             }
         }
         Ok(())
@@ -324,7 +370,7 @@ fn write_to(file: &mut File, target: &FsPath, text: &str) -> Res<()> {
             Ok(m) if m.is_file() => file.sync_all(),
             _ => Ok(()),
         })
-        .map_err(|e| format!("{}: cannot write: {e}", target.display()))
+        .map_err(|e| err_at!(target.display(), "cannot write: {e}"))
 }
 
 /// Every warning on stderr, one per line, besides the files that carry them.
@@ -338,7 +384,7 @@ fn print(text: &str) -> Res<()> {
     let mut out = std::io::stdout().lock();
     out.write_all(text.as_bytes())
         .and_then(|_| out.write_all(b"\n"))
-        .map_err(|e| format!("stdout: {e}"))
+        .map_err(|e| err_at!("stdout", "{e}"))
 }
 
 fn run(cmd: Command) -> Res<ExitCode> {
@@ -346,7 +392,7 @@ fn run(cmd: Command) -> Res<ExitCode> {
         Command::Check { problem } => {
             let p = read_problem(&problem)?;
             warn(&p.warnings);
-            print(&tool::check(&p).map_err(|e| e.to_string())?.to_string())?;
+            print(&tool::check(&p)?.to_string())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Refine {
@@ -363,10 +409,10 @@ fn run(cmd: Command) -> Res<ExitCode> {
                     files.push((outs.open(target, option)?, target.clone()));
                 }
             }
-            let done = tool::refine(&p).map_err(|e| e.to_string())?;
+            let done = tool::refine(&p)?;
             // The problem's warnings are among the law's.
             warn(&done.file.warnings);
-            let law = serde_json::to_string(&done.file).map_err(|e| format!("output: {e}"))?;
+            let law = serde_json::to_string(&done.file).map_err(|e| err_at!("output", "{e}"))?;
             let mut texts = vec![];
             let to_stdout = output.is_none();
             if !to_stdout {
@@ -404,17 +450,13 @@ fn run(cmd: Command) -> Res<ExitCode> {
             let log_file = output.as_ref().map(|t| outs.open(t, "-o")).transpose()?;
             let plot_file = plot.as_ref().map(|t| outs.open(t, "--plot")).transpose()?;
             warn(&p.warnings);
-            let geo = tool::geometry(&p).map_err(|e| e.to_string())?;
+            let geo = tool::geometry(&p)?;
             let law = match &timing {
-                Some(file) => Some(
-                    tool::read_timing(&read_text(file)?, &p, &geo).map_err(|e| e.to_string())?,
-                ),
+                Some(file) => Some(tool::read_timing(&read_text(file)?, &p, &geo)?),
                 None => None,
             };
             let events = match &events {
-                Some(file) => {
-                    Some(tool::read_events(&read_text(file)?).map_err(|e| e.to_string())?)
-                }
+                Some(file) => Some(tool::read_events(&read_text(file)?)?),
                 None => None,
             };
             let mut log = Log::new(log_file, plot.is_some());
@@ -422,16 +464,14 @@ fn run(cmd: Command) -> Res<ExitCode> {
             let (summary, reason, retimes) = match &events {
                 Some(events) => {
                     let run =
-                        tool::simulate_events(&p, &geo, events, (!no_retime, max_time), |r| {
+                        tool::simulate_scenario(&p, &geo, events, (!no_retime, max_time), |r| {
                             log.record(r)
-                        })
-                        .map_err(|e| e.to_string())?;
+                        })?;
                     (run.summary, run.reason, Some(run.retimes))
                 }
                 None => {
                     let (summary, reason) =
-                        tool::simulate(&p, &geo, law, max_time, |r| log.record(r))
-                            .map_err(|e| e.to_string())?;
+                        tool::simulate(&p, &geo, law, max_time, |r| log.record(r))?;
                     (summary, reason, None)
                 }
             };
@@ -457,11 +497,11 @@ fn run(cmd: Command) -> Res<ExitCode> {
                     summary.min_gamma
                 );
             }
-            let mut line = serde_json::to_value(summary).map_err(|e| format!("summary: {e}"))?;
-            line["stop"] = serde_json::to_value(reason).map_err(|e| format!("stop: {e}"))?;
+            let mut line = serde_json::to_value(summary).map_err(|e| err_at!("summary", "{e}"))?;
+            line["stop"] = serde_json::to_value(reason).map_err(|e| err_at!("stop", "{e}"))?;
             if let Some(retimes) = retimes {
                 line["retimes"] =
-                    serde_json::to_value(retimes).map_err(|e| format!("retimes: {e}"))?;
+                    serde_json::to_value(retimes).map_err(|e| err_at!("retimes", "{e}"))?;
             }
             if output.is_some() {
                 print(&line.to_string())?;
@@ -563,11 +603,11 @@ impl Log {
     fn finish(mut self, target: Option<&FsPath>) -> Res<Kept> {
         let name = target.map_or("stdout".to_string(), |t| t.display().to_string());
         if let Some(e) = self.error.take() {
-            return Err(format!("{name}: cannot write: {e}"));
+            return Err(err_at!(name, "cannot write: {e}"));
         }
         self.out
             .flush()
-            .map_err(|e| format!("{name}: cannot write: {e}"))?;
+            .map_err(|e| err_at!(name, "cannot write: {e}"))?;
         Ok(self.kept)
     }
 }
@@ -584,13 +624,13 @@ fn refined_csv(f: &tool::RefinedFile) -> String {
 }
 
 mod plots {
-    use diffdrive_refine::plot::{svg, Panel};
+    use diffdrive_refine::plot::{svg, Panel, PlotError};
     use diffdrive_refine::{tool::Refinement, Path, Problem};
 
     /// Size of the two-panel figures.
     const SIZE: (u32, u32) = (1000, 900);
 
-    pub fn refined(p: &Problem, done: &Refinement) -> Result<String, String> {
+    pub fn refined(p: &Problem, done: &Refinement) -> Result<String, PlotError> {
         let (geo, r) = (&done.geometry, &done.refined);
         let len = p.path.length();
         let desired: Vec<(f64, f64)> = (0..=1000)
@@ -641,7 +681,7 @@ mod plots {
         svg(&[speed, wheels], SIZE)
     }
 
-    pub fn simulation(p: &Problem, kept: &super::Kept) -> Result<String, String> {
+    pub fn simulation(p: &Problem, kept: &super::Kept) -> Result<String, PlotError> {
         let records = &kept.records;
         let len = p.path.length();
         let path: Vec<(f64, f64)> = (0..=1000)

@@ -47,7 +47,7 @@ use clarabel::solver::{
 
 use super::problem::{fixed_speeds, restore, speed_scale, Ends, Stage};
 use super::results::{SolveStatus, SolverInfo};
-use crate::error::{ConvexProblem, Error, Result, SolverStatus};
+use crate::error::{ConvexFailure, ConvexProblem, Error, Result};
 use crate::warning::Warning;
 
 /// Rows of `A x + s = b` as triplets, with the cone of each block.
@@ -93,14 +93,14 @@ fn run(
         .build()
         .map_err(|_| Error::Solver {
             problem,
-            status: SolverStatus::Setup("invalid settings".into()),
+            status: ConvexFailure::Setup("invalid settings".into()),
             iterations: 0,
         })?;
     let start = Instant::now();
     let mut solver =
         DefaultSolver::new(&p, &q, &amat, &a.rhs, &cones, settings).map_err(|e| Error::Solver {
             problem,
-            status: SolverStatus::Setup(e.to_string()),
+            status: ConvexFailure::Setup(e.to_string()),
             iterations: 0,
         })?;
     solver.solve();
@@ -112,15 +112,15 @@ fn run(
             return Err(Error::Solver {
                 problem,
                 status: match other {
-                    ClarabelStatus::PrimalInfeasible => SolverStatus::PrimalInfeasible,
-                    ClarabelStatus::DualInfeasible => SolverStatus::DualInfeasible,
-                    ClarabelStatus::AlmostPrimalInfeasible => SolverStatus::AlmostPrimalInfeasible,
-                    ClarabelStatus::AlmostDualInfeasible => SolverStatus::AlmostDualInfeasible,
-                    ClarabelStatus::MaxIterations => SolverStatus::MaxIterations,
-                    ClarabelStatus::MaxTime => SolverStatus::MaxTime,
-                    ClarabelStatus::NumericalError => SolverStatus::NumericalError,
-                    ClarabelStatus::InsufficientProgress => SolverStatus::InsufficientProgress,
-                    other => SolverStatus::Other(format!("{other:?}")),
+                    ClarabelStatus::PrimalInfeasible => ConvexFailure::PrimalInfeasible,
+                    ClarabelStatus::DualInfeasible => ConvexFailure::DualInfeasible,
+                    ClarabelStatus::AlmostPrimalInfeasible => ConvexFailure::AlmostPrimalInfeasible,
+                    ClarabelStatus::AlmostDualInfeasible => ConvexFailure::AlmostDualInfeasible,
+                    ClarabelStatus::MaxIterations => ConvexFailure::MaxIterations,
+                    ClarabelStatus::MaxTime => ConvexFailure::MaxTime,
+                    ClarabelStatus::NumericalError => ConvexFailure::NumericalError,
+                    ClarabelStatus::InsufficientProgress => ConvexFailure::InsufficientProgress,
+                    other => ConvexFailure::Other(format!("{other:?}")),
                 },
                 iterations: sol.iterations,
             })
@@ -129,7 +129,7 @@ fn run(
     if sol.x.iter().any(|v| !v.is_finite()) {
         return Err(Error::Solver {
             problem,
-            status: SolverStatus::Other("non-finite solution".into()),
+            status: ConvexFailure::Other("non-finite solution".into()),
             iterations: sol.iterations,
         });
     }

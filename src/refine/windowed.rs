@@ -9,7 +9,7 @@ use super::settings::TimeOptimalSolver;
 use super::{banded, convex};
 use std::time::Instant;
 
-use crate::error::{Error, Result, SolverStatus};
+use crate::error::{ConvexFailure, Error, Result};
 
 /// Squared node speeds of the time-optimal law by `solver`: the reachability pass, exact
 /// everywhere (see [`windowed`]), or the SOCP.
@@ -32,7 +32,7 @@ pub(crate) fn time_optimal<const R: usize>(
     match convex::time_optimal_socp(stages, sigma, am, start, end) {
         Err(
             e @ Error::Solver {
-                status: SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible,
+                status: ConvexFailure::PrimalInfeasible | ConvexFailure::AlmostPrimalInfeasible,
                 ..
             },
         ) => {
