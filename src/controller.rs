@@ -44,7 +44,7 @@ use std::sync::Arc;
 
 use nalgebra::Vector2;
 
-use crate::error::{positive, Result};
+use crate::error::{scale, Result};
 use crate::geometry::Progress;
 use crate::path::Path;
 use crate::robot::{Robot, WheelSpeeds};
@@ -100,7 +100,8 @@ impl PathFollower {
     /// scaling $\gamma$ of eq. (18), `None` applies $u_a$ as it is (eq. 17).
     ///
     /// # Errors
-    /// Invalid steering settings, or a limit that is not positive.
+    /// Invalid steering settings, or a limit that is not a positive scale (as
+    /// [`Limits::validate`](crate::Limits::validate) checks one).
     pub fn new(
         robot: Robot,
         path: Arc<dyn Path>,
@@ -110,7 +111,7 @@ impl PathFollower {
     ) -> Result<Self> {
         steering.validate()?;
         if let Some(um) = wheel_limit {
-            positive("wheel_speed", um)?;
+            scale("wheel_speed", um)?;
         }
         Ok(PathFollower {
             robot,
@@ -202,10 +203,11 @@ impl PathFollower {
     /// Replaces the wheel limit that $\gamma$ scales to (`None`: no scaling).
     ///
     /// # Errors
-    /// A limit that is not positive.
+    /// A limit that is not a positive scale (as [`Limits::validate`](crate::Limits::validate)
+    /// checks one).
     pub fn set_wheel_limit(&mut self, wheel_limit: Option<f64>) -> Result<()> {
         if let Some(um) = wheel_limit {
-            positive("wheel_speed", um)?;
+            scale("wheel_speed", um)?;
         }
         self.limit = wheel_limit;
         Ok(())

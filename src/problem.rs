@@ -30,7 +30,7 @@ use serde::Deserialize;
 use crate::error::{ConvexFailure, Error};
 use crate::geometry::ClosedLoopGeometry;
 use crate::path::{CircularArc, Composite, Line, Path, Spline};
-use crate::refine::{Boundary, Limits, ObjectiveKind, RefineSettings, Spacing, DEFAULT_MARGIN};
+use crate::refine::{Boundary, Limits, ObjectiveKind, RefineSettings, Spacing};
 use crate::robot::Robot;
 use crate::steering::{Pose, SteeringSettings, Switching};
 use crate::timing::{ConstantSpeed, SampledTiming, TimingLaw};
@@ -99,7 +99,7 @@ impl From<Error> for ProblemError {
 #[serde(deny_unknown_fields)]
 struct File {
     robot: RobotFields,
-    limits: LimitsFields,
+    limits: Limits,
     #[serde(default)]
     start: StartFields,
     #[serde(default)]
@@ -166,16 +166,6 @@ impl RobotFields {
             }
         }
     }
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct LimitsFields {
-    wheel_speed: f64,
-    #[serde(default)]
-    wheel_accel: Option<f64>,
-    #[serde(default)]
-    margin: Option<f64>,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -410,11 +400,7 @@ impl Problem {
     fn build(f: File) -> Result<Self, ProblemError> {
         let mut warnings = vec![];
         let robot = f.robot.robot()?;
-        let limits = Limits {
-            wheel_speed: f.limits.wheel_speed,
-            wheel_accel: f.limits.wheel_accel,
-            margin: f.limits.margin.unwrap_or(DEFAULT_MARGIN),
-        };
+        let limits = f.limits;
         limits
             .validate()
             .map_err(|e| ProblemError::from_lib("limits", e))?;

@@ -284,8 +284,8 @@ pub(crate) struct Core<const R: usize> {
     times: Vec<f64>,
     /// Margined $(U_m, A_m)$ of the problem.
     base: (f64, f64),
-    /// The factor the margin leaves of a limit.
-    keep: f64,
+    /// The problem's limits: their margin tightens every change.
+    limits: Limits,
     /// A bound of the sampled loop's inflation $F - 1$ at the problem's limit
     /// ([`ClosedLoopGeometry::tick_inflation_bound`]): the bounds were sampled for that limit,
     /// and a raised one scales them down by it.
@@ -345,21 +345,15 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
         limits: Limits,
         settings: SharedSettings,
     ) -> Result<Self> {
-        let (um, am) = limits.margined();
-        let Some(am) = am else {
+        if limits.wheel_accel.is_none() {
             return Err(Error::Unsupported {
                 field: "limits.wheel_accel",
                 why: Why::RetimeWithoutAccel,
             });
-        };
+        }
         let problem = SharedProblem::new(members, p_end, limits, settings)?;
         let (original, scales) = problem.solve()?;
-        let mut core = Core::new(
-            (&problem.disc.nodes, &problem.grid),
-            &scales,
-            (um, am, 1.0 - limits.margin),
-            0.0,
-        );
+        let mut core = Core::new((&problem.disc.nodes, &problem.grid), &scales, limits, 0.0);
         core.inflation = problem.inflation_bound();
         Ok(SharedRetimer {
             problem,
@@ -438,19 +432,18 @@ impl<'g> Retimer<'g> {
     /// time-optimal law.
     pub fn new(refiner: &Refiner<'g>) -> Result<Self> {
         let limits = *refiner.limits();
-        let (um, am) = limits.margined();
-        let Some(am) = am else {
+        if limits.wheel_accel.is_none() {
             return Err(Error::Unsupported {
                 field: "limits.wheel_accel",
                 why: Why::RetimeWithoutAccel,
             });
-        };
+        }
         let (original, scales) = refiner.solve_scaled(Objective::TimeOptimal)?;
         let end = refiner.settings().boundary.end_speed.map_or(0.0, |v| v * v);
         let mut core = Core::new(
             (refiner.stages_unscaled(), refiner.nodes()),
             &scales,
-            (um, am, 1.0 - limits.margin),
+            limits,
             end,
         );
         core.inflation = refiner
@@ -756,20 +749,22 @@ impl<const R: usize> Core<R> {
             travel,
             shift,
             base: self.base,
-            keep: self.keep,
+            margin: self.limits.margin,
             inflation: self.inflation,
         }
     }
 
     /// The machinery for the problem of `stages` and `nodes` (speed bounds for the
-    /// margined limit `um`), with `strict`'s acceleration `scales` per segment, the margined
-    /// `(um, am)` and what the margin keeps of a limit, and the squared end speed.
+    /// margined limit), with `strict`'s acceleration `scales` per segment, the problem's
+    /// `limits` (an acceleration limit among them) and the squared end speed.
     pub(crate) fn new(
         (stages, nodes): (&[Stage<R>], &[f64]),
         scales: &[f64],
-        (um, am, keep): (f64, f64, f64),
+        limits: Limits,
         end: f64,
     ) -> Self {
+        let (um, am) = limits.margined();
+        let am = am.unwrap_or(f64::INFINITY);
         let unit = stages
             .iter()
             .enumerate()
@@ -805,7 +800,7 @@ impl<const R: usize> Core<R> {
             ws,
             times: Vec::with_capacity(n),
             base: (um, am),
-            keep,
+            limits,
             inflation: 0.0,
             end,
             start_scale: 1.0,
@@ -1355,7 +1350,8 @@ struct Regimes<'a> {
     travel: f64,
     shift: f64,
     base: (f64, f64),
-    keep: f64,
+    /// The problem's margin, which tightens each change as it does the problem's limits.
+    margin: f64,
     inflation: f64,
 }
 
@@ -1377,10 +1373,13 @@ impl Regimes<'_> {
                 u = u.min(current.0);
                 a = a.min(current.1);
             }
-            current = (
-                c.wheel_speed * self.keep,
-                c.wheel_accel.map_or(current.1, |x| x * self.keep),
-            );
+            let (u_c, a_c) = Limits {
+                wheel_speed: c.wheel_speed,
+                wheel_accel: c.wheel_accel,
+                margin: self.margin,
+            }
+            .margined();
+            current = (u_c, a_c.unwrap_or(current.1));
             start = start.max(from);
         }
         if start < hi {

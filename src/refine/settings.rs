@@ -30,9 +30,15 @@ pub struct Limits {
     /// $U_m$, the largest wheel angular speed (rad/s).
     pub wheel_speed: f64,
     /// $A_m$, the largest wheel angular acceleration (rad/s^2), if limited.
+    #[serde(default)]
     pub wheel_accel: Option<f64>,
     /// Safety margin: the limits are tightened by this fraction. Default 0.5 %.
+    #[serde(default = "default_margin")]
     pub margin: f64,
+}
+
+fn default_margin() -> f64 {
+    DEFAULT_MARGIN
 }
 
 impl Limits {
