@@ -66,8 +66,9 @@ use crate::refine::{
     Changes, LimitChange, Limits, Placement, RefinedTiming, RetimeState, Retimed, Retimer,
     SharedRetimer, SolveStatus, SpeedZone, Splice,
 };
-use crate::robot::WheelSpeeds;
-use crate::simulation::{shared_gamma, Record, Robots, SimSettings, SimSummary, StopReason};
+use crate::simulation::{
+    run_ticks, shared_gamma, Hook, Record, Robots, SimSettings, SimSummary, StopReason, TickPlan,
+};
 use crate::steering::Pose;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw};
 
@@ -508,14 +509,15 @@ pub fn simulate_fleet_events<S: FnMut(usize, &Record)>(
     })
 }
 
-/// The one scenario loop, for one robot or a fleet (the fleet's gamma shared).
+/// A scenario, for one robot or a fleet (the fleet's gamma shared): the followers set up
+/// on the original laws, then the one simulation loop with the scenario as its hook.
 fn run<L: Laws, S: FnMut(usize, &Record)>(
     laws: &mut L,
     followers: &mut [PathFollower],
     starts: &[Pose],
     events: &[Event],
     settings: &EventSettings,
-    mut sink: S,
+    sink: S,
 ) -> Result<(Vec<SimSummary>, StopReason, Vec<RetimeRecord>)> {
     let sim = &settings.sim;
     sim.validate()?;
@@ -545,40 +547,101 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
         f.set_law(law);
         f.set_wheel_limit(Some(limits.wheel_speed))?;
     }
-    // The changes in force; the buffers are the run's, so a re-time allocates nothing.
-    let mut changes: Vec<LimitChange> = Vec::with_capacity(events.len());
-    let mut zones: Vec<SpeedZone> = Vec::with_capacity(events.len());
-    let mut stop: Option<StopRequest> = None;
-    // The next wheel-speed limit gamma scales to, and the position from which it holds.
-    let mut pending: Option<(f64, f64)> = None;
-    let mut retimes = Vec::new();
-    let mut robots = Robots::new(starts);
-    let mut next_event = 0;
-    let mut standing: Option<f64> = None;
-    let mut commands: Vec<Command> = Vec::with_capacity(n);
-    let mut active: Vec<usize> = Vec::with_capacity(n);
-    let mut steps = (sim.max_time / sim.period).ceil() as usize;
-    let most = crate::simulation::MAX_TICKS as usize;
-    // Moves the time limit to `until` when the laws in force are followed.
-    let extend = |steps: &mut usize, until: f64| {
-        if settings.follow_law {
-            *steps = (*steps).max(((until / sim.period).ceil() as usize).min(most));
-        }
+    let mut scenario = Scenario {
+        laws,
+        events,
+        order,
+        settings,
+        limits,
+        // The changes in force; the buffers are the run's, so a re-time allocates nothing.
+        changes: Vec::with_capacity(events.len()),
+        zones: Vec::with_capacity(events.len()),
+        stop: None,
+        pending: None,
+        retimes: Vec::new(),
+        next_event: 0,
+        standing: None,
+        wait: None,
+        n,
     };
-    let mut timed_out = true;
-    let mut k = 0;
-    while k < steps {
-        let t = k as f64 * sim.period;
-        k += 1;
+    let mut robots = Robots::new(starts);
+    let (timed_out, end_time) = run_ticks(followers, &mut robots, sim, &mut scenario, sink)?;
+    let all_arrived = robots.finish(followers, end_time, sim);
+    Ok((
+        robots.summaries,
+        StopReason::of(timed_out, all_arrived),
+        scenario.retimes,
+    ))
+}
+
+/// Moves the time limit `steps` (in ticks) to `until` (s) when the laws in force are followed
+/// (`follow_law`), within [`MAX_TICKS`](crate::MAX_TICKS).
+fn extend(settings: &EventSettings, steps: &mut usize, until: f64) {
+    if settings.follow_law {
+        let most = crate::simulation::MAX_TICKS as usize;
+        *steps = (*steps).max(((until / settings.sim.period).ceil() as usize).min(most));
+    }
+}
+
+/// A scenario's state between ticks, the loop's [`Hook`]: the events in time order and the
+/// next one, the changes, zones and stop in force, the limit gamma is to scale to next, the
+/// end of a wait, and the re-times so far.
+struct Scenario<'a, L: Laws> {
+    laws: &'a mut L,
+    events: &'a [Event],
+    /// In time order; the records name events by their index as given.
+    order: Vec<usize>,
+    settings: &'a EventSettings,
+    limits: Limits,
+    changes: Vec<LimitChange>,
+    zones: Vec<SpeedZone>,
+    stop: Option<StopRequest>,
+    /// The next wheel-speed limit gamma scales to, and the position from which it holds.
+    pending: Option<(f64, f64)>,
+    retimes: Vec<RetimeRecord>,
+    next_event: usize,
+    /// Until when the robots stand (a wait).
+    standing: Option<f64>,
+    /// This tick's wait at the end of a law that stops, if it is not standing already.
+    wait: Option<f64>,
+    n: usize,
+}
+
+impl<L: Laws> Hook for Scenario<'_, L> {
+    fn before(
+        &mut self,
+        t: f64,
+        followers: &mut [PathFollower],
+        robots: &mut Robots,
+        steps: &mut usize,
+    ) -> Result<TickPlan> {
+        let Scenario {
+            laws,
+            events,
+            order,
+            settings,
+            limits,
+            changes,
+            zones,
+            stop,
+            pending,
+            retimes,
+            next_event,
+            standing,
+            ..
+        } = self;
+        let (events, settings, limits) = (*events, *settings, *limits);
+        let sim = &settings.sim;
+        let extend = |steps: &mut usize, until: f64| extend(settings, steps, until);
         // Where the robots are on their laws, read only when an event, a pending limit, a
         // splice or the end of a wait needs it.
-        let due = next_event < order.len() && events[order[next_event]].time() <= t + 1e-12;
+        let due = *next_event < order.len() && events[order[*next_event]].time() <= t + 1e-12;
         let mut state = (due || pending.is_some()).then(|| laws.state(followers));
         let at = state.map_or(f64::NAN, |s| s.travel);
         let mut cause = None;
         let mut pushed = None;
-        while next_event < order.len() && events[order[next_event]].time() <= t + 1e-12 {
-            match events[order[next_event]] {
+        while *next_event < order.len() && events[order[*next_event]].time() <= t + 1e-12 {
+            match events[order[*next_event]] {
                 Event::Limits {
                     wheel_speed,
                     wheel_accel,
@@ -592,7 +655,7 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                         wheel_speed,
                         wheel_accel,
                     });
-                    pending = Some((at, wheel_speed));
+                    *pending = Some((at, wheel_speed));
                 }
                 // A zone wholly behind the robots changes nothing.
                 Event::Zone {
@@ -607,21 +670,21 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                     robots.poses[0].x += dx;
                     robots.poses[0].y += dy;
                     // Only a deviation from the predicted curve calls for a new law.
-                    pushed = Some(order[next_event]);
-                    next_event += 1;
+                    pushed = Some(order[*next_event]);
+                    *next_event += 1;
                     continue;
                 }
                 Event::Stop {
                     at: place, wait, ..
                 } => {
-                    stop = Some(StopRequest {
+                    *stop = Some(StopRequest {
                         at: place.unwrap_or(at).max(at),
                         wait,
                     });
                 }
             }
-            cause = Some(order[next_event]);
-            next_event += 1;
+            cause = Some(order[*next_event]);
+            *next_event += 1;
         }
         // Off the predicted curve (a push): the loop from where the robot is, and a re-time.
         let mut spliced = None;
@@ -656,7 +719,7 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
             // Events while standing take effect at the start from rest.
             None
         } else if standing.take().is_some() {
-            stop = None;
+            *stop = None;
             state.map(|s| (None, RetimeState { speed: 0.0, ..s }))
         } else if settings.retime && stop.is_some_and(|s| s.wait.is_some()) && {
             // At the end of a law that stops with a wait the robots are about to stand: the
@@ -681,8 +744,8 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
             None
         };
         if let Some((event, state)) = from {
-            let now = Changes::default().with_limits(&changes).with_zones(&zones);
-            let now = match stop {
+            let now = Changes::default().with_limits(changes).with_zones(zones);
+            let now = match *stop {
                 Some(s) => now.with_stop(s.at),
                 None => now,
             };
@@ -743,76 +806,36 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
                 for (f, law) in followers.iter_mut().zip(new_laws) {
                     f.set_law(law);
                 }
-                extend(&mut steps, t + 2.0 * outcome.duration + 1.0);
+                extend(steps, t + 2.0 * outcome.duration + 1.0);
             }
         }
-        if let (Some((from, um)), Some(state)) = (pending, state) {
+        if let (Some((from, um)), Some(state)) = (*pending, state) {
             if state.travel >= from {
                 for f in followers.iter_mut() {
                     f.set_wheel_limit(Some(um))?;
                 }
-                pending = None;
+                *pending = None;
             }
         }
-        active.clear();
-        commands.clear();
         // At the end of a law that stops with a wait each robot stands; when all do, the
         // wait begins.
-        let wait = stop.and_then(|s| s.wait).filter(|_| !standing_now);
-        let mut all_ready = true;
-        for (i, f) in followers.iter_mut().enumerate() {
-            if robots.stopped[i].is_some() {
-                continue;
-            }
-            if standing_now {
-                active.push(i);
-                commands.push(standing_command(robots.previous[i].as_ref()));
-                continue;
-            }
-            let cmd = f.command(t, &robots.poses[i], sim.period);
-            let over = f.law_is_over(t, &cmd, sim.period);
-            let at_end = cmd.s >= f.path().length() - sim.end_tolerance;
-            if over && !at_end && wait.is_some() {
-                active.push(i);
-                commands.push(standing_command(robots.previous[i].as_ref()));
-                continue;
-            }
-            if at_end || over {
-                robots.stopped[i] = Some(t);
-                continue;
-            }
-            all_ready = false;
-            active.push(i);
-            commands.push(cmd);
-        }
-        if let (Some(wait), true, false) = (wait, all_ready, active.is_empty()) {
-            standing = Some(t + wait);
-            extend(&mut steps, t + wait + 1.0);
-        }
-        if active.is_empty() {
-            timed_out = false;
-            break;
-        }
-        if n > 1 {
-            shared_gamma(&mut commands);
-        }
-        robots.apply(followers, (&active, &commands), (t, sim.period), &mut sink);
+        self.wait = self.stop.and_then(|s| s.wait).filter(|_| !standing_now);
+        Ok(TickPlan {
+            standing: standing_now,
+            stand_when_over: self.wait.is_some(),
+        })
     }
-    let end_time = steps as f64 * sim.period;
-    let all_arrived = robots.finish(followers, end_time, sim);
-    Ok((
-        robots.summaries,
-        StopReason::of(timed_out, all_arrived),
-        retimes,
-    ))
-}
 
-/// Zero wheel speeds, as the last command but standing.
-fn standing_command(previous: Option<&Command>) -> Command {
-    let mut cmd = previous.copied().unwrap_or_default();
-    cmd.u = WheelSpeeds::default();
-    cmd.unscaled = WheelSpeeds::default();
-    cmd.speed = 0.0;
-    cmd.gamma = 1.0;
-    cmd
+    fn after(&mut self, t: f64, ready: bool, moving: bool, steps: &mut usize) {
+        if let (Some(wait), true, true) = (self.wait, ready, moving) {
+            self.standing = Some(t + wait);
+            extend(self.settings, steps, t + wait + 1.0);
+        }
+    }
+
+    fn couple(&mut self, commands: &mut [Command]) {
+        if self.n > 1 {
+            shared_gamma(commands);
+        }
+    }
 }

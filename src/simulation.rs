@@ -405,13 +405,139 @@ impl Robots {
     }
 }
 
-/// The one simulation loop: every public entry point is this with a different sink.
+/// What a tick does for the robots besides following their laws ([`Hook`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct TickPlan {
+    /// Every robot stands this tick (a wait at a stop).
+    pub standing: bool,
+    /// A robot whose law is over before the path's end stands instead of stopping (the law
+    /// stops for a wait).
+    pub stand_when_over: bool,
+}
+
+/// A run's per-tick hook: the event scenarios' events, re-times and waits. Plain runs have
+/// none ([`NoHook`]).
+pub(crate) trait Hook {
+    /// Before tick `t`'s commands: may change the followers' laws and limits, move the robots
+    /// (a push), and move the time limit `steps` (in ticks); says how the robots move.
+    fn before(
+        &mut self,
+        t: f64,
+        followers: &mut [PathFollower],
+        robots: &mut Robots,
+        steps: &mut usize,
+    ) -> Result<TickPlan>;
+
+    /// After the commands at `t`: `ready` when every robot still moving stands at the end of
+    /// a law that is over (`moving` when any is).
+    fn after(&mut self, _t: f64, _ready: bool, _moving: bool, _steps: &mut usize) {}
+
+    /// Changes the commands of the robots still moving before they are applied.
+    fn couple(&mut self, commands: &mut [Command]);
+}
+
+/// No events: the robots follow their laws, with `coupling` between their commands.
+struct NoHook<F>(F);
+
+impl<F: FnMut(&mut [Command])> Hook for NoHook<F> {
+    fn before(
+        &mut self,
+        _t: f64,
+        _followers: &mut [PathFollower],
+        _robots: &mut Robots,
+        _steps: &mut usize,
+    ) -> Result<TickPlan> {
+        Ok(TickPlan::default())
+    }
+
+    fn couple(&mut self, commands: &mut [Command]) {
+        (self.0)(commands)
+    }
+}
+
+/// Zero wheel speeds, as the last command but standing.
+fn standing_command(previous: Option<&Command>) -> Command {
+    let mut cmd = previous.copied().unwrap_or_default();
+    cmd.u = crate::robot::WheelSpeeds::default();
+    cmd.unscaled = crate::robot::WheelSpeeds::default();
+    cmd.speed = 0.0;
+    cmd.gamma = 1.0;
+    cmd
+}
+
+/// The one simulation loop, for plain runs and event scenarios alike: each tick the `hook`
+/// first, then every robot still moving follows its law (or stands, as the hook says), then
+/// the commands are coupled and applied, each record to `sink`. The followers are as the
+/// caller set them up; `robots` start where they are. Returns when every robot stopped or
+/// at the time limit (which the hook may move): whether it timed out, and the end time.
+pub(crate) fn run_ticks<H: Hook, S: FnMut(usize, &Record)>(
+    followers: &mut [PathFollower],
+    robots: &mut Robots,
+    settings: &SimSettings,
+    hook: &mut H,
+    mut sink: S,
+) -> Result<(bool, f64)> {
+    let n = followers.len();
+    let mut steps = (settings.max_time / settings.period).ceil() as usize;
+    let mut active: Vec<usize> = Vec::with_capacity(n);
+    let mut commands: Vec<Command> = Vec::with_capacity(n);
+    let mut timed_out = true;
+    let mut k = 0;
+    while k < steps {
+        let t = k as f64 * settings.period;
+        k += 1;
+        let plan = hook.before(t, followers, robots, &mut steps)?;
+        active.clear();
+        commands.clear();
+        let mut ready = true;
+        for (i, f) in followers.iter_mut().enumerate() {
+            if robots.stopped[i].is_some() {
+                continue;
+            }
+            if plan.standing {
+                active.push(i);
+                commands.push(standing_command(robots.previous[i].as_ref()));
+                continue;
+            }
+            let cmd = f.command(t, &robots.poses[i], settings.period);
+            let over = f.law_is_over(t, &cmd, settings.period);
+            let at_end = cmd.s >= f.path().length() - settings.end_tolerance;
+            if over && !at_end && plan.stand_when_over {
+                active.push(i);
+                commands.push(standing_command(robots.previous[i].as_ref()));
+                continue;
+            }
+            if at_end || over {
+                robots.stopped[i] = Some(t);
+                continue;
+            }
+            ready = false;
+            active.push(i);
+            commands.push(cmd);
+        }
+        hook.after(t, ready, !active.is_empty(), &mut steps);
+        if active.is_empty() {
+            timed_out = false;
+            break;
+        }
+        hook.couple(&mut commands);
+        robots.apply(
+            followers,
+            (&active, &commands),
+            (t, settings.period),
+            &mut sink,
+        );
+    }
+    Ok((timed_out, steps as f64 * settings.period))
+}
+
+/// Plain runs: the followers reset and started at `starts`, `coupling` between their commands.
 fn run<F, S>(
     followers: &mut [PathFollower],
     starts: &[Pose],
     settings: &SimSettings,
-    mut coupling: F,
-    mut sink: S,
+    coupling: F,
+    sink: S,
 ) -> Result<(Vec<(End, SimSummary)>, StopReason)>
 where
     F: FnMut(&mut [Command]),
@@ -429,45 +555,17 @@ where
         Pose::new(s.x, s.y, s.heading)?;
     }
     let n = followers.len();
-    let steps = (settings.max_time / settings.period).ceil() as usize;
     let mut robots = Robots::new(starts);
     for f in followers.iter_mut() {
         f.reset();
     }
-    let mut active: Vec<usize> = Vec::with_capacity(n);
-    let mut moving: Vec<Command> = Vec::with_capacity(n);
-    let mut timed_out = true;
-    for k in 0..steps {
-        let t = k as f64 * settings.period;
-        active.clear();
-        moving.clear();
-        for (i, f) in followers.iter_mut().enumerate() {
-            if robots.stopped[i].is_some() {
-                continue;
-            }
-            let cmd = f.command(t, &robots.poses[i], settings.period);
-            let len = f.path().length();
-            let over = f.law_is_over(t, &cmd, settings.period);
-            if cmd.s >= len - settings.end_tolerance || over {
-                robots.stopped[i] = Some(t);
-                continue;
-            }
-            active.push(i);
-            moving.push(cmd);
-        }
-        if active.is_empty() {
-            timed_out = false;
-            break;
-        }
-        coupling(&mut moving);
-        robots.apply(
-            followers,
-            (&active, &moving),
-            (t, settings.period),
-            &mut sink,
-        );
-    }
-    let end_time = steps as f64 * settings.period;
+    let (timed_out, end_time) = run_ticks(
+        followers,
+        &mut robots,
+        settings,
+        &mut NoHook(coupling),
+        sink,
+    )?;
     let all_arrived = robots.finish(followers, end_time, settings);
     let ends = (0..n)
         .map(|i| {
