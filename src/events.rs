@@ -169,6 +169,17 @@ impl Default for EventSettings {
     }
 }
 
+/// The wheel limits in force after a re-time (margin not applied), and from where.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LimitsInForce {
+    /// $U_m$ (rad/s).
+    pub wheel_speed: f64,
+    /// $A_m$ (rad/s^2), if limited.
+    pub wheel_accel: Option<f64>,
+    /// The law's travelled distance from which they hold (m).
+    pub from: f64,
+}
+
 /// One re-time of a scenario.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RetimeRecord {
@@ -194,9 +205,8 @@ pub struct RetimeRecord {
     /// Where the law brakes to, when the robot was faster than the limits allow (see
     /// [`Retimed::overspeed`]): its wheels are over the limit, and gamma may act, until then.
     pub overspeed: Option<Placement>,
-    /// The wheel limits in force after it, margin not applied (rad/s, rad/s^2), and from
-    /// which travelled distance.
-    pub limits: (f64, f64, f64),
+    /// The wheel limits in force after it, and from where.
+    pub limits: LimitsInForce,
     /// The pass's status.
     pub status: SolveStatus,
 }
@@ -775,19 +785,15 @@ impl<L: Laws> Hook for Scenario<'_, L> {
                     }
                 }
                 let in_force = changes.last().map_or(
-                    (
-                        limits.wheel_speed,
-                        limits.wheel_accel.unwrap_or(f64::INFINITY),
-                        0.0,
-                    ),
-                    |c| {
-                        (
-                            c.wheel_speed,
-                            c.wheel_accel
-                                .or(limits.wheel_accel)
-                                .unwrap_or(f64::INFINITY),
-                            c.from,
-                        )
+                    LimitsInForce {
+                        wheel_speed: limits.wheel_speed,
+                        wheel_accel: limits.wheel_accel,
+                        from: 0.0,
+                    },
+                    |c| LimitsInForce {
+                        wheel_speed: c.wheel_speed,
+                        wheel_accel: c.wheel_accel.or(limits.wheel_accel),
+                        from: c.from,
                     },
                 );
                 retimes.push(RetimeRecord {

@@ -47,7 +47,7 @@ pub use controller::{Command, PathFollower};
 pub use error::{ConvexFailure, ConvexProblem, Error, Result, Why};
 pub use events::{
     simulate_events, simulate_fleet_events, validate_events, Event, EventRun, EventSettings,
-    FleetEventRun, RetimeRecord, MAX_EVENTS,
+    FleetEventRun, LimitsInForce, RetimeRecord, MAX_EVENTS,
 };
 pub use geometry::{
     ClosedLoopGeometry, GeometryOptions, GeometrySample, Progress, TickInflation, WheelPath,

@@ -500,7 +500,7 @@ fn simulate_with_events_retimes_and_reports_each_retime() {
     assert!(retimes
         .iter()
         .all(|r| r["seconds"].as_f64().is_some_and(|s| s > 0.0)));
-    assert_eq!(retimes[1]["limits"][0], 7.0);
+    assert_eq!(retimes[1]["limits"]["wheel_speed"], 7.0);
     // Without re-timing only limit changes are allowed, and gamma acts.
     let limits_only = tmp("limits-only.json");
     std::fs::write(

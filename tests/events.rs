@@ -45,10 +45,14 @@ fn case(
 fn limits_at(base: (f64, f64), retimes: &[RetimeRecord], t: f64, travel: f64) -> (f64, f64) {
     let before: Vec<&RetimeRecord> = retimes.iter().filter(|r| r.t <= t).collect();
     match before.last() {
-        Some(r) if travel >= r.limits.2 => (r.limits.0, r.limits.1),
-        _ => before
-            .iter()
-            .fold(base, |m, r| (m.0.max(r.limits.0), m.1.max(r.limits.1))),
+        Some(r) if travel >= r.limits.from => (
+            r.limits.wheel_speed,
+            r.limits.wheel_accel.unwrap_or(f64::INFINITY),
+        ),
+        _ => before.iter().fold(base, |m, r| {
+            let a = r.limits.wheel_accel.unwrap_or(f64::INFINITY);
+            (m.0.max(r.limits.wheel_speed), m.1.max(a))
+        }),
     }
 }
 
