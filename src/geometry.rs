@@ -89,14 +89,10 @@ pub struct GeometryOptions {
     /// $0.5\thinspace \varepsilon/\eta$ for a boundary layer).
     pub max_step: Option<f64>,
     /// Local error allowed per step (m, rad), estimated by the embedded third-order formula.
-    /// Default $10^{-6}$: on a 1001-point spline path (12 m) from steady, facing-along and
-    /// off-path starts, with either switching law, the heading then stays within
-    /// $3.4\cdot10^{-6}$ rad of a $10^{-11}$ reference, the wheel speed per unit speed within
-    /// $1.8\cdot10^{-6}$ relative (2700 times inside the default 0.5 % margin), the
-    /// time-optimal duration within $6\cdot10^{-7}$, and the closed loop following the law
-    /// needs no scaling, with 2.4 to 3 times fewer steps than at $10^{-8}$
-    /// (`cargo run --release --example heading_tolerance`). With `margin: 0` the wheel-speed
-    /// error is what the limit may be exceeded by: pass a smaller tolerance there.
+    /// Default $10^{-6}$, which keeps the wheel speed per unit speed far inside the default
+    /// margin (`cargo run --release --example heading_tolerance` and the benchmark report
+    /// measure how far). With `margin: 0` the wheel-speed error is what the limit may be
+    /// exceeded by: pass a smaller tolerance there.
     pub tolerance: f64,
     /// Give up when the robot has travelled this many times the path length plus its initial
     /// distance from the path without reaching the end. Default 20.

@@ -199,7 +199,7 @@ pub struct RefineSettings {
     /// Dense resampling points per segment for the report (at least 10). Default 10.
     pub oversample: usize,
     /// Most solves `strict` runs before it gives up with [`Error::StrictNotMet`] (at least 1).
-    /// Default 30; one re-solve is what the measured cases need.
+    /// Default 30.
     pub max_rounds: usize,
     /// Solver of the time-optimal objective. Default the reachability pass.
     pub solver: TimeOptimalSolver,

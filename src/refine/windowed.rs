@@ -70,8 +70,8 @@ const WINDOW_PAD: usize = 8;
 /// greedy pass resumes from $q$. The windows span a heading transient, a few dozen to a few
 /// hundred nodes at N = 1000 to 10000, so the solve stays nearly O(N) there.
 ///
-/// A window is solved by the interior-point method of `banded` (O(size) per iteration, 8 to
-/// 12 iterations), started from the greedy pass through the window; where that cannot start
+/// A window is solved by the interior-point method of `banded` (O(size) per iteration),
+/// started from the greedy pass through the window; where that cannot start
 /// (a window at a start with a fixed nonzero speed) or does not converge, by the SOCP. The
 /// window's states are clamped into the pass's own constraints, node by node, so the law is
 /// exactly feasible; the status is `Exact` when no window was needed, else `Solved`
