@@ -212,7 +212,7 @@ pub struct RefineSettings {
     pub between_nodes: bool,
     /// The control period $dt$ (s) of the controller that will follow the law, which holds
     /// each command for a period: the wheel-speed bounds cover that sampled loop, not only
-    /// the curve ([`ClosedLoopGeometry::tick_inflation`]). Default $10^{-3}$, the
+    /// the curve ([`ClosedLoopGeometry::tick_inflation`](crate::ClosedLoopGeometry::tick_inflation)). Default $10^{-3}$, the
     /// simulator's; 0 certifies the continuous-time loop alone.
     pub period: f64,
 }
@@ -225,7 +225,7 @@ const _: () = assert!(MAX_GRID == 200_000);
 
 impl RefineSettings {
     /// Checks the settings that do not depend on the geometry (the caller's nodes are checked
-    /// against its travel by [`Refiner::new`]).
+    /// against its travel by [`Refiner::new`](crate::Refiner::new)).
     ///
     /// # Errors
     /// A uniform grid of no segment or more than [`MAX_GRID`], `oversample` below 10,
