@@ -38,11 +38,12 @@
 //! smaller (the iteration counts and costs are in BENCHMARKS.md).
 //!
 //! **Start.** The method needs a strictly feasible point. The rows are homogeneous in $x$, so
-//! from a feasible sequence (the greedy pass's, for a window) [`Chain::interior`] builds one.
+//! from a feasible sequence (the greedy pass's, for a window) [`Kkt::interior`] builds one.
 //! With a fixed nonzero speed (a window at a moving start) it cannot, and the function returns
 //! `None`; so it does when the iterations run out. The caller then uses the SOCP.
 
-use super::problem::{fixed_speeds, restore, speed_scale, Ends, Stage};
+use super::chain::Chain;
+use super::problem::{fixed_speeds, restore, speed_scale, Stage};
 use super::reachability::Lean;
 use super::results::{SolveStatus, SolverInfo};
 
@@ -76,7 +77,7 @@ struct Row {
 }
 
 /// The window problem in scaled states.
-struct Chain {
+struct Kkt {
     /// $2\Delta_k / \sqrt{s}$: the duration is $\sum_k w_k / (\sqrt{z_k} + \sqrt{z_{k+1}})$.
     weight: Vec<f64>,
     /// Upper bound per node ($+\infty$ when none).
@@ -133,7 +134,7 @@ impl Sides {
     }
 }
 
-impl Chain {
+impl Kkt {
     fn new<const R: usize>(
         stages: &[Stage<R>],
         leans: &[Lean<R>],
@@ -174,7 +175,7 @@ impl Chain {
             }
         }
         first.push(rows.len());
-        Chain {
+        Kkt {
             weight,
             upper,
             fixed: fixed.iter().map(Option::is_some).collect(),
@@ -402,13 +403,17 @@ fn max_step(v: &Sides, dv: &Sides) -> f64 {
 /// `feasible`; `fixed` as in the SOCP (stops and fixed ends). `None` when no strictly feasible
 /// start follows from `feasible` or the iterations run out (see the module docs).
 pub(crate) fn time_optimal<const R: usize>(
-    stages: &[Stage<R>],
-    leans: &[Lean<R>],
-    sigma: &[f64],
-    accel: f64,
-    ends: Ends,
+    problem: Chain<'_, R>,
     feasible: &[f64],
 ) -> Option<(Vec<f64>, SolverInfo)> {
+    let Chain {
+        stages,
+        leans,
+        sigma,
+        ends,
+        ..
+    } = problem;
+    let accel = problem.accel?;
     let t0 = std::time::Instant::now();
     let n = stages.len();
     let fixed = fixed_speeds(stages, ends);
@@ -416,7 +421,7 @@ pub(crate) fn time_optimal<const R: usize>(
         return None;
     }
     let scale = speed_scale(stages);
-    let chain = Chain::new(stages, leans, sigma, accel, &fixed, scale);
+    let chain = Kkt::new(stages, leans, sigma, accel, &fixed, scale);
     let rows = chain.rows.len();
     let mut z = chain.interior(feasible, scale);
     let mut s = Sides::zeros(rows, n);
@@ -657,19 +662,17 @@ mod tests {
             let ends = (Some(0.0), rest_end.then_some(0.0));
             let mut greedy = reachability::Workspace::default();
             let leans = reachability::leans(&stages, &sigma, false);
-            reachability::solve(&stages, &leans, Some(1.0), ends, false, &mut greedy)
-                .expect("rest is feasible");
-            let (x, _) = time_optimal(&stages, &leans, &sigma, 1.0, ends, &greedy.x)
-                .expect("the greedy law gives a start");
+            let chain = Chain { stages: &stages, leans: &leans, sigma: &sigma, accel: Some(1.0), ends };
+            reachability::solve(chain, false, &mut greedy).expect("rest is feasible");
+            let (x, _) = time_optimal(chain, &greedy.x).expect("the greedy law gives a start");
             // On the pruned rows (what the windows use) the same law, to the method's tolerance.
             let pruned = reachability::leans(&stages, &sigma, true);
-            let (xp, _) = time_optimal(&stages, &pruned, &sigma, 1.0, ends, &greedy.x)
-                .expect("the greedy law gives a start");
+            let on_pruned = Chain { leans: &pruned, ..chain };
+            let (xp, _) = time_optimal(on_pruned, &greedy.x).expect("the greedy law gives a start");
             prop_assert!(violation(&xp, &stages, &sigma, 1.0) <= 1e-12);
             let (t_all, t_pruned) = (duration(&x, &sigma), duration(&xp, &sigma));
             prop_assert!((t_all - t_pruned).abs() <= 1e-9 * t_all, "{t_all} vs {t_pruned}");
-            let (y, _) = convex::time_optimal_socp(&stages, &sigma, Some(1.0), ends.0, ends.1)
-                .expect("the SOCP solves");
+            let (y, _) = convex::time_optimal_socp(chain).expect("the SOCP solves");
             // The barrier's law is feasible (checked below), so it is no faster than the
             // optimum; it must be no slower than the SOCP's law made feasible as the windowed
             // pass makes it (clamped into the rows node by node). The SOCP itself stops at its

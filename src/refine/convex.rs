@@ -45,6 +45,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus as ClarabelStatus, SupportedConeT,
 };
 
+use super::chain::Chain;
 use super::problem::{fixed_speeds, restore, speed_scale, Ends, Stage};
 use super::results::{SolveStatus, SolverInfo};
 use crate::error::{ConvexFailure, ConvexProblem, Error, Result};
@@ -145,12 +146,15 @@ fn run(
 
 /// Squared node speeds of the time-optimal law, by the Verscheure SOCP.
 pub(crate) fn time_optimal_socp<const R: usize>(
-    stages: &[Stage<R>],
-    sigma: &[f64],
-    accel: Option<f64>,
-    start: Option<f64>,
-    end: Option<f64>,
+    chain: Chain<'_, R>,
 ) -> Result<(Vec<f64>, SolverInfo)> {
+    let Chain {
+        stages,
+        sigma,
+        accel,
+        ends: (start, end),
+        ..
+    } = chain;
     let n = stages.len() - 1;
     // Solved in b / scale, so that the squared speeds are of order one whatever the units of
     // the parameter (a shared warp's rad^2/s^2 are small): the cones and the objective keep

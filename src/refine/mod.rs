@@ -85,6 +85,7 @@
 //! reachability analysis", IEEE T-RO 34(3), 2018.
 
 mod banded;
+mod chain;
 mod convex;
 mod discretise;
 mod grid;

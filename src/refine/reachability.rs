@@ -22,6 +22,7 @@
 //! stops at the first stage where such a bound decides the choice; the caller solves a window
 //! there exactly and resumes the pass after it ([`forward`] from any node).
 
+use super::chain::Chain;
 use super::problem::Stage;
 use crate::error::{Error, Result};
 
@@ -323,13 +324,17 @@ pub(crate) fn sets_before<const R: usize>(
 /// `start` and `end` fix $b_0$ and $b_N$ when given; otherwise the end is free. `stop` as in
 /// [`forward`].
 pub(crate) fn solve<const R: usize>(
-    stages: &[Stage<R>],
-    leans: &[Lean<R>],
-    accel: Option<f64>,
-    (start, end): (Option<f64>, Option<f64>),
+    chain: Chain<'_, R>,
     stop: bool,
     ws: &mut Workspace,
 ) -> Result<Option<usize>> {
+    let Chain {
+        stages,
+        leans,
+        accel,
+        ends: (start, end),
+        ..
+    } = chain;
     let n = stages.len() - 1;
     let ready = std::mem::take(&mut ws.sets_ready) && ws.sets.len() == n + 1;
     if ready {
@@ -337,7 +342,11 @@ pub(crate) fn solve<const R: usize>(
     } else if let Err(i) = backward(stages, leans, accel, end, &mut ws.sets) {
         // The error gives the fastest end the start can reach: the pass with a free end.
         let mut free = Workspace::default();
-        solve(stages, leans, accel, (start, None), false, &mut free)?;
+        let free_end = Chain {
+            ends: (start, None),
+            ..chain
+        };
+        solve(free_end, false, &mut free)?;
         return Err(Error::BoundaryTooFast {
             field: "boundary.end_speed",
             value: end.unwrap_or(0.0).sqrt(),

@@ -5,6 +5,7 @@ use std::borrow::Cow;
 use std::sync::Arc;
 use std::time::Instant;
 
+use super::chain::Chain;
 use super::convex;
 use super::discretise::{check_strain, discretise, sample_point, Discretisation, SampleRule};
 use super::grid;
@@ -437,11 +438,28 @@ impl<'g> Refiner<'g> {
         }
     }
 
+    /// The problem of `stages` (the node stages with their acceleration scales) under the
+    /// acceleration limit `am`, with `ends`.
+    fn chain<'a>(
+        &'a self,
+        stages: &'a [Stage<NODE_ROWS>],
+        am: f64,
+        ends: Ends,
+    ) -> Chain<'a, NODE_ROWS> {
+        Chain {
+            stages,
+            leans: &self.leans,
+            sigma: &self.sigma,
+            accel: Some(am),
+            ends,
+        }
+    }
+
     /// The time-optimal law under the acceleration limit `am`.
     fn fastest_law(&self, am: f64, accel_scale: &[f64]) -> Result<(RefinedTiming, SolverInfo)> {
         let (stages, ends) = self.accel_problem(accel_scale)?;
         let solver = self.settings.solver;
-        let (b, info) = time_optimal(&stages, &self.leans, &self.sigma, Some(am), ends, solver)?;
+        let (b, info) = time_optimal(self.chain(&stages, am, ends), solver)?;
         Ok((
             RefinedTiming::from_squared_speeds(self.sigma.clone(), &b),
             info,
@@ -459,7 +477,7 @@ impl<'g> Refiner<'g> {
         let sigma = &self.sigma;
         let (stages, ends) = self.accel_problem(accel_scale)?;
         let solver = self.settings.solver;
-        let fastest = time_optimal(&stages, &self.leans, sigma, Some(am), ends, solver)?.0;
+        let fastest = time_optimal(self.chain(&stages, am, ends), solver)?.0;
         // Start from the desired speeds, clipped to the fastest law (which bounds every
         // admissible one when the pass is exact).
         let seg_speed = |i: usize| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]);

@@ -64,6 +64,7 @@ use serde::{Deserialize, Serialize};
 
 use std::sync::Arc;
 
+use super::chain::Chain;
 use super::discretise::{discretise, Discretisation};
 use super::discretise::{sample_point, SampleRule};
 use super::problem::{Stage, NODE_ROWS, SHARED_ROWS};
@@ -1009,14 +1010,14 @@ impl<const R: usize> Core<R> {
         // The last probe computed the sets of exactly this problem.
         self.ws.sets_ready = true;
         let (mut first, last) = (span.first, span.last);
-        let mut solver = windowed(
-            &self.work[first..=last],
-            &self.leans[first..=last],
-            &self.sigma[first..=last],
-            Some(self.base.1),
-            (Some(x0), Some(span.end)),
-            &mut self.ws,
-        )?;
+        let chain = Chain {
+            stages: &self.work[first..=last],
+            leans: &self.leans[first..=last],
+            sigma: &self.sigma[first..=last],
+            accel: Some(self.base.1),
+            ends: (Some(x0), Some(span.end)),
+        };
+        let mut solver = windowed(chain, &mut self.ws)?;
         if let Some(from) = braked_from {
             // The braking before the law: its states, then the law's from where it ends.
             let m = self.brake.len() - 1;
@@ -1496,13 +1497,15 @@ mod tests {
                     Refiner::new(&geo, Limits::new(um).with_accel(am), same_step).expect("valid");
                 let stages = &fresh.stages_unscaled()[j..];
                 let x0 = state.speed * state.speed;
-                let Ok((b, _)) = time_optimal_socp(
+                // The SOCP does not read the pass's rows.
+                let chain = Chain {
                     stages,
-                    &sigma[j..],
-                    Some(am * (1.0 - limits.margin)),
-                    Some(x0),
-                    Some(0.0),
-                ) else {
+                    leans: &[],
+                    sigma: &sigma[j..],
+                    accel: Some(am * (1.0 - limits.margin)),
+                    ends: (Some(x0), Some(0.0)),
+                };
+                let Ok((b, _)) = time_optimal_socp(chain) else {
                     // Too fast for the lowered limits here: the re-time moved them.
                     assert!(limits_from.is_some_and(|p| p.at > sigma[j]));
                     continue;

@@ -21,6 +21,7 @@
 
 use std::sync::Arc;
 
+use super::chain::Chain;
 use super::discretise::check_strain;
 use super::discretise::{discretise, Discretisation};
 use super::problem::{segment_extremes, until_within, Stage, NODE_ROWS, SHARED_ROWS};
@@ -423,7 +424,14 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
                     Some(_) => {
                         let ends = (Some(0.0), Some(0.0));
                         let solver = TimeOptimalSolver::Reachability;
-                        time_optimal(&stages, leans, grid, am, ends, solver)?.0
+                        let chain = Chain {
+                            stages: &stages,
+                            leans,
+                            sigma: grid,
+                            accel: am,
+                            ends,
+                        };
+                        time_optimal(chain, solver)?.0
                     }
                     None => stages.iter().map(|s| s.b_max).collect(),
                 };

@@ -2,8 +2,8 @@
 //! greedy choice is certified and repaired by an exact window solve where it is not, or the
 //! SOCP.
 
-use super::problem::{Ends, Stage};
-use super::reachability::{self, Lean, Workspace};
+use super::chain::Chain;
+use super::reachability::{self, Workspace};
 use super::results::{SolveStatus, SolverInfo};
 use super::settings::TimeOptimalSolver;
 use super::{banded, convex};
@@ -17,19 +17,15 @@ use crate::error::{ConvexFailure, Error, Result};
 /// `leans` are the stages' rows for the pass ([`reachability::leans`]), which do not depend
 /// on the limits or the stages' acceleration scales.
 pub(crate) fn time_optimal<const R: usize>(
-    stages: &[Stage<R>],
-    leans: &[Lean<R>],
-    sigma: &[f64],
-    am: Option<f64>,
-    (start, end): Ends,
+    chain: Chain<'_, R>,
     solver: TimeOptimalSolver,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     if solver == TimeOptimalSolver::Reachability {
         let mut ws = Workspace::default();
-        let info = windowed(stages, leans, sigma, am, (start, end), &mut ws)?;
+        let info = windowed(chain, &mut ws)?;
         return Ok((ws.x, info));
     }
-    match convex::time_optimal_socp(stages, sigma, am, start, end) {
+    match convex::time_optimal_socp(chain) {
         Err(
             e @ Error::Solver {
                 status: ConvexFailure::PrimalInfeasible | ConvexFailure::AlmostPrimalInfeasible,
@@ -38,14 +34,7 @@ pub(crate) fn time_optimal<const R: usize>(
         ) => {
             // Clarabel's certificate says no law exists but not where: the exact pass names
             // the boundary speed that cannot be met and the largest that can.
-            reachability::solve(
-                stages,
-                leans,
-                am,
-                (start, end),
-                false,
-                &mut Workspace::default(),
-            )?;
+            reachability::solve(chain, false, &mut Workspace::default())?;
             Err(e)
         }
         other => other,
@@ -80,16 +69,19 @@ const WINDOW_PAD: usize = 8;
 /// The squared speeds are left in `ws.x`. With no window the solve allocates nothing once
 /// `ws` has grown to the problem's size; a window allocates its own small problem.
 pub(crate) fn windowed<const R: usize>(
-    stages: &[Stage<R>],
-    leans: &[Lean<R>],
-    sigma: &[f64],
-    am: Option<f64>,
-    (start, end): Ends,
+    chain: Chain<'_, R>,
     ws: &mut Workspace,
 ) -> Result<SolverInfo> {
     let t0 = Instant::now();
+    let Chain {
+        stages,
+        leans,
+        sigma,
+        accel: am,
+        ends: (start, end),
+    } = chain;
     let n = stages.len() - 1;
-    let mut next = reachability::solve(stages, leans, am, (start, end), true, ws)?;
+    let mut next = reachability::solve(chain, true, ws)?;
     let Workspace {
         x, sets, feasible, ..
     } = ws;
@@ -130,15 +122,7 @@ pub(crate) fn windowed<const R: usize>(
                 if p == 0 { start } else { None },
                 if q == n { end } else { None },
             );
-            let (w, info) = solve_window(
-                &stages[p..=q],
-                &leans[p..=q],
-                &sigma[p..=q],
-                am,
-                ends,
-                (x[p], &sets[p..=q]),
-                feasible,
-            )?;
+            let (w, info) = solve_window(chain.window(p, q, ends), (x[p], &sets[p..=q]), feasible)?;
             iterations += info.iterations;
             almost |= info.status == SolveStatus::AlmostSolved;
             // The certificate's ends, to 1e-9 of the state: the window's states at its ends
@@ -186,14 +170,16 @@ pub(crate) fn windowed<const R: usize>(
 /// interior-point method started from the greedy pass through the window (`feasible` is its
 /// buffer), or by the SOCP where that method cannot start or converge.
 fn solve_window<const R: usize>(
-    stages: &[Stage<R>],
-    leans: &[Lean<R>],
-    sigma: &[f64],
-    am: Option<f64>,
-    ends: Ends,
+    chain: Chain<'_, R>,
     (x0, sets): (f64, &[(f64, f64)]),
     feasible: &mut Vec<f64>,
 ) -> Result<(Vec<f64>, SolverInfo)> {
+    let Chain {
+        stages,
+        leans,
+        accel: am,
+        ..
+    } = chain;
     let m = stages.len() - 1;
     let mut window = stages.to_vec();
     window[0].b_max = window[0].b_max.min(x0);
@@ -202,8 +188,9 @@ fn solve_window<const R: usize>(
     feasible.resize(m + 1, 0.0);
     feasible[0] = x0;
     reachability::forward(stages, leans, am, sets, feasible, 0, false);
-    match am.and_then(|a| banded::time_optimal(&window, leans, sigma, a, ends, feasible)) {
+    let window = chain.with_stages(&window);
+    match banded::time_optimal(window, feasible) {
         Some(solved) => Ok(solved),
-        None => convex::time_optimal_socp(&window, sigma, am, ends.0, ends.1),
+        None => convex::time_optimal_socp(window),
     }
 }
