@@ -1,0 +1,400 @@
+//! The [`Retimer`] of one robot: the refiner's stages kept once, a re-time of the rest of the
+//! law from a state, and the splice of the closed loop after a push.
+
+use serde::Serialize;
+use std::sync::Arc;
+
+use super::changes::{Changes, RetimeState, Retimed};
+use super::engine::Core;
+use crate::error::{finite, Error, Result, Why};
+use crate::geometry::{ClosedLoopGeometry, GeometrySample, Progress};
+use crate::path::{wrap_angle, Path, SubPath};
+use crate::refine::discretise::{discretise, Discretisation};
+use crate::refine::discretise::{sample_point, SampleRule};
+use crate::refine::problem::{Stage, NODE_ROWS};
+use crate::refine::refiner::Refiner;
+use crate::refine::results::{Objective, Refined};
+use crate::steering::{Pose, Switching};
+
+/// Re-times the rest of a refinement problem's path from the robot's current state.
+///
+/// Built once from a [`Refiner`] (an acceleration limit is required: without one the speed
+/// may jump and there is nothing to re-time): it solves the time-optimal law once
+/// ([`Retimer::original`], with `strict`'s tightening if the settings ask for it, which every
+/// re-time keeps), and keeps the stages and every buffer a re-time needs.
+#[derive(Debug, Clone)]
+pub struct Retimer<'g> {
+    refiner: Refiner<'g>,
+    original: Refined,
+    pub(super) core: Core<NODE_ROWS>,
+    /// Pieces of closed loop spliced in after pushes, in order of travelled distance.
+    pieces: Vec<Piece>,
+    /// The stored loop, shared with the followers that correct their progress along it.
+    stored: Arc<ClosedLoopGeometry>,
+}
+
+/// A piece of closed loop integrated from a measured pose (see [`Retimer::splice`]).
+#[derive(Debug, Clone)]
+struct Piece {
+    /// The re-timer's travelled distance where it starts and where it rejoins the stored
+    /// loop.
+    from: f64,
+    to: f64,
+    /// The path arc length where its sub-path starts.
+    s_from: f64,
+    /// Its loop, from 0 at `from`.
+    geometry: ClosedLoopGeometry,
+    /// How it is sampled (where both chattering directions are constrained on it).
+    rule: SampleRule,
+    /// How far the stored loop's travelled distance is moved after it.
+    shift_after: f64,
+}
+
+/// What a splice did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Splice {
+    /// The travelled distance where the piece rejoins the stored loop, or `None` when it runs
+    /// to the path's end.
+    pub rejoin: Option<f64>,
+    /// How far the stored loop's travelled distance after the piece moved (m).
+    pub delta: f64,
+    /// Grid nodes moved onto the piece.
+    pub nodes: usize,
+}
+
+impl<'g> Retimer<'g> {
+    /// Solves the refiner's time-optimal law and keeps what re-timing needs.
+    ///
+    /// # Errors
+    /// [`Error::Unsupported`] without an acceleration limit; the refiner's errors for its
+    /// time-optimal law.
+    pub fn new(refiner: &Refiner<'g>) -> Result<Self> {
+        let limits = *refiner.limits();
+        if limits.wheel_accel.is_none() {
+            return Err(Error::Unsupported {
+                field: "limits.wheel_accel",
+                why: Why::RetimeWithoutAccel,
+            });
+        }
+        let (original, scales) = refiner.solve_scaled(Objective::TimeOptimal)?;
+        let end = refiner.settings().boundary.end_speed.map_or(0.0, |v| v * v);
+        let mut core = Core::new(
+            (refiner.stages_unscaled(), refiner.nodes()),
+            &scales,
+            limits,
+            end,
+        );
+        core.inflation = refiner
+            .geometry()
+            .tick_inflation_bound(refiner.rule().wheel_step);
+        Ok(Retimer {
+            stored: Arc::new(refiner.geometry().clone()),
+            refiner: refiner.clone(),
+            original,
+            core,
+            pieces: Vec::new(),
+        })
+    }
+
+    /// The time-optimal law of the refiner's problem, as [`Refiner::solve`] gives it.
+    pub fn original(&self) -> &Refined {
+        &self.original
+    }
+
+    /// The refiner.
+    pub fn refiner(&self) -> &Refiner<'g> {
+        &self.refiner
+    }
+
+    /// The travelled distance at the path's end, with the splices so far.
+    pub fn travel(&self) -> f64 {
+        self.core.nodes[self.core.nodes.len() - 1]
+    }
+
+    /// Splices in the closed loop from a measured `pose` at travelled distance `travel` (a
+    /// robot pushed off its predicted curve): integrated from the pose along the path until
+    /// it rejoins the stored loop, whose heading it approaches at $1/(L\sin\phi)$ per metre.
+    /// The grid nodes on the piece are moved onto it (as many, evenly in its travelled
+    /// distance), and the stored loop after it goes on with its travelled distance moved by
+    /// what the piece adds; later re-times and the follower's law use the spliced loop.
+    ///
+    /// The piece rejoins where its heading is within $10^{-6}$ rad of the stored one at the
+    /// same path arc length, with the same switching state (the robot back on the path for the
+    /// sign law); the piece is integrated over $15\thinspace L\sin\phi$ plus twice the pose's distance
+    /// from the path, doubled until it rejoins or reaches the end.
+    ///
+    /// # Errors
+    /// As [`ClosedLoopGeometry::new`] for the piece, and a `travel` or pose that is not finite.
+    pub fn splice(&mut self, path: &Arc<dyn Path>, travel: f64, pose: Pose) -> Result<Splice> {
+        let travel = finite("travel", travel)?;
+        Pose::new(pose.x, pose.y, pose.heading)?;
+        let stored = self.refiner.geometry();
+        let (robot, steering) = (*stored.robot(), *stored.steering());
+        let len = path.length();
+        let here = path.project(pose.position(), Some(self.sample(travel).s));
+        let off = (pose.position() - here.point).norm();
+        let mut reach = 15.0 * robot.axle_offset() + 2.0 * off;
+        // The grid nodes after the robot.
+        let n = self.core.nodes.len() - 1;
+        let first = self.core.nodes.partition_point(|&x| x <= travel);
+        // The piece, its last grid node (the first at or after the rejoin, whose path arc
+        // length the piece must reach) and the piece's travelled distance there.
+        let (piece, rejoin, last, piece_end) = loop {
+            let to = (here.s + reach).min(len);
+            let sub: Arc<dyn Path> = Arc::new(SubPath::new(path.clone(), here.s, to));
+            let piece = ClosedLoopGeometry::new(robot, sub, pose, steering)?;
+            // The stored loop's distance at each piece node's path arc length, by Newton
+            // steps from the last (the nodes advance along the path).
+            let stored = self.refiner.geometry();
+            let mut guess: Option<f64> = None;
+            let rejoin = piece.node_sigmas().find(|&x| {
+                let a = piece.sample(x);
+                let s = a.s + here.s;
+                let b = match guess {
+                    Some(g) => stored_near(stored, s, g),
+                    None => self.stored_at(s),
+                };
+                guess = b.map(|b| b.sigma);
+                b.is_some_and(|b| {
+                    a.sliding == b.sliding
+                        && wrap_angle(a.heading - b.heading).abs() <= 1e-6
+                        && (a.offset - b.offset).abs() <= 1e-6 * (1.0 + robot.axle_offset())
+                })
+            });
+            let joined = rejoin.and_then(|x| {
+                let s = piece.sample(x).s + here.s;
+                let at = self.stored_travel(s)?;
+                let r = self.core.nodes.partition_point(|&y| y < at).min(n);
+                let s_r = self.core.stages[r].s - here.s;
+                let (x_r, _) = piece.travel_at(s_r.max(0.0))?;
+                Some((r, travel + x_r))
+            });
+            match (rejoin, joined) {
+                (Some(x), Some((r, end))) => break (piece, Some(x), r, end),
+                _ if to >= len => {
+                    let end = travel + piece.travel();
+                    break (piece, None, n + 1, end);
+                }
+                _ => reach *= 2.0,
+            }
+        };
+        let count = last.saturating_sub(first);
+        let delta = match rejoin {
+            Some(_) if last <= n => piece_end - self.core.nodes[last],
+            _ => 0.0,
+        };
+        // The nodes on the piece, evenly in its travelled distance up to the rejoin node, the
+        // nearest moved onto each break of the piece's loop (where q'' jumps: the sign law
+        // starts sliding, or the boundary layer's edge).
+        let span = piece_end - travel;
+        let steps = if last <= n { count + 1 } else { count };
+        let spacing = span / steps.max(1) as f64;
+        let mut places: Vec<f64> = (0..count)
+            .map(|k| travel + span * (k + 1) as f64 / steps as f64)
+            .collect();
+        for &b in piece.breaks() {
+            let b = travel + b;
+            if let Some(k) =
+                (0..count).min_by(|&i, &j| (places[i] - b).abs().total_cmp(&(places[j] - b).abs()))
+            {
+                if (places[k] - b).abs() < 0.5 * spacing {
+                    places[k] = b;
+                }
+            }
+        }
+        let at = |k: usize| places.get(k).copied().unwrap_or(piece_end);
+        // As the refiner does: both chattering directions just before the sign law slides,
+        // since a sampled controller may start chattering a little early.
+        let rule = SampleRule {
+            chatter_from: match steering.switching {
+                Switching::Sign => piece.breaks().first().map(|b| b - 2.0 * spacing),
+                Switching::BoundaryLayer(_) => None,
+            },
+            ..self.refiner.rule()
+        };
+        // The piece discretised as the refiner discretises a grid (node bounds from the dense
+        // samples of both adjacent segments, rows at each segment's start, middle and end),
+        // its grid from the push to the rejoin node in the piece's own travelled distance.
+        let mut grid: Vec<f64> = Vec::with_capacity(count + 2);
+        grid.push(0.0);
+        grid.extend((0..count).map(|k| at(k) - travel));
+        grid.push(piece_end - travel);
+        if grid.windows(2).any(|w| !(w[1] > w[0])) {
+            // A break moved onto a neighbour: evenly, without it.
+            for (k, g) in grid.iter_mut().enumerate().take(count + 1).skip(1) {
+                *g = span * k as f64 / steps as f64;
+            }
+        }
+        let settings = self.refiner.settings();
+        let mut cursor = 0;
+        let sample = |y: f64, window: (f64, f64)| {
+            let (mut p, _) = sample_point(&piece, rule, y, window, &mut cursor);
+            p.s += here.s;
+            Ok(p)
+        };
+        let stops = vec![false; grid.len()];
+        let disc: Discretisation<NODE_ROWS, 4> = discretise(
+            &grid,
+            &stops,
+            settings.oversample,
+            settings.between_nodes,
+            sample,
+        )?;
+        let um = self.core.base.0;
+        let new: Vec<(Stage, f64, f64)> = (1..=count)
+            .map(|k| {
+                let mut st = disc.nodes[k];
+                let unit = st.b_max;
+                st.b_max *= um * um;
+                st.sigma = travel + grid[k];
+                (st, travel + grid[k], unit)
+            })
+            .collect();
+        self.core.splice(first, &new, delta);
+        self.pieces.retain(|p| p.from < travel);
+        if let Some(last_piece) = self.pieces.last_mut() {
+            last_piece.to = last_piece.to.min(travel);
+        }
+        let shift_before = self.shift_at(travel);
+        self.pieces.push(Piece {
+            from: travel,
+            to: piece_end,
+            s_from: here.s,
+            geometry: piece,
+            rule,
+            shift_after: shift_before + delta,
+        });
+        Ok(Splice {
+            rejoin: rejoin.map(|_| piece_end),
+            delta,
+            nodes: count,
+        })
+    }
+
+    /// The stored loop's travelled distance at path arc length `s`, in the re-timer's
+    /// travelled distance (moved by the splices before it).
+    fn stored_travel(&self, s: f64) -> Option<f64> {
+        let (x, _) = self.refiner.geometry().travel_at(s)?;
+        let shift = self.pieces.last().map_or(0.0, |p| p.shift_after);
+        Some(x + shift)
+    }
+
+    /// The stored loop's sample at path arc length `s`.
+    fn stored_at(&self, s: f64) -> Option<GeometrySample> {
+        let g = self.refiner.geometry();
+        g.travel_at(s).map(|(x, _)| g.sample(x))
+    }
+
+    /// How far the stored loop's travelled distance is moved at `travel` by the splices.
+    /// What a follower of the re-timed laws corrects its odometer by
+    /// ([`crate::PathFollower::set_progress`]): the stored loop, moved by the splices from the
+    /// end of the last spliced piece on (a piece that runs to the path's end leaves no place
+    /// to correct).
+    pub fn progress(&self) -> Progress {
+        let p = Progress::new(self.stored.clone());
+        match self.pieces.last() {
+            Some(piece) => p.spliced(piece.shift_after, piece.to),
+            None => p,
+        }
+    }
+
+    fn shift_at(&self, travel: f64) -> f64 {
+        self.pieces
+            .iter()
+            .rev()
+            .find(|p| p.to <= travel)
+            .map_or(0.0, |p| p.shift_after)
+    }
+
+    /// The closed loop at the re-timer's travelled distance `travel`: on a spliced piece, or
+    /// the stored loop moved by the splices before.
+    pub fn sample(&self, travel: f64) -> GeometrySample {
+        match self
+            .pieces
+            .iter()
+            .rev()
+            .find(|p| p.from <= travel && travel < p.to)
+        {
+            Some(p) => {
+                let mut smp = p.geometry.sample(travel - p.from);
+                smp.s += p.s_from;
+                smp.sigma = travel;
+                smp
+            }
+            None => {
+                let shift = self.shift_at(travel);
+                let mut smp = self.refiner.geometry().sample(travel - shift);
+                smp.sigma = travel;
+                smp
+            }
+        }
+    }
+
+    /// The time-optimal law from `state` to the end of the path (or to the stop), under
+    /// `changes`.
+    ///
+    /// A state exactly at a grid node reproduces the original law's remainder when nothing
+    /// changed; between nodes the first segment runs from the state to the next node. A robot
+    /// at rest just before a stop (a corner under the acceleration limit) gets a middle node
+    /// on its partial segment, which it could not cross at one path acceleration.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] or [`Error::NotFinite`] for a state or change off the path or
+    /// not finite, [`Error::NotIncreasing`] for limit changes out of order or a zone that
+    /// ends before it starts, [`Error::BoundaryTooFast`] (field `state.speed`) when the robot
+    /// is too fast for the problem's own limits ahead (it cannot slow down in time even if
+    /// nothing changed), and [`Error::StartAtEnd`] at the path's end.
+    pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
+        let geometry = self.refiner.geometry();
+        let rule = self.refiner.rule();
+        let pieces = &self.pieces;
+        let mut cursor = 0;
+        let mut point = |x: f64, window: (f64, f64)| {
+            // On a spliced piece its own loop, else the stored one moved by the splices.
+            let on = pieces.iter().rev().find(|p| p.from <= x && x < p.to);
+            Ok(match on {
+                Some(p) => {
+                    let w = (window.0 - p.from, window.1 - p.from);
+                    let mut c = 0;
+                    let (mut pt, _) = sample_point(&p.geometry, p.rule, x - p.from, w, &mut c);
+                    pt.s += p.s_from;
+                    pt.sigma = x;
+                    pt
+                }
+                None => {
+                    let shift = pieces
+                        .iter()
+                        .rev()
+                        .find(|p| p.to <= x)
+                        .map_or(0.0, |p| p.shift_after);
+                    let w = (window.0 - shift, window.1 - shift);
+                    let (mut pt, _) = sample_point(geometry, rule, x - shift, w, &mut cursor);
+                    pt.sigma = x;
+                    pt
+                }
+            })
+        };
+        self.core.retime(state, changes, &mut point)
+    }
+}
+
+/// The sample of `geometry` whose path arc length is `s`, by Newton steps from `sigma`
+/// (a nearby distance), or by bisection where those do not settle.
+fn stored_near(geometry: &ClosedLoopGeometry, s: f64, sigma: f64) -> Option<GeometrySample> {
+    let mut x = sigma;
+    for _ in 0..4 {
+        let smp = geometry.sample(x);
+        if (smp.s - s).abs() <= 1e-12 * (1.0 + s.abs()) {
+            return Some(smp);
+        }
+        if !(smp.s_rate > 0.0) {
+            break;
+        }
+        x = (x + (s - smp.s) / smp.s_rate).clamp(0.0, geometry.travel());
+    }
+    let smp = geometry.sample(x);
+    if (smp.s - s).abs() <= 1e-9 * (1.0 + s.abs()) {
+        return Some(smp);
+    }
+    geometry.travel_at(s).map(|(x, _)| geometry.sample(x))
+}
