@@ -342,7 +342,7 @@ fn by_travel(law: Arc<RefinedTiming>) -> SpeedLaw {
 
 impl Laws for Retimer<'_> {
     fn limits(&self) -> Limits {
-        *self.refiner().limits()
+        *Retimer::limits(self)
     }
 
     fn originals(&self) -> Vec<SpeedLaw> {

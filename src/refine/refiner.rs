@@ -200,7 +200,7 @@ impl<'g> Refiner<'g> {
     }
 
     /// The geometry.
-    pub fn geometry(&self) -> &ClosedLoopGeometry {
+    pub fn geometry(&self) -> &'g ClosedLoopGeometry {
         self.geometry
     }
 

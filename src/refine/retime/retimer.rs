@@ -14,6 +14,7 @@ use crate::refine::discretise::{sample_point, SampleRule};
 use crate::refine::problem::{Stage, NODE_ROWS};
 use crate::refine::refiner::Refiner;
 use crate::refine::results::{Objective, Refined};
+use crate::refine::settings::{Limits, RefineSettings};
 use crate::steering::{Pose, Switching};
 
 /// Re-times the rest of a refinement problem's path from the robot's current state.
@@ -24,7 +25,12 @@ use crate::steering::{Pose, Switching};
 /// re-time keeps), and keeps the stages and every buffer a re-time needs.
 #[derive(Debug, Clone)]
 pub struct Retimer<'g> {
-    refiner: Refiner<'g>,
+    /// The refiner's closed loop, its limits and settings, and how it samples the loop: what
+    /// a splice needs to discretise a piece as the refiner does.
+    geometry: &'g ClosedLoopGeometry,
+    limits: Limits,
+    settings: RefineSettings,
+    rule: SampleRule,
     original: Refined,
     pub(super) core: Core<NODE_ROWS>,
     /// Pieces of closed loop spliced in after pushes, in order of travelled distance.
@@ -89,7 +95,10 @@ impl<'g> Retimer<'g> {
             .tick_inflation_bound(refiner.rule().wheel_step);
         Ok(Retimer {
             stored: Arc::new(refiner.geometry().clone()),
-            refiner: refiner.clone(),
+            geometry: refiner.geometry(),
+            limits,
+            settings: refiner.settings().clone(),
+            rule: refiner.rule(),
             original,
             core,
             pieces: Vec::new(),
@@ -101,9 +110,14 @@ impl<'g> Retimer<'g> {
         &self.original
     }
 
-    /// The refiner.
-    pub fn refiner(&self) -> &Refiner<'g> {
-        &self.refiner
+    /// The refiner's limits, which the re-times change.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// The refiner's settings.
+    pub fn settings(&self) -> &RefineSettings {
+        &self.settings
     }
 
     /// The travelled distance at the path's end, with the splices so far.
@@ -128,7 +142,7 @@ impl<'g> Retimer<'g> {
     pub fn splice(&mut self, path: &Arc<dyn Path>, travel: f64, pose: Pose) -> Result<Splice> {
         let travel = finite("travel", travel)?;
         Pose::new(pose.x, pose.y, pose.heading)?;
-        let stored = self.refiner.geometry();
+        let stored = self.geometry;
         let (robot, steering) = (*stored.robot(), *stored.steering());
         let len = path.length();
         let here = path.project(pose.position(), Some(self.sample(travel).s));
@@ -145,7 +159,7 @@ impl<'g> Retimer<'g> {
             let piece = ClosedLoopGeometry::new(robot, sub, pose, steering)?;
             // The stored loop's distance at each piece node's path arc length, by Newton
             // steps from the last (the nodes advance along the path).
-            let stored = self.refiner.geometry();
+            let stored = self.geometry;
             let mut guess: Option<f64> = None;
             let rejoin = piece.node_sigmas().find(|&x| {
                 let a = piece.sample(x);
@@ -210,7 +224,7 @@ impl<'g> Retimer<'g> {
                 Switching::Sign => piece.breaks().first().map(|b| b - 2.0 * spacing),
                 Switching::BoundaryLayer(_) => None,
             },
-            ..self.refiner.rule()
+            ..self.rule
         };
         // The piece discretised as the refiner discretises a grid (node bounds from the dense
         // samples of both adjacent segments, rows at each segment's start, middle and end),
@@ -225,7 +239,7 @@ impl<'g> Retimer<'g> {
                 *g = span * k as f64 / steps as f64;
             }
         }
-        let settings = self.refiner.settings();
+        let settings = &self.settings;
         let mut cursor = 0;
         let sample = |y: f64, window: (f64, f64)| {
             let (mut p, _) = sample_point(&piece, rule, y, window, &mut cursor);
@@ -274,14 +288,14 @@ impl<'g> Retimer<'g> {
     /// The stored loop's travelled distance at path arc length `s`, in the re-timer's
     /// travelled distance (moved by the splices before it).
     fn stored_travel(&self, s: f64) -> Option<f64> {
-        let (x, _) = self.refiner.geometry().travel_at(s)?;
+        let (x, _) = self.geometry.travel_at(s)?;
         let shift = self.pieces.last().map_or(0.0, |p| p.shift_after);
         Some(x + shift)
     }
 
     /// The stored loop's sample at path arc length `s`.
     fn stored_at(&self, s: f64) -> Option<GeometrySample> {
-        let g = self.refiner.geometry();
+        let g = self.geometry;
         g.travel_at(s).map(|(x, _)| g.sample(x))
     }
 
@@ -323,7 +337,7 @@ impl<'g> Retimer<'g> {
             }
             None => {
                 let shift = self.shift_at(travel);
-                let mut smp = self.refiner.geometry().sample(travel - shift);
+                let mut smp = self.geometry.sample(travel - shift);
                 smp.sigma = travel;
                 smp
             }
@@ -345,8 +359,8 @@ impl<'g> Retimer<'g> {
     /// is too fast for the problem's own limits ahead (it cannot slow down in time even if
     /// nothing changed), and [`Error::StartAtEnd`] at the path's end.
     pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
-        let geometry = self.refiner.geometry();
-        let rule = self.refiner.rule();
+        let geometry = self.geometry;
+        let rule = self.rule;
         let pieces = &self.pieces;
         let mut cursor = 0;
         let mut point = |x: f64, window: (f64, f64)| {
