@@ -288,6 +288,41 @@ fn finite_pair(path: &str, p: [f64; 2]) -> Result<Vector2<f64>, ProblemError> {
 }
 
 /// Points (or pieces) a path spec holds: what its construction costs.
+/// Drops the points of `spec` (at `at`) that repeat the one before them: equal, or so close
+/// that the spline's chord parameter does not advance ([`Spline::new`] refuses those).
+fn drop_repeated(spec: &mut PathSpec, at: &str, warnings: &mut Vec<Warning>) {
+    match spec {
+        PathSpec::Points(pts) => {
+            let before = pts.len();
+            let mut u = 0.0f64;
+            let mut kept: Vec<[f64; 2]> = Vec::with_capacity(before);
+            for &p in pts.iter() {
+                if let Some(last) = kept.last() {
+                    let next = u + (p[0] - last[0]).hypot(p[1] - last[1]);
+                    if !(next > u) {
+                        continue;
+                    }
+                    u = next;
+                }
+                kept.push(p);
+            }
+            if kept.len() < before {
+                warnings.push(Warning::RepeatedPointsDropped {
+                    field: at.to_string(),
+                    count: before - kept.len(),
+                });
+                *pts = kept;
+            }
+        }
+        PathSpec::Composite(pieces) => {
+            for (i, piece) in pieces.iter_mut().enumerate() {
+                drop_repeated(piece, &format!("{at}.composite[{i}]"), warnings);
+            }
+        }
+        _ => {}
+    }
+}
+
 fn count_points(spec: &PathSpec) -> usize {
     match spec {
         PathSpec::Points(pts) => pts.len(),
@@ -397,8 +432,13 @@ impl Problem {
         Ok(problem)
     }
 
-    fn build(f: File) -> Result<Self, ProblemError> {
+    fn build(mut f: File) -> Result<Self, ProblemError> {
         let mut warnings = vec![];
+        // Points that repeat the one before them, as real data has, are dropped with a
+        // warning, except where each point has its own time.
+        if !matches!(f.timing, TimingSpec::Times(_)) {
+            drop_repeated(&mut f.path, "path", &mut warnings);
+        }
         let robot = f.robot.robot()?;
         let limits = f.limits;
         limits

@@ -46,6 +46,13 @@ pub enum Warning {
         /// Relative decrease of the objective in the last round.
         last_decrease: f64,
     },
+    /// Points of the path that repeat the one before them (real data has them) were dropped.
+    RepeatedPointsDropped {
+        /// Where: `path`, or a piece of a composite path (`path.composite[i]`).
+        field: String,
+        /// How many.
+        count: usize,
+    },
     /// The start heading lay in the band about the heading's unstable equilibrium and was
     /// moved to its edge.
     StartHeadingMoved {
@@ -118,6 +125,7 @@ impl std::fmt::Display for Warning {
             Warning::StrictNotApplicable => write!(f, "strict does not apply to this baseline: its excess is reported as measured"),
             Warning::WarpQpFailed { reason } => write!(f, "minimal warp: a Gauss-Newton QP failed ({reason}); the law is the last admissible iterate"),
             Warning::WarpNotSettled { rounds, last_decrease } => write!(f, "minimal warp: the Gauss-Newton sequence used all its {rounds} QPs and was still improving (last relative decrease {last_decrease:.1e}); the law is admissible, but a closer one may exist"),
+            Warning::RepeatedPointsDropped { field, count } => write!(f, "{field}: {count} point(s) that repeat the one before them were dropped"),
             Warning::StartHeadingMoved { from, to } => write!(f, "start.heading: {from} rad lies within {UNSTABLE_HEADING_BAND} rad of the heading's unstable equilibrium (facing where the controller sends the robot), where no law can predict where it turns round; moved to {to} rad, for the refined law and the simulation alike (the robot turns round; omit start.heading to start in the steady heading)"),
             Warning::StartTurnsRound { heading, steady } => write!(f, "start.heading: at {heading} rad the robot faces within pi/2 of where the controller sends it, so it turns round before it follows the path (the law includes that transient); the steady heading there is {steady} rad, which omitting start.heading gives"),
             Warning::NotCertified { from, to, reason } => write!(f, "the law is not certified for the sampled loop from s = {from} m to {to} m: {reason}; online scaling may act there"),

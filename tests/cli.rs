@@ -248,10 +248,11 @@ fn malformed_files_are_rejected_with_the_field_named() {
             "path.points",
         ),
         (
-            "repeated_points",
+            // Repeated points are dropped: one point is left.
+            "all_points_repeated",
             with(
                 &["path"],
-                json!({"points": [[0.0, 0.0], [1.0, 0.0], [1.0, 0.0]]}),
+                json!({"points": [[1.0, 0.0], [1.0, 0.0], [1.0, 0.0]]}),
             ),
             "path.points",
         ),

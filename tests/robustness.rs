@@ -1034,3 +1034,68 @@ fn an_endless_input_is_read_up_to_the_limit() {
         assert!(!output.exists());
     }
 }
+
+/// Points that repeat the one before them (real data has them: a logger that stood still, a
+/// planner's joints) are dropped with a warning that counts them, at the top level and in
+/// the pieces of a composite path, and the law is that of the path without them to the last
+/// bit; where each point has its own time they are refused, naming the point.
+#[test]
+fn repeated_points_are_dropped_with_a_warning() {
+    let clean = [[0.0, 0.0], [1.0, 0.2], [2.0, -0.1], [3.0, 0.3]];
+    let with_repeats = [
+        [0.0, 0.0],
+        [1.0, 0.2],
+        [1.0, 0.2],
+        [2.0, -0.1],
+        [2.0, -0.1],
+        [2.0, -0.1],
+        [3.0, 0.3],
+    ];
+    let problem = |points: &[[f64; 2]]| {
+        json!({
+            "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+            "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+            "path": {"points": points},
+            "timing": {"speed": 0.3},
+            "grid": 200,
+        })
+    };
+    let parse = |v: &Value| Problem::from_json(&v.to_string()).expect("valid");
+    let (a, b) = (parse(&problem(&clean)), parse(&problem(&with_repeats)));
+    assert!(a.warnings.is_empty());
+    assert_eq!(
+        b.warnings,
+        vec![Warning::RepeatedPointsDropped {
+            field: "path".into(),
+            count: 3
+        }]
+    );
+    let (ra, rb) = (
+        tool::refine(&a).expect("a law"),
+        tool::refine(&b).expect("a law"),
+    );
+    assert_eq!(ra.file.t, rb.file.t);
+    assert_eq!(ra.file.speed, rb.file.speed);
+    // In a composite path, by the piece.
+    let composite = json!({
+        "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+        "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+        "path": {"composite": [
+            {"line": {"start": [-1.0, 0.0], "end": [0.0, 0.0]}},
+            {"points": with_repeats},
+        ]},
+        "timing": {"speed": 0.3},
+    });
+    assert_eq!(
+        parse(&composite).warnings,
+        vec![Warning::RepeatedPointsDropped {
+            field: "path.composite[1]".into(),
+            count: 3
+        }]
+    );
+    // One time per point: a repeated point is refused by its index.
+    let mut timed = problem(&with_repeats);
+    timed["timing"] = json!({"times": [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]});
+    let err = Problem::from_json(&timed.to_string()).expect_err("a repeated point");
+    assert_eq!(err.path, "path.points", "{err}");
+}

@@ -153,7 +153,7 @@ MALFORMED = [
     ("negative_accel", lambda: with_(valid(), ["limits", "wheel_accel"], -1.0), "limits.wheel_accel"),
     ("phi_range", lambda: with_(valid(), ["robot", "phi"], 1.7), "robot.phi"),
     ("one_point", lambda: with_(valid(), ["path"], {"points": [[0.0, 0.0]]}), "path.points"),
-    ("repeated_points", lambda: with_(valid(), ["path"], {"points": [[0.0, 0.0], [1.0, 0.0], [1.0, 0.0]]}), "path.points"),
+    ("all_points_repeated", lambda: with_(valid(), ["path"], {"points": [[1.0, 0.0], [1.0, 0.0], [1.0, 0.0]]}), "path.points"),
     ("zero_length_line", lambda: with_(valid(), ["path"], {"line": {"start": [1.0, 1.0], "end": [1.0, 1.0]}}), "path.line"),
     ("negative_arc_radius", lambda: with_(valid(), ["path"], {"arc": {"centre": [0.0, 0.0], "radius": -1.0, "start_angle": 0.0, "sweep": 1.0}}), "path.arc.radius"),
     ("times_not_increasing", lambda: with_(valid(), ["timing"], {"times": [0.0, 1.0, 1.0, 2.0]}), "timing.times"),
