@@ -332,3 +332,31 @@ def test_a_robot_by_its_dimensions_is_the_papers_robot():
     with pytest.raises(ddr.ProblemError) as info:
         ddr.Robot.from_dimensions(0.0346, -0.08, 0.03)
     assert info.value.field == "track_width"
+
+
+def test_numpy_values_are_numbers_and_non_finite_ones_are_named():
+    """numpy scalars and arrays are taken as the numbers and lists they hold (the same
+    problem, to the last bit); NaN and infinities are refused by their field."""
+    robot = ddr.Robot.table_i()
+    pts = np.column_stack([np.linspace(0.0, 3.0, 7), 0.2 * np.sin(np.linspace(0.0, 3.0, 7))])
+    plain = ddr.problem(robot, ddr.points(pts), 10.0, wheel_accel=40.0, grid=100, speed=0.3)
+    numpy = ddr.problem(
+        robot,
+        ddr.points(pts),
+        np.float32(10.0),
+        wheel_accel=np.float64(40.0),
+        grid=np.int64(100),
+        speed=np.float64(0.3),
+        position=np.array([0.0, 0.0]),
+    )
+    a, b = plain.refine(), numpy.refine()
+    assert a.duration == b.duration
+    for value, field in [
+        (dict(wheel_accel=float("nan")), "limits.wheel_accel"),
+        (dict(speed=np.float64("inf")), "timing.speed"),
+        (dict(margin=-float("inf")), "limits.margin"),
+    ]:
+        with pytest.raises(ddr.ProblemError) as info:
+            ddr.problem(robot, ddr.points(pts), 10.0, **value)
+        assert info.value.field == field, (info.value.field, str(info.value))
+        assert "finite" in str(info.value)

@@ -28,6 +28,7 @@ everywhere along the path), ``minimal_warp`` (closest to the desired schedule),
 from __future__ import annotations
 
 import json as _json
+import math as _math
 import os as _os
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Union
 
@@ -81,6 +82,22 @@ __all__ = [
 ]
 
 PathSpec = Dict[str, Any]
+
+
+def _plain(value: Any, field: str) -> Any:
+    """``value`` as JSON holds it: numpy scalars and arrays as Python numbers and lists. A
+    number that is not finite is refused by its ``field`` (JSON has no NaN or infinity)."""
+    if isinstance(value, dict):
+        return {k: _plain(v, f"{field}.{k}" if field else k) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v, f"{field}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, _np.ndarray):
+        return _plain(value.tolist(), field)
+    if isinstance(value, _np.generic):
+        value = value.item()
+    if isinstance(value, float) and not _math.isfinite(value):
+        raise ProblemError(f"must be finite, got {value}", field)
+    return value
 
 
 def _pair(p: Sequence[float], name: str) -> List[float]:
@@ -154,7 +171,8 @@ def problem(
     0.3) or ``times`` (one per path point, with :func:`points`). ``start_speed`` and
     ``end_speed`` (m/s) default to rest. ``grid`` segments default to the number of path
     points for :func:`points`, else 1000; ``strict`` re-solves until the dense resampling
-    shows no excess over the limits.
+    shows no excess over the limits. Values may be numpy scalars and arrays; a value that is
+    not finite raises :class:`ProblemError` naming its field.
     """
     limits: Dict[str, Any] = {"wheel_speed": wheel_speed}
     if wheel_accel is not None:
@@ -195,7 +213,7 @@ def problem(
         }
     if grid is not None:
         file["grid"] = grid
-    return Problem.from_json(_json.dumps(file, allow_nan=True))
+    return Problem.from_json(_json.dumps(_plain(file, ""), allow_nan=False))
 
 
 def load_problem(path: Union[str, "_os.PathLike[str]"]) -> Problem:
