@@ -375,7 +375,8 @@ fn build_path(spec: &PathSpec, at: &str) -> Result<Arc<dyn Path>, ProblemError> 
 /// The field path of a parse error. serde names a missing or repeated key only by its
 /// parent (`robot` for `robot.phi`): the key goes into the path here.
 fn parse_error(path: &str, message: &str) -> ProblemError {
-    let parent = if path == "." { "" } else { path };
+    // The root is ".", and "?" where the text ends or breaks before any key.
+    let parent = if path == "." || path == "?" { "" } else { path };
     for (prefix, what) in [
         ("missing field `", "missing (a required field)"),
         ("duplicate field `", "given twice"),

@@ -48,12 +48,33 @@ fn raise_lib(py: Python<'_>, e: diffdrive_refine::Error) -> PyErr {
 }
 
 /// `f` on a float or on each element of a 1-D array: a float or a new array.
-fn map_values(py: Python<'_>, x: &Bound<'_, PyAny>, f: impl Fn(f64) -> f64) -> PyResult<Py<PyAny>> {
+/// `f` of a float or of each entry of a 1-D array `x` (the argument `field`), which must be
+/// finite: a law has no value at NaN.
+fn map_values(
+    py: Python<'_>,
+    x: &Bound<'_, PyAny>,
+    field: &str,
+    f: impl Fn(f64) -> f64,
+) -> PyResult<Py<PyAny>> {
+    let finite = |v: f64| -> PyResult<f64> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(raise(
+                py,
+                ProblemError::new(field, format!("must be finite, got {v}")),
+            ))
+        }
+    };
     if let Ok(v) = x.extract::<f64>() {
-        return Ok(f(v).into_pyobject(py)?.into_any().unbind());
+        return Ok(f(finite(v)?).into_pyobject(py)?.into_any().unbind());
     }
     let array: PyReadonlyArray1<'_, f64> = x.extract()?;
-    let out: Vec<f64> = array.as_array().iter().map(|&v| f(v)).collect();
+    let out = array
+        .as_array()
+        .iter()
+        .map(|&v| finite(v).map(&f))
+        .collect::<PyResult<Vec<f64>>>()?;
     Ok(out.into_pyarray(py).into_any().unbind())
 }
 
@@ -267,11 +288,15 @@ impl Problem {
         py: Python<'_>,
         timing: Option<PyRef<'_, Refined>>,
         max_time: Option<f64>,
-        every: usize,
+        every: i64,
     ) -> PyResult<SimResult> {
-        if every == 0 {
-            return Err(raise(py, ProblemError::new("every", "must be at least 1")));
+        if every < 1 {
+            return Err(raise(
+                py,
+                ProblemError::new("every", format!("must be at least 1, got {every}")),
+            ));
         }
+        let every = every as usize;
         let p = self.inner.clone();
         let (law, geometry) = match &timing {
             Some(r) if r.file.problem_hash != p.hash => {
@@ -303,7 +328,14 @@ impl Problem {
                     })?;
                 Ok((log, summary, reason))
             })
-            .map_err(|e| raise(py, e))?;
+            .map_err(|mut e| {
+                // The tool names the command line's option; here it is the argument.
+                if e.path == "--max-time" {
+                    e.path = "max_time".into();
+                    e.message = e.message.replace("pass --max-time", "pass max_time");
+                }
+                raise(py, e)
+            })?;
         Ok(SimResult::new(py, &log, summary, reason))
     }
 
@@ -408,17 +440,19 @@ impl Refined {
 impl Refined {
     /// Distance travelled sigma(t) at time(s) `t` (float or 1-D array).
     fn sigma_of_t(&self, py: Python<'_>, t: &Bound<'_, PyAny>) -> PyResult<Py<PyAny>> {
-        map_values(py, t, |t| self.timing.arc_length(t))
+        map_values(py, t, "t", |t| self.timing.arc_length(t))
     }
 
     /// Path arc length s(t) of the robot's projection at time(s) `t` (float or 1-D array).
     fn s_of_t(&self, py: Python<'_>, t: &Bound<'_, PyAny>) -> PyResult<Py<PyAny>> {
-        map_values(py, t, |t| self.geometry.sample(self.timing.arc_length(t)).s)
+        map_values(py, t, "t", |t| {
+            self.geometry.sample(self.timing.arc_length(t)).s
+        })
     }
 
     /// CoM speed at time(s) `t` (float or 1-D array) (m/s).
     fn speed_at(&self, py: Python<'_>, t: &Bound<'_, PyAny>) -> PyResult<Py<PyAny>> {
-        map_values(py, t, |t| self.timing.speed(t))
+        map_values(py, t, "t", |t| self.timing.speed(t))
     }
 
     /// The wheel path at the law's nodes: `(first, second)`, two n x 4 arrays of q'(sigma)
@@ -585,8 +619,15 @@ fn problem_list(problems: &Bound<'_, PyList>) -> PyResult<Vec<Arc<CoreProblem>>>
 fn refine_many(
     py: Python<'_>,
     problems: &Bound<'_, PyList>,
-    threads: Option<usize>,
+    threads: Option<i64>,
 ) -> PyResult<Vec<Refined>> {
+    if let Some(t) = threads.filter(|&t| t < 1) {
+        return Err(raise(
+            py,
+            ProblemError::new("threads", format!("must be at least 1, got {t}")),
+        ));
+    }
+    let threads = threads.map(|t| t as usize);
     let list = problem_list(problems)?;
     let workers = threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))

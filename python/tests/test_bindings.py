@@ -360,3 +360,26 @@ def test_numpy_values_are_numbers_and_non_finite_ones_are_named():
             ddr.problem(robot, ddr.points(pts), 10.0, **value)
         assert info.value.field == field, (info.value.field, str(info.value))
         assert "finite" in str(info.value)
+
+
+def test_python_arguments_are_named_when_wrong():
+    """Each wrong argument raises ProblemError with the name the Python caller used."""
+    robot = ddr.Robot.table_i()
+    p = ddr.problem(robot, ddr.points(np.array([[0.0, 0.0], [1.0, 0.2], [2.0, 0.0]])), 10.0,
+                    wheel_accel=40.0)
+    law = p.refine()
+    cases = [
+        (lambda: ddr.shared_time_optimal([p]), "members", "robots"),
+        (lambda: ddr.Problem.from_json("{"), "(file)", "EOF"),
+        (lambda: law.speed_at(float("nan")), "t", "finite"),
+        (lambda: law.speed_at(np.array([0.0, np.inf])), "t", "finite"),
+        (lambda: p.simulate(max_time=-1.0), "max_time", "max_time"),
+        (lambda: p.simulate(every=-1), "every", "at least 1"),
+        (lambda: ddr.refine_many([p], threads=-2), "threads", "at least 1"),
+    ]
+    for call, field, text in cases:
+        with pytest.raises(ddr.ProblemError) as info:
+            call()
+        assert info.value.field == field, (info.value.field, str(info.value))
+        assert text in str(info.value), str(info.value)
+        assert "--max-time" not in str(info.value)

@@ -334,10 +334,11 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         settings.validate()?;
         let n = settings.segments;
         if members.len() < 2 {
-            return Err(Error::TooFewPoints {
+            return Err(Error::OutOfRange {
                 field: "members",
-                required: 2,
-                got: members.len(),
+                range: "[2, 6] robots",
+                value: members.len() as f64,
+                note: " (a shared law is for robots that move in step; one robot's is refine's)",
             });
         }
         if members.len() > SHARED_ROWS / NODE_ROWS {
