@@ -393,6 +393,13 @@ fn parse_error(path: &str, message: &str) -> ProblemError {
         }
     }
     let path = if parent.is_empty() { "(file)" } else { parent };
+    // A point of `points` (or a pair such as `start.position`) with another number of
+    // coordinates: serde says "trailing characters" or "invalid length".
+    let pair = path.ends_with(']') || path.ends_with("position");
+    if pair && (message.starts_with("trailing characters") || message.starts_with("invalid length"))
+    {
+        return ProblemError::new(path, "must be a point [x, y]: two coordinates");
+    }
     ProblemError::new(path, message)
 }
 

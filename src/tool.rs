@@ -379,6 +379,7 @@ pub fn read_timing(
     geo: &ClosedLoopGeometry,
 ) -> Result<RefinedTiming, ProblemError> {
     const AT: &str = "--timing";
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let de = &mut serde_json::Deserializer::from_str(text);
     let file: RefinedFile = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
         let path = e.path().to_string();
@@ -486,6 +487,8 @@ fn expected_duration(p: &Problem, geo: &ClosedLoopGeometry, law: Option<&Refined
 /// Named `--events` (with the index of the event where it helps): a file that does not
 /// parse, an unknown kind or field, events out of time order or out of range.
 pub fn read_events(text: &str) -> Result<Vec<Event>, ProblemError> {
+    // A byte-order mark, as some editors write, is not part of the JSON (as for problems).
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let events: Vec<Event> = serde_json::from_str(text)
         .map_err(|e| ProblemError::new("--events", format!("does not parse: {e}")))?;
     validate_events(&events).map_err(|e| {

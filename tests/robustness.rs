@@ -1099,3 +1099,33 @@ fn repeated_points_are_dropped_with_a_warning() {
     let err = Problem::from_json(&timed.to_string()).expect_err("a repeated point");
     assert_eq!(err.path, "path.points", "{err}");
 }
+
+/// Messages that say what is allowed: a grid of no segment, a point with three or one
+/// coordinates, a start position with three; a byte-order mark is accepted in events files
+/// as in problem files.
+#[test]
+fn messages_say_what_is_allowed() {
+    let base: Value =
+        serde_json::from_str(include_str!("data/valid_problem.json")).expect("valid json");
+    let err = |v: &Value| Problem::from_json(&v.to_string()).expect_err("refused");
+    let mut grid0 = base.clone();
+    grid0["grid"] = json!(0);
+    let e = err(&grid0);
+    assert_eq!(e.path, "grid");
+    assert!(e.message.contains("[1, 200000] segments"), "{e}");
+    for point in [json!([0.0, 0.0, 1.0]), json!([0.0])] {
+        let mut bad = base.clone();
+        bad["path"] = json!({"points": [point, [1.0, 0.0]]});
+        let e = err(&bad);
+        assert_eq!(e.path, "path.points[0]", "{e}");
+        assert!(e.message.contains("two coordinates"), "{e}");
+    }
+    let mut position = base.clone();
+    position["start"]["position"] = json!([0.0, 0.0, 0.0]);
+    assert!(err(&position).message.contains("two coordinates"));
+    let events = "\u{feff}[{\"kind\": \"limits\", \"time\": 1, \"wheel_speed\": 8}]";
+    assert_eq!(
+        tool::read_events(events).expect("a BOM is not JSON").len(),
+        1
+    );
+}

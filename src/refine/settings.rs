@@ -244,10 +244,11 @@ impl RefineSettings {
     pub fn validate(&self) -> Result<()> {
         match &self.grid {
             Grid::Uniform(n) | Grid::Graded(n) if *n < 1 => {
-                return Err(Error::TooFewPoints {
+                return Err(Error::OutOfRange {
                     field: "grid",
-                    required: 2,
-                    got: n + 1,
+                    range: "[1, 200000] segments",
+                    value: *n as f64,
+                    note: "",
                 })
             }
             Grid::Uniform(n) | Grid::Graded(n) if *n > MAX_GRID => {
