@@ -456,6 +456,38 @@ pub fn read_timing(
             format!("the node times and speeds reach wheel acceleration {max_a} rad/s^2 on this problem, above the {reported} the file reports: the law was edited"),
         ));
     }
+    // And against the problem's limits, not only the file's own figures (which an edit can
+    // change too): beyond them only by the dense excess the law's own warning reports.
+    let (speed_excess, accel_excess) = file
+        .warnings
+        .iter()
+        .find_map(|w| match w {
+            Warning::DenseExcess {
+                speed_excess,
+                accel_excess,
+            } => Some((*speed_excess, *accel_excess)),
+            _ => None,
+        })
+        .unwrap_or((0.0, 0.0));
+    let over = |measured: f64, limit: f64, excess: f64| {
+        above(measured, limit * (1.0 + excess.max(crate::ROUNDING_EXCESS)))
+    };
+    if over(max_u, p.limits.wheel_speed, speed_excess) {
+        return Err(ProblemError::new(
+            format!("{AT}.t"),
+            format!("the node times and speeds reach wheel speed {max_u} rad/s on this problem, above its limit {}: the law was edited or refined for other limits", p.limits.wheel_speed),
+        ));
+    }
+    if let Some(am) = p
+        .limits
+        .wheel_accel
+        .filter(|&a| over(max_a, a, accel_excess))
+    {
+        return Err(ProblemError::new(
+            format!("{AT}.t"),
+            format!("the node times and speeds reach wheel acceleration {max_a} rad/s^2 on this problem, above its limit {am}: the law was edited or refined for other limits"),
+        ));
+    }
     Ok(law)
 }
 

@@ -1129,3 +1129,34 @@ fn messages_say_what_is_allowed() {
         1
     );
 }
+
+/// A law file checked against the problem's limits, not only its own figures: speeds raised
+/// by 1.5 (times shortened to match) with the reported largest wheel speed and acceleration
+/// edited to match are refused, naming the times; the file as refined is taken.
+#[test]
+fn an_edited_law_is_checked_against_the_problems_limits() {
+    let text = include_str!("data/valid_problem.json");
+    let p = Problem::from_json(text).expect("valid");
+    let done = tool::refine(&p).expect("a law");
+    let law = serde_json::to_value(&done.file).expect("serializes");
+    let read = |v: &Value| tool::read_timing(&v.to_string(), &p, &done.geometry);
+    assert!(read(&law).is_ok());
+    let mut edited = law.clone();
+    let scale = |v: &mut Value, k: f64| {
+        for x in v.as_array_mut().expect("a list") {
+            *x = json!(x.as_f64().expect("a number") * k);
+        }
+    };
+    scale(&mut edited["speed"], 1.5);
+    scale(&mut edited["t"], 1.0 / 1.5);
+    for (key, k) in [
+        ("duration", 1.0 / 1.5),
+        ("max_wheel_speed", 1.5),
+        ("max_wheel_accel", 2.25),
+    ] {
+        edited[key] = json!(edited[key].as_f64().expect("a number") * k);
+    }
+    let err = read(&edited).expect_err("above the problem's limits");
+    assert_eq!(err.path, "--timing.t", "{err}");
+    assert!(err.message.contains("above its limit"), "{err}");
+}
