@@ -61,19 +61,7 @@ fn main() -> Result<(), diffdrive_refine::Error> {
             for tolerance in [1e-6, 1e-7, 1e-8] {
                 let g = geo(tolerance)?;
                 // Compared at every millimetre of travel, relative to the reference.
-                let travel = reference.travel().min(g.travel());
-                let samples = (travel / 1e-3) as usize;
-                let (mut d_beta, mut d_rate) = (0.0f64, 0.0f64);
-                for k in 0..=samples {
-                    let sigma = travel * k as f64 / samples as f64;
-                    let (a, b) = (g.sample(sigma), reference.sample(sigma));
-                    d_beta = d_beta.max((a.heading - b.heading).abs());
-                    let (ra, rb) = (
-                        g.wheel_path(&a).max_rate(),
-                        reference.wheel_path(&b).max_rate(),
-                    );
-                    d_rate = d_rate.max((ra / rb - 1.0).abs());
-                }
+                let (d_beta, d_rate) = starts::profile_gaps(&g, &reference);
                 let law =
                     Refiner::new(&g, limits, uniform.clone())?.solve(Objective::TimeOptimal)?;
                 let d_duration = law.report.duration / ref_law.report.duration - 1.0;

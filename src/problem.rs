@@ -297,12 +297,11 @@ fn drop_repeated(spec: &mut PathSpec, at: &str, warnings: &mut Vec<Warning>) {
             let mut u = 0.0f64;
             let mut kept: Vec<[f64; 2]> = Vec::with_capacity(before);
             for &p in pts.iter() {
-                if let Some(last) = kept.last() {
-                    let next = u + (p[0] - last[0]).hypot(p[1] - last[1]);
-                    if !(next > u) {
-                        continue;
+                if let Some(&last) = kept.last() {
+                    match crate::path::chord_parameter(u, last, p) {
+                        Some(next) => u = next,
+                        None => continue,
                     }
-                    u = next;
                 }
                 kept.push(p);
             }

@@ -26,7 +26,8 @@
 //!
 //! // The law read back is checked against the problem it is run on.
 //! let law = tool::read_timing(&serde_json::to_string(&done.file)?, &problem, &done.geometry)?;
-//! let (summary, _) = tool::simulate(&problem, &done.geometry, Some(law), None, |_| {})?;
+//! let (summary, _) =
+//!     tool::simulate(&problem, &done.geometry, Some(law), tool::TimeLimit::cli(None), |_| {})?;
 //! assert!(summary.arrived && summary.min_gamma == 1.0);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -595,25 +596,45 @@ pub fn simulate_scenario<S: FnMut(&Record)>(
     .map_err(ProblemError::from)
 }
 
+/// A simulation's time limit: `seconds` when given, else what the law in force needs; `option`
+/// names the setting that gives it, in errors (`--max-time` on the command line).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeLimit {
+    /// The limit (s), or `None` for twice the expected duration plus a second.
+    pub seconds: Option<f64>,
+    /// The setting's name.
+    pub option: &'static str,
+}
+
+impl TimeLimit {
+    /// The command line's `--max-time`.
+    pub const fn cli(seconds: Option<f64>) -> Self {
+        TimeLimit {
+            seconds,
+            option: "--max-time",
+        }
+    }
+}
+
 /// The `simulate` command: the Theorem III follower on the problem, following `law` by
 /// distance travelled when given (a refined law read by [`read_timing`]), else the desired
 /// timing by arc length with the online gamma of eq. (18). Each record goes to `sink`.
 ///
-/// The time limit is `max_time` when given, else twice the expected duration (the law's own;
-/// for the desired law, along the closed loop at the speed gamma leaves it) plus a second.
+/// The time limit is `limit.seconds` when given, else twice the expected duration (the law's
+/// own; for the desired law, along the closed loop at the speed gamma leaves it) plus a second.
 ///
 /// # Errors
-/// A time limit over [`crate::MAX_TICKS`] control periods (named `--max-time`, or `timing` when it
-/// comes from the law), and as [`geometry`].
+/// A time limit over [`crate::MAX_TICKS`] control periods (named by `limit.option`, or
+/// `timing` when it comes from the law), and as [`geometry`].
 pub fn simulate<S: FnMut(&Record)>(
     p: &Problem,
     geo: &ClosedLoopGeometry,
     law: Option<RefinedTiming>,
-    max_time: Option<f64>,
+    limit: TimeLimit,
     sink: S,
 ) -> Result<(SimSummary, StopReason), ProblemError> {
-    let (max_time, field) = match max_time {
-        Some(t) => (t, "--max-time"),
+    let (max_time, field) = match limit.seconds {
+        Some(t) => (t, limit.option),
         None => (
             2.0 * expected_duration(p, geo, law.as_ref()) + 1.0,
             if law.is_some() { "--timing" } else { "timing" },
@@ -630,10 +651,11 @@ pub fn simulate<S: FnMut(&Record)>(
         ProblemError::new(
             field,
             format!(
-                "a simulation of {max_time:.3e} s is {:.3e} control periods of {} s: {}; pass --max-time to simulate a part",
+                "a simulation of {max_time:.3e} s is {:.3e} control periods of {} s: {}; pass {} to simulate a part",
                 max_time / settings.period,
                 settings.period,
-                ProblemError::from(e).message
+                ProblemError::from(e).message,
+                limit.option
             ),
         )
     })?;

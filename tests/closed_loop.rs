@@ -507,19 +507,7 @@ fn the_heading_profile_keeps_its_accuracy_on_long_noisy_paths() {
                     .expect("reaches the end")
             };
             let (g, reference) = (geo(GeometryOptions::default().tolerance), geo(1e-11));
-            let travel = g.travel().min(reference.travel());
-            let samples = (travel / 1e-3) as usize;
-            let (mut d_beta, mut d_rate) = (0.0f64, 0.0f64);
-            for k in 0..=samples {
-                let sigma = travel * k as f64 / samples as f64;
-                let (a, b) = (g.sample(sigma), reference.sample(sigma));
-                d_beta = d_beta.max((a.heading - b.heading).abs());
-                let (ra, rb) = (
-                    g.wheel_path(&a).max_rate(),
-                    reference.wheel_path(&b).max_rate(),
-                );
-                d_rate = d_rate.max((ra / rb - 1.0).abs());
-            }
+            let (d_beta, d_rate) = starts::profile_gaps(&g, &reference);
             let len = path.length();
             assert!(
                 d_beta < 3.4e-6,

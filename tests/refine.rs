@@ -949,13 +949,7 @@ proptest! {
     ) {
         // Sharp turns: heading transients in the middle of the path, where a graded grid is
         // no denser than elsewhere.
-        let mut pts = vec![[0.0, 0.0]];
-        let mut angle = 0.0f64;
-        for t in turns {
-            angle += t;
-            let last = pts[pts.len() - 1];
-            pts.push([last[0] + step * angle.cos(), last[1] + step * angle.sin()]);
-        }
+        let pts = common::turning_points(&turns, step);
         let robot = Robot::new(r, l, phi).expect("valid");
         let path = spline(&pts);
         let f = path.frame(0.0);
@@ -989,12 +983,13 @@ proptest! {
     }
 }
 
-/// A robot close to the axle (phi = 0.05, L sin phi = 4.3 mm, the boundary layer) on a
-/// 9.5 m polyline with square corners from the sampled-loop test: its heading transients
-/// make the wheel path grow sixfold within a segment, and a law whose squared speed is
-/// under the bounds at the ten dense samples of each segment asked up to 0.9 % more than
-/// the margined limit between them (10.037 against 9.95 at 320 nodes). Evaluated at 60
-/// points of every segment, the law now stays within it at every grid.
+/// A robot close to the axle (phi = 0.05, the boundary layer) on a 9.5 m polyline with square
+/// corners from the sampled-loop test: its heading transients make the wheel path grow
+/// several times over within a segment, where a law under the bounds at the ten dense
+/// samples of each segment alone asks more than the margined limit between them
+/// (BENCHMARKS.md, "The sampled loop"). Evaluated at 60 points of every segment, the law
+/// stays within it at every grid, and the sampled loop that `simulate` runs keeps gamma at 1
+/// and the wheels within the limit, and arrives.
 #[test]
 fn heading_transients_keep_the_limit_between_the_dense_samples() {
     let text = std::fs::read_to_string("tests/data/close_to_axle_transients.json").expect("data");
@@ -1016,6 +1011,16 @@ fn heading_transients_keep_the_limit_between_the_dense_samples() {
             }
         }
         let margined = p.limits.wheel_speed * (1.0 - p.limits.margin);
+        let limit = tool::TimeLimit::cli(None);
+        let (run, reason) =
+            tool::simulate(&p, geo, Some((**law).clone()), limit, |_| {}).expect("simulated");
+        assert_eq!(run.min_gamma, 1.0, "grid {grid}: {run:?}");
+        assert!(
+            run.max_wheel_speed <= p.limits.wheel_speed,
+            "grid {grid}: {run:?}"
+        );
+        assert_eq!(reason, StopReason::Arrived, "grid {grid}: {run:?}");
+        assert!(run.distance_to_end < 0.01, "grid {grid}: {run:?}");
         assert!(
             worst <= margined * (1.0 + 1e-6),
             "grid {grid}: {worst} > {margined} at {at}"

@@ -94,23 +94,28 @@ fn work_a_file_can_ask_for_is_bounded() {
     let slow = with(valid(), &["timing"], json!({"speed": 1e-9}));
     let p = parse(&slow).expect("valid");
     let geo = tool::geometry(&p).expect("geometry");
-    let e = tool::simulate(&p, &geo, None, None, |_| {}).expect_err("too long");
+    let e =
+        tool::simulate(&p, &geo, None, tool::TimeLimit::cli(None), |_| {}).expect_err("too long");
     assert_eq!(e.path, "timing");
     assert!(e.message.contains("control periods"), "{e}");
-    let e = tool::simulate(&p, &geo, None, Some(1e9), |_| {}).expect_err("too long");
+    let e = tool::simulate(&p, &geo, None, tool::TimeLimit::cli(Some(1e9)), |_| {})
+        .expect_err("too long");
     assert_eq!(e.path, "--max-time");
     // Sampled times of 1e9 s: the same, named by the timing.
     let huge = with(valid(), &["timing"], json!({"times": [0.0, 1e9, 2e9, 3e9]}));
     let p = parse(&huge).expect("valid");
     let geo = tool::geometry(&p).expect("geometry");
-    let e = tool::simulate(&p, &geo, None, None, |_| {}).expect_err("too long");
+    let e =
+        tool::simulate(&p, &geo, None, tool::TimeLimit::cli(None), |_| {}).expect_err("too long");
     assert_eq!(e.path, "timing", "{e}");
     let p = parse(&slow).expect("valid");
     let geo = tool::geometry(&p).expect("geometry");
     // ... and --max-time simulates a part of it, streamed: no record is kept.
     let mut ticks = 0usize;
-    let (summary, reason) =
-        tool::simulate(&p, &geo, None, Some(0.5), |_| ticks += 1).expect("a part");
+    let (summary, reason) = tool::simulate(&p, &geo, None, tool::TimeLimit::cli(Some(0.5)), |_| {
+        ticks += 1
+    })
+    .expect("a part");
     assert_eq!(reason, StopReason::TimeLimit);
     assert!(
         !summary.arrived && ticks == summary.ticks && ticks >= 499,
@@ -139,8 +144,14 @@ fn a_long_refined_law_is_simulated_to_its_end() {
         &done.geometry,
     )
     .expect("law");
-    let (summary, reason) =
-        tool::simulate(&p, &done.geometry, Some(law), None, |_| {}).expect("simulated");
+    let (summary, reason) = tool::simulate(
+        &p,
+        &done.geometry,
+        Some(law),
+        tool::TimeLimit::cli(None),
+        |_| {},
+    )
+    .expect("simulated");
     assert_eq!(reason, StopReason::Arrived, "{summary:?}");
     assert!(
         summary.distance_to_end < 0.01 && summary.min_gamma == 1.0,
@@ -238,9 +249,13 @@ fn corners_of_axis_aligned_lines_from_several_headings() {
             )
             .expect("law");
             let mut gamma: f64 = 1.0;
-            let (summary, reason) = tool::simulate(&p, &done.geometry, Some(law), None, |r| {
-                gamma = gamma.min(r.command.gamma)
-            })
+            let (summary, reason) = tool::simulate(
+                &p,
+                &done.geometry,
+                Some(law),
+                tool::TimeLimit::cli(None),
+                |r| gamma = gamma.min(r.command.gamma),
+            )
             .expect("simulated");
             assert_eq!(reason, StopReason::Arrived, "{name} {heading}: {summary:?}");
             assert_eq!(gamma, 1.0, "{name} {heading}: {summary:?}");

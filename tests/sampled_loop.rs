@@ -57,7 +57,14 @@ fn refine_then_simulate(
     }
     let text = serde_json::to_string(&done.file).expect("serialises");
     let law = tool::read_timing(&text, &p, &done.geometry).expect("its own law reads back");
-    let run = tool::simulate(&p, &done.geometry, Some(law), None, |_| {}).expect("runs");
+    let run = tool::simulate(
+        &p,
+        &done.geometry,
+        Some(law),
+        tool::TimeLimit::cli(None),
+        |_| {},
+    )
+    .expect("runs");
     Some((done.file, Some(run)))
 }
 

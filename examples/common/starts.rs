@@ -1,9 +1,30 @@
-//! The 1001-point spline path (12 m) and the starts users have, for the examples and the
-//! refine bench (each includes this file with `#[path]`).
+//! The 1001-point spline path (12 m), the 50 m track and the starts users have, and how far
+//! two heading profiles are apart, for the examples, the refine bench and the tests (each
+//! includes this file with `#[path]`).
 
 #![allow(dead_code)]
 
-use diffdrive_refine::{Path, Pose};
+use diffdrive_refine::{ClosedLoopGeometry, Path, Pose};
+
+/// How far a heading profile `g` is from a `reference` one, every millimetre of their common
+/// travel: the largest heading difference (rad) and the largest relative difference of the
+/// wheel speed per unit speed.
+pub fn profile_gaps(g: &ClosedLoopGeometry, reference: &ClosedLoopGeometry) -> (f64, f64) {
+    let travel = reference.travel().min(g.travel());
+    let samples = (travel / 1e-3) as usize;
+    let (mut d_beta, mut d_rate) = (0.0f64, 0.0f64);
+    for k in 0..=samples {
+        let sigma = travel * k as f64 / samples as f64;
+        let (a, b) = (g.sample(sigma), reference.sample(sigma));
+        d_beta = d_beta.max((a.heading - b.heading).abs());
+        let (ra, rb) = (
+            g.wheel_path(&a).max_rate(),
+            reference.wheel_path(&b).max_rate(),
+        );
+        d_rate = d_rate.max((ra / rb - 1.0).abs());
+    }
+    (d_beta, d_rate)
+}
 
 /// A 12 m S-curve through 1001 points, as a planner gives them.
 pub fn points_1001() -> Vec<[f64; 2]> {

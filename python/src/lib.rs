@@ -319,23 +319,19 @@ impl Problem {
                 };
                 let mut log = Log::default();
                 let mut tick = 0usize;
-                let (summary, reason) =
-                    tool::simulate(&p, &geometry, law, max_time, |r: &Record| {
-                        if tick.is_multiple_of(every) {
-                            log.push(r);
-                        }
-                        tick += 1;
-                    })?;
+                let limit = tool::TimeLimit {
+                    seconds: max_time,
+                    option: "max_time",
+                };
+                let (summary, reason) = tool::simulate(&p, &geometry, law, limit, |r: &Record| {
+                    if tick.is_multiple_of(every) {
+                        log.push(r);
+                    }
+                    tick += 1;
+                })?;
                 Ok((log, summary, reason))
             })
-            .map_err(|mut e| {
-                // The tool names the command line's option; here it is the argument.
-                if e.path == "--max-time" {
-                    e.path = "max_time".into();
-                    e.message = e.message.replace("pass --max-time", "pass max_time");
-                }
-                raise(py, e)
-            })?;
+            .map_err(|e| raise(py, e))?;
         Ok(SimResult::new(py, &log, summary, reason))
     }
 

@@ -471,7 +471,9 @@ fn run(cmd: Command) -> Res<ExitCode> {
                 }
                 None => {
                     let (summary, reason) =
-                        tool::simulate(&p, &geo, law, max_time, |r| log.record(r))?;
+                        tool::simulate(&p, &geo, law, tool::TimeLimit::cli(max_time), |r| {
+                            log.record(r)
+                        })?;
                     (summary, reason, None)
                 }
             };

@@ -27,6 +27,7 @@ pub use arc::CircularArc;
 pub use composite::{Composite, Kink};
 pub use curve::{GraphPath, Parametric};
 pub use line::Line;
+pub(crate) use spline::chord_parameter;
 pub use spline::Spline;
 
 use nalgebra::Vector2;

@@ -229,6 +229,13 @@ pub struct Spline {
     inner: ArcLength<Cubic>,
 }
 
+/// The chord parameter at `b` after `a`, which is at `u`: `None` where the chord does not
+/// advance it (zero, or lost to rounding), a repeated point.
+pub(crate) fn chord_parameter(u: f64, a: [f64; 2], b: [f64; 2]) -> Option<f64> {
+    let next = u + (b[0] - a[0]).hypot(b[1] - a[1]);
+    (next > u).then_some(next)
+}
+
 impl Spline {
     /// The spline through `points` (at least two; consecutive points distinct).
     ///
@@ -250,17 +257,14 @@ impl Spline {
         let mut u = Vec::with_capacity(points.len());
         u.push(0.0);
         for (i, w) in points.windows(2).enumerate() {
-            let chord = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
-            let next = u[i] + chord;
-            // A chord that does not advance u (zero, or lost to rounding) is a repeated point.
-            if !(next > u[i]) || !next.is_finite() {
+            let Some(next) = chord_parameter(u[i], w[0], w[1]).filter(|n| n.is_finite()) else {
                 return Err(Error::RepeatedPoint {
                     field: "points",
                     index: i,
                     x: w[0][0],
                     y: w[0][1],
                 });
-            }
+            };
             u.push(next);
         }
         let x: Vec<f64> = points.iter().map(|p| p[0]).collect();

@@ -45,18 +45,22 @@ pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / a.abs().max(b.abs()).max(1e-300)
 }
 
+/// Points from the origin, `step` apart, the heading turning by each of `turns` in turn.
+pub fn turning_points(turns: &[f64], step: f64) -> Vec<[f64; 2]> {
+    let mut pts = vec![[0.0, 0.0]];
+    let mut angle = 0.0f64;
+    for t in turns {
+        angle += t;
+        let last = pts[pts.len() - 1];
+        pts.push([last[0] + step * angle.cos(), last[1] + step * angle.sin()]);
+    }
+    pts
+}
+
 /// Points marching forward with bounded turns, so the spline's curvature stays moderate.
 pub fn smooth_points(count: std::ops::Range<usize>) -> impl Strategy<Value = Vec<[f64; 2]>> {
-    (prop::collection::vec(-0.5f64..0.5, count), 0.6f64..1.2).prop_map(|(turns, step)| {
-        let mut pts = vec![[0.0, 0.0]];
-        let mut angle = 0.0f64;
-        for t in turns {
-            angle += t;
-            let last = pts[pts.len() - 1];
-            pts.push([last[0] + step * angle.cos(), last[1] + step * angle.sin()]);
-        }
-        pts
-    })
+    (prop::collection::vec(-0.5f64..0.5, count), 0.6f64..1.2)
+        .prop_map(|(turns, step)| turning_points(&turns, step))
 }
 
 /// Robots of practical proportions (the controller tests simulate them at 1 kHz).

@@ -30,9 +30,8 @@ pub(crate) struct Core<const R: usize> {
     pub(super) sigma: Vec<f64>,
     pub(super) ws: Workspace,
     pub(super) times: Vec<f64>,
-    /// Margined $(U_m, A_m)$ of the problem.
-    pub(super) base: (f64, f64),
-    /// The problem's limits: their margin tightens every change.
+    /// The problem's limits (an acceleration limit among them): their margin tightens every
+    /// change.
     pub(super) limits: Limits,
     /// A bound of the sampled loop's inflation $F - 1$ at the problem's limit
     /// ([`ClosedLoopGeometry::tick_inflation_bound`]): the bounds were sampled for that limit,
@@ -67,6 +66,12 @@ pub(super) struct Span {
 }
 
 impl<const R: usize> Core<R> {
+    /// The problem's margined $(U_m, A_m)$.
+    pub(super) fn base(&self) -> (f64, f64) {
+        let (um, am) = self.limits.margined();
+        (um, am.unwrap_or(f64::INFINITY))
+    }
+
     /// The limits in force along the grid: `limits` from their places (those ahead of
     /// `travel` from `shift` on at the earliest) over this core's own.
     fn regimes<'c>(&self, limits: &'c [LimitChange], travel: f64, shift: f64) -> Regimes<'c> {
@@ -74,7 +79,7 @@ impl<const R: usize> Core<R> {
             limits,
             travel,
             shift,
-            base: self.base,
+            base: self.base(),
             margin: self.limits.margin,
             inflation: self.inflation,
         }
@@ -89,8 +94,7 @@ impl<const R: usize> Core<R> {
         limits: Limits,
         end: f64,
     ) -> Self {
-        let (um, am) = limits.margined();
-        let am = am.unwrap_or(f64::INFINITY);
+        let um = limits.margined().0;
         let unit = stages
             .iter()
             .enumerate()
@@ -125,7 +129,6 @@ impl<const R: usize> Core<R> {
             sigma,
             ws,
             times: Vec::with_capacity(n),
-            base: (um, am),
             limits,
             inflation: 0.0,
             end,
@@ -339,7 +342,7 @@ impl<const R: usize> Core<R> {
             stages: &self.work[first..=last],
             leans: &self.leans[first..=last],
             sigma: &self.sigma[first..=last],
-            accel: Some(self.base.1),
+            accel: Some(self.base().1),
             ends: (Some(x0), Some(span.end)),
         };
         let mut solver = windowed(chain, &mut self.ws)?;
@@ -391,7 +394,7 @@ impl<const R: usize> Core<R> {
         self.brake.clear();
         self.brake.push(x0);
         let mut x = x0;
-        let am = Some(self.base.1);
+        let am = Some(self.base().1);
         for w in span.first..=span.last {
             let top = self.ws.sets[w - span.first].1;
             if x <= top * (1.0 + 1e-9) + 1e-15 {
@@ -543,7 +546,7 @@ impl<const R: usize> Core<R> {
         let ok = reachability::backward(
             &self.work[first..=last],
             &self.leans[first..=last],
-            Some(self.base.1),
+            Some(self.base().1),
             Some(span.end),
             &mut self.ws.sets,
         )
@@ -577,13 +580,14 @@ impl<const R: usize> Core<R> {
             end: 0.0,
         };
         self.fill(prefix, changes, shift, x0);
+        let am = self.base().1;
         let sets = &mut self.ws.sets;
         sets.clear();
         sets.extend_from_slice(&self.spare);
         let ok = reachability::sets_before(
             &self.work[first..=p + 1],
             &self.leans[first..=p + 1],
-            Some(self.base.1),
+            Some(am),
             &mut sets[..=p + 1 - first],
         )
         .is_ok();
@@ -593,7 +597,7 @@ impl<const R: usize> Core<R> {
     /// Rescales the stages of `span` for `changes` (those ahead of the start taking effect
     /// from `shift` on at the earliest) and fixes the start's bound at its state `x0`.
     fn fill(&mut self, span: Span, changes: &Changes<'_>, shift: f64, x0: f64) {
-        let am0 = self.base.1;
+        let am0 = self.base().1;
         let regime = self.regimes(changes.limits, self.sigma[span.first], shift);
         for w in span.first..=span.last {
             let here = self.sigma[w];

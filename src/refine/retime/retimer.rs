@@ -254,7 +254,7 @@ impl<'g> Retimer<'g> {
             settings.between_nodes,
             sample,
         )?;
-        let um = self.core.base.0;
+        let um = self.core.base().0;
         let new: Vec<(Stage, f64, f64)> = (1..=count)
             .map(|k| {
                 let mut st = disc.nodes[k];
