@@ -4,10 +4,14 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use diffdrive_refine::paper::section_v_plan;
+use diffdrive_refine::front::paper::section_v_plan;
 use diffdrive_refine::{
-    plan_paths, shared_gamma, simulate_fleet, Command, PathFollower, Pose, Robot, SimSettings,
-    SpeedLaw, SpeedSource, SteeringSettings,
+    carry::plan_paths,
+    controller::{Command, PathFollower},
+    robot::Robot,
+    sim::{shared_gamma, simulate_fleet, SimSettings},
+    steering::{Pose, SteeringSettings},
+    timing::{SpeedLaw, SpeedSource},
 };
 
 fn followers(um: f64) -> (Vec<PathFollower>, [Pose; 2]) {

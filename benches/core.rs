@@ -3,7 +3,10 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use diffdrive_refine::{Path, ReachableSet, Robot, Spline};
+use diffdrive_refine::{
+    path::{Path, Spline},
+    robot::{ReachableSet, Robot},
+};
 use nalgebra::Vector2;
 
 fn core(c: &mut Criterion) {

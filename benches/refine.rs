@@ -12,8 +12,12 @@ use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use diffdrive_refine::{
-    ClosedLoopGeometry, ConstantSpeed, GeometryOptions, Grid, Limits, Objective, Path, Pose,
-    RefineSettings, Refiner, Robot, Spacing, Spline, SteeringSettings, Switching,
+    geometry::{ClosedLoopGeometry, GeometryOptions},
+    path::{Path, Spline},
+    refine::{Grid, Limits, Objective, RefineSettings, Refiner, Spacing},
+    robot::Robot,
+    steering::{Pose, SteeringSettings, Switching},
+    timing::ConstantSpeed,
 };
 
 fn setup() -> (Robot, Arc<dyn Path>, Pose, SteeringSettings) {

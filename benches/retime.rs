@@ -13,10 +13,15 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
-use diffdrive_refine::paper::{section_v_plan, SectionVPair};
+use diffdrive_refine::front::paper::{section_v_plan, SectionVPair};
 use diffdrive_refine::{
-    Changes, ClosedLoopGeometry, Grid, LimitChange, Limits, Path, Pose, RefineSettings, Refiner,
-    RetimeState, Retimer, Robot, SharedRetimer, SpeedZone, Spline, SteeringSettings, TimingLaw,
+    geometry::ClosedLoopGeometry,
+    path::{Path, Spline},
+    refine::{Grid, Limits, RefineSettings, Refiner},
+    retime::{Changes, LimitChange, RetimeState, Retimer, SharedRetimer, SpeedZone},
+    robot::Robot,
+    steering::{Pose, SteeringSettings},
+    timing::TimingLaw,
 };
 
 #[path = "../examples/common/starts.rs"]

@@ -10,12 +10,17 @@ use std::error::Error;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::sync::Arc;
 
-use diffdrive_refine::paper::section_v_plan;
-use diffdrive_refine::plot::{svg, Panel};
+use diffdrive_refine::front::paper::section_v_plan;
+use diffdrive_refine::front::plot::{svg, Panel};
 use diffdrive_refine::{
-    plan_paths, ClosedLoopGeometry, ConstantSpeed, Limits, Objective, Parametric, Path, Pose,
-    ReachableSet, RefineSettings, Refined, Refiner, Robot, SpeedLaw, SpeedSource, SteeringSettings,
-    SufficientBound, Switching, TimingLaw,
+    carry::plan_paths,
+    compatibility::SufficientBound,
+    geometry::ClosedLoopGeometry,
+    path::{Parametric, Path},
+    refine::{Limits, Objective, RefineSettings, Refined, Refiner},
+    robot::{ReachableSet, Robot},
+    steering::{Pose, SteeringSettings, Switching},
+    timing::{ConstantSpeed, SpeedLaw, SpeedSource, TimingLaw},
 };
 
 const UM: f64 = 10.0;

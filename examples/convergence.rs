@@ -12,8 +12,11 @@ use std::sync::Arc;
 mod starts;
 
 use diffdrive_refine::{
-    ClosedLoopGeometry, Grid, Limits, Objective, Path, Pose, RefineSettings, Refiner, Robot,
-    Spline, SteeringSettings, Switching,
+    geometry::ClosedLoopGeometry,
+    path::{Path, Spline},
+    refine::{Grid, Limits, Objective, RefineSettings, Refiner},
+    robot::Robot,
+    steering::{Pose, SteeringSettings, Switching},
 };
 
 fn main() -> Result<(), diffdrive_refine::Error> {

@@ -15,8 +15,13 @@ use std::sync::Arc;
 mod starts;
 
 use diffdrive_refine::{
-    simulate, ClosedLoopGeometry, GeometryOptions, Grid, Limits, Objective, Path, PathFollower,
-    Pose, RefineSettings, Refiner, Robot, SimSettings, Spline, SteeringSettings, Switching,
+    controller::PathFollower,
+    geometry::{ClosedLoopGeometry, GeometryOptions},
+    path::{Path, Spline},
+    refine::{Grid, Limits, Objective, RefineSettings, Refiner},
+    robot::Robot,
+    sim::{simulate, SimSettings},
+    steering::{Pose, SteeringSettings, Switching},
 };
 
 fn main() -> Result<(), diffdrive_refine::Error> {

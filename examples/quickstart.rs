@@ -5,8 +5,10 @@ use std::error::Error;
 use std::sync::Arc;
 
 use diffdrive_refine::{
-    check_compatibility, rescale_to_bound, ReachableSet, Robot, SpeedBound, Spline,
-    SufficientBound, Trajectory, Verdict,
+    compatibility::{check_compatibility, rescale_to_bound, SufficientBound, Verdict},
+    path::Spline,
+    robot::{ReachableSet, Robot, SpeedBound},
+    timing::Trajectory,
 };
 
 fn main() -> Result<(), Box<dyn Error>> {

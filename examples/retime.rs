@@ -6,8 +6,9 @@
 //!
 //! `cargo run --release --example retime`
 
-use diffdrive_refine::paper::{section_v_plan, SectionVPair};
-use diffdrive_refine::*;
+use diffdrive_refine::front::paper::{section_v_plan, SectionVPair};
+use diffdrive_refine::prelude::*;
+use diffdrive_refine::sim::{simulate_events, Event, EventSettings};
 
 fn main() -> Result<()> {
     let plan = section_v_plan()?;

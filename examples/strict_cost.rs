@@ -14,8 +14,11 @@ use std::time::Instant;
 mod starts;
 
 use diffdrive_refine::{
-    ClosedLoopGeometry, Grid, Limits, Objective, Path, RefineSettings, Refined, Refiner, Robot,
-    Spline, SteeringSettings, Switching,
+    geometry::ClosedLoopGeometry,
+    path::{Path, Spline},
+    refine::{Grid, Limits, Objective, RefineSettings, Refined, Refiner},
+    robot::Robot,
+    steering::{SteeringSettings, Switching},
 };
 
 /// Median solve time (s) and the last result.

@@ -19,8 +19,12 @@ use std::time::Instant;
 mod starts;
 
 use diffdrive_refine::{
-    ClosedLoopGeometry, Grid, Limits, Objective, Path, RefineSettings, Refiner, Robot, Spline,
-    SteeringSettings, Switching, TimingLaw,
+    geometry::ClosedLoopGeometry,
+    path::{Path, Spline},
+    refine::{Grid, Limits, Objective, RefineSettings, Refiner},
+    robot::Robot,
+    steering::{SteeringSettings, Switching},
+    timing::TimingLaw,
 };
 
 fn main() -> Result<(), Box<dyn Error>> {
@@ -62,7 +66,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let limits = Limits::new(10.0).with_accel(40.0);
     // Medians of: everything from the geometry (Refiner::new + solve), the solve given the
     // discretised problem (both passes + dense report), and the passes alone.
-    type Timed = (diffdrive_refine::Refined, [f64; 3]);
+    type Timed = (diffdrive_refine::refine::Refined, [f64; 3]);
     let median = |mut t: Vec<f64>| {
         t.sort_by(f64::total_cmp);
         t[t.len() / 2]

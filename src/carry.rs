@@ -23,7 +23,7 @@
 //! [`two_rotation_plans`] returns both.
 //!
 //! The speed scaling $\gamma$ of eq. (18), applied per robot, slows only the robot that
-//! saturates and breaks the rod; [`crate::shared_gamma`] applies the smallest $\gamma$ to
+//! saturates and breaks the rod; [`crate::sim::shared_gamma`] applies the smallest $\gamma$ to
 //! both, which keeps the ratio of eq. (28) and so the rod.
 
 use std::sync::Arc;
@@ -146,7 +146,7 @@ pub fn rod_length_error(x1: Vector2<f64>, x2: Vector2<f64>, length: f64) -> f64 
 
 /// The largest rod-length error over two robots' simulation logs, tick by tick (while both
 /// are still moving).
-pub fn max_rod_error(first: &crate::SimLog, second: &crate::SimLog, length: f64) -> f64 {
+pub fn max_rod_error(first: &crate::sim::SimLog, second: &crate::sim::SimLog, length: f64) -> f64 {
     first
         .records
         .iter()
@@ -214,7 +214,7 @@ impl TwoRotationPlan {
 
     /// Robot `i`'s path arc length after turning the angle `p` (about the first pole, then the
     /// second), and its derivative: the common parameter of a shared warp
-    /// ([`crate::shared_time_optimal`]).
+    /// ([`crate::refine::shared_time_optimal`]).
     pub fn arc_length_at_angle(&self, i: usize, p: f64) -> (f64, f64) {
         let radii = self.radii();
         let a1 = self.rotations[0].angle.abs();

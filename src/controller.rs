@@ -15,7 +15,7 @@
 //!
 //! # Progress from the projection
 //! A refined law is indexed by the distance $\sigma$ travelled along the closed-loop curve
-//! ([`crate::ClosedLoopGeometry`]). The odometer $\sum \gamma v\thinspace dt$ measures the
+//! ([`crate::geometry::ClosedLoopGeometry`]). The odometer $\sum \gamma v\thinspace dt$ measures the
 //! sampled loop, whose sign law chatters about the sliding the curve models: over a long path
 //! its distance drifts from the curve's in proportion to the distance, the law runs out that
 //! far before the end, and its speeds, which
@@ -29,7 +29,8 @@
 //! # Examples
 //! ```
 //! use std::sync::Arc;
-//! use diffdrive_refine::*;
+//! use diffdrive_refine::prelude::*;
+//! use diffdrive_refine::timing::{ConstantSpeed, SpeedLaw, SpeedSource};
 //! use nalgebra::Vector2;
 //! let path: Arc<dyn Path> = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(3.0, 0.0))?);
 //! let law = SpeedLaw::new(Arc::new(ConstantSpeed::new(0.35, 3.0)?), SpeedSource::PathArcLength);
@@ -101,7 +102,7 @@ impl PathFollower {
     ///
     /// # Errors
     /// Invalid steering settings, or a limit that is not a positive scale (as
-    /// [`Limits::validate`](crate::Limits::validate) checks one).
+    /// [`Limits::validate`](crate::refine::Limits::validate) checks one).
     pub fn new(
         robot: Robot,
         path: Arc<dyn Path>,
@@ -203,7 +204,7 @@ impl PathFollower {
     /// Replaces the wheel limit that $\gamma$ scales to (`None`: no scaling).
     ///
     /// # Errors
-    /// A limit that is not a positive scale (as [`Limits::validate`](crate::Limits::validate)
+    /// A limit that is not a positive scale (as [`Limits::validate`](crate::refine::Limits::validate)
     /// checks one).
     pub fn set_wheel_limit(&mut self, wheel_limit: Option<f64>) -> Result<()> {
         if let Some(um) = wheel_limit {

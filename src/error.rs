@@ -160,7 +160,7 @@ pub enum Error {
         /// Distance from the start position to the path's end point (m).
         distance: f64,
     },
-    /// The path turns back on itself at a point ([`Path::cusps`](crate::Path::cusps)).
+    /// The path turns back on itself at a point ([`Path::cusps`](crate::path::Path::cusps)).
     Cusp {
         /// Arc length of the cusp (m).
         s: f64,
@@ -320,7 +320,7 @@ impl Error {
     ///
     /// # Examples
     /// ```
-    /// use diffdrive_refine::Robot;
+    /// use diffdrive_refine::robot::Robot;
     /// let e = Robot::new(0.0346, 0.05, 1.7).unwrap_err();
     /// assert_eq!(e.field(), Some("phi"));
     /// assert_eq!(e.to_string(), format!("phi: {}", e.message()));

@@ -2,7 +2,7 @@
 //! as a function of the distance travelled, before any timing is chosen.
 //!
 //! The robot is driftless and the commanded direction $\theta_c$ depends on position only
-//! ([`crate::SteeringSettings`]), so with the distance travelled by the CoM,
+//! ([`crate::steering::SteeringSettings`]), so with the distance travelled by the CoM,
 //! $d\sigma = v\thinspace dt$, the closed loop (eq. 19 with eq. 1) is
 //! $$\frac{dX}{d\sigma} = \cos\theta_c,\quad \frac{dY}{d\sigma} = \sin\theta_c,\quad
 //! \frac{d\beta}{d\sigma} = -\frac{\sin(\theta_c - \beta)}{L\sin\phi},$$
@@ -218,7 +218,8 @@ impl LoopState {
 /// # Examples
 /// ```
 /// use std::sync::Arc;
-/// use diffdrive_refine::*;
+/// use diffdrive_refine::prelude::*;
+/// use diffdrive_refine::path::wrap_angle;
 /// use nalgebra::Vector2;
 /// let path = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?);
 /// let start = Pose::new(0.0, 0.1, 0.0)?;
@@ -883,7 +884,8 @@ impl ClosedLoopGeometry {
     /// # Examples
     /// ```
     /// use std::sync::Arc;
-    /// use diffdrive_refine::*;
+    /// use diffdrive_refine::prelude::*;
+    /// use diffdrive_refine::geometry::UNSTABLE_HEADING_BAND;
     /// use nalgebra::Vector2;
     /// let line = Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?;
     /// let facing_along = Pose::new(0.0, 0.0, 0.0)?;
@@ -976,7 +978,7 @@ impl ClosedLoopGeometry {
     ///
     /// # Examples
     /// ```
-    /// use diffdrive_refine::*;
+    /// use diffdrive_refine::prelude::*;
     /// use nalgebra::Vector2;
     /// let line = Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?;
     /// let steady = ClosedLoopGeometry::steady_heading(&line, Vector2::zeros(),
@@ -1439,7 +1441,7 @@ impl ClosedLoopGeometry {
 }
 
 /// The closed-loop curve a law by distance travelled is indexed by, which corrects the
-/// follower's odometer from its projection ([`crate::PathFollower::set_progress`], the
+/// follower's odometer from its projection ([`crate::controller::PathFollower::set_progress`], the
 /// `controller` module docs).
 #[derive(Debug, Clone)]
 pub struct Progress {

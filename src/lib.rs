@@ -1,15 +1,15 @@
 #![doc = include_str!("../README.md")]
 //!
 //! # Modules, in the order the data flows
-//! robot and reachable set ([`Robot`], [`ReachableSet`]) -> paths ([`Path`]) and timing laws
-//! ([`TimingLaw`], [`Trajectory`]) -> compatibility ([`check_compatibility`]) and global
-//! rescaling ([`rescale_to_bound`]) -> closed-loop geometry ([`ClosedLoopGeometry`], with the
-//! steering law [`SteeringSettings`]) -> controller ([`PathFollower`]) -> simulation
-//! ([`simulate`], [`simulate_fleet`]). The time-warp ([`Refiner`]) sits between the
-//! geometry and the controller: it turns the closed loop and the wheel limits into a timing
-//! law the controller follows without its wheels ever saturating, and the re-timer
-//! ([`Retimer`]) gives the time-optimal law for the rest of the path when limits, stops or
-//! speed zones change while the robot runs ([`simulate_events`] runs such scenarios).
+//! [`robot`] (the robot of eq. 1 and its reachable set) -> [`path`] and [`timing`] (paths and
+//! timing laws) -> [`compatibility`] (Theorems I and II, the rescaling of eq. 15) ->
+//! [`steering`] and [`geometry`] (the closed loop's heading along the path) -> [`refine`]
+//! (timing laws that keep the wheels within their limits) -> [`retime`] (the same for the rest
+//! of the path while the robot runs) -> [`controller`] (the Theorem III follower) -> [`sim`]
+//! (the sampled closed loop, with events). [`carry`] is the paper's two-robot load carrying;
+//! [`error`] and [`warning`] are shared by all. The [`front`] end (problem files, the tool the
+//! command line and Python share, plots, the paper's data) sits on top; [`prelude`] has the
+//! names most programs need.
 //!
 //! # References
 //! A. Zeiaee, R. Soltani-Zarrin, R. Langari, "A Novel Approach for Tracking Control of
@@ -17,65 +17,20 @@
 //! docs are this paper's.
 #![deny(missing_docs)]
 
-mod carry;
-mod compatibility;
-mod controller;
-mod error;
-mod events;
-mod geometry;
-pub mod paper;
-mod path;
-#[cfg(feature = "cli")]
-pub mod plot;
-mod problem;
-mod reachable;
-mod refine;
-mod rescale;
-mod robot;
-mod simulation;
-mod steering;
-mod timing;
-pub mod tool;
-mod warning;
+pub mod carry;
+pub mod compatibility;
+pub mod controller;
+pub mod error;
+pub mod front;
+pub mod geometry;
+pub mod path;
+pub mod prelude;
+pub mod refine;
+pub mod retime;
+pub mod robot;
+pub mod sim;
+pub mod steering;
+pub mod timing;
+pub mod warning;
 
-pub use carry::{
-    max_rod_error, plan_paths, pole, rod_length_error, rotate_about, two_rotation_plans,
-    velocity_ratio, PoleRotation, RodPose, TwoRotationPlan,
-};
-pub use compatibility::{check_compatibility, HeadingAwareVerdict, SufficientBound, Verdict};
-pub use controller::{Command, PathFollower};
-pub use error::{ConvexFailure, ConvexProblem, Error, Result, Why};
-pub use events::{
-    simulate_events, simulate_fleet_events, validate_events, Event, EventRun, EventSettings,
-    FleetEventRun, LimitsInForce, RetimeRecord, MAX_EVENTS,
-};
-pub use geometry::{
-    ClosedLoopGeometry, GeometryOptions, GeometrySample, Progress, TickInflation, WheelPath,
-    CERTIFIED_MIN_PHI, CERTIFIED_MIN_RELAXATION, MAX_TICK_RELAXATION, MAX_TICK_SWING,
-    TURN_ROUND_BAND, UNSTABLE_HEADING_BAND,
-};
-pub use path::{
-    wrap_angle, CircularArc, Composite, Frame, GraphPath, Kink, Line, NativeParameter, Parametric,
-    Path, Projection, Spline,
-};
-pub use problem::{Problem, ProblemError, MAX_POINTS};
-pub use reachable::{ReachableSet, SpeedBound};
-pub use refine::{
-    shared_time_optimal, Boundary, Changes, Grid, LimitChange, Limits, Objective, ObjectiveKind,
-    Placement, RefineSettings, Refined, RefinedTiming, Refiner, Report, RetimeState, Retimed,
-    Retimer, ScheduleDeviation, SharedMember, SharedRefined, SharedRetimer, SharedSettings,
-    SolveStatus, SolverInfo, Spacing, SpeedZone, Splice, TimeOptimalSolver, DEFAULT_MARGIN,
-    MAX_GRID, MAX_SHARED_SEGMENTS, ROUNDING_EXCESS,
-};
-pub use rescale::{rescale_to_bound, ScaledTiming};
-pub use robot::{rotation, Robot, RobotSpec, SingularDirections, SingularValues, WheelSpeeds};
-pub use simulation::{
-    hold, shared_gamma, simulate, simulate_fleet, simulate_stream, Record, SimLog, SimSettings,
-    SimSummary, StopReason, MAX_TICKS,
-};
-pub use steering::{Pose, SteeringSettings, Switching};
-pub use timing::{
-    AnalyticTiming, ConstantSpeed, PiecewiseSpeed, SampledTiming, SpeedLaw, SpeedPeak, SpeedSource,
-    TimingLaw, Trajectory,
-};
-pub use warning::{Uncertified, Warning};
+pub use error::{Error, Result};

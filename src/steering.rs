@@ -62,7 +62,7 @@ pub enum Switching {
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::{SteeringSettings, Switching};
+/// use diffdrive_refine::steering::{SteeringSettings, Switching};
 /// let s = SteeringSettings::default();
 /// assert_eq!(s.eta, 0.3);
 /// assert_eq!(s.switching, Switching::Sign);

@@ -102,7 +102,7 @@ impl TimingLaw for ConstantSpeed {
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::{SampledTiming, TimingLaw};
+/// use diffdrive_refine::timing::{SampledTiming, TimingLaw};
 /// let law = SampledTiming::new(vec![0.0, 1.0, 2.0], vec![0.0, 0.5, 2.0])?;
 /// assert_eq!(law.arc_length(1.0), 0.5);
 /// assert!(law.max_speed().t > 1.0);
@@ -336,7 +336,7 @@ impl TimingLaw for SampledTiming {
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::{PiecewiseSpeed, TimingLaw};
+/// use diffdrive_refine::timing::{PiecewiseSpeed, TimingLaw};
 /// let law = PiecewiseSpeed::new(vec![0.0, 1.0, 3.0], vec![0.5, 1.0])?;
 /// assert_eq!(law.duration(), 4.0);
 /// assert_eq!(law.speed_at(2.0), 1.0);
@@ -522,7 +522,7 @@ impl TimingLaw for AnalyticTiming {
 /// # Examples
 /// ```
 /// use std::sync::Arc;
-/// use diffdrive_refine::{Line, Trajectory};
+/// use diffdrive_refine::{path::Line, timing::Trajectory};
 /// use nalgebra::Vector2;
 /// let path = Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?;
 /// let traj = Trajectory::constant_speed(Arc::new(path), 0.5)?;

@@ -12,7 +12,7 @@ use crate::geometry::UNSTABLE_HEADING_BAND;
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::Warning;
+/// use diffdrive_refine::warning::Warning;
 /// let w = Warning::CoarseGrid { segments: 50 };
 /// assert!(w.to_string().starts_with("grid: 50 segments"));
 /// assert_eq!(serde_json::to_string(&w).unwrap(), r#"{"kind":"coarse_grid","segments":50}"#);
@@ -71,7 +71,7 @@ pub enum Warning {
     },
     /// The law is certified for the closed-loop curve but not for the sampled loop that runs
     /// on `[from, to]` (path arc length, m): online scaling may act there
-    /// ([`ClosedLoopGeometry::uncertified`](crate::ClosedLoopGeometry::uncertified)).
+    /// ([`ClosedLoopGeometry::uncertified`](crate::geometry::ClosedLoopGeometry::uncertified)).
     NotCertified {
         /// Where it starts (m).
         from: f64,

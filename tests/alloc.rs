@@ -3,7 +3,11 @@
 
 use std::sync::Arc;
 
-use diffdrive_refine::*;
+use diffdrive_refine::prelude::*;
+use diffdrive_refine::{
+    refine::SolveStatus,
+    retime::{LimitChange, SpeedZone},
+};
 
 #[test]
 fn a_retime_allocates_nothing() {

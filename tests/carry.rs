@@ -2,8 +2,14 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use diffdrive_refine::paper::*;
-use diffdrive_refine::*;
+use diffdrive_refine::front::paper::*;
+use diffdrive_refine::prelude::*;
+use diffdrive_refine::{
+    carry::{pole, rod_length_error, two_rotation_plans, velocity_ratio, RodPose},
+    refine::{SharedSettings, MAX_SHARED_SEGMENTS},
+    robot::rotation,
+    sim::shared_gamma,
+};
 use nalgebra::Vector2;
 
 fn v(x: f64, y: f64) -> Vector2<f64> {

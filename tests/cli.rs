@@ -7,7 +7,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use diffdrive_refine::{
-    ClosedLoopGeometry, Grid, Objective, Problem, RefineSettings, Refiner, TimingLaw,
+    front::Problem,
+    geometry::ClosedLoopGeometry,
+    refine::{Grid, Objective, RefineSettings, Refiner},
+    timing::TimingLaw,
 };
 use proptest::prelude::*;
 use serde_json::{json, Value};
@@ -637,7 +640,10 @@ fn a_robot_by_its_dimensions_refines_as_its_l_and_phi() {
     });
     let law = |v: &Value| {
         let p = Problem::from_json(&v.to_string()).expect("a valid problem");
-        diffdrive_refine::tool::refine(&p).expect("refined").file.t
+        diffdrive_refine::front::tool::refine(&p)
+            .expect("refined")
+            .file
+            .t
     };
     assert_eq!(law(&sized), law(&paper));
 }

@@ -5,7 +5,15 @@ mod common;
 use std::sync::Arc;
 
 use common::{practical_robot, smooth_points};
-use diffdrive_refine::*;
+use diffdrive_refine::prelude::*;
+use diffdrive_refine::{
+    geometry::GeometryOptions,
+    path::{wrap_angle, Frame, Projection},
+    robot::SpeedBound,
+    sim::hold,
+    steering::Switching,
+    timing::{ConstantSpeed, SpeedLaw, SpeedSource},
+};
 use nalgebra::Vector2;
 use proptest::prelude::*;
 

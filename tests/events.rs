@@ -6,7 +6,16 @@ mod common;
 use std::sync::Arc;
 
 use common::{heading_amplification, practical_robot, smooth_points};
-use diffdrive_refine::*;
+use diffdrive_refine::prelude::*;
+use diffdrive_refine::{
+    retime::SharedRetimer,
+    sim::{
+        simulate_events, simulate_fleet_events, validate_events, Event, EventRun, EventSettings,
+        RetimeRecord,
+    },
+    steering::Switching,
+    timing::{SpeedLaw, SpeedSource},
+};
 use proptest::prelude::*;
 
 fn spline(pts: &[[f64; 2]]) -> Arc<dyn Path> {
@@ -425,7 +434,7 @@ fn bad_events_name_their_field() {
 /// millimetre, where the shared gamma alone scales the commands down.
 #[test]
 fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
-    use diffdrive_refine::paper::{section_v_plan, SectionVPair};
+    use diffdrive_refine::front::paper::{section_v_plan, SectionVPair};
     let robot = Robot::table_i();
     let plan = section_v_plan().expect("circles meet");
     let steering = SteeringSettings::default();

@@ -8,7 +8,13 @@ mod common;
 use std::sync::Arc;
 
 use common::nasty;
-use diffdrive_refine::*;
+use diffdrive_refine::prelude::*;
+use diffdrive_refine::{
+    compatibility::ScaledTiming,
+    path::{GraphPath, Parametric},
+    robot::SpeedBound,
+    timing::{ConstantSpeed, SampledTiming},
+};
 use nalgebra::Vector2;
 use proptest::prelude::*;
 

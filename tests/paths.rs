@@ -4,7 +4,10 @@ mod common;
 
 use std::f64::consts::{PI, TAU};
 
-use diffdrive_refine::{CircularArc, Composite, Error, GraphPath, Line, Parametric, Path, Spline};
+use diffdrive_refine::{
+    error::Error,
+    path::{CircularArc, Composite, GraphPath, Line, Parametric, Path, Spline},
+};
 use nalgebra::Vector2;
 use proptest::prelude::*;
 
@@ -106,8 +109,9 @@ fn arc_length_parameterisation_has_unit_speed() {
         assert!((speed - 1.0).abs() < 1e-8, "speed {speed} at {s}");
         let heading = (wavy.point(s + h) - wavy.point(s - h)).normalize();
         assert!((heading - wavy.tangent(s)).norm() < 1e-8);
-        let turn =
-            diffdrive_refine::wrap_angle(wavy.tangent_angle(s + h) - wavy.tangent_angle(s - h));
+        let turn = diffdrive_refine::path::wrap_angle(
+            wavy.tangent_angle(s + h) - wavy.tangent_angle(s - h),
+        );
         assert!((turn / (2.0 * h) - wavy.curvature(s)).abs() < 1e-5);
     }
 }
@@ -268,7 +272,7 @@ proptest! {
             let pr = path.project(p, Some(s0 + along));
             let at = path.frame(pr.s);
             prop_assert!((at.point - pr.point).norm() < 1e-9, "point {:?} vs {:?}", at.point, pr.point);
-            prop_assert!(diffdrive_refine::wrap_angle(at.tangent_angle - pr.tangent_angle).abs() < 1e-9);
+            prop_assert!(diffdrive_refine::path::wrap_angle(at.tangent_angle - pr.tangent_angle).abs() < 1e-9);
             prop_assert!((at.curvature - pr.curvature).abs() < 1e-6 * (1.0 + at.curvature.abs()));
             prop_assert!((pr.offset - (p - at.point).dot(&at.normal())).abs() < 1e-9);
             let e = p - pr.point;

@@ -3,7 +3,7 @@
 mod common;
 
 use common::{heading, robot, wheel_limit};
-use diffdrive_refine::{ReachableSet, Robot, SpeedBound};
+use diffdrive_refine::robot::{ReachableSet, Robot, SpeedBound};
 use nalgebra::Vector2;
 use proptest::prelude::*;
 

@@ -6,8 +6,21 @@ mod common;
 use std::sync::Arc;
 
 use common::{heading_amplification, practical_robot, smooth_points};
-use diffdrive_refine::paper::*;
-use diffdrive_refine::*;
+use diffdrive_refine::front::paper::*;
+use diffdrive_refine::prelude::*;
+use diffdrive_refine::{
+    carry::{max_rod_error, plan_paths},
+    compatibility::SufficientBound,
+    front::tool,
+    front::Problem,
+    refine::{
+        shared_time_optimal, Boundary, SharedMember, SharedSettings, SolveStatus,
+        TimeOptimalSolver, DEFAULT_MARGIN, ROUNDING_EXCESS,
+    },
+    sim::simulate_fleet,
+    steering::Switching,
+    timing::{ConstantSpeed, SampledTiming, SpeedLaw, SpeedSource},
+};
 use nalgebra::Vector2;
 use proptest::prelude::*;
 

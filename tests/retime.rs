@@ -6,7 +6,8 @@ mod common;
 use std::sync::Arc;
 
 use common::rel;
-use diffdrive_refine::*;
+use diffdrive_refine::prelude::*;
+use diffdrive_refine::retime::{LimitChange, Retimed, SpeedZone};
 use nalgebra::Vector2;
 
 fn spline(pts: &[[f64; 2]]) -> Arc<dyn Path> {
@@ -402,7 +403,7 @@ fn bad_states_and_changes_name_their_field() {
 /// same distance travelled from the push, on the piece and after it rejoins the stored loop.
 #[test]
 fn a_splice_is_the_loop_from_the_pushed_pose() {
-    use diffdrive_refine::paper::{section_v_plan, SectionVPair};
+    use diffdrive_refine::front::paper::{section_v_plan, SectionVPair};
     let plan = section_v_plan().expect("circles meet");
     let steering = SteeringSettings::default();
     let pair = SectionVPair::new(&plan, steering).expect("reaches");

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{heading, rel, robot};
-use diffdrive_refine::{Robot, WheelSpeeds};
+use diffdrive_refine::robot::{Robot, WheelSpeeds};
 use nalgebra::{Matrix2, Vector2};
 use proptest::prelude::*;
 

@@ -6,7 +6,12 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use diffdrive_refine::{tool, Problem, ProblemError, StopReason, Warning, MAX_GRID};
+use diffdrive_refine::{
+    front::{tool, Problem, ProblemError},
+    refine::MAX_GRID,
+    sim::StopReason,
+    warning::Warning,
+};
 use proptest::prelude::*;
 use serde_json::{json, Value};
 
@@ -557,14 +562,14 @@ fn a_path_of_100000_points_is_refined() {
     assert!(
         matches!(
             f.warnings[..],
-            [diffdrive_refine::Warning::StartTurnsRound { .. }]
+            [diffdrive_refine::warning::Warning::StartTurnsRound { .. }]
         ),
         "{:?}",
         f.warnings
     );
     assert_eq!(
         f.status,
-        diffdrive_refine::SolveStatus::Solved,
+        diffdrive_refine::refine::SolveStatus::Solved,
         "windows were needed"
     );
     assert!(f.max_wheel_speed <= 10.0 && f.max_wheel_accel.is_some_and(|a| a <= 40.0));
@@ -831,9 +836,13 @@ fn check_mutated(place: &[&str], m: &Mutation) -> Result<(), TestCaseError> {
             for x in f.s.iter().chain(&f.sigma).chain(&f.t).chain(&f.speed) {
                 prop_assert!(x.is_finite(), "{field} {m:?}");
             }
-            let tightened = matches!(f.objective, diffdrive_refine::ObjectiveKind::TimeOptimal)
-                || (matches!(f.objective, diffdrive_refine::ObjectiveKind::MinimalWarp)
-                    && p.limits.wheel_accel.is_some());
+            let tightened = matches!(
+                f.objective,
+                diffdrive_refine::refine::ObjectiveKind::TimeOptimal
+            ) || (matches!(
+                f.objective,
+                diffdrive_refine::refine::ObjectiveKind::MinimalWarp
+            ) && p.limits.wheel_accel.is_some());
             if p.strict && tightened {
                 let um = p.limits.wheel_speed;
                 prop_assert!(

@@ -7,7 +7,11 @@
 //! near-reversal; with the boundary layer phi below 0.05 rad or a start turning round within
 //! a relaxation length below 1 mm) it says so with a `NotCertified` warning.
 
-use diffdrive_refine::{tool, Problem, StopReason, Warning};
+use diffdrive_refine::{
+    front::{tool, Problem},
+    sim::StopReason,
+    warning::Warning,
+};
 use proptest::prelude::*;
 use serde_json::{json, Value};
 
@@ -15,7 +19,11 @@ use serde_json::{json, Value};
 /// (as `simulate --timing` does) and simulates it.
 fn refine_and_simulate(
     problem: &Value,
-) -> Option<(tool::RefinedFile, diffdrive_refine::SimSummary, StopReason)> {
+) -> Option<(
+    tool::RefinedFile,
+    diffdrive_refine::sim::SimSummary,
+    StopReason,
+)> {
     let (file, run) = refine_then_simulate(problem, |_| true)?;
     let (summary, reason) = run.expect("simulated");
     Some((file, summary, reason))
@@ -27,7 +35,7 @@ fn refine_then_simulate(
     wanted: impl Fn(&tool::RefinedFile) -> bool,
 ) -> Option<(
     tool::RefinedFile,
-    Option<(diffdrive_refine::SimSummary, StopReason)>,
+    Option<(diffdrive_refine::sim::SimSummary, StopReason)>,
 )> {
     let p = Problem::from_json(&problem.to_string()).expect("a valid problem");
     let done = match tool::refine(&p) {
@@ -184,7 +192,7 @@ fn a_period_too_long_is_refused_with_one_that_works() {
     assert!(file.warnings.iter().any(|w| matches!(
         w,
         Warning::NotCertified {
-            reason: diffdrive_refine::Uncertified::CloseToAxle,
+            reason: diffdrive_refine::warning::Uncertified::CloseToAxle,
             ..
         }
     )));
@@ -205,8 +213,8 @@ fn a_loop_is_followed_round_from_a_start_on_its_closing_leg() {
         let what = format!("square loop, {switching}");
         assert!(assert_guarantee(&p, &what), "no law");
         let (file, sim, _) = refine_and_simulate(&p).expect("a law");
-        let length =
-            diffdrive_refine::Spline::new(&pts).map(|s| diffdrive_refine::Path::length(&s));
+        let length = diffdrive_refine::path::Spline::new(&pts)
+            .map(|s| diffdrive_refine::path::Path::length(&s));
         let length = length.expect("a spline");
         assert!(
             file.s[0] < 0.01,
@@ -402,8 +410,8 @@ fn case() -> impl Strategy<Value = (Value, String, bool)> {
             let robot = match switching.is_string() || seed % 4 == 0 {
                 true => robot,
                 false => {
-                    let phi = robot.2.max(diffdrive_refine::CERTIFIED_MIN_PHI);
-                    let relax = diffdrive_refine::CERTIFIED_MIN_RELAXATION;
+                    let phi = robot.2.max(diffdrive_refine::geometry::CERTIFIED_MIN_PHI);
+                    let relax = diffdrive_refine::geometry::CERTIFIED_MIN_RELAXATION;
                     (robot.0, robot.1.max(relax / phi.sin()), phi)
                 }
             };
@@ -420,8 +428,8 @@ fn case() -> impl Strategy<Value = (Value, String, bool)> {
             // robot round within a relaxation length of at least 1 mm.
             let certified = !reversal
                 && (switching.is_string()
-                    || (robot.2 >= diffdrive_refine::CERTIFIED_MIN_PHI
-                        && robot.1 * robot.2.sin() >= diffdrive_refine::CERTIFIED_MIN_RELAXATION));
+                    || (robot.2 >= diffdrive_refine::geometry::CERTIFIED_MIN_PHI
+                        && robot.1 * robot.2.sin() >= diffdrive_refine::geometry::CERTIFIED_MIN_RELAXATION));
             (problem(&pts, robot, switching, period), what, certified)
         })
 }

@@ -4,7 +4,11 @@ mod common;
 
 use std::sync::Arc;
 
-use diffdrive_refine::*;
+use diffdrive_refine::prelude::*;
+use diffdrive_refine::{
+    compatibility::{check_compatibility, rescale_to_bound, SufficientBound, Verdict},
+    timing::{ConstantSpeed, SampledTiming},
+};
 use nalgebra::Vector2;
 use proptest::prelude::*;
 

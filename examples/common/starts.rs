@@ -4,7 +4,7 @@
 
 #![allow(dead_code)]
 
-use diffdrive_refine::{ClosedLoopGeometry, Path, Pose};
+use diffdrive_refine::{geometry::ClosedLoopGeometry, path::Path, steering::Pose};
 
 /// How far a heading profile `g` is from a `reference` one, every millimetre of their common
 /// travel: the largest heading difference (rad) and the largest relative difference of the

@@ -2,8 +2,11 @@
 
 use std::path::Path as FsPath;
 
-use diffdrive_refine::plot::{svg, Panel};
-use diffdrive_refine::{ReachableSet, SimLog, SpeedBound};
+use diffdrive_refine::front::plot::{svg, Panel};
+use diffdrive_refine::{
+    robot::{ReachableSet, SpeedBound},
+    sim::SimLog,
+};
 
 use crate::scenario::Run;
 

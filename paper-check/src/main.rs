@@ -19,12 +19,15 @@ use std::sync::Arc;
 
 use clap::Parser;
 use diffdrive_refine::{
-    rescale_to_bound, ReachableSet, Robot, SpeedBound, Spline, SufficientBound, Switching,
-    TimingLaw, Trajectory,
+    compatibility::{rescale_to_bound, SufficientBound},
+    path::Spline,
+    robot::{ReachableSet, Robot, SpeedBound},
+    steering::Switching,
+    timing::{TimingLaw, Trajectory},
 };
 use serde::Serialize;
 
-use diffdrive_refine::paper::SECTION_V_END_CENTRE;
+use diffdrive_refine::front::paper::SECTION_V_END_CENTRE;
 use scenario::{plans, run, v, EPS, ETA, PERIOD, SPEED};
 
 /// Reproduce and check the claims of the paper.
@@ -514,11 +517,11 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
     // The re-timed law keeps the bounds sampled for the controller at 20 rad/s, whose wheels
     // turn twice as far per tick: it gives up the 0.5 % margin and that sampled-loop
     // allowance, the largest F - 1 of `tick_inflation` on the pair's loops at 20 rad/s.
-    let pair = diffdrive_refine::paper::SectionVPair::new(
+    let pair = diffdrive_refine::front::paper::SectionVPair::new(
         &plan,
-        diffdrive_refine::SteeringSettings::default(),
+        diffdrive_refine::steering::SteeringSettings::default(),
     )?;
-    let step = drop.0 .0 * (1.0 - diffdrive_refine::DEFAULT_MARGIN) * PERIOD;
+    let step = drop.0 .0 * (1.0 - diffdrive_refine::refine::DEFAULT_MARGIN) * PERIOD;
     let allowance = pair
         .geometries
         .iter()

@@ -2,13 +2,17 @@
 
 use std::sync::Arc;
 
-use diffdrive_refine::paper::{
+use diffdrive_refine::front::paper::{
     section_v_plan, section_v_plans, section_v_start, SECTION_V_END_CENTRE,
 };
 use diffdrive_refine::{
-    max_rod_error, plan_paths, shared_gamma, simulate_fleet, Command, PathFollower, Pose, Result,
-    Robot, SimLog, SimSettings, SpeedLaw, SpeedSource, SteeringSettings, StopReason, Switching,
-    TwoRotationPlan,
+    carry::{max_rod_error, plan_paths, TwoRotationPlan},
+    controller::{Command, PathFollower},
+    error::Result,
+    robot::Robot,
+    sim::{shared_gamma, simulate_fleet, SimLog, SimSettings, StopReason},
+    steering::{Pose, SteeringSettings, Switching},
+    timing::{SpeedLaw, SpeedSource},
 };
 use nalgebra::Vector2;
 
@@ -169,8 +173,8 @@ fn measure(plan: &TwoRotationPlan, logs: Vec<SimLog>, reason: StopReason) -> Run
 /// parameter is the angle turned about the current pole; `am` limits the wheel accelerations
 /// too (the law then stops at the switch, where the paths turn).
 pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64, am: Option<f64>) -> Result<Run> {
-    use diffdrive_refine::paper::SectionVPair;
-    use diffdrive_refine::{shared_time_optimal, Limits};
+    use diffdrive_refine::front::paper::SectionVPair;
+    use diffdrive_refine::refine::{shared_time_optimal, Limits};
     let steering = SteeringSettings {
         eta: ETA,
         switching: Switching::Sign,
@@ -195,8 +199,8 @@ pub fn run_shared_warp(plan: &TwoRotationPlan, um: f64, am: Option<f64>) -> Resu
 
 /// Followers of `paths` by distance travelled on the member laws `laws`, gamma scaling to `um`.
 fn by_travel(
-    paths: &[Arc<dyn diffdrive_refine::Path>],
-    laws: &[Arc<diffdrive_refine::RefinedTiming>],
+    paths: &[Arc<dyn diffdrive_refine::path::Path>],
+    laws: &[Arc<diffdrive_refine::refine::RefinedTiming>],
     steering: SteeringSettings,
     um: f64,
 ) -> Result<Vec<PathFollower>> {
@@ -218,10 +222,12 @@ pub fn run_limit_drop(
     (um, am): (f64, f64),
     (at, dropped): (f64, f64),
     retime: bool,
-) -> Result<(Run, Vec<diffdrive_refine::RetimeRecord>)> {
-    use diffdrive_refine::paper::SectionVPair;
+) -> Result<(Run, Vec<diffdrive_refine::sim::RetimeRecord>)> {
+    use diffdrive_refine::front::paper::SectionVPair;
     use diffdrive_refine::{
-        simulate_fleet_events, Event, EventSettings, Limits, SharedRetimer, SimSummary,
+        refine::Limits,
+        retime::SharedRetimer,
+        sim::{simulate_fleet_events, Event, EventSettings, SimSummary},
     };
     let steering = SteeringSettings {
         eta: ETA,
@@ -262,7 +268,7 @@ pub fn run_limit_drop(
         .map(|(records, summary): (Vec<_>, &SimSummary)| SimLog {
             final_pose: records
                 .last()
-                .map_or(starts[0], |r: &diffdrive_refine::Record| r.pose),
+                .map_or(starts[0], |r: &diffdrive_refine::sim::Record| r.pose),
             arrival: summary.arrived.then_some(summary.duration),
             summary: *summary,
             records,

@@ -2,7 +2,7 @@
 //!
 //! The Python package (`python/diffdrive_refine/__init__.py`) builds problems from keyword
 //! arguments and numpy arrays as the problem files of the command-line tool (`FORMAT.md`),
-//! so the bindings go through the same code as the CLI (`diffdrive_refine::tool`) and give the
+//! so the bindings go through the same code as the CLI (`diffdrive_refine::front::tool`) and give the
 //! same results. Long work (refinement, simulation) runs with the interpreter detached, so
 //! other Python threads go on; `refine_many` spreads a list of problems over a pool of Rust
 //! threads. Errors become the package's exceptions: `ProblemError` (a `ValueError` with the
@@ -11,11 +11,18 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
-use diffdrive_refine::tool::{self, RefinedFile, Refinement};
+use diffdrive_refine::front::tool::{self, RefinedFile, Refinement};
 use diffdrive_refine::{
-    shared_time_optimal as core_shared, ClosedLoopGeometry, Problem as CoreProblem, ProblemError,
-    ReachableSet, Record, RefinedTiming, Robot as CoreRobot, SharedMember, SharedRefined,
-    SharedSettings, SimSummary, SpeedBound, StopReason, TimingLaw, Warning,
+    front::Problem as CoreProblem,
+    front::ProblemError,
+    geometry::ClosedLoopGeometry,
+    refine::shared_time_optimal as core_shared,
+    refine::{RefinedTiming, SharedMember, SharedRefined, SharedSettings},
+    robot::Robot as CoreRobot,
+    robot::{ReachableSet, SpeedBound},
+    sim::{Record, SimSummary, StopReason},
+    timing::TimingLaw,
+    warning::Warning,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -460,7 +467,7 @@ impl Refined {
         let (mut first, mut second) = (vec![], vec![]);
         for &sigma in &self.file.sigma {
             let wp = self.geometry.wheel_path(&self.geometry.sample(sigma));
-            let row = |w: &[diffdrive_refine::WheelSpeeds; 2]| {
+            let row = |w: &[diffdrive_refine::robot::WheelSpeeds; 2]| {
                 let b = w[wp.count - 1];
                 vec![w[0].left, w[0].right, b.left, b.right]
             };

@@ -5,7 +5,7 @@
 //! before any work, each output goes to a temporary file beside it, and all are renamed into
 //! place at the end). `simulate` exits 3 when the robot did not arrive.
 //!
-//! The work itself is the library's [`diffdrive_refine::tool`]; this file parses arguments,
+//! The work itself is the library's [`diffdrive_refine::front::tool`]; this file parses arguments,
 //! writes files and draws plots.
 
 use std::fs::File;
@@ -16,8 +16,12 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 use clap::{Parser, Subcommand};
-use diffdrive_refine::plot::{Envelope, PlotError};
-use diffdrive_refine::{tool, Problem, ProblemError, Record, StopReason, Warning};
+use diffdrive_refine::front::plot::{Envelope, PlotError};
+use diffdrive_refine::{
+    front::{tool, Problem, ProblemError},
+    sim::{Record, StopReason},
+    warning::Warning,
+};
 
 const EXAMPLES: &str = "Examples:
   diffdrive-refine check examples/data/section_v_robot2.json
@@ -626,8 +630,11 @@ fn refined_csv(f: &tool::RefinedFile) -> String {
 }
 
 mod plots {
-    use diffdrive_refine::plot::{svg, Panel, PlotError};
-    use diffdrive_refine::{tool::Refinement, Path, Problem};
+    use diffdrive_refine::front::plot::{svg, Panel, PlotError};
+    use diffdrive_refine::{
+        front::{tool::Refinement, Problem},
+        path::Path,
+    };
 
     /// Size of the two-panel figures.
     const SIZE: (u32, u32) = (1000, 900);

@@ -14,7 +14,7 @@ use crate::error::{finite, positive, Error, Result};
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::{CircularArc, Path};
+/// use diffdrive_refine::path::{CircularArc, Path};
 /// use nalgebra::Vector2;
 /// let arc = CircularArc::new(Vector2::new(0.0, 0.0), 2.0, 0.0, std::f64::consts::PI)?;
 /// assert!((arc.length() - 2.0 * std::f64::consts::PI).abs() < 1e-12);

@@ -20,7 +20,7 @@ pub struct Kink {
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::{Composite, Line, Path};
+/// use diffdrive_refine::path::{Composite, Line, Path};
 /// use nalgebra::Vector2;
 /// let a = Line::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 0.0))?;
 /// let b = Line::new(Vector2::new(1.0, 0.0), Vector2::new(1.0, 1.0))?;

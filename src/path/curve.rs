@@ -524,7 +524,7 @@ impl Curve for XyCurve {
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::{Parametric, Path};
+/// use diffdrive_refine::path::{Parametric, Path};
 /// // A half circle of radius 2, traversed at non-uniform speed.
 /// let c = Parametric::new(|t: f64| 2.0 * (t * t).cos(), |t: f64| 2.0 * (t * t).sin(),
 ///                         0.0, std::f64::consts::PI.sqrt())?;
@@ -598,7 +598,7 @@ impl Path for Parametric {
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::{GraphPath, Path};
+/// use diffdrive_refine::path::{GraphPath, Path};
 /// let g = GraphPath::new(|x: f64| 0.5 * x, 0.0, 2.0)?;
 /// assert!((g.length() - 5f64.sqrt()).abs() < 1e-12);
 /// assert!(g.g_sigma(1.0, 1.0) > 0.0); // above the graph is on the left

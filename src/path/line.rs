@@ -9,7 +9,7 @@ use crate::error::{finite, Error, Result};
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::{Line, Path};
+/// use diffdrive_refine::path::{Line, Path};
 /// use nalgebra::Vector2;
 /// let line = Line::new(Vector2::new(0.0, 0.0), Vector2::new(3.0, 4.0))?;
 /// assert_eq!(line.length(), 5.0);

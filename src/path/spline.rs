@@ -218,7 +218,7 @@ pub const CUSP_SPEED: f64 = 1e-6;
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::{Path, Spline};
+/// use diffdrive_refine::path::{Path, Spline};
 /// let s = Spline::new(&[[0.0, 0.0], [1.0, 1.0], [2.0, 0.0], [3.0, 1.0]])?;
 /// assert!(s.length() > 3.0 * 2f64.sqrt() - 1e-9);
 /// assert!((s.point(0.0) - nalgebra::Vector2::new(0.0, 0.0)).norm() < 1e-12);

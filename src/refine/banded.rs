@@ -43,8 +43,8 @@
 //! `None`; so it does when the iterations run out. The caller then uses the SOCP.
 
 use super::chain::Chain;
+use super::chain::Lean;
 use super::problem::{fixed_speeds, restore, speed_scale, Stage};
-use super::reachability::Lean;
 use super::results::{SolveStatus, SolverInfo};
 
 /// Certified excess over the optimal duration, relative to it, at which the method stops.
@@ -661,12 +661,12 @@ mod tests {
                 .collect();
             let ends = (Some(0.0), rest_end.then_some(0.0));
             let mut greedy = reachability::Workspace::default();
-            let leans = reachability::leans(&stages, &sigma, false);
+            let leans = super::super::chain::leans(&stages, &sigma, false);
             let chain = Chain { stages: &stages, leans: &leans, sigma: &sigma, accel: Some(1.0), ends };
             reachability::solve(chain, false, &mut greedy).expect("rest is feasible");
             let (x, _) = time_optimal(chain, &greedy.x).expect("the greedy law gives a start");
             // On the pruned rows (what the windows use) the same law, to the method's tolerance.
-            let pruned = reachability::leans(&stages, &sigma, true);
+            let pruned = super::super::chain::leans(&stages, &sigma, true);
             let on_pruned = Chain { leans: &pruned, ..chain };
             let (xp, _) = time_optimal(on_pruned, &greedy.x).expect("the greedy law gives a start");
             prop_assert!(violation(&xp, &stages, &sigma, 1.0) <= 1e-12);

@@ -212,14 +212,16 @@ fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Pose, Robot, Spline, SteeringSettings};
+    use crate::path::Spline;
+    use crate::robot::Robot;
+    use crate::steering::{Pose, SteeringSettings};
     use std::sync::Arc;
 
     fn geometry(turn: f64) -> ClosedLoopGeometry {
         let path = Arc::new(
             Spline::new(&[[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.4]]).expect("a spline"),
         );
-        let f = crate::Path::frame(path.as_ref(), 0.0);
+        let f = crate::path::Path::frame(path.as_ref(), 0.0);
         let start = Pose::new(f.point.x, f.point.y, f.tangent_angle + turn).expect("finite");
         ClosedLoopGeometry::new(Robot::table_i(), path, start, SteeringSettings::default())
             .expect("reaches the end")

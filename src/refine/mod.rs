@@ -2,7 +2,7 @@
 //! its speed (and optionally acceleration) limit, by convex optimisation.
 //!
 //! # The problem
-//! The closed-loop geometry ([`ClosedLoopGeometry`]) gives, along the distance travelled
+//! The closed-loop geometry ([`ClosedLoopGeometry`](crate::geometry::ClosedLoopGeometry)) gives, along the distance travelled
 //! $\sigma$, the wheel path $q^\prime(\sigma) = B_V(\beta(\sigma))^{-1}(\cos\theta_c, \sin\theta_c)$ and
 //! its derivative $q^{\prime\prime}(\sigma)$, analytically. Any timing $\sigma(t)$ then gives the wheel
 //! speeds and accelerations exactly,
@@ -34,14 +34,14 @@
 //!    are baselines in the same output type.
 //!
 //! # Output
-//! A [`Refined`]: the timing law ([`RefinedTiming`], a [`TimingLaw`] over $\sigma$, and
+//! A [`Refined`]: the timing law ([`RefinedTiming`], a [`TimingLaw`](crate::timing::TimingLaw) over $\sigma$, and
 //! [`Refined::speed_law`] for the controller) and a [`Report`] whose wheel speeds and
 //! accelerations are measured on a dense resampling between the nodes (at least ten points
 //! per segment), not only at the nodes. With `strict`, limits are tightened and the problem
 //! solved again until that resampling shows no excess at all.
 //!
 //! # Closed-loop guarantee
-//! Fed to the [`crate::PathFollower`] by distance travelled ([`Refined::speed_law`]), a refined
+//! Fed to the [`crate::controller::PathFollower`] by distance travelled ([`Refined::speed_law`]), a refined
 //! law needs no online scaling: $\gamma = 1$ at every tick. What this rests on, and what is
 //! tested:
 //! 1. the geometry is timing-independent, so the law's wheel speeds are the controller's;
@@ -84,28 +84,23 @@
 //! H. Pham, Q.-C. Pham, "A new approach to time-optimal path parameterization based on
 //! reachability analysis", IEEE T-RO 34(3), 2018.
 
-mod banded;
-mod chain;
-mod convex;
-mod discretise;
-mod grid;
-mod problem;
-mod reachability;
-mod refiner;
-mod results;
-mod retime;
-mod settings;
-mod shared;
-mod timing;
-mod windowed;
+pub(crate) mod banded;
+pub(crate) mod chain;
+pub(crate) mod convex;
+pub(crate) mod discretise;
+pub(crate) mod grid;
+pub(crate) mod problem;
+pub(crate) mod reachability;
+pub(crate) mod refiner;
+pub(crate) mod results;
+pub(crate) mod settings;
+pub(crate) mod shared;
+pub(crate) mod timing;
+pub(crate) mod windowed;
 
 pub use refiner::Refiner;
 pub use results::{
     Objective, ObjectiveKind, Refined, Report, ScheduleDeviation, SolveStatus, SolverInfo,
-};
-pub use retime::{
-    Changes, LimitChange, Placement, RetimeState, Retimed, Retimer, SharedRetimer, SpeedZone,
-    Splice,
 };
 pub use settings::{
     Boundary, Grid, Limits, RefineSettings, Spacing, TimeOptimalSolver, DEFAULT_MARGIN,

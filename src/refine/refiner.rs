@@ -6,11 +6,11 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use super::chain::Chain;
+use super::chain::{self, Lean};
 use super::convex;
 use super::discretise::{check_strain, discretise, sample_point, Discretisation, SampleRule};
 use super::grid;
 use super::problem::{segment_extremes, until_within, Ends, Point, Stage, NODE_ROWS};
-use super::reachability::{self, Lean};
 use super::results::{
     Objective, ObjectiveKind, Refined, Report, ScheduleDeviation, SolveStatus, SolverInfo,
 };
@@ -20,7 +20,7 @@ use super::windowed::time_optimal;
 use crate::compatibility::SufficientBound;
 use crate::error::{positive, Error, Result, Why};
 use crate::geometry::ClosedLoopGeometry;
-use crate::reachable::ReachableSet;
+use crate::robot::ReachableSet;
 use crate::steering::Switching;
 use crate::timing::TimingLaw;
 use crate::warning::Warning;
@@ -38,7 +38,7 @@ enum Job<'d> {
 /// # Examples
 /// ```
 /// use std::sync::Arc;
-/// use diffdrive_refine::*;
+/// use diffdrive_refine::prelude::*;
 /// use nalgebra::Vector2;
 /// let path: Arc<dyn Path> = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0))?);
 /// let geo = ClosedLoopGeometry::new(Robot::table_i(), path, Pose::new(0.0, 0.05, 3.0)?,
@@ -114,7 +114,7 @@ impl<'g> Refiner<'g> {
         let mut grid = discretise(&sigma, &stops, m, settings.between_nodes, sample)?;
         check_strain("period", strain, settings.period)?;
         // Not pruned: for one solve the pruning costs more than it saves.
-        let leans = reachability::leans(&grid.nodes, &sigma, false);
+        let leans = chain::leans(&grid.nodes, &sigma, false);
         // The solvers take the node bounds for the margined limit.
         let um = limits.margined().0;
         for st in &mut grid.nodes {

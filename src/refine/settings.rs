@@ -20,7 +20,7 @@ pub const ROUNDING_EXCESS: f64 = 1e-12;
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::Limits;
+/// use diffdrive_refine::refine::Limits;
 /// let l = Limits::new(10.0).with_accel(40.0);
 /// assert_eq!((l.wheel_speed, l.wheel_accel, l.margin), (10.0, Some(40.0), 0.005));
 /// ```
@@ -148,7 +148,7 @@ impl Spacing {
     ///
     /// # Examples
     /// ```
-    /// use diffdrive_refine::{Grid, Spacing};
+    /// use diffdrive_refine::refine::{Grid, Spacing};
     /// assert_eq!(Spacing::default().grid(500), Grid::Graded(500));
     /// assert_eq!(Spacing::Uniform.grid(500), Grid::Uniform(500));
     /// ```
@@ -180,7 +180,7 @@ pub enum TimeOptimalSolver {
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::{Grid, RefineSettings, TimeOptimalSolver};
+/// use diffdrive_refine::refine::{Grid, RefineSettings, TimeOptimalSolver};
 /// let s = RefineSettings::default();
 /// assert_eq!(s.grid, Grid::Graded(1000));
 /// assert_eq!((s.oversample, s.strict, s.smoothness), (10, false, 0.0));
@@ -212,7 +212,7 @@ pub struct RefineSettings {
     pub between_nodes: bool,
     /// The control period $dt$ (s) of the controller that will follow the law, which holds
     /// each command for a period: the wheel-speed bounds cover that sampled loop, not only
-    /// the curve ([`ClosedLoopGeometry::tick_inflation`](crate::ClosedLoopGeometry::tick_inflation)). Default $10^{-3}$, the
+    /// the curve ([`ClosedLoopGeometry::tick_inflation`](crate::geometry::ClosedLoopGeometry::tick_inflation)). Default $10^{-3}$, the
     /// simulator's; 0 certifies the continuous-time loop alone.
     pub period: f64,
 }
@@ -225,7 +225,7 @@ const _: () = assert!(MAX_GRID == 200_000);
 
 impl RefineSettings {
     /// Checks the settings that do not depend on the geometry (the caller's nodes are checked
-    /// against its travel by [`Refiner::new`](crate::Refiner::new)).
+    /// against its travel by [`Refiner::new`](crate::refine::Refiner::new)).
     ///
     /// # Errors
     /// A uniform grid of no segment or more than [`MAX_GRID`], `oversample` below 10,
@@ -234,7 +234,7 @@ impl RefineSettings {
     ///
     /// # Examples
     /// ```
-    /// use diffdrive_refine::{Grid, RefineSettings};
+    /// use diffdrive_refine::refine::{Grid, RefineSettings};
     /// assert!(RefineSettings::default().validate().is_ok());
     /// let bad = RefineSettings { grid: Grid::Uniform(0), ..RefineSettings::default() };
     /// assert_eq!(bad.validate().unwrap_err().field(), Some("grid"));

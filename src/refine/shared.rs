@@ -22,10 +22,10 @@
 use std::sync::Arc;
 
 use super::chain::Chain;
+use super::chain::Lean;
 use super::discretise::check_strain;
 use super::discretise::{discretise, Discretisation};
 use super::problem::{segment_extremes, until_within, Stage, NODE_ROWS, SHARED_ROWS};
-use super::reachability::Lean;
 use super::settings::{
     check_oversample, check_period, check_rounds, Limits, TimeOptimalSolver, DEFAULT_MAX_ROUNDS,
     DEFAULT_PERIOD, ROUNDING_EXCESS,
@@ -76,7 +76,7 @@ pub struct SharedRefined {
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::SharedSettings;
+/// use diffdrive_refine::refine::SharedSettings;
 /// let s = SharedSettings::default();
 /// assert_eq!((s.segments, s.strict, s.oversample), (1000, false, 10));
 /// ```
@@ -370,7 +370,7 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
             discretise(&grid, &stops, settings.oversample, true, sample)?;
         check_strain("period", strain, settings.period)?;
         // The rows for the pass do not depend on the acceleration scales strict changes.
-        let leans = super::reachability::leans(&disc.nodes, &grid, false);
+        let leans = super::chain::leans(&disc.nodes, &grid, false);
         Ok(SharedProblem {
             members,
             limits,

@@ -14,7 +14,7 @@ use crate::error::{ConvexFailure, Error, Result};
 /// Squared node speeds of the time-optimal law by `solver`: the reachability pass, exact
 /// everywhere (see [`windowed`]), or the SOCP.
 ///
-/// `leans` are the stages' rows for the pass ([`reachability::leans`]), which do not depend
+/// `leans` are the stages' rows for the pass ([`chain::leans`](super::chain::leans)), which do not depend
 /// on the limits or the stages' acceleration scales.
 pub(crate) fn time_optimal<const R: usize>(
     chain: Chain<'_, R>,

@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use diffdrive_refine::{ClosedLoopGeometry, Path, Pose, Robot};
+use diffdrive_refine::{geometry::ClosedLoopGeometry, path::Path, robot::Robot, steering::Pose};
 use proptest::prelude::*;
 
 /// Robots with phi on both sides of 45 degrees, sizes from a toy to a wheelchair.

@@ -5,8 +5,9 @@
 use super::changes::{Changes, LimitChange, Placement, RetimeState, Retimed, SpeedZone};
 use crate::error::{finite, non_negative, scale, Error, Result};
 use crate::refine::chain::Chain;
+use crate::refine::chain::{self, Lean};
 use crate::refine::problem::Stage;
-use crate::refine::reachability::{self, Lean, Workspace};
+use crate::refine::reachability::{self, Workspace};
 use crate::refine::results::{SolveStatus, SolverInfo};
 use crate::refine::settings::Limits;
 use crate::refine::windowed::windowed;
@@ -101,7 +102,7 @@ impl<const R: usize> Core<R> {
             .map(|(i, s)| (s.b_max / (um * um), scales.get(i).copied().unwrap_or(1.0)))
             .collect();
         // Pruned once: every re-time runs the passes on them.
-        let leans = reachability::leans(stages, nodes, true);
+        let leans = chain::leans(stages, nodes, true);
         let leans = &leans[..];
         let mut work = Vec::with_capacity(stages.len() + 1);
         work.push(stages[0]);

@@ -14,7 +14,8 @@
 //! # Examples
 //! ```
 //! use std::sync::Arc;
-//! use diffdrive_refine::*;
+//! use diffdrive_refine::prelude::*;
+//! use diffdrive_refine::compatibility::{SufficientBound, Verdict, check_compatibility};
 //! use nalgebra::Vector2;
 //! let path = Line::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 0.0))?;
 //! let traj = Trajectory::constant_speed(Arc::new(path), 0.35)?;
@@ -27,10 +28,14 @@
 //! # Ok::<(), diffdrive_refine::Error>(())
 //! ```
 
+mod rescale;
+
+pub use rescale::{rescale_to_bound, ScaledTiming};
+
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::ClosedLoopGeometry;
-use crate::reachable::{ReachableSet, SpeedBound};
+use crate::robot::{ReachableSet, SpeedBound};
 use crate::timing::{SpeedLaw, SpeedPeak, Trajectory};
 
 /// A sufficient, heading-independent speed bound.

@@ -3,7 +3,7 @@
 //!
 //! # Examples
 //! ```
-//! use diffdrive_refine::plot::{svg, Panel};
+//! use diffdrive_refine::front::plot::{svg, Panel};
 //! let panel = Panel::new("speed", "s (m)", "v (m/s)")
 //!     .series("law", vec![(0.0, 0.0), (1.0, 0.3), (2.0, 0.0)])
 //!     .limit(0.35);
@@ -196,7 +196,7 @@ fn envelope(points: &[(f64, f64)], x: Range<f64>, columns: usize) -> Vec<(f64, f
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::plot::Envelope;
+/// use diffdrive_refine::front::plot::Envelope;
 /// let mut e = Envelope::new(100);
 /// for k in 0..100_000 {
 ///     // The sign law's chattering: a stride of any even step would see only +1.

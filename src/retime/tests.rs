@@ -6,12 +6,15 @@ use nalgebra::Vector2;
 
 use super::engine::Span;
 use super::*;
+use crate::geometry::ClosedLoopGeometry;
+use crate::path::{CircularArc, Line, Path};
 use crate::refine::chain::Chain;
 use crate::refine::convex::time_optimal_socp;
 use crate::refine::timing::RefinedTiming;
 use crate::refine::Refiner;
-use crate::{CircularArc, SteeringSettings};
-use crate::{ClosedLoopGeometry, Grid, Limits, Line, Path, Pose, RefineSettings, Robot};
+use crate::refine::{Grid, Limits, RefineSettings};
+use crate::robot::Robot;
+use crate::steering::{Pose, SteeringSettings};
 
 /// From a state at a grid node under lowered limits, the re-time equals the SOCP on the
 /// stages a fresh refiner builds for those limits (an independent discretisation: the
@@ -78,7 +81,7 @@ fn lowered_limits_from_a_moving_state_equal_the_socp_of_a_fresh_problem() {
                 continue;
             };
             let t = RefinedTiming::from_squared_speeds(sigma[j..].to_vec(), &b);
-            use crate::TimingLaw;
+            use crate::timing::TimingLaw;
             let gap = (duration - t.duration()) / t.duration();
             assert!(gap.abs() < 1e-9, "node {j}: gap {gap:e}");
             // A state over the new speed bound where it is meets it from the next node.
@@ -95,7 +98,7 @@ fn lowered_limits_from_a_moving_state_equal_the_socp_of_a_fresh_problem() {
 /// the whole problem again for each node: limits that drop and rise again, and a zone.
 #[test]
 fn moved_changes_start_where_a_full_scan_says() {
-    use crate::TimingLaw;
+    use crate::timing::TimingLaw;
     let path: Arc<dyn Path> =
         Arc::new(CircularArc::new(Vector2::new(0.0, 0.0), 1.0, 0.0, 3.0).expect("valid"));
     let start = Pose::new(1.05, 0.0, 2.0).expect("valid");

@@ -29,7 +29,8 @@
 //! # Examples
 //! ```
 //! use std::sync::Arc;
-//! use diffdrive_refine::*;
+//! use diffdrive_refine::prelude::*;
+//! use diffdrive_refine::sim::{Event, EventSettings, simulate_events};
 //! use nalgebra::Vector2;
 //! let path: Arc<dyn Path> = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(3.0, 0.0))?);
 //! // Placed on the path across it (facing exactly along is the unstable equilibrium of the
@@ -62,11 +63,12 @@ use serde::{Deserialize, Serialize};
 use crate::controller::{Command, PathFollower};
 use crate::error::{finite, non_negative, scale, Error, Result, Why};
 use crate::geometry::Progress;
-use crate::refine::{
-    Changes, LimitChange, Limits, Placement, RefinedTiming, RetimeState, Retimed, Retimer,
-    SharedRetimer, SolveStatus, SpeedZone, Splice,
+use crate::refine::{Limits, RefinedTiming, SolveStatus};
+use crate::retime::{
+    Changes, LimitChange, Placement, RetimeState, Retimed, Retimer, SharedRetimer, SpeedZone,
+    Splice,
 };
-use crate::simulation::{
+use crate::sim::{
     run_ticks, shared_gamma, Hook, Record, Robots, SimSettings, SimSummary, StopReason, TickPlan,
 };
 use crate::steering::Pose;
@@ -153,7 +155,7 @@ pub struct EventSettings {
     pub deviation: f64,
     /// Let the time limit follow the laws in force: each re-time (and each wait) moves it to
     /// at least twice what is left of the law plus a second, so that a scenario whose events
-    /// slow the robot is not cut short; at most [`crate::MAX_TICKS`] periods run in all.
+    /// slow the robot is not cut short; at most [`crate::sim::MAX_TICKS`] periods run in all.
     /// Default off: the run stops at `sim.max_time`.
     pub follow_law: bool,
 }
@@ -482,7 +484,7 @@ pub struct FleetEventRun {
 /// one re-time of the common law by `retimer`, every robot taking its member law at the same
 /// tick, so that the rod stays rigid. Positions in the events (zones, stops) are in the
 /// common parameter; the fleet's state is read off the first robot's odometer. The robots'
-/// $\gamma$ is shared (the smallest of them for all, [`crate::shared_gamma`]), so that even
+/// $\gamma$ is shared (the smallest of them for all, [`crate::sim::shared_gamma`]), so that even
 /// without re-timing the rod holds. `sink` gets each record with its robot's index.
 ///
 /// # Errors
@@ -585,10 +587,10 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
 }
 
 /// Moves the time limit `steps` (in ticks) to `until` (s) when the laws in force are followed
-/// (`follow_law`), within [`MAX_TICKS`](crate::MAX_TICKS).
+/// (`follow_law`), within [`MAX_TICKS`](crate::sim::MAX_TICKS).
 fn extend(settings: &EventSettings, steps: &mut usize, until: f64) {
     if settings.follow_law {
-        let most = crate::simulation::MAX_TICKS as usize;
+        let most = crate::sim::MAX_TICKS as usize;
         *steps = (*steps).max(((until / settings.sim.period).ceil() as usize).min(most));
     }
 }

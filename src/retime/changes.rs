@@ -92,7 +92,7 @@ impl Placement {
     }
 }
 
-/// A re-timed law for the rest of the path, borrowed from the [`Retimer`](crate::Retimer)'s buffers.
+/// A re-timed law for the rest of the path, borrowed from the [`Retimer`](crate::retime::Retimer)'s buffers.
 #[derive(Debug, Clone, Copy)]
 pub struct Retimed<'r> {
     /// Nodes: the current travelled distance, then the grid's nodes ahead (m).
@@ -136,7 +136,7 @@ impl Retimed<'_> {
     }
 
     /// The law as a [`RefinedTiming`] over absolute travelled distance, for the path follower
-    /// ([`crate::SpeedSource::Travel`]). Allocates: call it outside the control loop's hot
+    /// ([`crate::timing::SpeedSource::Travel`]). Allocates: call it outside the control loop's hot
     /// path, or read the slices.
     pub fn to_timing(&self) -> RefinedTiming {
         RefinedTiming::from_squared_speeds(self.nodes.to_vec(), self.squared_speeds)

@@ -5,7 +5,7 @@
 //! # Why it is cheap
 //! The closed-loop geometry does not depend on the timing, so neither do the wheel path
 //! $q^\prime(\sigma)$, $q^{\prime\prime}(\sigma)$ at the grid nodes nor the rows of the stages: a [`Retimer`]
-//! keeps them from its [`Refiner`]. A change alters only numbers the stages are scaled by:
+//! keeps them from its [`Refiner`](crate::refine::Refiner). A change alters only numbers the stages are scaled by:
 //! - a wheel-speed limit $U^\prime_m$ scales the node bound $\bar b_i = (U^\prime_m / \max_k |q^\prime_k|)^2$,
 //!   an acceleration limit $A^\prime_m$ the stage's row bound (the rows $|a_k u + c_k x| \le A$ are
 //!   linear in $A$);
@@ -37,7 +37,8 @@
 //! # Examples
 //! ```
 //! use std::sync::Arc;
-//! use diffdrive_refine::*;
+//! use diffdrive_refine::prelude::*;
+//! use diffdrive_refine::retime::LimitChange;
 //! use nalgebra::Vector2;
 //! let path: Arc<dyn Path> = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(4.0, 0.0))?);
 //! let geo = ClosedLoopGeometry::new(Robot::table_i(), path, Pose::new(0.0, 0.0, 0.0)?,

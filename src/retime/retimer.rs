@@ -301,7 +301,7 @@ impl<'g> Retimer<'g> {
 
     /// How far the stored loop's travelled distance is moved at `travel` by the splices.
     /// What a follower of the re-timed laws corrects its odometer by
-    /// ([`crate::PathFollower::set_progress`]): the stored loop, moved by the splices from the
+    /// ([`crate::controller::PathFollower::set_progress`]): the stored loop, moved by the splices from the
     /// end of the last spliced piece on (a piece that runs to the path's end leaves no place
     /// to correct).
     pub fn progress(&self) -> Progress {

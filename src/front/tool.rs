@@ -10,7 +10,7 @@
 //!
 //! # Examples
 //! ```
-//! use diffdrive_refine::{tool, Problem};
+//! use diffdrive_refine::front::{Problem, tool};
 //! let text = r#"{
 //!   "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
 //!   "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
@@ -41,15 +41,15 @@ use serde_json::{json, Value};
 use crate::compatibility::{check_compatibility, SufficientBound, Verdict};
 use crate::controller::PathFollower;
 use crate::error::Error;
-use crate::events::{validate_events, Event, EventRun, EventSettings};
+use crate::front::problem::{Problem, ProblemError};
 use crate::geometry::{ClosedLoopGeometry, Progress};
-use crate::problem::{Problem, ProblemError};
-use crate::reachable::{ReachableSet, SpeedBound};
 use crate::refine::{
-    Grid, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming, Refiner, Retimer,
-    SolveStatus,
+    Grid, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming, Refiner, SolveStatus,
 };
-use crate::simulation::{simulate_stream, Record, SimSettings, SimSummary, StopReason};
+use crate::retime::Retimer;
+use crate::robot::{ReachableSet, SpeedBound};
+use crate::sim::{simulate_stream, Record, SimSettings, SimSummary, StopReason};
+use crate::sim::{validate_events, Event, EventRun, EventSettings};
 use crate::steering::Switching;
 use crate::timing::{SpeedLaw, SpeedSource, TimingLaw, Trajectory};
 use crate::warning::Warning;
@@ -471,7 +471,10 @@ pub fn read_timing(
         })
         .unwrap_or((0.0, 0.0));
     let over = |measured: f64, limit: f64, excess: f64| {
-        above(measured, limit * (1.0 + excess.max(crate::ROUNDING_EXCESS)))
+        above(
+            measured,
+            limit * (1.0 + excess.max(crate::refine::ROUNDING_EXCESS)),
+        )
     };
     if over(max_u, p.limits.wheel_speed, speed_excess) {
         return Err(ProblemError::new(
@@ -513,8 +516,8 @@ fn expected_duration(p: &Problem, geo: &ClosedLoopGeometry, law: Option<&Refined
         .sum()
 }
 
-/// Reads an events file (see [`crate::Event`]): a JSON list, checked by
-/// [`crate::validate_events`].
+/// Reads an events file (see [`crate::sim::Event`]): a JSON list, checked by
+/// [`crate::sim::validate_events`].
 ///
 /// # Errors
 /// Named `--events` (with the index of the event where it helps): a file that does not
@@ -538,7 +541,7 @@ pub fn read_events(text: &str) -> Result<Vec<Event>, ProblemError> {
 ///
 /// # Errors
 /// As [`refine`] for the law, [`Retimer::new`] (the problem needs an acceleration limit),
-/// a time limit over [`crate::MAX_TICKS`] periods, and the scenario's errors.
+/// a time limit over [`crate::sim::MAX_TICKS`] periods, and the scenario's errors.
 pub fn simulate_scenario<S: FnMut(&Record)>(
     p: &Problem,
     geo: &ClosedLoopGeometry,
@@ -585,7 +588,7 @@ pub fn simulate_scenario<S: FnMut(&Record)>(
         follow_law: max_time_given.is_none(),
         ..EventSettings::default()
     };
-    crate::simulate_events(
+    crate::sim::simulate_events(
         &mut retimer,
         &mut follower,
         p.start,
@@ -624,7 +627,7 @@ impl TimeLimit {
 /// own; for the desired law, along the closed loop at the speed gamma leaves it) plus a second.
 ///
 /// # Errors
-/// A time limit over [`crate::MAX_TICKS`] control periods (named by `limit.option`, or
+/// A time limit over [`crate::sim::MAX_TICKS`] control periods (named by `limit.option`, or
 /// `timing` when it comes from the law), and as [`geometry`].
 pub fn simulate<S: FnMut(&Record)>(
     p: &Problem,

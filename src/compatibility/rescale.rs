@@ -13,7 +13,8 @@
 //! # Examples
 //! ```
 //! use std::sync::Arc;
-//! use diffdrive_refine::*;
+//! use diffdrive_refine::prelude::*;
+//! use diffdrive_refine::{compatibility::{SufficientBound, rescale_to_bound}, robot::SpeedBound};
 //! use nalgebra::Vector2;
 //! let path = Line::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 0.0))?;
 //! let traj = Trajectory::constant_speed(Arc::new(path), 0.35)?;
@@ -27,7 +28,7 @@ use std::sync::Arc;
 
 use crate::compatibility::SufficientBound;
 use crate::error::{positive, Result};
-use crate::reachable::ReachableSet;
+use crate::robot::ReachableSet;
 use crate::timing::{SpeedPeak, TimingLaw, Trajectory};
 
 /// A timing law run $k$ times faster: $S^\prime(t) = S(k t)$.

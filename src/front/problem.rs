@@ -6,7 +6,7 @@
 //!
 //! # Examples
 //! ```
-//! use diffdrive_refine::Problem;
+//! use diffdrive_refine::front::Problem;
 //! let text = r#"{
 //!   "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
 //!   "limits": {"wheel_speed": 10.0},
@@ -19,7 +19,7 @@
 //! let bad = text.replace("0.63", "1.7");
 //! let err = Problem::from_json(&bad).expect_err("phi out of range");
 //! assert_eq!(err.to_string(), "robot.phi: must lie in (0, pi/2), got 1.7");
-//! # Ok::<(), diffdrive_refine::ProblemError>(())
+//! # Ok::<(), diffdrive_refine::front::ProblemError>(())
 //! ```
 
 use std::sync::Arc;

@@ -25,6 +25,10 @@
 //! paper's Lemma 1 assumes $\phi < 45°$; for $\phi > 45°$ the roles swap, and
 //! [`Robot::singular_directions`] returns them in the right order.
 
+mod reachable;
+
+pub use reachable::{ReachableSet, SpeedBound};
+
 use nalgebra::{Matrix2, Matrix3x2, Vector2};
 use serde::{Deserialize, Serialize};
 
@@ -34,7 +38,7 @@ use crate::error::{Error, Result};
 ///
 /// # Examples
 /// ```
-/// use diffdrive_refine::Robot;
+/// use diffdrive_refine::robot::Robot;
 /// let robot = Robot::new(0.0346, 0.05, 0.63)?;
 /// assert!((robot.wheel_separation() - 0.080803).abs() < 1e-6);
 /// assert!(Robot::new(0.0346, 0.05, 0.0).is_err()); // phi = 0 makes B_V singular
@@ -170,7 +174,7 @@ impl Robot {
     ///
     /// # Examples
     /// ```
-    /// use diffdrive_refine::Robot;
+    /// use diffdrive_refine::robot::Robot;
     /// let r = Robot::from_dimensions(0.0346, 0.08, 0.03)?;
     /// assert!((r.com_distance() - 0.05).abs() < 1e-15);
     /// assert!((r.phi() - (0.03f64).atan2(0.04)).abs() < 1e-15);

@@ -12,13 +12,13 @@ use crate::refine::shared::{SharedMember, SharedRefined, SharedSettings};
 use crate::refine::timing::RefinedTiming;
 
 /// Re-times the shared law of several robots that move in step (a cooperative carry, see
-/// [`shared_time_optimal`](crate::shared_time_optimal)): one law of the common parameter $p$ for all of them, so that the
+/// [`shared_time_optimal`](crate::refine::shared_time_optimal)): one law of the common parameter $p$ for all of them, so that the
 /// rod stays rigid; each robot follows its member law ([`SharedRetimer::member_laws`]).
 ///
 /// The state, the changes and the stop are in the common parameter ($p$ and $\dot p$; for a
 /// carrying plan, the rotation angle), the new wheel limits hold for every robot. The rows of
 /// every member at the start are sampled from their closed loops (a few small allocations);
-/// the rest is the one-robot [`Retimer`](crate::Retimer)'s machinery.
+/// the rest is the one-robot [`Retimer`](crate::retime::Retimer)'s machinery.
 pub struct SharedRetimer<'m, 'g> {
     problem: SharedProblem<'m, 'g>,
     original: SharedRefined,
@@ -35,11 +35,11 @@ impl std::fmt::Debug for SharedRetimer<'_, '_> {
 }
 
 impl<'m, 'g> SharedRetimer<'m, 'g> {
-    /// Discretises and solves the shared warp once (as [`shared_time_optimal`](crate::shared_time_optimal)) and keeps
+    /// Discretises and solves the shared warp once (as [`shared_time_optimal`](crate::refine::shared_time_optimal)) and keeps
     /// what re-timing needs.
     ///
     /// # Errors
-    /// [`Error::Unsupported`] without an acceleration limit; as [`shared_time_optimal`](crate::shared_time_optimal).
+    /// [`Error::Unsupported`] without an acceleration limit; as [`shared_time_optimal`](crate::refine::shared_time_optimal).
     pub fn new(
         members: &'m [SharedMember<'g>],
         p_end: f64,
@@ -63,7 +63,7 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
         })
     }
 
-    /// The shared law as [`shared_time_optimal`](crate::shared_time_optimal) gives it.
+    /// The shared law as [`shared_time_optimal`](crate::refine::shared_time_optimal) gives it.
     pub fn original(&self) -> &SharedRefined {
         &self.original
     }
@@ -74,11 +74,11 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
     }
 
     /// The time-optimal law of the common parameter from `state` ($p$, $\dot p$) to the end
-    /// (or the stop) under `changes`, as [`Retimer::retime`](crate::Retimer::retime); the robots' laws are
+    /// (or the stop) under `changes`, as [`Retimer::retime`](crate::retime::Retimer::retime); the robots' laws are
     /// [`SharedRetimer::member_laws`].
     ///
     /// # Errors
-    /// As [`Retimer::retime`](crate::Retimer::retime) (the fields named `state.travel` and `state.speed` are $p$ and
+    /// As [`Retimer::retime`](crate::retime::Retimer::retime) (the fields named `state.travel` and `state.speed` are $p$ and
     /// $\dot p$), and a member's projection that does not move at the state.
     pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
         let problem = &self.problem;

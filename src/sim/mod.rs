@@ -22,6 +22,13 @@
 //! [`simulate_stream`] hands each record to a callback instead of keeping it, so that a long
 //! run needs no memory for its log; [`simulate`] and [`simulate_fleet`] keep the records.
 
+mod events;
+
+pub use events::{
+    simulate_events, simulate_fleet_events, validate_events, Event, EventRun, EventSettings,
+    FleetEventRun, LimitsInForce, RetimeRecord, MAX_EVENTS,
+};
+
 use crate::controller::{Command, PathFollower};
 use crate::error::{positive, Error, Result};
 use crate::path::Path;
@@ -100,7 +107,7 @@ pub struct Record {
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {
     /// Every robot stopped (its projection reached the end of its path, or its speed law ran
-    /// out, see [`crate::SpeedLaw::is_over`]) with its CoM within
+    /// out, see [`crate::timing::SpeedLaw::is_over`]) with its CoM within
     /// [`SimSettings::arrival_tolerance`] of the path's end.
     Arrived,
     /// Every robot stopped, but at least one farther than the tolerance from its path's end:
@@ -260,7 +267,8 @@ pub fn simulate(
 /// # Examples
 /// ```
 /// use std::sync::Arc;
-/// use diffdrive_refine::*;
+/// use diffdrive_refine::prelude::*;
+/// use diffdrive_refine::{sim::simulate_stream, timing::{ConstantSpeed, SpeedLaw, SpeedSource}};
 /// use nalgebra::Vector2;
 /// let path: Arc<dyn Path> = Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 0.0))?);
 /// let law = SpeedLaw::new(Arc::new(ConstantSpeed::new(0.3, 1.0)?), SpeedSource::PathArcLength);

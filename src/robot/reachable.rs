@@ -16,7 +16,7 @@
 //!
 //! # Examples
 //! ```
-//! use diffdrive_refine::{ReachableSet, Robot, SpeedBound};
+//! use diffdrive_refine::robot::{ReachableSet, Robot, SpeedBound};
 //! let set = ReachableSet::new(Robot::table_i(), 20.0)?;
 //! assert!((set.bound(SpeedBound::TheoremII) - 0.35677).abs() < 1e-5);
 //! assert!((set.bound(SpeedBound::TightDisc) - 0.40769).abs() < 1e-5);
