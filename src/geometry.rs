@@ -1187,11 +1187,7 @@ impl ClosedLoopGeometry {
     /// Hermite interpolation between the integration nodes.
     pub fn sample(&self, sigma: f64) -> GeometrySample {
         let sigma = sigma.clamp(0.0, self.travel());
-        let k = self
-            .nodes
-            .partition_point(|n| n.sigma <= sigma)
-            .saturating_sub(1)
-            .min(self.nodes.len().saturating_sub(2));
+        let k = crate::intervals::interval(&self.nodes, |n| n.sigma <= sigma);
         self.sample_in(k, sigma)
     }
 

@@ -23,6 +23,7 @@ pub mod controller;
 pub mod error;
 pub mod front;
 pub mod geometry;
+mod intervals;
 pub mod path;
 pub mod prelude;
 pub mod refine;

@@ -183,8 +183,7 @@ impl SampledTiming {
     }
 
     fn interval(&self, t: f64) -> usize {
-        let k = self.t.partition_point(|&b| b <= t);
-        k.saturating_sub(1).min(self.t.len() - 2)
+        crate::intervals::interval(&self.t, |&b| b <= t)
     }
 
     /// Arc length and speed at local position `tau` in [0, 1] of interval `k`.
@@ -259,11 +258,7 @@ impl TimingLaw for SampledTiming {
     fn time_at(&self, s: f64) -> f64 {
         let s = s.clamp(0.0, self.total_arc_length());
         // First interval whose end reaches s.
-        let k = self
-            .s
-            .partition_point(|&b| b < s)
-            .saturating_sub(1)
-            .min(self.t.len() - 2);
+        let k = crate::intervals::interval(&self.s, |&b| b < s);
         let (mut lo, mut hi) = (0.0, 1.0);
         let mut tau = if self.s[k + 1] > self.s[k] {
             (s - self.s[k]) / (self.s[k + 1] - self.s[k])
@@ -403,10 +398,7 @@ impl PiecewiseSpeed {
     }
 
     fn piece_by_time(&self, t: f64) -> usize {
-        self.times
-            .partition_point(|&b| b <= t)
-            .saturating_sub(1)
-            .min(self.speeds.len() - 1)
+        crate::intervals::interval(&self.times, |&b| b <= t)
     }
 }
 
@@ -424,19 +416,11 @@ impl TimingLaw for PiecewiseSpeed {
     }
     fn time_at(&self, s: f64) -> f64 {
         let s = s.clamp(0.0, self.total_arc_length());
-        let k = self
-            .breaks
-            .partition_point(|&b| b <= s)
-            .saturating_sub(1)
-            .min(self.speeds.len() - 1);
+        let k = crate::intervals::interval(&self.breaks, |&b| b <= s);
         self.times[k] + (s - self.breaks[k]) / self.speeds[k]
     }
     fn speed_at(&self, s: f64) -> f64 {
-        let k = self
-            .breaks
-            .partition_point(|&b| b <= s)
-            .saturating_sub(1)
-            .min(self.speeds.len() - 1);
+        let k = crate::intervals::interval(&self.breaks, |&b| b <= s);
         self.speeds[k]
     }
     fn max_speed(&self) -> SpeedPeak {

@@ -115,8 +115,7 @@ impl Composite {
     }
 
     fn piece_at(&self, s: f64) -> usize {
-        let k = self.starts.partition_point(|&b| b <= s);
-        k.saturating_sub(1).min(self.pieces.len() - 1)
+        crate::intervals::interval(&self.starts, |&b| b <= s)
     }
 
     fn project_piece(&self, k: usize, p: Vector2<f64>, hint: Option<f64>) -> Projection {

@@ -264,8 +264,7 @@ impl CurvePoint {
 
 /// Index k of the panel [x_k, x_{k+1}] holding `v`.
 fn panel(x: &[f64], v: f64) -> usize {
-    let k = x.partition_point(|&b| b <= v);
-    k.saturating_sub(1).min(x.len() - 2)
+    crate::intervals::interval(x, |&b| b <= v)
 }
 
 /// Most panels an arc-length table may use; a curve that needs more (a closure with a

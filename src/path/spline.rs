@@ -109,11 +109,7 @@ impl Cubic {
         let k = if holds(hint) {
             hint
         } else {
-            let k = self
-                .u
-                .partition_point(|&b| b <= v)
-                .saturating_sub(1)
-                .min(last);
+            let k = crate::intervals::interval(&self.u, |&b| b <= v);
             self.last.store(k, Ordering::Relaxed);
             k
         };

@@ -172,17 +172,11 @@ impl RefinedTiming {
     }
 
     fn segment_by_time(&self, t: f64) -> usize {
-        self.times
-            .partition_point(|&x| x <= t)
-            .saturating_sub(1)
-            .min(self.v_start.len() - 1)
+        crate::intervals::interval(&self.times, |&x| x <= t)
     }
 
     fn segment_by_sigma(&self, s: f64) -> usize {
-        self.sigma
-            .partition_point(|&x| x <= s)
-            .saturating_sub(1)
-            .min(self.v_start.len() - 1)
+        crate::intervals::interval(&self.sigma, |&x| x <= s)
     }
 }
 

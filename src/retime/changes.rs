@@ -124,12 +124,7 @@ impl Retimed<'_> {
 
     /// The speed $\dot\sigma$ at travelled distance `travel`, within the law's nodes.
     pub fn speed_at(&self, travel: f64) -> f64 {
-        let n = self.nodes.len() - 1;
-        let i = self
-            .nodes
-            .partition_point(|&x| x <= travel)
-            .saturating_sub(1)
-            .min(n - 1);
+        let i = crate::intervals::interval(self.nodes, |&x| x <= travel);
         let f = ((travel - self.nodes[i]) / (self.nodes[i + 1] - self.nodes[i])).clamp(0.0, 1.0);
         let b = (1.0 - f) * self.squared_speeds[i] + f * self.squared_speeds[i + 1];
         b.max(0.0).sqrt()

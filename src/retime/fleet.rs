@@ -54,8 +54,8 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
         }
         let problem = SharedProblem::new(members, p_end, limits, settings)?;
         let (original, scales) = problem.solve()?;
-        let mut core = Core::new((&problem.disc.nodes, &problem.grid), &scales, limits, 0.0);
-        core.inflation = problem.inflation_bound();
+        let ends = (0.0, problem.inflation_bound());
+        let core = Core::new((&problem.disc.nodes, &problem.grid), &scales, limits, ends);
         Ok(SharedRetimer {
             problem,
             original,
@@ -99,7 +99,7 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
                 why: Why::NoRetimeYet,
             });
         };
-        let sigma = &self.core.sigma;
+        let sigma = &self.core.cache.sigma;
         let grid = &self.problem.grid;
         let travels = (first..=last)
             .map(|w| {
@@ -112,7 +112,14 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
                 }
             })
             .collect::<Result<Vec<_>>>()?;
-        let pdot: Vec<f64> = self.core.ws.x.iter().map(|b| b.max(0.0).sqrt()).collect();
-        member_laws(&travels, &self.core.times, &pdot)
+        let pdot: Vec<f64> = self
+            .core
+            .cache
+            .ws
+            .x
+            .iter()
+            .map(|b| b.max(0.0).sqrt())
+            .collect();
+        member_laws(&travels, &self.core.cache.times, &pdot)
     }
 }

@@ -84,15 +84,15 @@ impl<'g> Retimer<'g> {
         }
         let (original, scales) = refiner.solve_scaled(Objective::TimeOptimal)?;
         let end = refiner.settings().boundary.end_speed.map_or(0.0, |v| v * v);
-        let mut core = Core::new(
+        let inflation = refiner
+            .geometry()
+            .tick_inflation_bound(refiner.rule().wheel_step);
+        let core = Core::new(
             (refiner.stages_unscaled(), refiner.nodes()),
             &scales,
             limits,
-            end,
+            (end, inflation),
         );
-        core.inflation = refiner
-            .geometry()
-            .tick_inflation_bound(refiner.rule().wheel_step);
         Ok(Retimer {
             stored: Arc::new(refiner.geometry().clone()),
             geometry: refiner.geometry(),
@@ -122,7 +122,7 @@ impl<'g> Retimer<'g> {
 
     /// The travelled distance at the path's end, with the splices so far.
     pub fn travel(&self) -> f64 {
-        self.core.nodes[self.core.nodes.len() - 1]
+        self.core.problem.nodes[self.core.problem.nodes.len() - 1]
     }
 
     /// Splices in the closed loop from a measured `pose` at travelled distance `travel` (a
@@ -149,8 +149,8 @@ impl<'g> Retimer<'g> {
         let off = (pose.position() - here.point).norm();
         let mut reach = 15.0 * robot.axle_offset() + 2.0 * off;
         // The grid nodes after the robot.
-        let n = self.core.nodes.len() - 1;
-        let first = self.core.nodes.partition_point(|&x| x <= travel);
+        let n = self.core.problem.nodes.len() - 1;
+        let first = self.core.problem.nodes.partition_point(|&x| x <= travel);
         // The piece, its last grid node (the first at or after the rejoin, whose path arc
         // length the piece must reach) and the piece's travelled distance there.
         let (piece, rejoin, last, piece_end) = loop {
@@ -178,8 +178,8 @@ impl<'g> Retimer<'g> {
             let joined = rejoin.and_then(|x| {
                 let s = piece.sample(x).s + here.s;
                 let at = self.stored_travel(s)?;
-                let r = self.core.nodes.partition_point(|&y| y < at).min(n);
-                let s_r = self.core.stages[r].s - here.s;
+                let r = self.core.problem.nodes.partition_point(|&y| y < at).min(n);
+                let s_r = self.core.problem.stages[r].s - here.s;
                 let (x_r, _) = piece.travel_at(s_r.max(0.0))?;
                 Some((r, travel + x_r))
             });
@@ -194,7 +194,7 @@ impl<'g> Retimer<'g> {
         };
         let count = last.saturating_sub(first);
         let delta = match rejoin {
-            Some(_) if last <= n => piece_end - self.core.nodes[last],
+            Some(_) if last <= n => piece_end - self.core.problem.nodes[last],
             _ => 0.0,
         };
         // The nodes on the piece, evenly in its travelled distance up to the rejoin node, the
@@ -254,7 +254,7 @@ impl<'g> Retimer<'g> {
             settings.between_nodes,
             sample,
         )?;
-        let um = self.core.base().0;
+        let um = self.core.problem.base().0;
         let new: Vec<(Stage, f64, f64)> = (1..=count)
             .map(|k| {
                 let mut st = disc.nodes[k];
@@ -269,7 +269,8 @@ impl<'g> Retimer<'g> {
         if let Some(last_piece) = self.pieces.last_mut() {
             last_piece.to = last_piece.to.min(travel);
         }
-        let shift_before = self.shift_at(travel);
+        // Every piece now ends at or before the push: the stored loop's shift there.
+        let shift_before = loop_at(&self.pieces, self.geometry, self.rule, travel).origin;
         self.pieces.push(Piece {
             from: travel,
             to: piece_end,
@@ -312,36 +313,14 @@ impl<'g> Retimer<'g> {
         }
     }
 
-    fn shift_at(&self, travel: f64) -> f64 {
-        self.pieces
-            .iter()
-            .rev()
-            .find(|p| p.to <= travel)
-            .map_or(0.0, |p| p.shift_after)
-    }
-
     /// The closed loop at the re-timer's travelled distance `travel`: on a spliced piece, or
     /// the stored loop moved by the splices before.
     pub fn sample(&self, travel: f64) -> GeometrySample {
-        match self
-            .pieces
-            .iter()
-            .rev()
-            .find(|p| p.from <= travel && travel < p.to)
-        {
-            Some(p) => {
-                let mut smp = p.geometry.sample(travel - p.from);
-                smp.s += p.s_from;
-                smp.sigma = travel;
-                smp
-            }
-            None => {
-                let shift = self.shift_at(travel);
-                let mut smp = self.geometry.sample(travel - shift);
-                smp.sigma = travel;
-                smp
-            }
-        }
+        let on = loop_at(&self.pieces, self.geometry, self.rule, travel);
+        let mut smp = on.geometry.sample(travel - on.origin);
+        smp.s += on.s_from;
+        smp.sigma = travel;
+        smp
     }
 
     /// The time-optimal law from `state` to the end of the path (or to the stop), under
@@ -359,36 +338,64 @@ impl<'g> Retimer<'g> {
     /// is too fast for the problem's own limits ahead (it cannot slow down in time even if
     /// nothing changed), and [`Error::StartAtEnd`] at the path's end.
     pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
-        let geometry = self.geometry;
-        let rule = self.rule;
-        let pieces = &self.pieces;
+        let (pieces, geometry, rule) = (&self.pieces, self.geometry, self.rule);
+        // The search hint along the stored loop (a piece's own starts afresh).
         let mut cursor = 0;
         let mut point = |x: f64, window: (f64, f64)| {
-            // On a spliced piece its own loop, else the stored one moved by the splices.
-            let on = pieces.iter().rev().find(|p| p.from <= x && x < p.to);
-            Ok(match on {
-                Some(p) => {
-                    let w = (window.0 - p.from, window.1 - p.from);
-                    let mut c = 0;
-                    let (mut pt, _) = sample_point(&p.geometry, p.rule, x - p.from, w, &mut c);
-                    pt.s += p.s_from;
-                    pt.sigma = x;
-                    pt
-                }
-                None => {
-                    let shift = pieces
-                        .iter()
-                        .rev()
-                        .find(|p| p.to <= x)
-                        .map_or(0.0, |p| p.shift_after);
-                    let w = (window.0 - shift, window.1 - shift);
-                    let (mut pt, _) = sample_point(geometry, rule, x - shift, w, &mut cursor);
-                    pt.sigma = x;
-                    pt
-                }
-            })
+            let on = loop_at(pieces, geometry, rule, x);
+            let mut fresh = 0;
+            let hint = if on.piece { &mut fresh } else { &mut cursor };
+            let w = (window.0 - on.origin, window.1 - on.origin);
+            let (mut pt, _) = sample_point(on.geometry, on.rule, x - on.origin, w, hint);
+            pt.s += on.s_from;
+            pt.sigma = x;
+            Ok(pt)
         };
         self.core.retime(state, changes, &mut point)
+    }
+}
+
+/// The loop that holds the re-timer's travelled distance `travel`, where its own travelled
+/// distance starts (`origin`) and where its path's arc length starts (`s_from`), and how it is
+/// sampled: a spliced piece, or the stored loop moved by the splices before it.
+struct LoopAt<'a> {
+    geometry: &'a ClosedLoopGeometry,
+    rule: SampleRule,
+    origin: f64,
+    s_from: f64,
+    piece: bool,
+}
+
+/// The one answer to "which loop at `travel`", for samples and for a re-time's start.
+fn loop_at<'a>(
+    pieces: &'a [Piece],
+    stored: &'a ClosedLoopGeometry,
+    rule: SampleRule,
+    travel: f64,
+) -> LoopAt<'a> {
+    let on = pieces
+        .iter()
+        .rev()
+        .find(|p| p.from <= travel && travel < p.to);
+    match on {
+        Some(p) => LoopAt {
+            geometry: &p.geometry,
+            rule: p.rule,
+            origin: p.from,
+            s_from: p.s_from,
+            piece: true,
+        },
+        None => LoopAt {
+            geometry: stored,
+            rule,
+            origin: pieces
+                .iter()
+                .rev()
+                .find(|p| p.to <= travel)
+                .map_or(0.0, |p| p.shift_after),
+            s_from: 0.0,
+            piece: false,
+        },
     }
 }
 

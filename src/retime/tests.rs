@@ -143,8 +143,8 @@ fn moved_changes_start_where_a_full_scan_says() {
         let r = retimer.retime(state, &changes).expect("feasible");
         let at = r.limits_from.map(|p| p.at);
         let x0 = state.speed * state.speed;
-        let first = retimer.core.first;
-        let last = retimer.core.sigma.len() - 1;
+        let first = retimer.core.start.first;
+        let last = retimer.core.cache.sigma.len() - 1;
         let span = Span {
             first,
             last,
@@ -155,11 +155,11 @@ fn moved_changes_start_where_a_full_scan_says() {
                 let shift = if p == first {
                     here
                 } else {
-                    retimer.core.sigma[p]
+                    retimer.core.cache.sigma[p]
                 };
                 retimer.core.feasible(span, x0, &changes, shift)
             })
-            .map(|p| retimer.core.sigma[p]);
+            .map(|p| retimer.core.cache.sigma[p]);
         match at {
             Some(a) => {
                 moved += 1;
