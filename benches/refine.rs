@@ -120,6 +120,16 @@ fn refine(c: &mut Criterion) {
     let desired = ConstantSpeed::new(0.33, path.length()).expect("valid");
     let mut group = c.benchmark_group("minimal_warp");
     group.sample_size(20);
+    // The time-optimal solve of each problem, the baseline the minimal warp is read against.
+    group.bench_function("time_optimal_n1000_speed_limits", |b| {
+        b.iter(|| {
+            black_box(&refiner)
+                .solve(Objective::TimeOptimal)
+                .expect("feasible")
+                .report
+                .duration
+        })
+    });
     group.bench_function("qp_n1000_speed_limits", |b| {
         b.iter(|| {
             refiner
@@ -135,6 +145,15 @@ fn refine(c: &mut Criterion) {
         RefineSettings::default(),
     )
     .expect("valid");
+    group.bench_function("time_optimal_n1000_speed_and_accel_limits", |b| {
+        b.iter(|| {
+            black_box(&with_accel)
+                .solve(Objective::TimeOptimal)
+                .expect("feasible")
+                .report
+                .duration
+        })
+    });
     group.bench_function("gauss_newton_n1000_speed_and_accel_limits", |b| {
         b.iter(|| {
             with_accel
