@@ -130,7 +130,7 @@ fn refine(c: &mut Criterion) {
                 .duration
         })
     });
-    group.bench_function("qp_n1000_speed_limits", |b| {
+    group.bench_function("n1000_speed_limits", |b| {
         b.iter(|| {
             refiner
                 .solve(Objective::MinimalWarp(black_box(&desired)))
@@ -154,7 +154,7 @@ fn refine(c: &mut Criterion) {
                 .duration
         })
     });
-    group.bench_function("gauss_newton_n1000_speed_and_accel_limits", |b| {
+    group.bench_function("n1000_speed_and_accel_limits", |b| {
         b.iter(|| {
             with_accel
                 .solve(Objective::MinimalWarp(black_box(&desired)))

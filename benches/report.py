@@ -29,10 +29,10 @@ RUN = ["cargo", "bench", "--workspace", "--bench", "*", "--", "--warm-up-time", 
 
 # A figure and the baseline it is read against, both from the same run.
 RATIOS = [
-    ("minimal_warp/qp_n1000_speed_limits", "minimal_warp/time_optimal_n1000_speed_limits",
+    ("minimal_warp/n1000_speed_limits", "minimal_warp/time_optimal_n1000_speed_limits",
      "minimal warp, speed limits only, against the time-optimal solve of the same problem "
      "(N = 1000)"),
-    ("minimal_warp/gauss_newton_n1000_speed_and_accel_limits",
+    ("minimal_warp/n1000_speed_and_accel_limits",
      "minimal_warp/time_optimal_n1000_speed_and_accel_limits",
      "minimal warp with an acceleration limit, against the time-optimal solve of the same "
      "problem (N = 1000)"),

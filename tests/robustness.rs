@@ -8,7 +8,7 @@ use std::process::{Command, Output};
 
 use diffdrive_refine::{
     front::{tool, Problem, ProblemError},
-    refine::MAX_GRID,
+    refine::{SolveStatus, MAX_GRID},
     sim::StopReason,
     warning::Warning,
 };
@@ -484,12 +484,23 @@ fn a_failed_minimal_warp_names_the_timing() {
     ))
     .expect("example");
     let eight: Value = serde_json::from_str(&eight).expect("json");
-    // A desired 27 s against a fastest 1.2e6 s: the Gauss-Newton QPs cannot progress.
+    // A desired 27 s against a fastest 1.2e6 s. From rest to rest the interior-point method
+    // solves it: within the limits, and no faster than the fastest law.
     let v = with(
         with(eight, &["objective"], json!("minimal_warp")),
         &["limits", "wheel_accel"],
         json!(1e-9),
     );
+    let done = tool::refine(&parse(&v).expect("valid")).expect("solved");
+    assert_eq!(done.file.status, SolveStatus::Solved);
+    assert!(done
+        .file
+        .max_wheel_accel
+        .is_some_and(|a| a <= 1e-9 * (1.0 + 1e-9)));
+    assert!(done.file.duration > 1e6, "{}", done.file.duration);
+    // With a nonzero end speed it has no strictly feasible start; the Gauss-Newton QPs cannot
+    // progress, and the error says so.
+    let v = with(v, &["boundary"], json!({"end_speed": 1e-7}));
     let e = refine_error(&v);
     assert_eq!(e.path, "timing", "{e}");
     assert!(e.message.contains("status"), "{e}");

@@ -594,6 +594,7 @@ pub(crate) fn time_optimal<const R: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::refine::problem::violation;
     use crate::refine::{convex, reachability};
     use proptest::prelude::*;
 
@@ -601,21 +602,6 @@ mod tests {
         (0..x.len() - 1)
             .map(|k| 2.0 * (sigma[k + 1] - sigma[k]) / (x[k].sqrt() + x[k + 1].sqrt()))
             .sum()
-    }
-
-    /// Largest violation of a row or a bound, relative to the limit.
-    fn violation(x: &[f64], stages: &[Stage<4>], sigma: &[f64], accel: f64) -> f64 {
-        let mut worst = 0.0f64;
-        for (k, st) in stages.iter().enumerate() {
-            worst = worst.max(-x[k]).max(x[k] / st.b_max - 1.0);
-            if k + 1 < stages.len() {
-                let u = (x[k + 1] - x[k]) / (2.0 * (sigma[k + 1] - sigma[k]));
-                for r in 0..st.rows {
-                    worst = worst.max((st.a[r] * u + st.c[r] * x[k]).abs() / accel - 1.0);
-                }
-            }
-        }
-        worst
     }
 
     proptest! {

@@ -15,6 +15,9 @@
 //! with $\bar v_i$ the smallest admissible speed on segment $i$ (dense resampling), so a
 //! constant speed per segment respects the wheel limit everywhere on it.
 //!
+//! The interior-point methods of the `warp` module solve the minimal warp first; the QPs
+//! here are the fallback and the tests' independent reference.
+//!
 //! **Minimal warp under an acceleration limit: a short sequence of QPs.** The constraints are
 //! linear in the squared node speeds $b$ (as in the time-optimal SOCP), but the node times
 //! $\tau_k(b) = \sum_{i<k} h_i(b_i, b_{i+1})$, $h_i = 2\Delta_i/(\sqrt{b_i} + \sqrt{b_{i+1}})$,

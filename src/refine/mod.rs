@@ -20,15 +20,18 @@
 //!    pass (backward controllable sets, greedy forward pass, each stage's 2-variable linear
 //!    program solved exactly); reference: the SOCP of Verscheure et al. on Clarabel.
 //! 2. **MinimalWarp**: node times $\tau_i$ as close as the limits allow to the desired
-//!    schedule $t_i$ (least squares, optional smoothness weight on the warp rate), subject to
-//!    $\tau_{i+1} - \tau_i \ge \Delta_i/\bar v_i$; a QP on Clarabel. It slows down only where
-//!    the limits force it and catches up where there is slack, which the online $\gamma$ of
-//!    eq. (18) cannot. With speed limits only the law holds one speed per segment. With an
-//!    acceleration limit the node times are convex functions of the squared speeds, not
-//!    variables, and the least-squares objective is not convex: a short Gauss-Newton
-//!    sequence of QPs with a line search (each round lowering the objective, every law
-//!    admissible; see the convex module) solves it, with rest (or the given boundary speeds)
-//!    at the ends as for the fastest law.
+//!    schedule $t_i$ (least squares, optional smoothness weight on the warp rate; the
+//!    objective is stated in the `warp` module). It slows down only where the limits force it
+//!    and catches up where there is slack, which the online $\gamma$ of eq. (18) cannot. With
+//!    speed limits only the law holds one speed per segment, $\tau_{i+1} - \tau_i \ge
+//!    \Delta_i/\bar v_i$: a convex QP. With an acceleration limit the node times are convex
+//!    functions of the squared speeds and the objective is not convex. Both are solved by a
+//!    primal-dual interior-point method on the chain of nodes, O(N) per iteration (banded
+//!    Newton systems), which stops on a measured optimality residual: the QP's optimum, and
+//!    under an acceleration limit a stationary point, from rest (or the end at rest) at the
+//!    ends. Where it has no strictly feasible start (a fixed nonzero boundary speed) or does
+//!    not converge, a sequence of QPs on Clarabel (Gauss-Newton with a line search, see the
+//!    convex module) gives the law.
 //! 3. **GlobalRescale**: eq. (15) as a time scaling of the desired law, with the paper's or the
 //!    tight bound; **OnlineGamma**: $v = \min(v_d, v_{\max})$, what eq. (18) does online. Both
 //!    are baselines in the same output type.
@@ -84,6 +87,7 @@
 //! H. Pham, Q.-C. Pham, "A new approach to time-optimal path parameterization based on
 //! reachability analysis", IEEE T-RO 34(3), 2018.
 
+pub(crate) mod band;
 pub(crate) mod banded;
 pub(crate) mod chain;
 pub(crate) mod convex;
@@ -96,6 +100,7 @@ pub(crate) mod results;
 pub(crate) mod settings;
 pub(crate) mod shared;
 pub(crate) mod timing;
+pub(crate) mod warp;
 pub(crate) mod windowed;
 
 pub use refiner::Refiner;

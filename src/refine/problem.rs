@@ -263,3 +263,25 @@ pub(crate) fn restore<const R: usize>(
     }
     b
 }
+
+/// Largest violation of a row or a bound of `stages` by the squared speeds `x` under the
+/// acceleration limit `accel`, relative to the limit (tests of the solvers).
+#[cfg(test)]
+pub(crate) fn violation<const R: usize>(
+    x: &[f64],
+    stages: &[Stage<R>],
+    sigma: &[f64],
+    accel: f64,
+) -> f64 {
+    let mut worst = 0.0f64;
+    for (k, st) in stages.iter().enumerate() {
+        worst = worst.max(-x[k]).max(x[k] / st.b_max - 1.0);
+        if k + 1 < stages.len() {
+            let u = (x[k + 1] - x[k]) / (2.0 * (sigma[k + 1] - sigma[k]));
+            for r in 0..st.rows {
+                worst = worst.max((st.a[r] * u + st.c[r] * x[k]).abs() / accel - 1.0);
+            }
+        }
+    }
+    worst
+}

@@ -16,6 +16,7 @@ use super::results::{
 };
 use super::settings::{Limits, RefineSettings, ROUNDING_EXCESS};
 use super::timing::RefinedTiming;
+use super::warp;
 use super::windowed::time_optimal;
 use crate::compatibility::SufficientBound;
 use crate::error::{positive, Error, Result, Why};
@@ -500,7 +501,17 @@ impl<'g> Refiner<'g> {
             desired: t,
             smoothness: self.settings.smoothness,
         };
-        let (b, info) = convex::minimal_warp_accel(problem, (&initial, &fastest), notes)?;
+        // The interior-point method on the chain; the Gauss-Newton QPs on Clarabel where it
+        // has no strictly feasible start or does not converge.
+        let interior = warp::minimal_warp_speeds(
+            (&stages, sigma, am, ends),
+            (t, self.settings.smoothness),
+            (&initial, &fastest),
+        );
+        let (b, info) = match interior {
+            Some(found) => found,
+            None => convex::minimal_warp_accel(problem, (&initial, &fastest), notes)?,
+        };
         Ok((RefinedTiming::from_squared_speeds(sigma.clone(), &b), info))
     }
 
@@ -511,7 +522,11 @@ impl<'g> Refiner<'g> {
         let min_dt: Vec<f64> = (0..vmax.len())
             .map(|i| (sigma[i + 1] - sigma[i]) / vmax[i])
             .collect();
-        let (tau, info) = convex::minimal_warp_qp(t, &min_dt, self.settings.smoothness)?;
+        let smoothness = self.settings.smoothness;
+        let (tau, info) = match warp::minimal_warp_times(t, &min_dt, smoothness) {
+            Some(found) => found,
+            None => convex::minimal_warp_qp(t, &min_dt, smoothness)?,
+        };
         Ok((RefinedTiming::from_node_times(sigma.clone(), &tau), info))
     }
 

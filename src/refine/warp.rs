@@ -1,0 +1,961 @@
+//! The minimal warp by a primal-dual interior-point method on the chain of nodes, at O(N)
+//! per iteration.
+//!
+//! # What is minimised
+//! With desired node times $t_k$ ($t_0 = 0$), the law's node times $\tau_k$ and segment
+//! durations $h_i = \tau_{i+1} - \tau_i$,
+//! $$F = \sum_{k=1}^{N} (\tau_k - t_k)^2 + \lambda \sum_{i=0}^{N-1} \big(h_i - (t_{i+1} - t_i)\big)^2,$$
+//! the squared deviation from the schedule at every node and the smoothness term on the
+//! warp rate ($\lambda$ = `RefineSettings::smoothness`).
+//!
+//! **Speed limits only.** The law holds one speed per segment, at most the segment's bound,
+//! so $h_i \ge m_i = \Delta_i/\bar v_i$: a convex QP in $\tau_1, \dots, \tau_N$ whose Hessian
+//! $2I + 2\lambda D^TD$ ($D$ the differences) is tridiagonal, as is $G$, the rows
+//! $\tau_i - \tau_{i+1} \le -m_i$. The method below finds its optimum.
+//!
+//! **With an acceleration limit.** The variables are the squared node speeds $x$, with the
+//! constraints of the time-optimal problem (the speed bounds and the acceleration rows,
+//! linear in $x$, see `banded`) and $h_i = 2\Delta_i/(\sqrt{x_i} + \sqrt{x_{i+1}})$, a
+//! convex function of two neighbours. $F$ is not convex in $x$ (the deviation is a convex
+//! function of $h$ composed with convex $h(x)$, convex only where the law is behind the
+//! schedule), so the method finds a point that satisfies the first-order (KKT) conditions,
+//! to a measured residual: a stationary point, in practice the local minimum next to its
+//! start, which the tests compare with independent solves from several starts. Its gradient is
+//! $\partial F/\partial x_j = \sum_i W_i\, \partial h_i/\partial x_j$ with
+//! $W_i = 2\sum_{k > i} (\tau_k - t_k) + 2\lambda (h_i - (t_{i+1} - t_i))$, and its Newton
+//! matrix, convexified, is
+//! $$2 J^T S J + 2\lambda J^TJ + \sum_i \max(W_i, 0)\, \nabla^2 h_i + G^T \operatorname{diag}(\lambda/s)\, G$$
+//! with $J = \partial h/\partial x$ (bidiagonal) and $S_{ij} = N - \max(i, j)$ (the
+//! Gauss-Newton part of the node times, dense). $S^{-1}$ is tridiagonal
+//! ($\operatorname{tridiag}(-1, [1, 2, \dots, 2], -1)$), so with $y = 2SJ\Delta x$ the Newton
+//! step solves the quasi-definite saddle-point system
+//! $$\begin{bmatrix} B & J^T \\ J & -\tfrac12 S^{-1}\end{bmatrix}
+//! \begin{bmatrix}\Delta x \\ y\end{bmatrix} = \begin{bmatrix} r \\ 0\end{bmatrix},$$
+//! banded with half-bandwidth 2 when $x_i$ and $y_i$ alternate: $O(N)$ per iteration, where a
+//! QP on Clarabel per Gauss-Newton round pays for a general sparse factorisation.
+//!
+//! # Method
+//! Primal feasible, Mehrotra's predictor-corrector as in `banded`, with a backtracking line
+//! search on the barrier merit $F - \sigma\mu\sum\log s$ (the convexified matrix is positive
+//! definite, so the barrier step descends on it). It stops when the complementarity
+//! $\lambda^Ts$ and the dual residual $\Vert\nabla F + G^T\lambda\Vert_\infty$ are below their
+//! tolerances, relative to the scale of the objective and of its first gradient: for the QP
+//! a certified optimum ($F - F^* \le \lambda^T s + r^T(x - x^*)$), for the warp under an
+//! acceleration limit a certified stationary point. It needs a strictly feasible start; the
+//! caller falls back to the QPs on Clarabel where there is none (a fixed nonzero end speed) or
+//! the iterations run out.
+
+// The rows, slacks and duals are parallel arrays indexed by row.
+#![allow(clippy::needless_range_loop)]
+
+use super::band::Band;
+use super::problem::{fixed_speeds, speed_scale, Ends, Stage};
+use super::results::{SolveStatus, SolverInfo};
+
+/// Complementarity $\lambda^T s$ at which the method stops, relative to the objective (or to
+/// its floor, where the schedule can be kept and the objective falls to zero).
+const GAP: f64 = 1e-10;
+
+/// Dual residual at which the method stops, relative to the first gradient's largest entry.
+const RESIDUAL: f64 = 1e-8;
+
+/// Iterations after which the method gives up (the caller then uses the QPs).
+const MAX_ITERATIONS: usize = 100;
+
+/// Linear constraints $a\,x_j + b\,x_{j+1} \le h$ on consecutive variables (`b` is 0 for a
+/// row on one variable).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Rows {
+    var: Vec<usize>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    h: Vec<f64>,
+}
+
+impl Rows {
+    fn push(&mut self, var: usize, (a, b): (f64, f64), h: f64) {
+        self.var.push(var);
+        self.a.push(a);
+        self.b.push(b);
+        self.h.push(h);
+    }
+
+    fn len(&self) -> usize {
+        self.h.len()
+    }
+
+    /// Slacks $h - Gx$; false where one is not positive.
+    fn slacks(&self, x: &[f64], s: &mut [f64]) -> bool {
+        let mut ok = true;
+        for r in 0..self.len() {
+            let j = self.var[r];
+            let gx = self.a[r] * x[j]
+                + if self.b[r] != 0.0 {
+                    self.b[r] * x[j + 1]
+                } else {
+                    0.0
+                };
+            s[r] = self.h[r] - gx;
+            ok &= s[r] > 0.0;
+        }
+        ok
+    }
+
+    /// `out += G^T v`.
+    fn add_gt(&self, v: &[f64], out: &mut [f64]) {
+        for r in 0..self.len() {
+            let j = self.var[r];
+            out[j] += self.a[r] * v[r];
+            if self.b[r] != 0.0 {
+                out[j + 1] += self.b[r] * v[r];
+            }
+        }
+    }
+
+    /// `out = -G d` (the slacks' change for a step `d`).
+    fn slack_change(&self, d: &[f64], out: &mut [f64]) {
+        for r in 0..self.len() {
+            let j = self.var[r];
+            let gd = self.a[r] * d[j]
+                + if self.b[r] != 0.0 {
+                    self.b[r] * d[j + 1]
+                } else {
+                    0.0
+                };
+            out[r] = -gd;
+        }
+    }
+
+    /// $G^T\operatorname{diag}(w)G$, tridiagonal in the variables: `diag`, and `off[j]` for
+    /// $(j, j + 1)$.
+    fn weighted(&self, w: &[f64], diag: &mut [f64], off: &mut [f64]) {
+        diag.iter_mut().for_each(|v| *v = 0.0);
+        off.iter_mut().for_each(|v| *v = 0.0);
+        for r in 0..self.len() {
+            let (j, a, b) = (self.var[r], self.a[r], self.b[r]);
+            diag[j] += w[r] * a * a;
+            if b != 0.0 {
+                diag[j + 1] += w[r] * b * b;
+                off[j] += w[r] * a * b;
+            }
+        }
+    }
+}
+
+/// A smooth objective on the chain and its Newton systems.
+pub(crate) trait Smooth {
+    /// Number of variables.
+    fn len(&self) -> usize;
+    fn value(&self, x: &[f64]) -> f64;
+    fn gradient(&self, x: &[f64], g: &mut [f64]);
+    /// Factors the Newton matrix at `x`: the objective's convexified Hessian plus the
+    /// tridiagonal `diag`, `off` of the constraints. False where it fails.
+    fn factor(&mut self, x: &[f64], diag: &[f64], off: &[f64]) -> bool;
+    /// Solves the factored Newton system for the right-hand side `r`, in place.
+    fn solve(&mut self, r: &mut [f64]);
+}
+
+/// How the method ended.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Outcome {
+    pub iterations: usize,
+    /// Whether both tolerances were met.
+    pub converged: bool,
+}
+
+/// The primal-dual interior-point method of the module docs on `problem` under `rows`, from
+/// the strictly feasible `x` (updated in place); `floor` is the smallest objective the
+/// complementarity tolerance is relative to. `None` where `x` is not strictly feasible or a Newton matrix
+/// cannot be factored.
+pub(crate) fn interior_point<P: Smooth>(
+    problem: &mut P,
+    rows: &Rows,
+    x: &mut [f64],
+    floor: f64,
+) -> Option<Outcome> {
+    let (n, m) = (problem.len(), rows.len());
+    let mut s = vec![0.0; m];
+    if !rows.slacks(x, &mut s) {
+        return None;
+    }
+    let mut g = vec![0.0; n];
+    problem.gradient(x, &mut g);
+    let g_scale = g
+        .iter()
+        .fold(0.0f64, |a, v| a.max(v.abs()))
+        .max(f64::MIN_POSITIVE);
+    let floor = floor.max(f64::MIN_POSITIVE);
+    let mut gap_tol = GAP * problem.value(x).max(floor);
+    let res_tol = RESIDUAL * g_scale;
+    // Duals on the central path of mu = |grad| mean(s).
+    let mean_s = s.iter().sum::<f64>() / m.max(1) as f64;
+    let mu0 = (g_scale * mean_s).max(gap_tol);
+    let mut lam: Vec<f64> = s.iter().map(|&sv| mu0 / sv).collect();
+    let (mut diag, mut off) = (vec![0.0; n], vec![0.0; n]);
+    let (mut dx, mut dxa, mut rd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut ds, mut dl, mut dsa, mut dla) =
+        (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+    let (mut w, mut tmp, mut trial_s) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+    let mut trial = vec![0.0; n];
+    for iteration in 0..MAX_ITERATIONS {
+        problem.gradient(x, &mut g);
+        rd.copy_from_slice(&g);
+        rows.add_gt(&lam, &mut rd);
+        let gap: f64 = lam.iter().zip(&s).map(|(l, s)| l * s).sum();
+        let value_now = problem.value(x);
+        let residual = rd.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        // Stationary, or at the objective's floor (it is nonnegative: the global minimum).
+        let at_floor = problem.value(x) <= GAP * floor;
+        if gap <= gap_tol && (residual <= res_tol || at_floor) {
+            return Some(Outcome {
+                iterations: iteration,
+                converged: true,
+            });
+        }
+        for r in 0..m {
+            tmp[r] = lam[r] / s[r];
+        }
+        rows.weighted(&tmp, &mut diag, &mut off);
+        if !problem.factor(x, &diag, &off) {
+            return None;
+        }
+        // Predictor: w = 0.
+        for (d, gv) in dxa.iter_mut().zip(&g) {
+            *d = -gv;
+        }
+        problem.solve(&mut dxa);
+        rows.slack_change(&dxa, &mut dsa);
+        for r in 0..m {
+            dla[r] = -lam[r] - lam[r] / s[r] * dsa[r];
+        }
+        let alpha_a = max_step(&s, &dsa).min(max_step(&lam, &dla)).min(1.0);
+        let mu = gap / m.max(1) as f64;
+        let mu_a: f64 = (0..m)
+            .map(|r| (s[r] + alpha_a * dsa[r]) * (lam[r] + alpha_a * dla[r]))
+            .sum::<f64>()
+            / m.max(1) as f64;
+        // Mehrotra's centring, but no faster fall of the complementarity than of the dual
+        // residual (both relative to their tolerances' scales): where the duals of active
+        // constraints went to zero with their slacks, the residual could not fall any more.
+        let lagging = (residual / g_scale) / (gap / value_now.max(floor));
+        let sigma = (mu_a / mu)
+            .clamp(0.0, 1.0)
+            .powi(3)
+            .max((0.1 * lagging).min(0.5));
+        let target = sigma * mu;
+        // Corrector, and the pure barrier step where it does not descend on the merit (the
+        // barrier function at the target).
+        let merit_slope = |dx: &[f64], ds: &mut [f64], s: &[f64]| -> f64 {
+            rows.slack_change(dx, ds);
+            let mut slope: f64 = g.iter().zip(dx.iter()).map(|(a, b)| a * b).sum();
+            for r in 0..m {
+                slope -= target * ds[r] / s[r];
+            }
+            slope
+        };
+        let mut step = |with_correction: bool, dx: &mut [f64]| {
+            for r in 0..m {
+                w[r] = target
+                    - if with_correction {
+                        dsa[r] * dla[r]
+                    } else {
+                        0.0
+                    };
+                tmp[r] = w[r] / s[r];
+            }
+            for (d, gv) in dx.iter_mut().zip(&g) {
+                *d = -gv;
+            }
+            let mut gt = vec![0.0; n];
+            rows.add_gt(&tmp, &mut gt);
+            for (d, v) in dx.iter_mut().zip(&gt) {
+                *d -= v;
+            }
+            problem.solve(dx);
+        };
+        step(true, &mut dx);
+        let mut slope = merit_slope(&dx, &mut ds, &s);
+        if !(slope < 0.0) {
+            step(false, &mut dx);
+            slope = merit_slope(&dx, &mut ds, &s);
+        }
+        for r in 0..m {
+            dl[r] = w[r] / s[r] - lam[r] - lam[r] / s[r] * ds[r];
+        }
+        let mut alpha = (0.99 * max_step(&s, &ds).min(max_step(&lam, &dl))).min(1.0);
+        let merit = |value: f64, s: &[f64]| value - target * s.iter().map(|v| v.ln()).sum::<f64>();
+        let value = problem.value(x);
+        let current = merit(value, &s);
+        let mut accepted = false;
+        for _ in 0..40 {
+            for j in 0..n {
+                trial[j] = x[j] + alpha * dx[j];
+            }
+            // The slacks are iterates of their own: an active one far below the rounding of
+            // h - Gx keeps its value (the primal residual stays at rounding level).
+            for r in 0..m {
+                trial_s[r] = s[r] + alpha * ds[r];
+            }
+            if trial_s.iter().all(|&v| v > 0.0) {
+                let next = merit(problem.value(&trial), &trial_s);
+                // The merit's rounding (a sum of N terms) is no measured increase, nor is one
+                // within the complementarity: near the optimum the objective of a feasible point
+                // may rise by up to the gap as the complementarity falls.
+                let rounding = 1e-15 * n as f64 * current.abs();
+                if next <= current + 1e-4 * alpha * slope.min(0.0) + rounding + 0.1 * gap {
+                    accepted = true;
+                    break;
+                }
+            }
+            alpha *= 0.5;
+        }
+        if !accepted {
+            // No progress along the Newton direction: the merit is flat to rounding.
+            return Some(Outcome {
+                iterations: iteration + 1,
+                converged: false,
+            });
+        }
+        gap_tol = GAP * problem.value(&trial).max(floor);
+        x.copy_from_slice(&trial);
+        s.copy_from_slice(&trial_s);
+        for r in 0..m {
+            lam[r] = (lam[r] + alpha * dl[r]).max(1e-300);
+        }
+    }
+    Some(Outcome {
+        iterations: MAX_ITERATIONS,
+        converged: false,
+    })
+}
+
+/// The largest step in $[0, \infty)$ that keeps `v + alpha dv` nonnegative.
+fn max_step(v: &[f64], dv: &[f64]) -> f64 {
+    v.iter()
+        .zip(dv)
+        .filter(|(_, &d)| d < 0.0)
+        .map(|(&v, &d)| -v / d)
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The minimal-warp objective of node times `tau` against `desired`, with the smoothness
+/// term on the segment durations.
+pub(crate) fn warp_objective(tau: &[f64], desired: &[f64], smoothness: f64) -> f64 {
+    let mut f = 0.0;
+    for k in 1..tau.len() {
+        let e = tau[k] - desired[k];
+        let rate = (tau[k] - tau[k - 1]) - (desired[k] - desired[k - 1]);
+        f += e * e + smoothness * rate * rate;
+    }
+    f
+}
+
+/// The speed-only minimal warp in the node times $\tau_1..\tau_N$ ($\tau_0 = 0$).
+struct TimesProblem<'a> {
+    desired: &'a [f64],
+    smoothness: f64,
+    band: Band,
+}
+
+impl TimesProblem<'_> {
+    fn full(&self, x: &[f64]) -> Vec<f64> {
+        std::iter::once(0.0).chain(x.iter().copied()).collect()
+    }
+}
+
+impl Smooth for TimesProblem<'_> {
+    fn len(&self) -> usize {
+        self.desired.len() - 1
+    }
+
+    fn value(&self, x: &[f64]) -> f64 {
+        warp_objective(&self.full(x), self.desired, self.smoothness)
+    }
+
+    fn gradient(&self, x: &[f64], g: &mut [f64]) {
+        let t = self.desired;
+        let n = x.len();
+        let tau = |k: usize| if k == 0 { 0.0 } else { x[k - 1] };
+        for (j, gj) in g.iter_mut().enumerate() {
+            let k = j + 1;
+            *gj = 2.0 * (tau(k) - t[k]);
+            let before = (tau(k) - tau(k - 1)) - (t[k] - t[k - 1]);
+            *gj += 2.0 * self.smoothness * before;
+            if k < n {
+                let after = (tau(k + 1) - tau(k)) - (t[k + 1] - t[k]);
+                *gj -= 2.0 * self.smoothness * after;
+            }
+        }
+    }
+
+    fn factor(&mut self, _x: &[f64], diag: &[f64], off: &[f64]) -> bool {
+        let n = self.len();
+        let lam = self.smoothness;
+        self.band.clear();
+        for j in 0..n {
+            // 2 (1 + lambda deg) on the diagonal, -2 lambda between neighbours.
+            let deg = 1.0 + if j + 1 < n { 1.0 } else { 0.0 };
+            self.band.add(j, j, 2.0 + 2.0 * lam * deg + diag[j]);
+            if j + 1 < n {
+                self.band.add(j + 1, j, -2.0 * lam + off[j]);
+            }
+        }
+        self.band.factor(|_| true)
+    }
+
+    fn solve(&mut self, r: &mut [f64]) {
+        self.band.solve(r);
+    }
+}
+
+/// Node times of the speed-only minimal warp (`desired` node times, `min_dt[i]` the least
+/// duration of segment `i`), or `None` where the method does not converge.
+pub(crate) fn minimal_warp_times(
+    desired: &[f64],
+    min_dt: &[f64],
+    smoothness: f64,
+) -> Option<(Vec<f64>, SolverInfo)> {
+    let clock = std::time::Instant::now();
+    let n = min_dt.len();
+    let mut rows = Rows::default();
+    for (i, &m) in min_dt.iter().enumerate() {
+        // tau_i - tau_{i+1} <= -m_i, the variable of tau_k being k - 1.
+        match i {
+            0 => rows.push(0, (-1.0, 0.0), -m),
+            _ => rows.push(i - 1, (1.0, -1.0), -m),
+        }
+    }
+    // A strictly feasible start: each segment at the slower of its desired duration and
+    // 1 % over its least.
+    let mut x = Vec::with_capacity(n);
+    let mut tau = 0.0;
+    let duration = desired[n].abs().max(min_dt.iter().sum::<f64>());
+    for (i, &m) in min_dt.iter().enumerate() {
+        let d = desired[i + 1] - desired[i];
+        tau += d.max(1.01 * m).max(m + 1e-9 * duration / n as f64);
+        x.push(tau);
+    }
+    let mut problem = TimesProblem {
+        desired,
+        smoothness,
+        band: Band::zeros(n, 1),
+    };
+    let floor = 1e-8 * (n as f64 + 1.0) * duration * duration;
+    let outcome = interior_point(&mut problem, &rows, &mut x, floor)?;
+    if !outcome.converged {
+        return None;
+    }
+    let mut tau = problem.full(&x);
+    // Interior points meet the constraints strictly; rounding in the last step may not.
+    for i in 0..n {
+        tau[i + 1] = tau[i + 1].max(tau[i] + min_dt[i]);
+    }
+    Some((
+        tau,
+        SolverInfo {
+            status: SolveStatus::Solved,
+            iterations: outcome.iterations as u32,
+            seconds: clock.elapsed().as_secs_f64(),
+        },
+    ))
+}
+
+/// The minimal warp under an acceleration limit in the scaled squared speeds of the free
+/// nodes.
+struct SpeedsProblem<'a> {
+    /// Node values (squared speeds) with the fixed ones in place; the free ones are written
+    /// from the variables.
+    nodes: Vec<f64>,
+    /// The node of each variable, and the variable of each node.
+    free: Vec<usize>,
+    var: Vec<Option<usize>>,
+    sigma: &'a [f64],
+    desired: &'a [f64],
+    smoothness: f64,
+    scale: f64,
+    band: Band,
+    /// Position of each variable and of each segment's auxiliary in the band system.
+    at_var: Vec<usize>,
+    at_seg: Vec<usize>,
+    /// Whether each position of the band system is a variable's (a positive pivot).
+    primal: Vec<bool>,
+    rhs: Vec<f64>,
+}
+
+/// A segment's duration and its derivatives in the squared speeds at its ends:
+/// $(h, h_x, h_y, h_{xx}, h_{xy}, h_{yy})$.
+fn segment(x: f64, y: f64, delta: f64) -> (f64, f64, f64, f64, f64, f64) {
+    let (p, q) = (x.max(0.0).sqrt(), y.max(0.0).sqrt());
+    let s = p + q;
+    let h = 2.0 * delta / s;
+    let s2 = s * s;
+    let s3 = s2 * s;
+    let hx = if p > 0.0 { -delta / (p * s2) } else { 0.0 };
+    let hy = if q > 0.0 { -delta / (q * s2) } else { 0.0 };
+    let hxx = if p > 0.0 {
+        delta / (s3 * p * p) + delta / (2.0 * s2 * p * p * p)
+    } else {
+        0.0
+    };
+    let hyy = if q > 0.0 {
+        delta / (s3 * q * q) + delta / (2.0 * s2 * q * q * q)
+    } else {
+        0.0
+    };
+    let hxy = if p > 0.0 && q > 0.0 {
+        delta / (s3 * p * q)
+    } else {
+        0.0
+    };
+    (h, hx, hy, hxx, hxy, hyy)
+}
+
+impl SpeedsProblem<'_> {
+    /// The squared node speeds of the variables `x`.
+    fn nodes_of(&self, x: &[f64]) -> Vec<f64> {
+        let mut nodes = self.nodes.clone();
+        for (j, &node) in self.free.iter().enumerate() {
+            nodes[node] = x[j] * self.scale;
+        }
+        nodes
+    }
+
+    /// Node times of the squared node speeds `nodes`.
+    fn times(&self, nodes: &[f64]) -> Vec<f64> {
+        let mut tau = Vec::with_capacity(nodes.len());
+        tau.push(0.0);
+        for i in 0..nodes.len() - 1 {
+            let d = self.sigma[i + 1] - self.sigma[i];
+            let (h, ..) = segment(nodes[i], nodes[i + 1], d);
+            tau.push(tau[i] + h);
+        }
+        tau
+    }
+
+    /// The weights $W_i = \partial F / \partial h_i$ at the node times `tau`.
+    fn weights(&self, tau: &[f64]) -> Vec<f64> {
+        let n = tau.len() - 1;
+        let t = self.desired;
+        let mut w = vec![0.0; n];
+        let mut suffix = 0.0;
+        for i in (0..n).rev() {
+            suffix += tau[i + 1] - t[i + 1];
+            let rate = (tau[i + 1] - tau[i]) - (t[i + 1] - t[i]);
+            w[i] = 2.0 * suffix + 2.0 * self.smoothness * rate;
+        }
+        w
+    }
+}
+
+impl Smooth for SpeedsProblem<'_> {
+    fn len(&self) -> usize {
+        self.free.len()
+    }
+
+    fn value(&self, x: &[f64]) -> f64 {
+        let tau = self.times(&self.nodes_of(x));
+        warp_objective(&tau, self.desired, self.smoothness)
+    }
+
+    fn gradient(&self, x: &[f64], g: &mut [f64]) {
+        let nodes = self.nodes_of(x);
+        let w = self.weights(&self.times(&nodes));
+        g.iter_mut().for_each(|v| *v = 0.0);
+        for (i, &wi) in w.iter().enumerate() {
+            let d = self.sigma[i + 1] - self.sigma[i];
+            let (_, hx, hy, ..) = segment(nodes[i], nodes[i + 1], d);
+            if let Some(j) = self.var[i] {
+                g[j] += wi * hx * self.scale;
+            }
+            if let Some(j) = self.var[i + 1] {
+                g[j] += wi * hy * self.scale;
+            }
+        }
+    }
+
+    fn factor(&mut self, x: &[f64], diag: &[f64], off: &[f64]) -> bool {
+        let nodes = self.nodes_of(x);
+        let w = self.weights(&self.times(&nodes));
+        let n = nodes.len() - 1;
+        let (scale, lam) = (self.scale, self.smoothness);
+        self.band.clear();
+        for (j, &node) in self.free.iter().enumerate() {
+            let p = self.at_var[j];
+            self.band.add(p, p, diag[j]);
+            if j + 1 < self.free.len() && self.free[j + 1] == node + 1 {
+                self.band.add(self.at_var[j + 1], p, off[j]);
+            }
+        }
+        for i in 0..n {
+            let d = self.sigma[i + 1] - self.sigma[i];
+            let (_, hx, hy, hxx, hxy, hyy) = segment(nodes[i], nodes[i + 1], d);
+            let (hx, hy) = (hx * scale, hy * scale);
+            let c = w[i].max(0.0) * scale * scale;
+            let (vx, vy) = (self.var[i], self.var[i + 1]);
+            if let Some(a) = vx {
+                let pa = self.at_var[a];
+                self.band.add(pa, pa, 2.0 * lam * hx * hx + c * hxx);
+                self.band.add(self.at_seg[i], pa, hx);
+            }
+            if let Some(b) = vy {
+                let pb = self.at_var[b];
+                self.band.add(pb, pb, 2.0 * lam * hy * hy + c * hyy);
+                self.band.add(self.at_seg[i], pb, hy);
+            }
+            if let (Some(a), Some(b)) = (vx, vy) {
+                self.band.add(
+                    self.at_var[b],
+                    self.at_var[a],
+                    2.0 * lam * hx * hy + c * hxy,
+                );
+            }
+            // -S^{-1} / 2: tridiag(-1, [1, 2, .., 2], -1) / 2 with the sign.
+            let p = self.at_seg[i];
+            self.band.add(p, p, if i == 0 { -0.5 } else { -1.0 });
+            if i > 0 {
+                self.band.add(p, self.at_seg[i - 1], 0.5);
+            }
+        }
+        let primal = &self.primal;
+        self.band.factor(|i| primal[i])
+    }
+
+    fn solve(&mut self, r: &mut [f64]) {
+        self.rhs.iter_mut().for_each(|v| *v = 0.0);
+        for (j, &p) in self.at_var.iter().enumerate() {
+            self.rhs[p] = r[j];
+        }
+        self.band.solve(&mut self.rhs);
+        for (j, &p) in self.at_var.iter().enumerate() {
+            r[j] = self.rhs[p];
+        }
+    }
+}
+
+/// Squared node speeds of the minimal warp under the acceleration limit `accel` (the rows of
+/// `stages` on `sigma`, the fixed `ends`), towards the `desired` node times, from the
+/// admissible `fastest` law (the time-optimal one) and the desired squared speeds
+/// `initial`; `None` where there is no strictly feasible start (a fixed nonzero end speed)
+/// or the method does not converge.
+pub(crate) fn minimal_warp_speeds<const R: usize>(
+    (stages, sigma, accel, ends): (&[Stage<R>], &[f64], f64, Ends),
+    (desired, smoothness): (&[f64], f64),
+    (initial, fastest): (&[f64], &[f64]),
+) -> Option<(Vec<f64>, SolverInfo)> {
+    let clock = std::time::Instant::now();
+    let n = stages.len() - 1;
+    let fixed = fixed_speeds(stages, ends);
+    if fixed.iter().any(|f| f.is_some_and(|v| v != 0.0)) {
+        return None;
+    }
+    let scale = speed_scale(stages);
+    let free: Vec<usize> = (0..=n).filter(|&i| fixed[i].is_none()).collect();
+    let mut var = vec![None; n + 1];
+    for (j, &i) in free.iter().enumerate() {
+        var[i] = Some(j);
+    }
+    // The rows in the scaled free variables: bounds, and each acceleration row's two sides.
+    let mut rows = Rows::default();
+    for (i, st) in stages.iter().enumerate() {
+        if let Some(j) = var[i] {
+            rows.push(j, (1.0, 0.0), st.b_max / scale);
+            rows.push(j, (-1.0, 0.0), 0.0);
+        }
+        if i < n {
+            let delta = sigma[i + 1] - sigma[i];
+            let am = accel * st.accel_scale / scale;
+            for k in 0..st.rows {
+                // (a / 2 delta)(x' - x) + c x, both sides: on x_i, x_{i+1} where they are
+                // free (fixed nodes are at rest and add nothing).
+                let (a, c) = (st.a[k] / (2.0 * delta), st.c[k]);
+                for sign in [1.0, -1.0] {
+                    let (on_x, on_y) = (sign * (c - a), sign * a);
+                    let w = on_x.abs().max(on_y.abs());
+                    if !(w > 0.0) {
+                        continue;
+                    }
+                    match (var[i], var[i + 1]) {
+                        (Some(j), Some(_)) => rows.push(j, (on_x / w, on_y / w), am / w),
+                        (Some(j), None) if on_x != 0.0 => rows.push(j, (on_x / w, 0.0), am / w),
+                        (None, Some(j)) if on_y != 0.0 => rows.push(j, (on_y / w, 0.0), am / w),
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+    // Band positions: x_i then y_i, node by node.
+    let (mut at_var, mut at_seg) = (Vec::with_capacity(free.len()), Vec::with_capacity(n));
+    let mut p = 0;
+    for i in 0..=n {
+        if var[i].is_some() {
+            at_var.push(p);
+            p += 1;
+        }
+        if i < n {
+            at_seg.push(p);
+            p += 1;
+        }
+    }
+    let mut primal = vec![false; p];
+    for &q in &at_var {
+        primal[q] = true;
+    }
+    let mut problem = SpeedsProblem {
+        primal,
+        nodes: (0..=n).map(|i| fixed[i].unwrap_or(0.0)).collect(),
+        free: free.clone(),
+        var,
+        sigma,
+        desired,
+        smoothness,
+        scale,
+        band: Band::zeros(p, 2),
+        at_var,
+        at_seg,
+        rhs: vec![0.0; p],
+    };
+    // A strictly feasible start: the rows are homogeneous in x with the ends at rest, so a
+    // fraction of an admissible law is strictly inside them. The desired speeds clipped to
+    // the fastest law, where that fraction of them is admissible, else the fastest law's.
+    let mut s = vec![0.0; rows.len()];
+    let start = |law: &[f64]| -> Vec<f64> { free.iter().map(|&i| 0.9 * law[i] / scale).collect() };
+    let mut x = start(initial);
+    if !rows.slacks(&x, &mut s) {
+        x = start(fastest);
+        if !rows.slacks(&x, &mut s) {
+            return None;
+        }
+    }
+    let duration = desired[n].abs().max(f64::MIN_POSITIVE);
+    let floor = 1e-8 * (n as f64 + 1.0) * duration * duration;
+    let outcome = interior_point(&mut problem, &rows, &mut x, floor)?;
+    if !outcome.converged {
+        return None;
+    }
+    let b = problem.nodes_of(&x);
+    Some((
+        b,
+        SolverInfo {
+            status: SolveStatus::Solved,
+            iterations: outcome.iterations as u32,
+            seconds: clock.elapsed().as_secs_f64(),
+        },
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::refine::chain::{leans, Chain};
+    use crate::refine::problem::violation;
+    use crate::refine::{convex, reachability};
+    use proptest::prelude::*;
+
+    /// The speed-only warp without smoothness is an isotonic regression: with
+    /// $M_k = \sum_{i<k} m_i$, $u_k = \tau_k - M_k$ is nondecreasing from $u_0 = 0$ and
+    /// closest to $t_k - M_k$. Pool adjacent violators, then the lower bound 0.
+    fn isotonic(desired: &[f64], min_dt: &[f64]) -> Vec<f64> {
+        let mut m = 0.0;
+        let y: Vec<f64> = (1..desired.len())
+            .map(|k| {
+                m += min_dt[k - 1];
+                desired[k] - m
+            })
+            .collect();
+        let mut blocks: Vec<(f64, usize)> = Vec::new();
+        for &v in &y {
+            blocks.push((v, 1));
+            while blocks.len() > 1 {
+                let (b, nb) = blocks[blocks.len() - 1];
+                let (a, na) = blocks[blocks.len() - 2];
+                if a <= b {
+                    break;
+                }
+                blocks.pop();
+                let last = blocks.len() - 1;
+                blocks[last] = ((a * na as f64 + b * nb as f64) / (na + nb) as f64, na + nb);
+            }
+        }
+        let mut tau = vec![0.0];
+        let mut m = 0.0;
+        let mut k = 0;
+        for (v, count) in blocks {
+            for _ in 0..count {
+                m += min_dt[k];
+                tau.push(v.max(0.0) + m);
+                k += 1;
+            }
+        }
+        tau
+    }
+
+    fn times(b: &[f64], sigma: &[f64]) -> Vec<f64> {
+        let mut tau = vec![0.0];
+        for i in 0..b.len() - 1 {
+            let (h, ..) = segment(b[i], b[i + 1], sigma[i + 1] - sigma[i]);
+            tau.push(tau[i] + h);
+        }
+        tau
+    }
+
+    fn chain_stages(coef: &[(f64, f64, f64)], sigma: &[f64]) -> Vec<Stage<4>> {
+        (0..sigma.len())
+            .map(|k| {
+                let mut st = Stage::<4> {
+                    sigma: sigma[k],
+                    s: sigma[k],
+                    b_max: coef[k].2,
+                    a: [0.0; 4],
+                    c: [0.0; 4],
+                    rows: 4,
+                    accel_scale: 1.0,
+                };
+                let (a, c, _) = coef[k];
+                st.a = [1.0, 1.0 - a, a, 0.5];
+                st.c = [c, 0.1 * c, -0.3 * c, 0.0];
+                st
+            })
+            .collect()
+    }
+
+    /// A random chain from rest to rest on `nodes` nodes `delta` apart, and its fastest law;
+    /// `None` where that law stops at a free node (no strictly feasible start there: the
+    /// caller uses the QPs).
+    fn rest_chain(
+        nodes: usize,
+        delta: f64,
+        coef: &[(f64, f64, f64)],
+    ) -> Option<(Vec<f64>, Vec<Stage<4>>, Vec<f64>)> {
+        let sigma: Vec<f64> = (0..nodes).map(|k| k as f64 * delta).collect();
+        let stages = chain_stages(coef, &sigma);
+        let all = leans(&stages, &sigma, false);
+        let ends = (Some(0.0), Some(0.0));
+        let chain = Chain {
+            stages: &stages,
+            leans: &all,
+            sigma: &sigma,
+            accel: Some(1.0),
+            ends,
+        };
+        let mut ws = reachability::Workspace::default();
+        reachability::solve(chain, false, &mut ws).expect("rest is feasible");
+        let fastest = ws.x;
+        fastest[1..nodes - 1]
+            .iter()
+            .all(|&b| b > 0.0)
+            .then_some((sigma, stages, fastest))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(128))]
+
+        /// Speed limits only: without smoothness the law equals the isotonic regression
+        /// (pool adjacent violators, exact), with it the objective equals the QP's on
+        /// Clarabel; both to 1e-9 relative (or to the objective's floor).
+        #[test]
+        fn the_speed_only_warp_is_the_qps_optimum(
+            dts in prop::collection::vec((0.01f64..1.0, 0.0f64..2.0), 2..300),
+            smooth in prop::option::of(0.01f64..10.0),
+        ) {
+            let min_dt: Vec<f64> = dts.iter().map(|d| d.0).collect();
+            let mut desired = vec![0.0];
+            for d in &dts {
+                let last = desired[desired.len() - 1];
+                desired.push(last + d.0 * d.1);
+            }
+            let lambda = smooth.unwrap_or(0.0);
+            let (tau, info) = minimal_warp_times(&desired, &min_dt, lambda).expect("converges");
+            prop_assert_eq!(info.status, SolveStatus::Solved);
+            for i in 0..min_dt.len() {
+                prop_assert!(tau[i + 1] - tau[i] >= min_dt[i] * (1.0 - 1e-12));
+            }
+            let f = warp_objective(&tau, &desired, lambda);
+            let reference = match smooth {
+                None => warp_objective(&isotonic(&desired, &min_dt), &desired, 0.0),
+                Some(l) => {
+                    let (t, _) = convex::minimal_warp_qp(&desired, &min_dt, l).expect("solves");
+                    warp_objective(&t, &desired, l)
+                }
+            };
+            let duration = desired[desired.len() - 1].max(min_dt.iter().sum());
+            let floor = 1e-12 * (desired.len() as f64) * duration * duration;
+            // No worse than the reference; below it only by the QP's tolerance on Clarabel (the
+            // isotonic regression is exact).
+            let below = if smooth.is_some() { 1e-6 } else { 1e-9 };
+            prop_assert!(
+                f <= reference * (1.0 + 1e-9) + floor && f >= reference * (1.0 - below) - floor,
+                "interior point {f}, reference {reference}"
+            );
+        }
+
+        /// Under an acceleration limit, from rest to rest on random chains, a schedule faster
+        /// than the limits allow: the method converges, its law meets every constraint, and
+        /// its objective is no larger than the Gauss-Newton QPs' on Clarabel from either of
+        /// their starts (to 1e-6 relative).
+        #[test]
+        fn the_warp_under_an_acceleration_limit_is_no_worse_than_gauss_newton(
+            nodes in 5usize..80,
+            delta in 0.005f64..0.05,
+            coef in prop::collection::vec((-1.0f64..1.0, -20.0f64..20.0, 0.2f64..3.0), 80),
+            speed in 1.0f64..4.0,
+            smooth in prop::option::of(0.01f64..1.0),
+        ) {
+            let chain = rest_chain(nodes, delta, &coef);
+            prop_assume!(chain.is_some());
+            let Some((sigma, stages, fastest)) = chain else { return Ok(()) };
+            let ends = (Some(0.0), Some(0.0));
+            // Desired: a constant speed above every bound, so faster than the law can be.
+            let desired: Vec<f64> = sigma.iter().map(|s| s / speed).collect();
+            let initial: Vec<f64> = fastest.iter().map(|&b| b.min(speed * speed)).collect();
+            let lambda = smooth.unwrap_or(0.0);
+            let (b, info) = minimal_warp_speeds(
+                (&stages, &sigma, 1.0, ends),
+                (&desired, lambda),
+                (&initial, &fastest),
+            )
+            .expect("converges");
+            prop_assert_eq!(info.status, SolveStatus::Solved);
+            prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
+            let f = warp_objective(&times(&b, &sigma), &desired, lambda);
+            let problem = convex::WarpProblem {
+                stages: &stages, sigma: &sigma, accel: 1.0, ends, desired: &desired, smoothness: lambda,
+            };
+            for start in [&initial, &fastest] {
+                let mut notes = Vec::new();
+                if let Ok((g, _)) = convex::minimal_warp_accel(problem, (start, &fastest), &mut notes) {
+                    let fg = warp_objective(&times(&g, &sigma), &desired, lambda);
+                    prop_assert!(f <= fg * (1.0 + 1e-6) + 1e-15, "interior point {f}, Gauss-Newton {fg}");
+                }
+            }
+        }
+
+        /// A schedule the limits allow everywhere (a fraction of the fastest law) comes back
+        /// unchanged: node times within 1e-9 of the duration.
+        #[test]
+        fn a_feasible_schedule_comes_back_unchanged(
+            nodes in 5usize..80,
+            delta in 0.005f64..0.05,
+            coef in prop::collection::vec((-1.0f64..1.0, -20.0f64..20.0, 0.2f64..3.0), 80),
+            fraction in 0.2f64..0.9,
+        ) {
+            let chain = rest_chain(nodes, delta, &coef);
+            prop_assume!(chain.is_some());
+            let Some((sigma, stages, fastest)) = chain else { return Ok(()) };
+            let ends = (Some(0.0), Some(0.0));
+            let slow: Vec<f64> = fastest.iter().map(|b| fraction * b).collect();
+            let desired = times(&slow, &sigma);
+            let (b, _) = minimal_warp_speeds(
+                (&stages, &sigma, 1.0, ends),
+                (&desired, 0.0),
+                (&slow, &fastest),
+            )
+            .expect("converges");
+            let tau = times(&b, &sigma);
+            let duration = desired[desired.len() - 1];
+            for k in 0..tau.len() {
+                prop_assert!((tau[k] - desired[k]).abs() <= 1e-9 * duration, "node {k}: {} against {}", tau[k], desired[k]);
+            }
+        }
+    }
+}
