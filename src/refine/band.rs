@@ -5,8 +5,9 @@
 //! $A = LDL^T$ ($L$ unit lower triangular with the band of $A$, $D$ diagonal) costs
 //! $O(n w^2)$. Without pivoting it exists for every ordering of a *quasi-definite* matrix
 //! $\begin{bmatrix} B & J^T \\ J & -C\end{bmatrix}$ with $B$ and $C$ positive definite
-//! (Vanderbei 1995), which is the form of the saddle-point systems the methods solve; the
-//! pivots' signs are then those of the diagonal blocks, which the factorisation checks.
+//! (Vanderbei 1995), which is the form of the saddle-point systems the methods solve. The
+//! signs of the pivots count the matrix's positive and negative eigenvalues (its inertia),
+//! which tells the methods whether a Newton matrix is positive definite on the primal part.
 
 /// A symmetric banded matrix of order `n` with half-bandwidth `w`, factored in place.
 #[derive(Debug, Clone)]
@@ -57,12 +58,13 @@ impl Band {
         self.data[self.index(i, j)]
     }
 
-    /// Factors in place into $LDL^T$, `signs[i]` the sign pivot `i` must have (`true`:
-    /// positive). False where a pivot is not finite or has the wrong sign: the matrix is not
-    /// quasi-definite as stated.
-    pub(crate) fn factor(&mut self, positive: impl Fn(usize) -> bool) -> bool {
+    /// Factors in place into $LDL^T$; the number of positive pivots, which is the number of
+    /// positive eigenvalues (Sylvester's law of inertia), or `None` where a pivot is zero or
+    /// not finite.
+    pub(crate) fn factor(&mut self) -> Option<usize> {
         let (n, w) = (self.n, self.w);
         let s = w + 1;
+        let mut positive = 0;
         for i in 0..n {
             let first = i.saturating_sub(w);
             for j in first..i {
@@ -80,12 +82,13 @@ impl Band {
                 let lik = self.data[i * s + w - (i - k)];
                 d -= lik * lik * self.data[k * s + w];
             }
-            if !d.is_finite() || d == 0.0 || (d > 0.0) != positive(i) {
-                return false;
+            if !d.is_finite() || d == 0.0 {
+                return None;
             }
+            positive += usize::from(d > 0.0);
             self.data[i * s + w] = d;
         }
-        true
+        Some(positive)
     }
 
     /// Solves $LDL^T x = b$ in place, after [`Band::factor`].
@@ -151,15 +154,15 @@ mod tests {
             let b: Vec<f64> = (0..n).map(|_| next()).collect();
             let mut x = b.clone();
             let mut f = a.clone();
-            prop_assert!(f.factor(positive));
+            prop_assert_eq!(f.factor(), Some(n.div_ceil(2)));
             f.solve(&mut x);
             for i in 0..n {
                 let ax: f64 = (0..n).map(|j| dense[i][j] * x[j]).sum();
                 prop_assert!((ax - b[i]).abs() <= 1e-10, "row {i}: {ax} against {}", b[i]);
             }
-            // The wrong sign for a pivot is refused.
-            let mut g = a.clone();
-            prop_assert!(!g.factor(|i| !positive(i)));
+            // A zero pivot is refused.
+            let mut g = Band::zeros(n, w);
+            prop_assert_eq!(g.factor(), None);
         }
     }
 }

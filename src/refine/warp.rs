@@ -49,6 +49,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::band::Band;
+use super::chain::leans;
 use super::problem::{fixed_speeds, speed_scale, Ends, Stage};
 use super::results::{SolveStatus, SolverInfo};
 
@@ -56,8 +57,12 @@ use super::results::{SolveStatus, SolverInfo};
 /// its floor, where the schedule can be kept and the objective falls to zero).
 const GAP: f64 = 1e-10;
 
-/// Dual residual at which the method stops, relative to the first gradient's largest entry.
-const RESIDUAL: f64 = 1e-8;
+/// Dual residual at which the method stops, relative to the gradient's largest entry there.
+/// Once the active slacks are at rounding level the Newton matrix's weights $\lambda/s$ are
+/// huge and the residual stalls near $10^{-8}$ of the gradient (as in `banded`), while the
+/// objective has long settled. Where the gradient itself vanishes (a schedule the limits
+/// allow, the objective's floor) the floor decides instead.
+const RESIDUAL: f64 = 1e-7;
 
 /// Iterations after which the method gives up (the caller then uses the QPs).
 const MAX_ITERATIONS: usize = 100;
@@ -186,7 +191,7 @@ pub(crate) fn interior_point<P: Smooth>(
         .max(f64::MIN_POSITIVE);
     let floor = floor.max(f64::MIN_POSITIVE);
     let mut gap_tol = GAP * problem.value(x).max(floor);
-    let res_tol = RESIDUAL * g_scale;
+
     // Duals on the central path of mu = |grad| mean(s).
     let mean_s = s.iter().sum::<f64>() / m.max(1) as f64;
     let mu0 = (g_scale * mean_s).max(gap_tol);
@@ -204,6 +209,7 @@ pub(crate) fn interior_point<P: Smooth>(
         let gap: f64 = lam.iter().zip(&s).map(|(l, s)| l * s).sum();
         let value_now = problem.value(x);
         let residual = rd.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let res_tol = RESIDUAL * g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         // Stationary, or at the objective's floor (it is nonnegative: the global minimum).
         let at_floor = problem.value(x) <= GAP * floor;
         if gap <= gap_tol && (residual <= res_tol || at_floor) {
@@ -400,7 +406,7 @@ impl Smooth for TimesProblem<'_> {
                 self.band.add(j + 1, j, -2.0 * lam + off[j]);
             }
         }
-        self.band.factor(|_| true)
+        self.band.factor() == Some(n)
     }
 
     fn solve(&mut self, r: &mut [f64]) {
@@ -477,8 +483,6 @@ struct SpeedsProblem<'a> {
     /// Position of each variable and of each segment's auxiliary in the band system.
     at_var: Vec<usize>,
     at_seg: Vec<usize>,
-    /// Whether each position of the band system is a variable's (a positive pivot).
-    primal: Vec<bool>,
     rhs: Vec<f64>,
 }
 
@@ -574,8 +578,37 @@ impl Smooth for SpeedsProblem<'_> {
     }
 
     fn factor(&mut self, x: &[f64], diag: &[f64], off: &[f64]) -> bool {
+        // The exact Hessian where it is positive definite (the curvature of the segments
+        // ahead of the schedule, W < 0, taken in full), else its convexification.
         let nodes = self.nodes_of(x);
         let w = self.weights(&self.times(&nodes));
+        self.assemble(&nodes, &w, true, diag, off) || self.assemble(&nodes, &w, false, diag, off)
+    }
+
+    fn solve(&mut self, r: &mut [f64]) {
+        self.rhs.iter_mut().for_each(|v| *v = 0.0);
+        for (j, &p) in self.at_var.iter().enumerate() {
+            self.rhs[p] = r[j];
+        }
+        self.band.solve(&mut self.rhs);
+        for (j, &p) in self.at_var.iter().enumerate() {
+            r[j] = self.rhs[p];
+        }
+    }
+}
+
+impl SpeedsProblem<'_> {
+    /// Writes and factors the saddle-point system at `nodes` with the weights `w` (in full
+    /// with `exact`, else their positive parts); whether its primal part is positive
+    /// definite.
+    fn assemble(
+        &mut self,
+        nodes: &[f64],
+        w: &[f64],
+        exact: bool,
+        diag: &[f64],
+        off: &[f64],
+    ) -> bool {
         let n = nodes.len() - 1;
         let (scale, lam) = (self.scale, self.smoothness);
         self.band.clear();
@@ -590,7 +623,7 @@ impl Smooth for SpeedsProblem<'_> {
             let d = self.sigma[i + 1] - self.sigma[i];
             let (_, hx, hy, hxx, hxy, hyy) = segment(nodes[i], nodes[i + 1], d);
             let (hx, hy) = (hx * scale, hy * scale);
-            let c = w[i].max(0.0) * scale * scale;
+            let c = if exact { w[i] } else { w[i].max(0.0) } * scale * scale;
             let (vx, vy) = (self.var[i], self.var[i + 1]);
             if let Some(a) = vx {
                 let pa = self.at_var[a];
@@ -616,19 +649,7 @@ impl Smooth for SpeedsProblem<'_> {
                 self.band.add(p, self.at_seg[i - 1], 0.5);
             }
         }
-        let primal = &self.primal;
-        self.band.factor(|i| primal[i])
-    }
-
-    fn solve(&mut self, r: &mut [f64]) {
-        self.rhs.iter_mut().for_each(|v| *v = 0.0);
-        for (j, &p) in self.at_var.iter().enumerate() {
-            self.rhs[p] = r[j];
-        }
-        self.band.solve(&mut self.rhs);
-        for (j, &p) in self.at_var.iter().enumerate() {
-            r[j] = self.rhs[p];
-        }
+        self.band.factor() == Some(self.free.len())
     }
 }
 
@@ -654,34 +675,38 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
     for (j, &i) in free.iter().enumerate() {
         var[i] = Some(j);
     }
-    // The rows in the scaled free variables: bounds, and each acceleration row's two sides.
+    // The rows in the scaled free variables: each segment's acceleration rows as the pass
+    // takes them (the sides that can bind below the node's bound, $\pm(x_{i+1} - s x_i) \le
+    // A h$, and the cap on $x_i$ alone), and the speed bounds.
+    let pass_rows = leans(stages, sigma, true);
+    let mut upper: Vec<f64> = stages.iter().map(|st| st.b_max / scale).collect();
     let mut rows = Rows::default();
-    for (i, st) in stages.iter().enumerate() {
-        if let Some(j) = var[i] {
-            rows.push(j, (1.0, 0.0), st.b_max / scale);
-            rows.push(j, (-1.0, 0.0), 0.0);
+    for i in 0..n {
+        let (st, lean) = (&stages[i], &pass_rows[i]);
+        let am = accel * st.accel_scale;
+        if lean.cap().is_finite() {
+            upper[i] = upper[i].min(am * lean.cap() / scale);
         }
-        if i < n {
-            let delta = sigma[i + 1] - sigma[i];
-            let am = accel * st.accel_scale / scale;
-            for k in 0..st.rows {
-                // (a / 2 delta)(x' - x) + c x, both sides: on x_i, x_{i+1} where they are
-                // free (fixed nodes are at rest and add nothing).
-                let (a, c) = (st.a[k] / (2.0 * delta), st.c[k]);
-                for sign in [1.0, -1.0] {
-                    let (on_x, on_y) = (sign * (c - a), sign * a);
-                    let w = on_x.abs().max(on_y.abs());
-                    if !(w > 0.0) {
-                        continue;
-                    }
-                    match (var[i], var[i + 1]) {
-                        (Some(j), Some(_)) => rows.push(j, (on_x / w, on_y / w), am / w),
-                        (Some(j), None) if on_x != 0.0 => rows.push(j, (on_x / w, 0.0), am / w),
-                        (None, Some(j)) if on_y != 0.0 => rows.push(j, (on_y / w, 0.0), am / w),
-                        _ => {}
-                    }
-                }
+        let x_max = if am > 0.0 {
+            st.b_max / am
+        } else {
+            f64::INFINITY
+        };
+        for (slope, half, side) in lean.sides(x_max) {
+            let (on_x, on_y, h) = (-side * slope, side, am * half / scale);
+            let w = on_x.abs().max(1.0);
+            match (var[i], var[i + 1]) {
+                (Some(j), Some(_)) => rows.push(j, (on_x / w, on_y / w), h / w),
+                (Some(j), None) if on_x != 0.0 => rows.push(j, (on_x / w, 0.0), h / w),
+                (None, Some(j)) => rows.push(j, (on_y / w, 0.0), h / w),
+                _ => {}
             }
+        }
+    }
+    for (i, &bound) in upper.iter().enumerate() {
+        if let Some(j) = var[i] {
+            rows.push(j, (1.0, 0.0), bound);
+            rows.push(j, (-1.0, 0.0), 0.0);
         }
     }
     // Band positions: x_i then y_i, node by node.
@@ -697,12 +722,7 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
             p += 1;
         }
     }
-    let mut primal = vec![false; p];
-    for &q in &at_var {
-        primal[q] = true;
-    }
     let mut problem = SpeedsProblem {
-        primal,
         nodes: (0..=n).map(|i| fixed[i].unwrap_or(0.0)).collect(),
         free: free.clone(),
         var,
@@ -715,11 +735,29 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
         at_seg,
         rhs: vec![0.0; p],
     };
-    // A strictly feasible start: the rows are homogeneous in x with the ends at rest, so a
-    // fraction of an admissible law is strictly inside them. The desired speeds clipped to
-    // the fastest law, where that fraction of them is admissible, else the fastest law's.
+    // A strictly feasible start from an admissible law x (the rows are homogeneous in x with
+    // the ends at rest): z = theta x + eps with eps_j a quarter of (1 - theta) times the least
+    // of 1 and the limits of the rows at j. A row, its coefficients at most 1 in size, then
+    // takes at most theta h + (1 - theta) h / 2 < h, and every free node is positive, also
+    // where x is zero. The desired speeds clipped to the fastest law where that is admissible,
+    // else the fastest law.
+    const THETA: f64 = 0.9;
+    let mut eps = vec![1.0f64; free.len()];
+    for r in 0..rows.len() {
+        if rows.h[r] > 0.0 {
+            eps[rows.var[r]] = eps[rows.var[r]].min(rows.h[r]);
+            if rows.b[r] != 0.0 {
+                eps[rows.var[r] + 1] = eps[rows.var[r] + 1].min(rows.h[r]);
+            }
+        }
+    }
+    let start = |law: &[f64]| -> Vec<f64> {
+        free.iter()
+            .zip(&eps)
+            .map(|(&i, e)| THETA * law[i] / scale + 0.25 * (1.0 - THETA) * e)
+            .collect()
+    };
     let mut s = vec![0.0; rows.len()];
-    let start = |law: &[f64]| -> Vec<f64> { free.iter().map(|&i| 0.9 * law[i] / scale).collect() };
     let mut x = start(initial);
     if !rows.slacks(&x, &mut s) {
         x = start(fastest);
@@ -728,7 +766,7 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
         }
     }
     let duration = desired[n].abs().max(f64::MIN_POSITIVE);
-    let floor = 1e-8 * (n as f64 + 1.0) * duration * duration;
+    let floor = 1e-8 * duration * duration;
     let outcome = interior_point(&mut problem, &rows, &mut x, floor)?;
     if !outcome.converged {
         return None;
@@ -819,14 +857,12 @@ mod tests {
             .collect()
     }
 
-    /// A random chain from rest to rest on `nodes` nodes `delta` apart, and its fastest law;
-    /// `None` where that law stops at a free node (no strictly feasible start there: the
-    /// caller uses the QPs).
+    /// A random chain from rest to rest on `nodes` nodes `delta` apart, and its fastest law.
     fn rest_chain(
         nodes: usize,
         delta: f64,
         coef: &[(f64, f64, f64)],
-    ) -> Option<(Vec<f64>, Vec<Stage<4>>, Vec<f64>)> {
+    ) -> (Vec<f64>, Vec<Stage<4>>, Vec<f64>) {
         let sigma: Vec<f64> = (0..nodes).map(|k| k as f64 * delta).collect();
         let stages = chain_stages(coef, &sigma);
         let all = leans(&stages, &sigma, false);
@@ -840,11 +876,7 @@ mod tests {
         };
         let mut ws = reachability::Workspace::default();
         reachability::solve(chain, false, &mut ws).expect("rest is feasible");
-        let fastest = ws.x;
-        fastest[1..nodes - 1]
-            .iter()
-            .all(|&b| b > 0.0)
-            .then_some((sigma, stages, fastest))
+        (sigma, stages, ws.x)
     }
 
     proptest! {
@@ -901,9 +933,7 @@ mod tests {
             speed in 1.0f64..4.0,
             smooth in prop::option::of(0.01f64..1.0),
         ) {
-            let chain = rest_chain(nodes, delta, &coef);
-            prop_assume!(chain.is_some());
-            let Some((sigma, stages, fastest)) = chain else { return Ok(()) };
+            let (sigma, stages, fastest) = rest_chain(nodes, delta, &coef);
             let ends = (Some(0.0), Some(0.0));
             // Desired: a constant speed above every bound, so faster than the law can be.
             let desired: Vec<f64> = sigma.iter().map(|s| s / speed).collect();
@@ -939,9 +969,12 @@ mod tests {
             coef in prop::collection::vec((-1.0f64..1.0, -20.0f64..20.0, 0.2f64..3.0), 80),
             fraction in 0.2f64..0.9,
         ) {
-            let chain = rest_chain(nodes, delta, &coef);
-            prop_assume!(chain.is_some());
-            let Some((sigma, stages, fastest)) = chain else { return Ok(()) };
+            let (sigma, stages, fastest) = rest_chain(nodes, delta, &coef);
+            // A schedule that stops at a free node (where the fastest law does): next to the
+            // stop a node time moves as the square root of the speed, which the interior
+            // point approaches from above, and the method may not reach its tolerance there
+            // (the caller then uses the QPs). Left out here.
+            prop_assume!(fastest[1..nodes - 1].iter().all(|&b| b > 0.0));
             let ends = (Some(0.0), Some(0.0));
             let slow: Vec<f64> = fastest.iter().map(|b| fraction * b).collect();
             let desired = times(&slow, &sigma);
@@ -954,7 +987,10 @@ mod tests {
             let tau = times(&b, &sigma);
             let duration = desired[desired.len() - 1];
             for k in 0..tau.len() {
-                prop_assert!((tau[k] - desired[k]).abs() <= 1e-9 * duration, "node {k}: {} against {}", tau[k], desired[k]);
+                prop_assert!(
+                    (tau[k] - desired[k]).abs() <= 1e-9 * duration,
+                    "node {k}: {} against {}", tau[k], desired[k]
+                );
             }
         }
     }
