@@ -116,53 +116,38 @@ fn refine(c: &mut Criterion) {
     });
     group.finish();
 
-    let refiner = Refiner::new(&geo, Limits::new(10.0), RefineSettings::default()).expect("valid");
+    // The minimal warp beside the time-optimal solve of the same problem (its baseline), with
+    // speed limits only and with an acceleration limit, towards a schedule faster than the
+    // wheels allow in the turns.
     let desired = ConstantSpeed::new(0.33, path.length()).expect("valid");
     let mut group = c.benchmark_group("minimal_warp");
-    group.sample_size(20);
-    // The time-optimal solve of each problem, the baseline the minimal warp is read against.
-    group.bench_function("time_optimal_n1000_speed_limits", |b| {
-        b.iter(|| {
-            black_box(&refiner)
-                .solve(Objective::TimeOptimal)
-                .expect("feasible")
-                .report
-                .duration
-        })
-    });
-    group.bench_function("n1000_speed_limits", |b| {
-        b.iter(|| {
-            refiner
-                .solve(Objective::MinimalWarp(black_box(&desired)))
-                .expect("feasible")
-                .report
-                .duration
-        })
-    });
-    let with_accel = Refiner::new(
-        &geo,
-        Limits::new(10.0).with_accel(40.0),
-        RefineSettings::default(),
-    )
-    .expect("valid");
-    group.bench_function("time_optimal_n1000_speed_and_accel_limits", |b| {
-        b.iter(|| {
-            black_box(&with_accel)
-                .solve(Objective::TimeOptimal)
-                .expect("feasible")
-                .report
-                .duration
-        })
-    });
-    group.bench_function("n1000_speed_and_accel_limits", |b| {
-        b.iter(|| {
-            with_accel
-                .solve(Objective::MinimalWarp(black_box(&desired)))
-                .expect("feasible")
-                .report
-                .duration
-        })
-    });
+    group.sample_size(10);
+    for n in [1000usize, 10_000] {
+        for (name, limits) in [
+            ("speed_limits", Limits::new(10.0)),
+            ("speed_and_accel_limits", Limits::new(10.0).with_accel(40.0)),
+        ] {
+            let settings = RefineSettings {
+                grid: Grid::Graded(n),
+                ..RefineSettings::default()
+            };
+            let refiner = Refiner::new(&geo, limits, settings).expect("valid");
+            for (label, objective) in [
+                ("time_optimal", Objective::TimeOptimal),
+                ("warp", Objective::MinimalWarp(&desired)),
+            ] {
+                group.bench_function(format!("{label}/{name}/{n}"), |b| {
+                    b.iter(|| {
+                        black_box(&refiner)
+                            .solve(objective)
+                            .expect("feasible")
+                            .report
+                            .duration
+                    })
+                });
+            }
+        }
+    }
     group.finish();
 }
 

@@ -29,13 +29,12 @@ RUN = ["cargo", "bench", "--workspace", "--bench", "*", "--", "--warm-up-time", 
 
 # A figure and the baseline it is read against, both from the same run.
 RATIOS = [
-    ("minimal_warp/n1000_speed_limits", "minimal_warp/time_optimal_n1000_speed_limits",
-     "minimal warp, speed limits only, against the time-optimal solve of the same problem "
-     "(N = 1000)"),
-    ("minimal_warp/n1000_speed_and_accel_limits",
-     "minimal_warp/time_optimal_n1000_speed_and_accel_limits",
-     "minimal warp with an acceleration limit, against the time-optimal solve of the same "
-     "problem (N = 1000)"),
+    (f"minimal_warp/warp/{limits}/{n}", f"minimal_warp/time_optimal/{limits}/{n}",
+     f"minimal warp, {what}, against the time-optimal solve of the same problem (N = {n})")
+    for limits, what in [("speed_limits", "speed limits only"),
+                         ("speed_and_accel_limits", "with an acceleration limit")]
+    for n in (1000, 10000)
+] + [
     ("starts/facing_along/end_to_end/graded/1000", "starts/steady/end_to_end/graded/1000",
      "end to end facing along the path, against the steady start (N = 1000)"),
     ("starts/facing_along/end_to_end/graded/10000", "starts/steady/end_to_end/graded/10000",
