@@ -17,7 +17,7 @@ use diffdrive_refine::{
     front::ProblemError,
     geometry::ClosedLoopGeometry,
     refine::shared_time_optimal as core_shared,
-    refine::{RefinedTiming, SharedMember, SharedRefined, SharedSettings},
+    refine::{RefinedTiming, SharedMember, SharedRefined, SharedSettings, MAX_SHARED_SEGMENTS},
     robot::Robot as CoreRobot,
     robot::{ReachableSet, SpeedBound},
     sim::{Record, SimSummary, StopReason},
@@ -694,9 +694,20 @@ fn refine_many(
 fn shared_time_optimal(
     py: Python<'_>,
     problems: &Bound<'_, PyList>,
-    segments: usize,
+    segments: i64,
     strict: bool,
 ) -> PyResult<SharedLaw> {
+    // A negative count is a range error by name, as the settings give it, not an
+    // OverflowError.
+    let Ok(segments) = usize::try_from(segments) else {
+        return Err(raise(
+            py,
+            ProblemError::new(
+                "segments",
+                format!("must lie in [1, {MAX_SHARED_SEGMENTS}] segments, got {segments}"),
+            ),
+        ));
+    };
     let list = problem_list(problems)?;
     let Some(first) = list.first() else {
         return Err(raise(

@@ -314,7 +314,7 @@ def test_the_shared_law_is_no_faster_than_its_slowest_robot():
         ddr.shared_time_optimal([inner, other])
     assert info.value.field == "problems[1].limits"
     # The grid is bounded before any work: a million segments asked 13 GB and aborted.
-    for too_many in (0, 20_001, 10**6, 10**7):
+    for too_many in (-1, 0, 20_001, 10**6, 10**7):
         with pytest.raises(ddr.ProblemError) as info:
             ddr.shared_time_optimal([inner, outer], segments=too_many)
         assert info.value.field == "segments", info.value
