@@ -1195,3 +1195,124 @@ fn an_edited_law_is_checked_against_the_problems_limits() {
     assert_eq!(err.path, "--timing.t", "{err}");
     assert!(err.message.contains("above its limit"), "{err}");
 }
+
+// ---- Events: a fuzzer ---------------------------------------------------------------------
+
+/// An event's field values: ordinary ones and the extremes a hostile file has.
+fn event_number() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        40 => 0.0f64..3.0,
+        1 => prop_oneof![
+            Just(0.0),
+            Just(-1.0),
+            Just(1e-300),
+            Just(1e-9),
+            Just(1e6),
+            Just(1e30),
+            Just(f64::MAX),
+            Just(-1e300),
+        ],
+    ]
+}
+
+fn event() -> impl Strategy<Value = Value> {
+    let n = event_number;
+    prop_oneof![
+        6 => (n(), n(), prop::option::of(n())).prop_map(|(time, u, a)| match a {
+            Some(a) => json!({"kind": "limits", "time": time, "wheel_speed": 4.0 + 4.0 * u, "wheel_accel": 10.0 * a}),
+            None => json!({"kind": "limits", "time": time, "wheel_speed": 4.0 + 4.0 * u}),
+        }),
+        6 => (n(), n(), n(), n()).prop_map(|(time, from, len, speed)| json!(
+            {"kind": "zone", "time": time, "from": 0.2 * from, "to": 0.2 * from + 0.2 * len, "speed": 0.1 * speed}
+        )),
+        6 => (n(), prop::option::of(n()), prop::option::of(n())).prop_map(|(time, at, wait)| {
+            let mut e = json!({"kind": "stop", "time": time});
+            if let Some(at) = at {
+                e["at"] = json!(0.2 * at);
+            }
+            if let Some(wait) = wait {
+                e["wait"] = json!(wait);
+            }
+            e
+        }),
+        6 => (n(), n(), n()).prop_map(|(time, dx, dy)| json!(
+            {"kind": "push", "time": time, "dx": 0.01 * (dx - 1.5), "dy": 0.01 * (dy - 1.5)}
+        )),
+        // A field of the wrong type or a kind that does not exist.
+        1 => Just(json!({"kind": "limits", "time": "soon", "wheel_speed": 5.0})),
+        1 => Just(json!({"kind": "teleport", "time": 1.0})),
+        1 => Just(json!({"kind": "stop"})),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Random events files on the fuzz problem: each is refused before the run with its
+    /// field (`--events[i]...`), or the scenario runs to an end that says why (arrived, or
+    /// not, with a summary), with no internal message and a bounded cost per re-time.
+    #[test]
+    fn random_events_are_run_or_refused_by_name(
+        mut events in prop::collection::vec(event(), 0..12),
+        sorted in prop::bool::weighted(0.9),
+    ) {
+        // Mostly in order of time, as files are written; sometimes not.
+        if sorted {
+            events.sort_by(|a, b| {
+                let t = |e: &Value| e["time"].as_f64().unwrap_or(0.0);
+                t(a).total_cmp(&t(b))
+            });
+        }
+        let text = Value::Array(events).to_string();
+        let problem = parse(&fuzz_base()).expect("the fuzz base is valid");
+        let events = match tool::read_events(&text) {
+            Ok(events) => events,
+            Err(e) => {
+                prop_assert!(e.path.starts_with("--events"), "{e}");
+                return Ok(());
+            }
+        };
+        let geo = tool::refine(&problem).expect("the base refines").geometry;
+        match tool::simulate_scenario(&problem, &geo, &events, (true, None), |_| {}) {
+            Ok(run) => {
+                prop_assert!(run.summary.duration.is_finite());
+                // Every re-time is bounded like every re-time (1 s is far above any).
+                for r in &run.retimes {
+                    prop_assert!(r.seconds < 1.0, "a re-time took {} s", r.seconds);
+                }
+                // Arrived means within the tolerance of the end.
+                if run.reason == StopReason::Arrived {
+                    prop_assert!(run.summary.arrived);
+                }
+            }
+            Err(e) => {
+                // A scenario the library refuses while it runs names the events or the limit
+                // of the run, and says what is wrong in words, not as an internal field.
+                prop_assert!(
+                    e.path.starts_with("--events") || e.path.starts_with("events") || e.path == "--max-time",
+                    "{e}"
+                );
+                prop_assert!(!e.message.contains("changes."), "internal message: {e}");
+                prop_assert!(!e.message.contains("state."), "internal message: {e}");
+            }
+        }
+    }
+}
+
+/// A push that leaves the robot beside the path's end (found by the events fuzzer): the run
+/// ends there with its summary, instead of an error blamed on `start.position`.
+#[test]
+fn a_push_beside_the_end_ends_the_run_with_its_summary() {
+    let problem = parse(&fuzz_base()).expect("valid");
+    let geo = tool::refine(&problem).expect("refines").geometry;
+    let text = json!([
+        {"kind": "push", "time": 0.7333467041137182, "dx": -0.015, "dy": -0.015},
+        {"kind": "push", "time": 2.984150174515574, "dx": 0.014750481233182261, "dy": -0.015},
+    ])
+    .to_string();
+    let events = tool::read_events(&text).expect("valid events");
+    let run = tool::simulate_scenario(&problem, &geo, &events, (true, None), |_| {})
+        .expect("the run ends with a summary");
+    assert!(run.summary.duration > 2.98, "{:?}", run.summary);
+    assert_eq!(run.summary.arrived, run.reason == StopReason::Arrived);
+}

@@ -715,10 +715,19 @@ impl<L: Laws> Hook for Scenario<'_, L> {
                         });
                     }
                     let clock = Instant::now();
-                    spliced = Some(laws.splice(followers, &robots.poses[0])?);
-                    splice_seconds = clock.elapsed().as_secs_f64();
-                    for (f, p) in followers.iter_mut().zip(laws.progress()) {
-                        f.set_progress(p);
+                    match laws.splice(followers, &robots.poses[0]) {
+                        Ok(done) => {
+                            spliced = Some(done);
+                            splice_seconds = clock.elapsed().as_secs_f64();
+                            for (f, p) in followers.iter_mut().zip(laws.progress()) {
+                                f.set_progress(p);
+                            }
+                        }
+                        // Pushed beside the path's end: no closed loop is left to splice in
+                        // or re-time. The run ends there, and its summary says how far from
+                        // the end the robot stands.
+                        Err(Error::StartAtEnd { .. }) => {}
+                        Err(e) => return Err(e),
                     }
                 }
             }
