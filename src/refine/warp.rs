@@ -289,9 +289,7 @@ pub(crate) fn interior_point<P: Smooth>(
             dl[r] = w[r] / s[r] - lam[r] - lam[r] / s[r] * ds[r];
         }
         let mut alpha = (0.99 * max_step(&s, &ds).min(max_step(&lam, &dl))).min(1.0);
-        let merit = |value: f64, s: &[f64]| value - target * s.iter().map(|v| v.ln()).sum::<f64>();
         let value = problem.value(x);
-        let current = merit(value, &s);
         let mut accepted = false;
         for _ in 0..40 {
             for j in 0..n {
@@ -303,12 +301,14 @@ pub(crate) fn interior_point<P: Smooth>(
                 trial_s[r] = s[r] + alpha * ds[r];
             }
             if trial_s.iter().all(|&v| v > 0.0) {
-                let next = merit(problem.value(&trial), &trial_s);
+                // The merit's change: the objective's, less the target times the change of
+                // the slacks' log sum.
+                let change = problem.value(&trial) - value - target * log_ratio_sum(&s, &ds, alpha);
                 // The merit's rounding (a sum of N terms) is no measured increase, nor is one
                 // within the complementarity: near the optimum the objective of a feasible point
                 // may rise by up to the gap as the complementarity falls.
-                let rounding = 1e-15 * n as f64 * current.abs();
-                if next <= current + 1e-4 * alpha * slope.min(0.0) + rounding + 0.1 * gap {
+                let rounding = 1e-15 * n as f64 * value.abs();
+                if change <= 1e-4 * alpha * slope.min(0.0) + rounding + 0.1 * gap {
                     accepted = true;
                     break;
                 }
@@ -333,6 +333,30 @@ pub(crate) fn interior_point<P: Smooth>(
         iterations: MAX_ITERATIONS,
         converged: false,
     })
+}
+
+/// $\sum_r \ln(1 + \alpha\, ds_r / s_r)$, the change of the slacks' log sum for a step: by
+/// products of eight factors (a logarithm costs as much as twenty products), each factor
+/// positive within the fraction to the boundary; a product outside the normal range takes
+/// its factors one by one.
+fn log_ratio_sum(s: &[f64], ds: &[f64], alpha: f64) -> f64 {
+    let mut sum = 0.0;
+    for (sc, dc) in s.chunks(8).zip(ds.chunks(8)) {
+        let product: f64 = sc
+            .iter()
+            .zip(dc)
+            .map(|(s, d)| 1.0 + alpha * d / s)
+            .product();
+        sum += if product.is_normal() && product > 0.0 {
+            product.ln()
+        } else {
+            sc.iter()
+                .zip(dc)
+                .map(|(s, d)| (1.0 + alpha * d / s).ln())
+                .sum()
+        };
+    }
+    sum
 }
 
 /// The largest step in $[0, \infty)$ that keeps `v + alpha dv` nonnegative.
@@ -530,7 +554,7 @@ impl SpeedsProblem<'_> {
         tau.push(0.0);
         for i in 0..nodes.len() - 1 {
             let d = self.sigma[i + 1] - self.sigma[i];
-            let (h, ..) = segment(nodes[i], nodes[i + 1], d);
+            let h = 2.0 * d / (nodes[i].max(0.0).sqrt() + nodes[i + 1].max(0.0).sqrt());
             tau.push(tau[i] + h);
         }
         tau
