@@ -160,6 +160,15 @@ pub enum Error {
         /// Distance from the start position to the path's end point (m).
         distance: f64,
     },
+    /// A push event leaves the robot farther from the path than the path is long.
+    PushTooFar {
+        /// The index of the push among the events as given.
+        event: usize,
+        /// The robot's distance from the path after it (m).
+        distance: f64,
+        /// The path's length (m).
+        length: f64,
+    },
     /// The path turns back on itself at a point ([`Path::cusps`](crate::path::Path::cusps)).
     Cusp {
         /// Arc length of the cusp (m).
@@ -229,8 +238,6 @@ pub enum Why {
     FleetPush,
     /// A push in a fleet's scenario (the rod would not hold either).
     FleetPushScenario,
-    /// A push that leaves the robot farther from the path than the path is long.
-    PushTooFar,
     /// Holds, zones or stops without re-timing, which only a re-timed law honours.
     HoldWithoutRetime,
     /// A boundary layer so thin that the closed loop needs more than 4 million steps.
@@ -256,7 +263,6 @@ impl std::fmt::Display for Why {
         let text = match self {
             Why::FleetPush => "push a robot of a fleet, whose loops the shared re-timer does not splice",
             Why::FleetPushScenario => "push a robot of a fleet: the shared re-timer does not splice one robot's loop (the rod would not hold either)",
-            Why::PushTooFar => "push the robot farther from the path than the path is long (a disturbance, not a new start: start a new scenario from there)",
             Why::HoldWithoutRetime => "hold zones or stops, which only a re-timed law can honour (re-timing is off)",
             Why::LayerTooThin => "is so thin against the path that the closed loop needs more than 4 million integration steps (steps of at most eps / (2 eta)); widen it",
             Why::StartTooFar => "is so far from the path against the robot's relaxation length L sin(phi) (robot.com_distance, robot.phi) that the closed loop needs more than 4 million integration steps",
@@ -307,6 +313,7 @@ impl std::fmt::Display for Message<'_> {
             Error::BoundaryTooFast { value, largest, note, .. } => write!(f, "{value} m/s cannot be met: the largest admissible is {largest} m/s{note}"),
             Error::Cusp { s, x, y } => write!(f, "turns back on itself at s = {s} m, ({x}, {y}): the tangent reverses there, which no controller can follow (the closest point is ambiguous on both sides and the heading would have to reverse at once); end the path there and start a second one, or round the turn"),
             Error::StartAtEnd { distance } => write!(f, "projects onto the end of the path, {distance} m from it: the robot would stop at once; start before the end"),
+            Error::PushTooFar { distance, length, .. } => write!(f, "leaves the robot {distance} m from the path, farther than the path is long ({length} m): a disturbance, not a new start; start a new scenario from there"),
             Error::PeriodTooLong { period, longest, .. } => write!(f, "{period} s is too long for this robot and limit: where the robot runs at the limit, one period would swing or relax its heading further than the sampled loop can be bounded for; the longest period that works here is {longest:.3e} s"),
             Error::Unsupported { why, .. } => write!(f, "{why}"),
         }
@@ -358,6 +365,7 @@ impl Error {
             | Error::Unsupported { field, .. } => Some(field),
             Error::StartAtEnd { .. } => Some("start.position"),
             Error::Cusp { .. } => Some("path"),
+            Error::PushTooFar { .. } => Some("events"),
             Error::EndNotReached { .. }
             | Error::Infeasible { .. }
             | Error::Solver { .. }

@@ -383,7 +383,11 @@ fn pushes_far_from_the_path_are_refused_by_name() {
     for (events, refused) in [(far, true), (small, false)] {
         let run = sc.run(&mut retimer, &events, &EventSettings::default(), 10.0);
         match run {
-            Err(e) if refused => assert_eq!(e.field(), Some("events"), "{e}"),
+            Err(e) if refused => {
+                assert_eq!(e.field(), Some("events"), "{e}");
+                // The first push carries the robot 10 m off a 3.4 m path: it is named.
+                assert!(matches!(e, Error::PushTooFar { event: 0, .. }), "{e}");
+            }
             Ok(run) if !refused => assert_eq!(run.reason, StopReason::Arrived),
             other => panic!("{refused}: {other:?}"),
         }

@@ -1288,10 +1288,7 @@ proptest! {
             Err(e) => {
                 // A scenario the library refuses while it runs names the events or the limit
                 // of the run, and says what is wrong in words, not as an internal field.
-                prop_assert!(
-                    e.path.starts_with("--events") || e.path.starts_with("events") || e.path == "--max-time",
-                    "{e}"
-                );
+                prop_assert!(e.path.starts_with("--events") || e.path == "--max-time", "{e}");
                 prop_assert!(!e.message.contains("changes."), "internal message: {e}");
                 prop_assert!(!e.message.contains("state."), "internal message: {e}");
             }
@@ -1315,4 +1312,22 @@ fn a_push_beside_the_end_ends_the_run_with_its_summary() {
         .expect("the run ends with a summary");
     assert!(run.summary.duration > 2.98, "{:?}", run.summary);
     assert_eq!(run.summary.arrived, run.reason == StopReason::Arrived);
+}
+
+/// A push that carries the robot farther from the path than the path is long is refused by
+/// its place in the events file.
+#[test]
+fn a_push_too_far_is_named_by_its_place_in_the_file() {
+    let problem = parse(&fuzz_base()).expect("valid");
+    let geo = tool::refine(&problem).expect("refines").geometry;
+    let text = json!([
+        {"kind": "limits", "time": 0.2, "wheel_speed": 9.0},
+        {"kind": "push", "time": 0.5, "dx": 5.0, "dy": 0.0},
+    ])
+    .to_string();
+    let events = tool::read_events(&text).expect("valid events");
+    let e = tool::simulate_scenario(&problem, &geo, &events, (true, None), |_| {})
+        .expect_err("refused");
+    assert_eq!(e.path, "--events[1]", "{e}");
+    assert!(e.message.contains("farther than the path is long"), "{e}");
 }

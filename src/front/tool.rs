@@ -596,7 +596,13 @@ pub fn simulate_scenario<S: FnMut(&Record)>(
         &settings,
         sink,
     )
-    .map_err(ProblemError::from)
+    .map_err(|e| match e {
+        // The event by its place in the file, as the events' validation names it.
+        Error::PushTooFar { event, .. } => {
+            ProblemError::new(format!("--events[{event}]"), e.message())
+        }
+        e => ProblemError::from(e),
+    })
 }
 
 /// A simulation's time limit: `seconds` when given, else what the law in force needs; `option`

@@ -708,10 +708,12 @@ impl<L: Laws> Hook for Scenario<'_, L> {
                     // within the path's length of the path, as a start is.
                     let path = followers[0].path();
                     let at = robots.poses[0].position();
-                    if (at - path.project(at, None).point).norm() > path.length() {
-                        return Err(Error::Unsupported {
-                            field: "events",
-                            why: Why::PushTooFar,
+                    let distance = (at - path.project(at, None).point).norm();
+                    if distance > path.length() {
+                        return Err(Error::PushTooFar {
+                            event: pushed.unwrap_or(0),
+                            distance,
+                            length: path.length(),
                         });
                     }
                     let clock = Instant::now();
