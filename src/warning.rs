@@ -39,6 +39,12 @@ pub enum Warning {
         /// The solver's error.
         reason: String,
     },
+    /// The Gauss-Newton QPs of the minimal warp stalled farther from the schedule than the
+    /// fastest law uniformly slowed, which is the law given instead.
+    WarpSlowedFastest {
+        /// The factor on the fastest law's squared speeds.
+        factor: f64,
+    },
     /// The minimal warp's Gauss-Newton sequence used all its QPs while still improving.
     WarpNotSettled {
         /// QPs run.
@@ -124,6 +130,7 @@ impl std::fmt::Display for Warning {
             Warning::DenseExcess { speed_excess, accel_excess } => write!(f, "the dense resampling exceeds the limits (wheel speed by {speed_excess:.3e}, acceleration by {accel_excess:.3e}, relative); strict tightens and re-solves until it does not"),
             Warning::StrictNotApplicable => write!(f, "strict does not apply to this baseline: its excess is reported as measured"),
             Warning::WarpQpFailed { reason } => write!(f, "minimal warp: a Gauss-Newton QP failed ({reason}); the law is the last admissible iterate"),
+            Warning::WarpSlowedFastest { factor } => write!(f, "minimal warp: the Gauss-Newton QPs stalled farther from the schedule than the fastest law slowed uniformly (its squared speeds times {factor:.3e}), which is the law given; a desired law closer to what the limits allow converges"),
             Warning::WarpNotSettled { rounds, last_decrease } => write!(f, "minimal warp: the Gauss-Newton sequence used all its {rounds} QPs and was still improving (last relative decrease {last_decrease:.1e}); the law is admissible, but a closer one may exist"),
             Warning::RepeatedPointsDropped { field, count } => write!(f, "{field}: {count} point(s) that repeat the one before them were dropped"),
             Warning::StartHeadingMoved { from, to } => write!(f, "start.heading: {from} rad lies within {UNSTABLE_HEADING_BAND} rad of the heading's unstable equilibrium (facing where the controller sends the robot), where no law can predict where it turns round; moved to {to} rad, for the refined law and the simulation alike (the robot turns round; omit start.heading to start in the steady heading)"),

@@ -1331,3 +1331,25 @@ fn a_push_too_far_is_named_by_its_place_in_the_file() {
     assert_eq!(e.path, "--events[1]", "{e}");
     assert!(e.message.contains("farther than the path is long"), "{e}");
 }
+
+/// A schedule far slower than the limits need (0.005 m/s on the valid problem): the law given
+/// is never farther from it than the fastest law slowed uniformly (the Gauss-Newton QPs
+/// stalled at a law of 4.7e7 s before), and the report says how it was found.
+#[test]
+fn a_very_slow_schedule_gets_a_law_near_it() {
+    let v = with(
+        with(valid(), &["objective"], json!("minimal_warp")),
+        &["timing"],
+        json!({"speed": 0.005}),
+    );
+    let p = parse(&v).expect("valid");
+    let done = tool::refine(&p).expect("a law");
+    let desired = p.path.length() / 0.005;
+    assert!(
+        (done.file.duration - desired).abs() < 0.05 * desired,
+        "{} s against the desired {desired} s",
+        done.file.duration
+    );
+    assert_ne!(done.file.status, SolveStatus::Solved);
+    assert!(done.file.max_wheel_accel.is_some_and(|a| a <= 40.0));
+}

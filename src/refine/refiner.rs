@@ -510,7 +510,27 @@ impl<'g> Refiner<'g> {
         );
         let (b, info) = match interior {
             Some(found) => found,
-            None => convex::minimal_warp_accel(problem, (&initial, &fastest), notes)?,
+            None => {
+                let (b, mut info) =
+                    convex::minimal_warp_accel(problem, (&initial, &fastest), notes)?;
+                // Never farther from the schedule than the best uniformly slowed fastest law
+                // (admissible with the ends at rest): where the QPs stall far from the answer
+                // (a schedule much slower than the limits allow), that law is the answer given.
+                let at_rest = |b: Option<f64>| b.is_none_or(|v| v == 0.0);
+                let (slowed, factor) =
+                    warp::best_slowing(&fastest, sigma, t, self.settings.smoothness);
+                let objective = |b: &[f64]| {
+                    let law = RefinedTiming::from_squared_speeds(sigma.clone(), b);
+                    warp::warp_objective(law.node_times(), t, self.settings.smoothness)
+                };
+                if at_rest(ends.0) && at_rest(ends.1) && objective(&slowed) < objective(&b) {
+                    info.status = SolveStatus::AlmostSolved;
+                    notes.push(Warning::WarpSlowedFastest { factor });
+                    (slowed, info)
+                } else {
+                    (b, info)
+                }
+            }
         };
         Ok((RefinedTiming::from_squared_speeds(sigma.clone(), &b), info))
     }

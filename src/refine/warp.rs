@@ -677,6 +677,57 @@ impl SpeedsProblem<'_> {
     }
 }
 
+/// The squared speeds `theta * fastest` with the factor `theta` in (0, 1] whose law is closest
+/// to the `desired` node times (a golden-section search on the objective in $\ln\theta$; the
+/// law's duration scales as $\theta^{-1/2}$). With the ends at rest every such law is
+/// admissible (the rows are homogeneous in the squared speeds): a floor under what the
+/// Gauss-Newton QPs return.
+pub(crate) fn best_slowing(
+    fastest: &[f64],
+    sigma: &[f64],
+    desired: &[f64],
+    smoothness: f64,
+) -> (Vec<f64>, f64) {
+    let law = |theta: f64| -> Vec<f64> { fastest.iter().map(|b| theta * b).collect() };
+    let f = |theta: f64| {
+        let b = law(theta);
+        let mut tau = vec![0.0];
+        for i in 0..b.len() - 1 {
+            let h =
+                2.0 * (sigma[i + 1] - sigma[i]) / (b[i].max(0.0).sqrt() + b[i + 1].max(0.0).sqrt());
+            tau.push(tau[i] + h);
+        }
+        warp_objective(&tau, desired, smoothness)
+    };
+    // The duration scales as 1 / sqrt(theta): search in u = ln theta over theta in
+    // [1e-12, 1].
+    let (mut lo, mut hi) = (-12.0f64 * std::f64::consts::LN_10, 0.0f64);
+    let golden = 0.5 * (5.0f64.sqrt() - 1.0);
+    let (mut a, mut b) = (hi - golden * (hi - lo), lo + golden * (hi - lo));
+    let (mut fa, mut fb) = (f(a.exp()), f(b.exp()));
+    for _ in 0..60 {
+        if fa <= fb {
+            hi = b;
+            b = a;
+            fb = fa;
+            a = hi - golden * (hi - lo);
+            fa = f(a.exp());
+        } else {
+            lo = a;
+            a = b;
+            fa = fb;
+            b = lo + golden * (hi - lo);
+            fb = f(b.exp());
+        }
+    }
+    let best = if f(1.0) <= fa.min(fb) {
+        1.0
+    } else {
+        (0.5 * (lo + hi)).exp()
+    };
+    (law(best), best)
+}
+
 /// Squared node speeds of the minimal warp under the acceleration limit `accel` (the rows of
 /// `stages` on `sigma`, the fixed `ends`), towards the `desired` node times, from the
 /// admissible `fastest` law (the time-optimal one) and the desired squared speeds
