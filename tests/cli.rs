@@ -647,3 +647,49 @@ fn a_robot_by_its_dimensions_refines_as_its_l_and_phi() {
     };
     assert_eq!(law(&sized), law(&paper));
 }
+
+/// `simulate --every k` writes the first tick and every k-th after it, the same rows as the
+/// full log's, and the same summary; 0 is refused by name.
+#[test]
+fn simulate_every_keeps_every_kth_tick() {
+    let problem = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data/figure_eight.json");
+    let problem = problem.to_str().expect("utf-8 path");
+    let (full, strided) = (tmp("every_1.csv"), tmp("every_7.csv"));
+    let a = run(&["simulate", problem, "-o", full.to_str().expect("utf-8")]);
+    let b = run(&[
+        "simulate",
+        problem,
+        "-o",
+        strided.to_str().expect("utf-8"),
+        "--every",
+        "7",
+    ]);
+    assert!(a.status.success() && b.status.success(), "{a:?} {b:?}");
+    let read = |p: &PathBuf| std::fs::read_to_string(p).expect("log written");
+    let (full_text, strided_text) = (read(&full), read(&strided));
+    let full_lines: Vec<&str> = full_text.lines().collect();
+    let strided_lines: Vec<&str> = strided_text.lines().collect();
+    assert_eq!(full_lines[0], strided_lines[0], "the header");
+    let every_seventh: Vec<&str> = full_lines[1..].iter().step_by(7).copied().collect();
+    assert_eq!(&strided_lines[1..], &every_seventh[..]);
+    assert!(
+        strided_lines.len() * 6 < full_lines.len(),
+        "{} rows",
+        strided_lines.len()
+    );
+    // The summary (on stdout when the log goes to a file) is the same run's.
+    assert_eq!(a.stdout, b.stdout);
+    let zero = run(&[
+        "simulate",
+        problem,
+        "-o",
+        strided.to_str().expect("utf-8"),
+        "--every",
+        "0",
+    ]);
+    assert_eq!(zero.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&zero.stderr).contains("--every"),
+        "{zero:?}"
+    );
+}

@@ -100,6 +100,10 @@ enum Command {
         /// gamma scales to (the baseline).
         #[arg(long, requires = "events")]
         no_retime: bool,
+        /// Write every k-th control tick to the log (the first, then every k-th after it); the
+        /// summary and the plot still see every tick.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+        every: u64,
     },
 }
 
@@ -445,6 +449,7 @@ fn run(cmd: Command) -> Res<ExitCode> {
             max_time,
             events,
             no_retime,
+            every,
         } => {
             let p = read_problem(&problem)?;
             let mut inputs = vec![(problem.as_path(), "problem")];
@@ -463,7 +468,8 @@ fn run(cmd: Command) -> Res<ExitCode> {
                 Some(file) => Some(tool::read_events(&read_text(file)?)?),
                 None => None,
             };
-            let mut log = Log::new(log_file, plot.is_some());
+            let stride = usize::try_from(every).unwrap_or(usize::MAX);
+            let mut log = Log::new(log_file, plot.is_some(), stride);
             log.header();
             let (summary, reason, retimes) = match &events {
                 Some(events) => {
@@ -532,6 +538,9 @@ struct Log {
     kept: Kept,
     every: usize,
     seen: usize,
+    /// The log keeps every `stride`-th tick; `ticks` counts them all.
+    stride: usize,
+    ticks: usize,
 }
 
 /// What a plot of the run keeps: the poses at a stride (a trajectory), and the wheel speeds
@@ -548,7 +557,7 @@ struct Kept {
 const PLOT_RECORDS: usize = 8192;
 
 impl Log {
-    fn new(file: Option<File>, keep: bool) -> Self {
+    fn new(file: Option<File>, keep: bool, stride: usize) -> Self {
         let out: Box<dyn Write> = match file {
             Some(f) => Box::new(BufWriter::new(f)),
             None => Box::new(BufWriter::new(std::io::stdout())),
@@ -565,6 +574,8 @@ impl Log {
             },
             every: 1,
             seen: 0,
+            stride,
+            ticks: 0,
         }
     }
 
@@ -582,10 +593,20 @@ impl Log {
 
     fn record(&mut self, r: &Record) {
         let c = &r.command;
-        self.write(format_args!(
-            "{},{},{},{},{},{},{},{},{}\n",
-            r.t, r.pose.x, r.pose.y, r.pose.heading, c.u.left, c.u.right, c.gamma, c.offset, c.s
-        ));
+        if self.ticks.is_multiple_of(self.stride) {
+            self.write(format_args!(
+                "{},{},{},{},{},{},{},{},{}\n",
+                r.t,
+                r.pose.x,
+                r.pose.y,
+                r.pose.heading,
+                c.u.left,
+                c.u.right,
+                c.gamma,
+                c.offset,
+                c.s
+            ));
+        }
         if self.keep {
             let kept = &mut self.kept;
             kept.left.push(r.t, c.u.left);
@@ -604,6 +625,7 @@ impl Log {
             }
             self.seen += 1;
         }
+        self.ticks += 1;
     }
 
     fn finish(mut self, target: Option<&FsPath>) -> Res<Kept> {
