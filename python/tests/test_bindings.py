@@ -383,3 +383,40 @@ def test_python_arguments_are_named_when_wrong():
         assert info.value.field == field, (info.value.field, str(info.value))
         assert text in str(info.value), str(info.value)
         assert "--max-time" not in str(info.value)
+
+
+def test_every_key_of_the_problem_file_reaches_problem():
+    """Each key of FORMAT.md's table of the problem file has its argument in ``problem()``
+    (the robot's keys through the ``Robot``), so a key added to the file without one fails
+    here; ``spacing`` reaches the grid."""
+    import inspect
+
+    table = (Path(__file__).resolve().parents[2] / "FORMAT.md").read_text()
+    table = table[: table.index("Paths:")]
+    keys = set()
+    for row in table.splitlines():
+        if row.startswith("| `"):
+            keys.update(k for k in row.split("|")[1].split("`") if k.strip(", ").strip())
+    arguments = {
+        "robot.wheel_radius": "robot", "robot.com_distance": "robot", "robot.phi": "robot",
+        "robot.track_width": "robot", "robot.point_ahead": "robot",
+        "limits.wheel_speed": "wheel_speed", "limits.wheel_accel": "wheel_accel",
+        "limits.margin": "margin", "start": "position", "start.heading": "heading",
+        "start.position": "position", "controller.eta": "eta",
+        "controller.switching": "boundary_layer", "controller.period": "period",
+        "path": "path", "timing": "speed", "boundary": "start_speed", "objective": "objective",
+        "grid": "grid", "spacing": "spacing", "strict": "strict",
+    }
+    assert keys == set(arguments), keys ^ set(arguments)
+    taken = inspect.signature(ddr.problem).parameters
+    for key, name in arguments.items():
+        assert name in taken, f"{key}: problem() has no {name}"
+    robot = ddr.Robot.table_i()
+    path = ddr.line((0.0, 0.0), (2.0, 0.0))
+    uniform = ddr.problem(robot, path, 10.0, wheel_accel=40.0, grid=200, spacing="uniform")
+    assert uniform.spacing == "uniform"
+    graded = ddr.problem(robot, path, 10.0, wheel_accel=40.0, grid=200)
+    assert graded.spacing == "graded"
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.problem(robot, path, 10.0, spacing="random")
+    assert info.value.field == "spacing", info.value

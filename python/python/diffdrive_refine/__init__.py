@@ -158,6 +158,7 @@ def problem(
     end_speed: Optional[float] = None,
     objective: str = "time_optimal",
     grid: Optional[int] = None,
+    spacing: Optional[str] = None,
     strict: bool = True,
 ) -> Problem:
     """A problem, as a problem file of the command-line tool gives it (``FORMAT.md``).
@@ -170,7 +171,8 @@ def problem(
     ``period`` seconds (default 1e-3; the law is certified for that sampled loop). The desired timing is a constant ``speed`` (m/s, default
     0.3) or ``times`` (one per path point, with :func:`points`). ``start_speed`` and
     ``end_speed`` (m/s) default to rest. ``grid`` segments default to the number of path
-    points for :func:`points`, else 1000; ``strict`` re-solves until the dense resampling
+    points for :func:`points`, else 1000, spaced ``"graded"`` (the default) or ``"uniform"``
+    (``spacing``); ``strict`` re-solves until the dense resampling
     shows no excess over the limits. Values may be numpy scalars and arrays; a value that is
     not finite raises :class:`ProblemError` naming its field.
     """
@@ -213,6 +215,8 @@ def problem(
         }
     if grid is not None:
         file["grid"] = grid
+    if spacing is not None:
+        file["spacing"] = spacing
     return Problem.from_json(_json.dumps(_plain(file, ""), allow_nan=False))
 
 
