@@ -506,18 +506,8 @@ struct Log {
 
 impl Log {
     fn push(&mut self, r: &Record) {
-        let c = &r.command;
-        let row = [
-            r.t,
-            r.pose.x,
-            r.pose.y,
-            r.pose.heading,
-            c.u.left,
-            c.u.right,
-            c.gamma,
-            c.offset,
-        ];
-        for (col, v) in self.columns.iter_mut().zip(row) {
+        // The log's columns but the arc length.
+        for (col, v) in self.columns.iter_mut().zip(r.row()) {
             col.push(v);
         }
     }

@@ -588,23 +588,16 @@ impl Log {
     }
 
     fn header(&mut self) {
-        self.write(format_args!("time,X,Y,beta,uL,uR,gamma,lateral_error,s\n"));
+        let header = Record::COLUMNS.join(",");
+        self.write(format_args!("{header}\n"));
     }
 
     fn record(&mut self, r: &Record) {
         let c = &r.command;
         if self.ticks.is_multiple_of(self.stride) {
+            let [t, x, y, beta, left, right, gamma, offset, s] = r.row();
             self.write(format_args!(
-                "{},{},{},{},{},{},{},{},{}\n",
-                r.t,
-                r.pose.x,
-                r.pose.y,
-                r.pose.heading,
-                c.u.left,
-                c.u.right,
-                c.gamma,
-                c.offset,
-                c.s
+                "{t},{x},{y},{beta},{left},{right},{gamma},{offset},{s}\n"
             ));
         }
         if self.keep {

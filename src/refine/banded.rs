@@ -152,27 +152,12 @@ impl Kkt {
             let d = sigma[k + 1] - sigma[k];
             weight.push(2.0 * d / scale.sqrt());
             first.push(rows.len());
-            let am = accel * st.accel_scale;
-            // The rows without a lever, and the pairs' cuts, bound the node alone.
-            if lean.cap().is_finite() {
-                upper[k] = upper[k].min(am * lean.cap() / scale);
-            }
-            // Only the sides that can bind below the node's bound: the method's cost is in its
+            // The rows without a lever, and the pairs' cuts, bound the node alone; only the
+            // sides that can bind below the node's bound enter: the method's cost is in its
             // rows, and most rows of a smooth segment never bind.
-            let x_max = if am > 0.0 {
-                st.b_max / am
-            } else {
-                f64::INFINITY
-            };
-            for (slope, half, side) in lean.sides(x_max) {
-                // side (y - slope x) <= am half, in z = x / scale, scaled to coefficients <= 1.
-                let w = slope.abs().max(1.0);
-                rows.push(Row {
-                    p: -side * slope / w,
-                    q: side / w,
-                    r: am * half / (scale * w),
-                });
-            }
+            let (bound, sides) = lean.scaled_sides(st, accel * st.accel_scale, scale);
+            upper[k] = bound;
+            rows.extend(sides.map(|(p, q, r)| Row { p, q, r }));
         }
         first.push(rows.len());
         Kkt {

@@ -118,12 +118,6 @@ impl<const R: usize> Lean<R> {
         l
     }
 
-    /// The bound on $x_k$ alone per unit $A$: rows without a lever on the acceleration, and
-    /// the cuts of pairs of rows.
-    pub(crate) fn cap(&self) -> f64 {
-        self.cap
-    }
-
     /// No rows: a stage without a segment (the last node).
     pub(crate) fn empty() -> Self {
         Lean {
@@ -146,6 +140,34 @@ impl<const R: usize> Lean<R> {
                 .filter(move |&side| self.alone_below(k, side, hi))
                 .map(move |side| (self.slope[k], self.half[k], side))
         })
+    }
+
+    /// The rows of `stage`'s segment for an interior-point solver in $z = x / $ `scale` under
+    /// the acceleration limit `am` (the limit times the stage's scale): the bound of node
+    /// $z_k$ (its speed bound and the cap of the rows without a lever), and the sides that can
+    /// bind below it as $(p, q, r)$, $p z_k + q z_{k+1} \le r$, scaled so that
+    /// $\max(|p|, |q|) = 1$.
+    pub(crate) fn scaled_sides(
+        &self,
+        stage: &Stage<R>,
+        am: f64,
+        scale: f64,
+    ) -> (f64, impl Iterator<Item = (f64, f64, f64)> + '_) {
+        let mut upper = stage.b_max / scale;
+        if self.cap.is_finite() {
+            upper = upper.min(am * self.cap / scale);
+        }
+        let x_max = if am > 0.0 {
+            stage.b_max / am
+        } else {
+            f64::INFINITY
+        };
+        let sides = self.sides(x_max).map(move |(slope, half, side)| {
+            // side (y - slope x) <= am half, in z = x / scale.
+            let w = slope.abs().max(1.0);
+            (-side * slope / w, side / w, am * half / (scale * w))
+        });
+        (upper, sides)
     }
 
     /// Whether row k's upper bound (`side` 1) or lower bound (`side` -1) is strictly the

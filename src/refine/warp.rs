@@ -59,8 +59,8 @@ const GAP: f64 = 1e-10;
 
 /// Dual residual at which the method stops, relative to the gradient's largest entry there.
 /// Once the active slacks are at rounding level the Newton matrix's weights $\lambda/s$ are
-/// huge and the residual stalls near $10^{-8}$ of the gradient (as in `banded`), while the
-/// objective has long settled. Where the gradient itself vanishes (a schedule the limits
+/// huge and the residual stalls well above rounding (as in `banded`), while the objective has
+/// long settled. Where the gradient itself vanishes (a schedule the limits
 /// allow, the objective's floor) the floor decides instead.
 const RESIDUAL: f64 = 1e-7;
 
@@ -89,18 +89,22 @@ impl Rows {
         self.h.len()
     }
 
+    /// Row `r` of $Gx$.
+    fn times(&self, r: usize, x: &[f64]) -> f64 {
+        let j = self.var[r];
+        self.a[r] * x[j]
+            + if self.b[r] != 0.0 {
+                self.b[r] * x[j + 1]
+            } else {
+                0.0
+            }
+    }
+
     /// Slacks $h - Gx$; false where one is not positive.
     fn slacks(&self, x: &[f64], s: &mut [f64]) -> bool {
         let mut ok = true;
         for r in 0..self.len() {
-            let j = self.var[r];
-            let gx = self.a[r] * x[j]
-                + if self.b[r] != 0.0 {
-                    self.b[r] * x[j + 1]
-                } else {
-                    0.0
-                };
-            s[r] = self.h[r] - gx;
+            s[r] = self.h[r] - self.times(r, x);
             ok &= s[r] > 0.0;
         }
         ok
@@ -120,14 +124,7 @@ impl Rows {
     /// `out = -G d` (the slacks' change for a step `d`).
     fn slack_change(&self, d: &[f64], out: &mut [f64]) {
         for r in 0..self.len() {
-            let j = self.var[r];
-            let gd = self.a[r] * d[j]
-                + if self.b[r] != 0.0 {
-                    self.b[r] * d[j + 1]
-                } else {
-                    0.0
-                };
-            out[r] = -gd;
+            out[r] = -self.times(r, d);
         }
     }
 
@@ -190,29 +187,29 @@ pub(crate) fn interior_point<P: Smooth>(
         .fold(0.0f64, |a, v| a.max(v.abs()))
         .max(f64::MIN_POSITIVE);
     let floor = floor.max(f64::MIN_POSITIVE);
-    let mut gap_tol = GAP * problem.value(x).max(floor);
+    // The objective at x, kept with it.
+    let mut value = problem.value(x);
 
     // Duals on the central path of mu = |grad| mean(s).
     let mean_s = s.iter().sum::<f64>() / m.max(1) as f64;
-    let mu0 = (g_scale * mean_s).max(gap_tol);
+    let mu0 = (g_scale * mean_s).max(GAP * value.max(floor));
     let mut lam: Vec<f64> = s.iter().map(|&sv| mu0 / sv).collect();
     let (mut diag, mut off) = (vec![0.0; n], vec![0.0; n]);
     let (mut dx, mut dxa, mut rd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let (mut ds, mut dl, mut dsa, mut dla) =
         (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
     let (mut w, mut tmp, mut trial_s) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
-    let mut trial = vec![0.0; n];
+    let (mut trial, mut gt) = (vec![0.0; n], vec![0.0; n]);
     for iteration in 0..MAX_ITERATIONS {
         problem.gradient(x, &mut g);
         rd.copy_from_slice(&g);
         rows.add_gt(&lam, &mut rd);
         let gap: f64 = lam.iter().zip(&s).map(|(l, s)| l * s).sum();
-        let value_now = problem.value(x);
         let residual = rd.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let res_tol = RESIDUAL * g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         // Stationary, or at the objective's floor (it is nonnegative: the global minimum).
-        let at_floor = problem.value(x) <= GAP * floor;
-        if gap <= gap_tol && (residual <= res_tol || at_floor) {
+        let at_floor = value <= GAP * floor;
+        if gap <= GAP * value.max(floor) && (residual <= res_tol || at_floor) {
             return Some(Outcome {
                 iterations: iteration,
                 converged: true,
@@ -243,7 +240,7 @@ pub(crate) fn interior_point<P: Smooth>(
         // Mehrotra's centring, but no faster fall of the complementarity than of the dual
         // residual (both relative to their tolerances' scales): where the duals of active
         // constraints went to zero with their slacks, the residual could not fall any more.
-        let lagging = (residual / g_scale) / (gap / value_now.max(floor));
+        let lagging = (residual / g_scale) / (gap / value.max(floor));
         let sigma = (mu_a / mu)
             .clamp(0.0, 1.0)
             .powi(3)
@@ -269,13 +266,10 @@ pub(crate) fn interior_point<P: Smooth>(
                     };
                 tmp[r] = w[r] / s[r];
             }
-            for (d, gv) in dx.iter_mut().zip(&g) {
-                *d = -gv;
-            }
-            let mut gt = vec![0.0; n];
+            gt.iter_mut().for_each(|v| *v = 0.0);
             rows.add_gt(&tmp, &mut gt);
-            for (d, v) in dx.iter_mut().zip(&gt) {
-                *d -= v;
+            for ((d, gv), v) in dx.iter_mut().zip(&g).zip(&gt) {
+                *d = -gv - v;
             }
             problem.solve(dx);
         };
@@ -289,8 +283,7 @@ pub(crate) fn interior_point<P: Smooth>(
             dl[r] = w[r] / s[r] - lam[r] - lam[r] / s[r] * ds[r];
         }
         let mut alpha = (0.99 * max_step(&s, &ds).min(max_step(&lam, &dl))).min(1.0);
-        let value = problem.value(x);
-        let mut accepted = false;
+        let mut accepted = None;
         for _ in 0..40 {
             for j in 0..n {
                 trial[j] = x[j] + alpha * dx[j];
@@ -303,26 +296,27 @@ pub(crate) fn interior_point<P: Smooth>(
             if trial_s.iter().all(|&v| v > 0.0) {
                 // The merit's change: the objective's, less the target times the change of
                 // the slacks' log sum.
-                let change = problem.value(&trial) - value - target * log_ratio_sum(&s, &ds, alpha);
+                let next = problem.value(&trial);
+                let change = next - value - target * log_ratio_sum(&s, &ds, alpha);
                 // The merit's rounding (a sum of N terms) is no measured increase, nor is one
                 // within the complementarity: near the optimum the objective of a feasible point
                 // may rise by up to the gap as the complementarity falls.
                 let rounding = 1e-15 * n as f64 * value.abs();
                 if change <= 1e-4 * alpha * slope.min(0.0) + rounding + 0.1 * gap {
-                    accepted = true;
+                    accepted = Some(next);
                     break;
                 }
             }
             alpha *= 0.5;
         }
-        if !accepted {
+        let Some(next) = accepted else {
             // No progress along the Newton direction: the merit is flat to rounding.
             return Some(Outcome {
                 iterations: iteration + 1,
                 converged: false,
             });
-        }
-        gap_tol = GAP * problem.value(&trial).max(floor);
+        };
+        value = next;
         x.copy_from_slice(&trial);
         s.copy_from_slice(&trial_s);
         for r in 0..m {
@@ -336,7 +330,7 @@ pub(crate) fn interior_point<P: Smooth>(
 }
 
 /// $\sum_r \ln(1 + \alpha\, ds_r / s_r)$, the change of the slacks' log sum for a step: by
-/// products of eight factors (a logarithm costs as much as twenty products), each factor
+/// products of eight factors (a logarithm costs many products), each factor
 /// positive within the fraction to the boundary; a product outside the normal range takes
 /// its factors one by one.
 fn log_ratio_sum(s: &[f64], ds: &[f64], alpha: f64) -> f64 {
@@ -758,22 +752,13 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
     let mut rows = Rows::default();
     for i in 0..n {
         let (st, lean) = (&stages[i], &pass_rows[i]);
-        let am = accel * st.accel_scale;
-        if lean.cap().is_finite() {
-            upper[i] = upper[i].min(am * lean.cap() / scale);
-        }
-        let x_max = if am > 0.0 {
-            st.b_max / am
-        } else {
-            f64::INFINITY
-        };
-        for (slope, half, side) in lean.sides(x_max) {
-            let (on_x, on_y, h) = (-side * slope, side, am * half / scale);
-            let w = on_x.abs().max(1.0);
+        let (bound, sides) = lean.scaled_sides(st, accel * st.accel_scale, scale);
+        upper[i] = bound;
+        for (on_x, on_y, h) in sides {
             match (var[i], var[i + 1]) {
-                (Some(j), Some(_)) => rows.push(j, (on_x / w, on_y / w), h / w),
-                (Some(j), None) if on_x != 0.0 => rows.push(j, (on_x / w, 0.0), h / w),
-                (None, Some(j)) => rows.push(j, (on_y / w, 0.0), h / w),
+                (Some(j), Some(_)) => rows.push(j, (on_x, on_y), h),
+                (Some(j), None) if on_x != 0.0 => rows.push(j, (on_x, 0.0), h),
+                (None, Some(j)) => rows.push(j, (on_y, 0.0), h),
                 _ => {}
             }
         }

@@ -102,6 +102,39 @@ pub struct Record {
     pub command: Command,
 }
 
+impl Record {
+    /// The names of [`Record::row`]'s columns, as the logs of the tool and the Python package
+    /// name them.
+    pub const COLUMNS: [&'static str; 9] = [
+        "time",
+        "X",
+        "Y",
+        "beta",
+        "uL",
+        "uR",
+        "gamma",
+        "lateral_error",
+        "s",
+    ];
+
+    /// The record as a log's row: time, CoM position, heading, wheel speeds, gamma, lateral
+    /// error and the path arc length of the projection.
+    pub fn row(&self) -> [f64; 9] {
+        let c = &self.command;
+        [
+            self.t,
+            self.pose.x,
+            self.pose.y,
+            self.pose.heading,
+            c.u.left,
+            c.u.right,
+            c.gamma,
+            c.offset,
+            c.s,
+        ]
+    }
+}
+
 /// Why a simulation stopped; in files by its snake-case name (`"stopped_away"`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
