@@ -1,6 +1,6 @@
 //! SVG figures in the spirit of the paper's Figs. 2 and 4-8.
 
-use std::path::Path as FsPath;
+use std::path::{Path as FsPath, PathBuf};
 
 use diffdrive_refine::front::plot::{svg, Panel};
 use diffdrive_refine::{
@@ -22,15 +22,20 @@ fn with(panel: Panel, series: impl IntoIterator<Item = (String, Vec<(f64, f64)>)
         .fold(panel, |p, (name, pts)| p.series(name, pts))
 }
 
-/// One panel as an SVG file.
-fn write(file: &FsPath, panel: Panel) -> Res {
-    std::fs::write(file, svg(&[panel], (900, 600))?)?;
-    Ok(())
+/// One panel as an SVG file, which is added to `written`.
+fn write(written: &mut Vec<PathBuf>, file: &FsPath, panel: Panel) -> Res {
+    write_panels(written, file, &[panel])
 }
 
-/// Panels stacked in one SVG file.
-fn write_panels(file: &FsPath, panels: &[Panel]) -> Res {
-    std::fs::write(file, svg(panels, (900, 450 * panels.len() as u32))?)?;
+/// Panels stacked in one SVG file, which is added to `written`.
+fn write_panels(written: &mut Vec<PathBuf>, file: &FsPath, panels: &[Panel]) -> Res {
+    let height = if panels.len() == 1 {
+        600
+    } else {
+        450 * panels.len() as u32
+    };
+    std::fs::write(file, svg(panels, (900, height))?)?;
+    written.push(file.to_path_buf());
     Ok(())
 }
 
@@ -71,8 +76,15 @@ fn gamma_series(logs: &[SimLog]) -> Vec<(String, Vec<(f64, f64)>)> {
         .collect()
 }
 
-pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> Res {
+/// Writes every figure into `dir`; the files written, in order.
+pub fn write_all(
+    dir: &FsPath,
+    set20: &ReachableSet,
+    um20: &Run,
+    um10: &Run,
+) -> Result<Vec<PathBuf>, Box<dyn std::error::Error>> {
     std::fs::create_dir_all(dir)?;
+    let mut written = vec![];
     // Fig. 2: the rhombus at heading 0.3 rad with the three bounds.
     let beta = 0.3;
     let circle = |r: f64| {
@@ -91,6 +103,7 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
         })
         .collect();
     write(
+        &mut written,
         &dir.join("fig2_reachable_set.svg"),
         with(
             Panel::new(
@@ -137,6 +150,7 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
     }
     // Only the first few rod positions get a legend entry; the rest share the colour cycle.
     write(
+        &mut written,
         &dir.join("fig4_rod.svg"),
         with(
             Panel::new("Rod during load carrying (Um = 20)", "X (m)", "Y (m)"),
@@ -162,6 +176,7 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
             .collect()
     };
     write(
+        &mut written,
         &dir.join("fig5_robots.svg"),
         with(
             Panel::new("Robot trajectories (Um = 20)", "X (m)", "Y (m)"),
@@ -171,6 +186,7 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
     )?;
     // Figs. 6 and 7: wheel speeds with the limits.
     write(
+        &mut written,
         &dir.join("fig6_wheel_speeds_um20.svg"),
         with(
             Panel::new("Wheel speeds, Um = 20", "t (s)", "u (rad/s)"),
@@ -180,6 +196,7 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
         .limit(-20.0),
     )?;
     write_panels(
+        &mut written,
         &dir.join("fig7_wheel_speeds_um10.svg"),
         &[
             with(
@@ -203,6 +220,7 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
     let mut both = traj(um20, "Um = 20");
     both.extend(traj(um10, "Um = 10"));
     write(
+        &mut written,
         &dir.join("fig8_limits_compared.svg"),
         with(
             Panel::new("Trajectories at Um = 20 and Um = 10", "X (m)", "Y (m)"),
@@ -222,11 +240,12 @@ pub fn write_all(dir: &FsPath, set20: &ReachableSet, um20: &Run, um10: &Run) -> 
         )
     };
     write(
+        &mut written,
         &dir.join("fig8_x_of_t.svg"),
         with(
             Panel::new("Robot 2: X against time at both limits", "t (s)", "X (m)"),
             [xt(um20, "Um = 20"), xt(um10, "Um = 10")],
         ),
     )?;
-    Ok(())
+    Ok(written)
 }

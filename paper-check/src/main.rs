@@ -63,6 +63,8 @@ struct Row {
     paper: Option<f64>,
     reproduced: f64,
     tolerance: f64,
+    /// The value the row is compared with, for `near`.
+    target: Option<f64>,
     criterion: &'static str,
     verdict: String,
     pass: bool,
@@ -128,20 +130,41 @@ impl Claim<'_> {
     /// |value - target| <= tol.
     fn near(self, value: f64, target: f64, tol: f64) {
         let ok = (value - target).abs() <= tol;
-        self.push(value, tol, "|reproduced - target| <= tolerance", ok);
+        self.push(
+            value,
+            (tol, Some(target)),
+            "|reproduced - target| <= tolerance",
+            ok,
+        );
     }
 
     /// value <= bound.
     fn at_most(self, value: f64, bound: f64) {
-        self.push(value, bound, "reproduced <= tolerance", value <= bound);
+        self.push(
+            value,
+            (bound, None),
+            "reproduced <= tolerance",
+            value <= bound,
+        );
     }
 
     /// value >= bound.
     fn at_least(self, value: f64, bound: f64) {
-        self.push(value, bound, "reproduced >= tolerance", value >= bound);
+        self.push(
+            value,
+            (bound, None),
+            "reproduced >= tolerance",
+            value >= bound,
+        );
     }
 
-    fn push(self, value: f64, tolerance: f64, criterion: &'static str, ok: bool) {
+    fn push(
+        self,
+        value: f64,
+        (tolerance, target): (f64, Option<f64>),
+        criterion: &'static str,
+        ok: bool,
+    ) {
         let slip_shown = match (self.verdict, self.paper) {
             (Verdict::Slip, Some(p)) => (value - p).abs() > self.precision,
             _ => true,
@@ -158,6 +181,7 @@ impl Claim<'_> {
             paper: self.paper,
             reproduced: value,
             tolerance,
+            target,
             criterion,
             verdict,
             pass: ok && slip_shown && value.is_finite(),
@@ -214,17 +238,20 @@ fn largest_wheel_speed_needed(robot: &Robot, trajectory: &Trajectory) -> f64 {
 fn main() -> ExitCode {
     let args = Args::parse();
     match check(&args) {
-        Ok(table) => {
+        Ok((table, figures)) => {
             let failed = table.rows.iter().filter(|r| !r.pass).count();
             if args.json {
                 println!(
                     "{}",
-                    serde_json::json!({ "rows": table.rows, "failed": failed })
+                    serde_json::json!({ "rows": table.rows, "failed": failed, "figures": figures })
                 );
             } else {
                 print_table(&table);
                 println!("\n{} passed, {} failed", table.rows.len() - failed, failed);
-                println!("figures: {}", args.out.display());
+                println!("figures written:");
+                for f in &figures {
+                    println!("  {}", f.display());
+                }
             }
             if failed == 0 {
                 ExitCode::SUCCESS
@@ -239,27 +266,72 @@ fn main() -> ExitCode {
     }
 }
 
-fn print_table(t: &Table) {
-    println!(
-        "{:<48} {:>12} {:>14} {:>11}  {:<4}  {:<38} claim",
-        "id", "paper", "reproduced", "tolerance", "", "verdict"
-    );
-    for r in &t.rows {
-        let paper = r.paper.map_or("-".to_string(), |p| format!("{p:.6}"));
-        println!(
-            "{:<48} {:>12} {:>14.6} {:>11.3e}  {:<4}  {:<38} {}",
-            r.id,
-            paper,
-            r.reproduced,
-            r.tolerance,
-            if r.pass { "PASS" } else { "FAIL" },
-            r.verdict,
-            r.claim
-        );
+/// Width of the table: it fits a 100-column terminal.
+const WIDTH: usize = 100;
+
+/// A number as the table shows it: six decimals in a readable range, else three digits and
+/// an exponent (a tolerance of 1e-15 is not `0.000000`).
+fn num(x: f64) -> String {
+    if x == 0.0 {
+        "0".to_string()
+    } else if (1e-3..1e6).contains(&x.abs()) {
+        format!("{x:.6}")
+    } else {
+        format!("{x:.3e}")
     }
 }
 
-fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
+/// The row's criterion in words: `within 5e-5 of 0.0808`, `at most 10`, `at least 0.99`.
+fn criterion_text(r: &Row) -> String {
+    match (r.criterion.starts_with("|reproduced"), r.target) {
+        (true, Some(target)) => format!("within {:.1e} of {}", r.tolerance, num(target)),
+        _ if r.criterion.contains("<=") => format!("at most {}", num(r.tolerance)),
+        _ => format!("at least {}", num(r.tolerance)),
+    }
+}
+
+/// `text` broken into lines of at most `width` characters after `indent` spaces.
+fn wrapped(text: &str, indent: usize, width: usize) -> Vec<String> {
+    let mut lines = vec![];
+    let mut line = String::new();
+    for word in text.split_whitespace() {
+        if !line.is_empty() && indent + line.len() + 1 + word.len() > width {
+            lines.push(format!("{:indent$}{line}", ""));
+            line.clear();
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    if !line.is_empty() {
+        lines.push(format!("{:indent$}{line}", ""));
+    }
+    lines
+}
+
+fn print_table(t: &Table) {
+    println!("{:<4}  {:<44} {:>14}  criterion", "", "id", "reproduced");
+    println!("{:6}verdict: the claim", "");
+    println!("{}", "-".repeat(WIDTH));
+    for r in &t.rows {
+        println!(
+            "{:<4}  {:<44} {:>14}  {}",
+            if r.pass { "PASS" } else { "FAIL" },
+            r.id,
+            num(r.reproduced),
+            criterion_text(r)
+        );
+        let paper = r
+            .paper
+            .map_or(String::new(), |p| format!(" (paper prints {p})"));
+        for line in wrapped(&format!("{}{paper}: {}", r.verdict, r.claim), 6, WIDTH) {
+            println!("{line}");
+        }
+    }
+}
+
+fn check(args: &Args) -> Result<(Table, Vec<PathBuf>), Box<dyn std::error::Error>> {
     let mut t = Table::default();
     let robot = Robot::table_i();
     let sv = robot.singular_values();
@@ -539,6 +611,6 @@ fn check(args: &Args) -> Result<Table, Box<dyn std::error::Error>> {
         .beyond()
         .near(rn.duration, rr.duration, 0.01 * rr.duration);
 
-    figures::write_all(&args.out, &at20, &r20, &r10s)?;
-    Ok(t)
+    let figures = figures::write_all(&args.out, &at20, &r20, &r10s)?;
+    Ok((t, figures))
 }

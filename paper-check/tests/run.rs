@@ -90,3 +90,58 @@ fn json_has_every_required_row_and_all_pass() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The table a user reads fits a 100-column terminal, gives each row's criterion in words
+/// and its claim below it, and lists the figure files it wrote, each of which exists.
+#[test]
+fn the_table_fits_100_columns_and_lists_its_figures() {
+    let dir = std::env::temp_dir().join(format!("paper-check-table-{}", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_paper-check"))
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .expect("paper-check runs");
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).expect("text");
+    for line in text.lines() {
+        assert!(
+            line.chars().count() <= 100,
+            "{} columns: {line}",
+            line.len()
+        );
+    }
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("PASS ") || l.starts_with("FAIL "))
+        .collect();
+    assert!(rows.len() >= REQUIRED.len());
+    for row in &rows {
+        assert!(
+            ["within ", "at most ", "at least "]
+                .iter()
+                .any(|c| row.contains(c)),
+            "no criterion: {row}"
+        );
+    }
+    for id in REQUIRED {
+        assert!(
+            rows.iter().any(|r| r.split_whitespace().nth(1) == Some(id)),
+            "{id}"
+        );
+    }
+    let listed: Vec<&str> = text
+        .lines()
+        .skip_while(|l| *l != "figures written:")
+        .skip(1)
+        .map(str::trim)
+        .collect();
+    assert!(listed.len() >= 4, "{listed:?}");
+    for f in listed {
+        assert!(
+            std::fs::metadata(f).is_ok_and(|m| m.len() > 0),
+            "{f} not written"
+        );
+        assert!(std::path::Path::new(f).starts_with(&dir), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
