@@ -48,7 +48,7 @@ impl Pose {
 }
 
 /// The switching function of the direction law.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Switching {
     /// $\operatorname{sgn}(G)$, the paper's law: finite-distance convergence, then chattering.

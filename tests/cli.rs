@@ -52,16 +52,23 @@ fn shipped_examples_refine_check_and_simulate() {
         let am = problem["limits"]["wheel_accel"].as_f64();
 
         let out = run(&["check", f]);
-        assert!(
-            out.status.success(),
-            "{f}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: Value = serde_json::from_slice(&out.stdout).expect("check prints JSON");
-        assert!(
-            v["heading_aware"]["max_wheel_speed"].as_f64().is_some(),
-            "{f}"
-        );
+        if problem.get("timing").is_some() {
+            assert!(
+                out.status.success(),
+                "{f}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let v: Value = serde_json::from_slice(&out.stdout).expect("check prints JSON");
+            assert!(
+                v["heading_aware"]["max_wheel_speed"].as_f64().is_some(),
+                "{f}"
+            );
+        } else {
+            // check tests the desired trajectory: without a schedule there is none.
+            assert_eq!(out.status.code(), Some(2), "{f}");
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(err.starts_with("error: timing: missing"), "{f}: {err}");
+        }
 
         let refined = tmp(&format!(
             "{}.refined.json",
@@ -424,10 +431,8 @@ fn parse_and_refine(text: &str) {
                 ..RefineSettings::default()
             };
             if let Ok(r) = Refiner::new(&geo, p.limits, settings) {
-                for objective in [
-                    Objective::TimeOptimal,
-                    Objective::MinimalWarp(p.desired.as_ref()),
-                ] {
+                let warp = p.desired.as_deref().map(Objective::MinimalWarp);
+                for objective in std::iter::once(Objective::TimeOptimal).chain(warp) {
                     // A law that moves in finite time along strictly increasing node times,
                     // or an error that says what it is.
                     match r.solve(objective) {
@@ -692,4 +697,141 @@ fn simulate_every_keeps_every_kth_tick() {
         String::from_utf8_lossy(&zero.stderr).contains("--every"),
         "{zero:?}"
     );
+}
+
+/// The README's tour: a CSV track's flying lap written out for a wheel controller, as CSV
+/// and as a ROS JointTrajectory; a trajectory file of another kind, a rate of 0 and one
+/// joint name are refused by their option; `schema` prints the schema of the shipped files.
+#[test]
+fn a_csv_track_is_refined_and_written_out_for_a_wheel_controller() {
+    let track = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/data/lab_track.json");
+    let track = track.to_str().expect("utf-8");
+    let (law, csv, yaml) = (tmp("lap.json"), tmp("lap.csv"), tmp("lap.yaml"));
+    let s = |p: &PathBuf| p.to_str().expect("utf-8").to_string();
+    let out = run(&["refine", track, "-o", &s(&law), "--trajectory", &s(&csv)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let file: Value =
+        serde_json::from_str(&std::fs::read_to_string(&law).expect("law")).expect("json");
+    assert_eq!(file["objective"], "flying_lap");
+    let speeds = file["speed"].as_array().expect("speeds");
+    assert_eq!(speeds[0], speeds[speeds.len() - 1]);
+    let duration = file["duration"].as_f64().expect("duration");
+    let text = std::fs::read_to_string(&csv).expect("trajectory");
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows[0], "t,s,x,y,heading,v,omega,u_left,u_right");
+    // One row per control period (1 ms), and the end.
+    assert_eq!(rows.len() - 1, (duration / 1e-3).ceil() as usize + 1);
+    let last: Vec<f64> = rows[rows.len() - 1]
+        .split(',')
+        .map(|v| v.parse().expect("number"))
+        .collect();
+    assert_eq!(last[0], duration);
+    let out = run(&[
+        "refine",
+        track,
+        "-o",
+        &s(&law),
+        "--trajectory",
+        &s(&yaml),
+        "--rate",
+        "20",
+        "--joints",
+        "wl,wr",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let msg: diffdrive_refine::front::trajectory::JointTrajectory =
+        serde_saphyr::from_str_with_options(
+            &std::fs::read_to_string(&yaml).expect("yaml"),
+            diffdrive_refine::front::path_files::yaml_options(),
+        )
+        .expect("a JointTrajectory");
+    assert_eq!(msg.joint_names, ["wl", "wr"]);
+    assert_eq!(msg.points.len(), (duration * 20.0).ceil() as usize + 1);
+    for (args, option) in [
+        (vec!["--trajectory", "lap.txt"], "--trajectory"),
+        (vec!["--trajectory", "lap2.csv", "--rate", "0"], "--rate"),
+    ] {
+        let mut all = vec!["refine", track, "-o", law.to_str().expect("utf-8")];
+        let dir = tmp("");
+        let paths: Vec<String> = args
+            .iter()
+            .map(|a| {
+                if a.contains('.') && !a.starts_with('-') {
+                    s(&dir.join(a))
+                } else {
+                    a.to_string()
+                }
+            })
+            .collect();
+        all.extend(paths.iter().map(String::as_str));
+        let out = run(&all);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.starts_with(&format!("error: {option}")),
+            "{args:?}: {err}"
+        );
+    }
+    let out = run(&[
+        "refine",
+        track,
+        "--trajectory",
+        &s(&yaml),
+        "--joints",
+        "only",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--joints"));
+    let out = run(&["schema"]);
+    assert!(out.status.success());
+    let schema: Value = serde_json::from_slice(&out.stdout).expect("a JSON schema");
+    assert_eq!(schema["title"], "diffdrive-refine problem");
+    for file in examples() {
+        let problem: Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).expect("readable")).expect("json");
+        assert_keys_in_schema(
+            &problem,
+            &schema["properties"],
+            &schema,
+            &file.display().to_string(),
+        );
+    }
+}
+
+/// Every key of `v` is a property of the schema at `props` (following `$ref`s and the
+/// nullable `anyOf`s), recursively through objects.
+fn assert_keys_in_schema(v: &Value, props: &Value, schema: &Value, at: &str) {
+    let Some(obj) = v.as_object() else { return };
+    for (key, value) in obj {
+        let sub = props
+            .get(key)
+            .unwrap_or_else(|| panic!("{at}: `{key}` is not in the schema"));
+        if let Some(inner) = resolve(sub, schema).get("properties") {
+            assert_keys_in_schema(value, inner, schema, &format!("{at}.{key}"));
+        }
+    }
+}
+
+/// A schema node with its `$ref`s and nullable `anyOf`s followed.
+fn resolve<'a>(mut node: &'a Value, schema: &'a Value) -> &'a Value {
+    loop {
+        if let Some(r) = node.get("$ref").and_then(Value::as_str) {
+            node = &schema["$defs"][r.rsplit('/').next().expect("a name")];
+        } else if let Some(any) = node.get("anyOf").and_then(Value::as_array) {
+            match any.iter().find(|n| n.get("type") != Some(&json!("null"))) {
+                Some(n) => node = n,
+                None => return node,
+            }
+        } else {
+            return node;
+        }
+    }
 }

@@ -485,6 +485,7 @@ fn infeasible_and_unsupported_requests_are_errors() {
         boundary: Boundary {
             start_speed: Some(5.0),
             end_speed: None,
+            ..Boundary::default()
         },
         ..settings(200)
     };
@@ -501,6 +502,7 @@ fn infeasible_and_unsupported_requests_are_errors() {
         boundary: Boundary {
             start_speed: None,
             end_speed: Some(5.0),
+            ..Boundary::default()
         },
         ..settings(200)
     };
@@ -928,6 +930,7 @@ fn an_infeasible_socp_names_the_boundary_speed() {
             boundary: Boundary {
                 start_speed: None,
                 end_speed: Some(0.3),
+                ..Boundary::default()
             },
             solver,
             ..RefineSettings::default()

@@ -451,12 +451,15 @@ fn errors_name_the_field_the_value_and_the_bound() {
         .replace("\"phi\":0.63", "\"phi\":0.63,\"phi\":0.5");
     let e = Problem::from_json(&twice).expect_err("duplicate");
     assert_eq!(e.path, "robot.phi", "{e}");
-    let no_timing = {
-        let mut v = valid();
-        v.as_object_mut().expect("object").remove("timing");
-        v
-    };
-    assert_eq!(parse(&no_timing).expect_err("missing").path, "timing");
+    // The schedule is missing only where the objective follows one.
+    let mut no_timing = valid();
+    no_timing.as_object_mut().expect("object").remove("timing");
+    let p = parse(&no_timing).expect("time_optimal needs no schedule");
+    assert!(p.desired.is_none());
+    no_timing["objective"] = serde_json::json!("minimal_warp");
+    let e = parse(&no_timing).expect_err("missing");
+    assert_eq!(e.path, "timing", "{e}");
+    assert!(e.message.starts_with("missing"), "{e}");
 
     // Every message the tool prints starts with a field path.
     let f = file(
@@ -867,8 +870,10 @@ fn check_mutated(place: &[&str], m: &Mutation) -> Result<(), TestCaseError> {
         }
     }
     if let Mutation::Missing = m {
-        let required = ["robot", "limits", "path", "timing"];
-        let req = required.contains(&place[0])
+        // The schedule is required by the objectives that follow one.
+        let follows = !text.contains("\"time_optimal\"") && text.contains("\"objective\"");
+        let required = ["robot", "limits", "path"];
+        let req = (required.contains(&place[0]) || (follows && place[0] == "timing"))
             && matches!(
                 place.last(),
                 Some(&"wheel_radius")

@@ -229,10 +229,26 @@ struct Problem {
 #[pymethods]
 impl Problem {
     /// Parses and validates a problem file's text; raises `ProblemError` naming the field.
+    /// The files it names (`path.csv`, `path.ros_path`) are found in `directory` (default the
+    /// current one).
     #[staticmethod]
-    fn from_json(py: Python<'_>, text: &str) -> PyResult<Self> {
+    #[pyo3(signature = (text, directory=None))]
+    fn from_json(
+        py: Python<'_>,
+        text: &str,
+        directory: Option<std::path::PathBuf>,
+    ) -> PyResult<Self> {
         let text = text.to_string();
-        py.detach(move || CoreProblem::from_json(&text))
+        py.detach(move || CoreProblem::from_json_in(&text, directory.as_deref()))
+            .map(|p| Problem { inner: Arc::new(p) })
+            .map_err(|e| raise(py, e))
+    }
+
+    /// Reads and validates the problem file `path`; the files it names are found relative to
+    /// its directory.
+    #[staticmethod]
+    fn read(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+        py.detach(move || CoreProblem::read(&path))
             .map(|p| Problem { inner: Arc::new(p) })
             .map_err(|e| raise(py, e))
     }
@@ -282,7 +298,7 @@ impl Problem {
         let p = self.inner.clone();
         py.detach(move || tool::refine(&p))
             .map_err(|e| raise(py, e))
-            .and_then(|r| Refined::new(py, r))
+            .and_then(|r| Refined::new(py, r, self.inner.clone()))
     }
 
     /// Runs the Theorem III follower at 1 kHz, following `timing` (a law refined for this
@@ -411,10 +427,11 @@ struct Refined {
     file: RefinedFile,
     timing: Arc<RefinedTiming>,
     geometry: Arc<ClosedLoopGeometry>,
+    problem: Arc<CoreProblem>,
 }
 
 impl Refined {
-    fn new(py: Python<'_>, r: Refinement) -> PyResult<Self> {
+    fn new(py: Python<'_>, r: Refinement, problem: Arc<CoreProblem>) -> PyResult<Self> {
         let f = &r.file;
         Ok(Refined {
             t: array(py, &f.t).unbind(),
@@ -435,6 +452,7 @@ impl Refined {
             timing: r.refined.timing.clone(),
             geometry: Arc::new(r.geometry),
             file: r.file,
+            problem,
         })
     }
 }
@@ -478,6 +496,50 @@ impl Refined {
             PyArray2::from_vec2(py, &first)?,
             PyArray2::from_vec2(py, &second)?,
         ))
+    }
+
+    /// The law sampled in time for a wheel controller, as the CLI's `refine --trajectory`
+    /// writes it: a dict of 1-D arrays `t, s, x, y, heading, v, omega, u_left, u_right`
+    /// (wheel speeds, rad/s), `a_left, a_right` (rad/s^2) and `theta_left, theta_right` (wheel
+    /// angles from the start, rad), at `rate` samples per second (default one per control
+    /// period) and at the law's end.
+    #[pyo3(signature = (rate=None))]
+    fn trajectory<'py>(
+        &self,
+        py: Python<'py>,
+        rate: Option<f64>,
+    ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let (p, law) = (self.problem.clone(), self.timing.clone());
+        let rate = rate.unwrap_or(1.0 / p.period);
+        let traj = py
+            .detach(move || diffdrive_refine::front::trajectory::sample(&p, &law, rate))
+            .map_err(|e| {
+                let field = if e.path == "--rate" {
+                    "rate".to_string()
+                } else {
+                    e.path.clone()
+                };
+                raise(py, ProblemError { path: field, ..e })
+            })?;
+        let out = pyo3::types::PyDict::new(py);
+        for (name, column) in [
+            ("t", &traj.t),
+            ("s", &traj.s),
+            ("x", &traj.x),
+            ("y", &traj.y),
+            ("heading", &traj.heading),
+            ("v", &traj.v),
+            ("omega", &traj.omega),
+            ("u_left", &traj.u_left),
+            ("u_right", &traj.u_right),
+            ("a_left", &traj.a_left),
+            ("a_right", &traj.a_right),
+            ("theta_left", &traj.theta_left),
+            ("theta_right", &traj.theta_right),
+        ] {
+            out.set_item(name, array(py, column))?;
+        }
+        Ok(out)
     }
 
     /// The refined-law file the CLI's `refine` writes (JSON text); `simulate --timing` reads
@@ -658,7 +720,7 @@ fn refine_many(
         .into_iter()
         .enumerate()
         .map(|(i, r)| match r {
-            Some(Ok(r)) => Refined::new(py, r),
+            Some(Ok(r)) => Refined::new(py, r, list[i].clone()),
             Some(Err(e)) => Err(raise(
                 py,
                 ProblemError {
@@ -806,6 +868,12 @@ impl SharedLaw {
     }
 }
 
+/// The problem file's JSON Schema, as JSON text (`diffdrive-refine schema` prints it).
+#[pyfunction]
+fn schema_json() -> String {
+    diffdrive_refine::front::schema().to_string()
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -816,5 +884,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<SharedLaw>()?;
     m.add_function(wrap_pyfunction!(refine_many, m)?)?;
     m.add_function(wrap_pyfunction!(shared_time_optimal, m)?)?;
+    m.add_function(wrap_pyfunction!(schema_json, m)?)?;
     Ok(())
 }

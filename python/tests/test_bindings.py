@@ -5,6 +5,7 @@ import json
 import os
 import resource
 import subprocess
+import sys
 import threading
 from pathlib import Path
 
@@ -23,6 +24,11 @@ def cli():
     """The CLI binary: `DDR_CLI`, else the workspace's release build (built if missing)."""
     path = Path(os.environ.get("DDR_CLI", ROOT / "target" / "release" / "diffdrive-refine"))
     if not path.exists():
+        # Said on the terminal, past pytest's capture: the first build takes minutes.
+        sys.__stderr__.write(
+            f"\n{path} is missing: building it (cargo build --release --bin diffdrive-refine)"
+            " for the tests that run the CLI; set DDR_CLI to use another binary\n"
+        )
         subprocess.run(
             ["cargo", "build", "--release", "--bin", "diffdrive-refine"], cwd=ROOT, check=True
         )
@@ -385,32 +391,62 @@ def test_python_arguments_are_named_when_wrong():
         assert "--max-time" not in str(info.value)
 
 
+def _schema_keys(schema):
+    """The keys of the problem file's schema, two levels deep (``robot.phi``, ``path.csv``)."""
+    defs = schema.get("$defs", {})
+
+    def resolve(node):
+        while True:
+            if "$ref" in node:
+                node = defs[node["$ref"].split("/")[-1]]
+            elif "anyOf" in node or "oneOf" in node:
+                options = [n for n in node.get("anyOf", node.get("oneOf")) if n.get("type") != "null"]
+                if len(options) != 1:
+                    return node
+                node = options[0]
+            else:
+                return node
+
+    keys = set()
+    for key, sub in schema["properties"].items():
+        keys.add(key)
+        for inner in resolve(sub).get("properties", {}):
+            keys.add(f"{key}.{inner}")
+    return keys
+
+
 def test_every_key_of_the_problem_file_reaches_problem():
-    """Each key of FORMAT.md's table of the problem file has its argument in ``problem()``
-    (the robot's keys through the ``Robot``), so a key added to the file without one fails
-    here; ``spacing`` reaches the grid."""
+    """Each key of the problem file's schema (``diffdrive-refine schema``) has its argument
+    in ``problem()`` or a path helper (the robot's keys through the ``Robot``), so a key added
+    to the file without one fails here; ``spacing`` reaches the grid."""
     import inspect
 
-    table = (Path(__file__).resolve().parents[2] / "FORMAT.md").read_text()
-    table = table[: table.index("Paths:")]
-    keys = set()
-    for row in table.splitlines():
-        if row.startswith("| `"):
-            keys.update(k for k in row.split("|")[1].split("`") if k.strip(", ").strip())
+    keys = _schema_keys(ddr.schema())
     arguments = {
-        "robot.wheel_radius": "robot", "robot.com_distance": "robot", "robot.phi": "robot",
-        "robot.track_width": "robot", "robot.point_ahead": "robot",
-        "limits.wheel_speed": "wheel_speed", "limits.wheel_accel": "wheel_accel",
-        "limits.margin": "margin", "start": "position", "start.heading": "heading",
-        "start.position": "position", "controller.eta": "eta",
-        "controller.switching": "boundary_layer", "controller.period": "period",
-        "path": "path", "timing": "speed", "boundary": "start_speed", "objective": "objective",
-        "grid": "grid", "spacing": "spacing", "strict": "strict",
+        "robot": "robot", "robot.wheel_radius": "robot", "robot.com_distance": "robot",
+        "robot.phi": "robot", "robot.track_width": "robot", "robot.point_ahead": "robot",
+        "limits": "wheel_speed", "limits.wheel_speed": "wheel_speed",
+        "limits.wheel_accel": "wheel_accel", "limits.margin": "margin",
+        "start": "position", "start.heading": "heading", "start.position": "position",
+        "controller": "eta", "controller.eta": "eta", "controller.switching": "boundary_layer",
+        "controller.period": "period", "timing": "speed", "boundary": "start_speed",
+        "boundary.start_speed": "start_speed", "boundary.end_speed": "end_speed",
+        "boundary.free": "free_ends", "objective": "objective", "grid": "grid",
+        "spacing": "spacing", "strict": "strict", "path": "path",
     }
-    assert keys == set(arguments), keys ^ set(arguments)
+    helpers = {
+        "path.points": ("points", "xy"), "path.csv": ("csv", "file"),
+        "path.columns": ("csv", "columns"), "path.ros_path": ("ros_path", "file"),
+        "path.line": ("line", "start"), "path.arc": ("arc", "centre"),
+        "path.composite": ("composite", "pieces"), "path.closed": ("points", "closed"),
+        "path.laps": ("points", "laps"),
+    }
+    assert keys == set(arguments) | set(helpers), keys ^ (set(arguments) | set(helpers))
     taken = inspect.signature(ddr.problem).parameters
     for key, name in arguments.items():
         assert name in taken, f"{key}: problem() has no {name}"
+    for key, (helper, name) in helpers.items():
+        assert name in inspect.signature(getattr(ddr, helper)).parameters, f"{key}: {helper}() has no {name}"
     robot = ddr.Robot.table_i()
     path = ddr.line((0.0, 0.0), (2.0, 0.0))
     uniform = ddr.problem(robot, path, 10.0, wheel_accel=40.0, grid=200, spacing="uniform")
@@ -420,3 +456,123 @@ def test_every_key_of_the_problem_file_reaches_problem():
     with pytest.raises(ddr.ProblemError) as info:
         ddr.problem(robot, path, 10.0, spacing="random")
     assert info.value.field == "spacing", info.value
+
+
+def _numpy_values(value, k=[0]):
+    """``value`` with its numbers as numpy scalars (float64, float32 where exact, int64) and
+    its lists of numbers as arrays."""
+    if isinstance(value, dict):
+        return {key: _numpy_values(v) for key, v in value.items()}
+    if isinstance(value, list):
+        if value and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            return np.array(value, dtype=float)
+        if value and all(isinstance(v, list) for v in value) and all(
+            isinstance(x, (int, float)) for v in value for x in v
+        ) and len({len(v) for v in value}) == 1:
+            return np.array(value, dtype=float)
+        return [_numpy_values(v) for v in value]
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int):
+        return np.int64(value)
+    if isinstance(value, float):
+        k[0] += 1
+        if k[0] % 2 and float(np.float32(value)) == value:
+            return np.float32(value)
+        return np.float64(value)
+    return value
+
+
+def _as_json(text):
+    try:
+        return json.loads(text)
+    except ValueError:
+        return None
+
+
+# The malformed problems that are JSON (a dict, or for one, a list that is not one).
+AS_VALUES = [m for m in MALFORMED if _as_json(m[1]()) is not None]
+
+
+@pytest.mark.parametrize("name,text,field", AS_VALUES, ids=[m[0] for m in AS_VALUES])
+def test_malformed_problems_with_numpy_values_name_the_same_field(name, text, field):
+    """The malformed problems above, their numbers given as numpy scalars and arrays, are
+    refused by the same field."""
+    file = json.loads(text())
+    if not isinstance(file, dict):
+        with pytest.raises(ddr.ProblemError) as info:
+            ddr.from_dict(file)
+        assert info.value.field == field
+        return
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.from_dict(_numpy_values(file)).refine()
+    assert info.value.field.startswith(field), (info.value.field, str(info.value))
+
+
+def _oval(n):
+    a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    return np.c_[6.0 * np.cos(a) + 0.8 * np.sin(2 * a), 3.0 * np.sin(a)]
+
+
+def test_csv_and_ros_paths_and_closed_tracks(tmp_path):
+    """A CSV and a ROS path give the law of their points; a problem file finds its CSV
+    beside it; a closed track's flying lap starts and ends at one speed."""
+    robot = ddr.Robot.from_dimensions(0.0346, 0.1, 0.05)
+    pts = np.c_[np.linspace(0.0, 4.0, 80), 0.5 * np.sin(np.linspace(0.0, 4.0, 80))]
+    (tmp_path / "plan.csv").write_text(
+        "# planner output\nx,y,cost\n" + "".join(f"{float(x)!r},{float(y)!r},1\n" for x, y in pts)
+    )
+    poses = "".join(
+        f"- pose:\n    position: {{x: {float(x)!r}, y: {float(y)!r}, z: 0.0}}\n    orientation: {{x: 0, y: 0, z: 0, w: 1}}\n"
+        for x, y in pts
+    )
+    (tmp_path / "plan.yaml").write_text("header:\n  frame_id: map\nposes:\n" + poses + "---\n")
+    base = ddr.problem(robot, ddr.points(pts), 20.0, wheel_accel=40.0, heading=3.0).refine()
+    by_csv = ddr.problem(robot, ddr.csv(tmp_path / "plan.csv"), 20.0, wheel_accel=40.0, heading=3.0).refine()
+    assert close(base.t, by_csv.t, 1e-12)
+    ros = ddr.problem(robot, ddr.ros_path(tmp_path / "plan.yaml"), 20.0, wheel_accel=40.0)
+    assert close(ros.refine().t, ddr.problem(robot, ddr.points(pts), 20.0, wheel_accel=40.0, heading=0.0).refine().t, 1e-12)
+    (tmp_path / "p.json").write_text(json.dumps({
+        "robot": {"wheel_radius": 0.0346, "track_width": 0.1, "point_ahead": 0.05},
+        "limits": {"wheel_speed": 20.0, "wheel_accel": 40.0},
+        "start": {"heading": 3.0},
+        "path": {"csv": "plan.csv"},
+    }))
+    assert close(ddr.load_problem(tmp_path / "p.json").refine().t, base.t, 1e-12)
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.problem(robot, ddr.csv(tmp_path / "plan.csv", columns=["x", "z"]), 20.0)
+    assert info.value.field == "path.csv" and "no column `z`" in str(info.value)
+    fly = ddr.problem(robot, ddr.points(_oval(120), closed=True), 20.0, wheel_accel=40.0,
+                      objective="flying_lap", grid=400).refine()
+    assert fly.speed[0] > 0.1 and fly.speed[0] == pytest.approx(fly.speed[-1], rel=1e-12)
+    with pytest.raises(ddr.ProblemError) as info:
+        ddr.problem(robot, ddr.points(pts), 20.0, objective="minimal_warp")
+    assert info.value.field == "timing"
+
+
+def test_trajectory_arrays_are_the_cli_trajectory(tmp_path, cli):
+    """``Refined.trajectory()`` holds the columns ``refine --trajectory`` writes, to the last
+    bit, and the wheel speeds are within the limit."""
+    robot = ddr.Robot.table_i()
+    pts = np.c_[np.linspace(0.0, 3.0, 60), 0.4 * np.sin(np.linspace(0.0, 3.0, 60))]
+    p = ddr.problem(robot, ddr.points(pts), 10.0, wheel_accel=40.0, heading=3.0)
+    law = p.refine()
+    traj = law.trajectory(rate=200.0)
+    assert traj["t"][0] == 0.0 and traj["t"][-1] == law.duration
+    assert np.all(np.abs(traj["u_left"]) <= 10.0) and np.all(np.abs(traj["u_right"]) <= 10.0)
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps({
+        "robot": {"wheel_radius": robot.wheel_radius, "com_distance": robot.com_distance, "phi": robot.phi},
+        "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+        "start": {"heading": 3.0},
+        "path": {"points": pts.tolist()},
+    }))
+    out = tmp_path / "traj.csv"
+    subprocess.run([cli, "refine", str(f), "-o", str(tmp_path / "law.json"), "--trajectory", str(out), "--rate", "200"], check=True)
+    rows = np.loadtxt(out, delimiter=",", skiprows=1)
+    names = ["t", "s", "x", "y", "heading", "v", "omega", "u_left", "u_right"]
+    for i, name in enumerate(names):
+        assert close(rows[:, i], traj[name], 0.0), name
+    with pytest.raises(ddr.ProblemError) as info:
+        law.trajectory(rate=0.0)
+    assert info.value.field == "rate"

@@ -50,6 +50,10 @@ enum Command {
         /// The problem file.
         problem: PathBuf,
     },
+    /// Print the problem file's JSON Schema (generated from the parser's own types), for
+    /// editors and for validation in other tools.
+    #[command(after_help = "Example:\n  diffdrive-refine schema > problem.schema.json")]
+    Schema,
     /// Compute the refined timing law of the problem's objective.
     #[command(
         after_help = "Example:\n  diffdrive-refine refine examples/data/figure_eight.json -o refined.json --csv refined.csv --plot refined.svg"
@@ -66,6 +70,17 @@ enum Command {
         /// Also draw speed against arc length and the wheel speeds against time (SVG).
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Also write the law sampled in time for a wheel controller: `.csv` gives t, s, x, y,
+        /// heading, v, omega, u_left, u_right; `.yaml` (or `.yml`) a ROS
+        /// trajectory_msgs/JointTrajectory of the two wheel joints.
+        #[arg(long)]
+        trajectory: Option<PathBuf>,
+        /// Samples per second of --trajectory (default: one per control period).
+        #[arg(long, requires = "trajectory")]
+        rate: Option<f64>,
+        /// The wheel joints' names in the JointTrajectory, left then right.
+        #[arg(long, requires = "trajectory", value_delimiter = ',', default_values_t = ["left_wheel_joint".to_string(), "right_wheel_joint".to_string()])]
+        joints: Vec<String>,
     },
     /// Run the controller on the problem, with a refined law when given, and write the log.
     /// Prints a one-line JSON summary (on stdout when the log goes to a file, else on
@@ -193,40 +208,16 @@ macro_rules! err_at {
 type Res<T> = Result<T, CliError>;
 
 fn read_problem(file: &FsPath) -> Res<Problem> {
-    let text = read_text(file)?;
-    Ok(Problem::from_json(&text)?)
+    Ok(Problem::read(file)?)
 }
 
-/// A file's text, refusing one too large to be a problem or a law (a file is read whole).
-/// The bound holds while reading too: a device or a pipe (`/dev/zero`) has no size to check
-/// first.
+/// A file's text, refusing one too large to be a problem or a law (a file is read whole,
+/// and the bound holds while reading: a device or a pipe has no size to check first).
 fn read_text(file: &FsPath) -> Res<String> {
-    use std::io::Read;
-    const MAX_BYTES: u64 = 256 << 20;
-    let name = file.display();
-    let cannot = |e: std::io::Error| err_at!(name, "cannot read: {e}");
-    let size = std::fs::metadata(file).map_err(cannot)?.len();
-    let too_large = |size: u64| err_at!(name, "is {size} bytes; at most {MAX_BYTES} are read");
-    if size > MAX_BYTES {
-        return Err(too_large(size));
-    }
-    let mut bytes = Vec::new();
-    File::open(file)
-        .and_then(|f| f.take(MAX_BYTES + 1).read_to_end(&mut bytes))
-        .map_err(cannot)?;
-    if bytes.len() as u64 > MAX_BYTES {
-        return Err(err_at!(
-            name,
-            "has more than {MAX_BYTES} bytes; at most {MAX_BYTES} are read"
-        ));
-    }
-    // The text std::fs::read_to_string gives.
-    String::from_utf8(bytes).map_err(|_| {
-        cannot(std::io::Error::new(
-            std::io::ErrorKind::InvalidData,
-            "stream did not contain valid UTF-8",
-        ))
-    })
+    Ok(diffdrive_refine::front::path_files::read_text(
+        file,
+        &file.display().to_string(),
+    )?)
 }
 
 /// Output files, all checked before any work is done. A regular file (or a new path) is
@@ -403,16 +394,47 @@ fn run(cmd: Command) -> Res<ExitCode> {
             print(&tool::check(&p)?.to_string())?;
             Ok(ExitCode::SUCCESS)
         }
+        Command::Schema => {
+            let text = serde_json::to_string_pretty(&diffdrive_refine::front::schema())
+                .map_err(|e| err_at!("schema", "{e}"))?;
+            print(&text)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Refine {
             problem,
             output,
             csv,
             plot,
+            trajectory,
+            rate,
+            joints,
         } => {
             let p = read_problem(&problem)?;
+            let yaml = match trajectory.as_ref().map(|t| t.extension().and_then(|e| e.to_str())) {
+                None | Some(Some("csv")) => false,
+                Some(Some("yaml" | "yml")) => true,
+                Some(_) => {
+                    return Err(err_at!(
+                        "--trajectory",
+                        "names its format by its extension: .csv, or .yaml (.yml) for a JointTrajectory"
+                    ))
+                }
+            };
+            if joints.len() != 2 {
+                return Err(err_at!(
+                    "--joints",
+                    "needs two joint names, left,right; got {}",
+                    joints.len()
+                ));
+            }
             let mut outs = Outputs::new(&[(&problem, "problem")]);
             let mut files = vec![];
-            for (target, option) in [(&output, "-o"), (&csv, "--csv"), (&plot, "--plot")] {
+            for (target, option) in [
+                (&output, "-o"),
+                (&csv, "--csv"),
+                (&plot, "--plot"),
+                (&trajectory, "--trajectory"),
+            ] {
                 if let Some(target) = target {
                     files.push((outs.open(target, option)?, target.clone()));
                 }
@@ -431,6 +453,23 @@ fn run(cmd: Command) -> Res<ExitCode> {
             }
             if plot.is_some() {
                 texts.push(plots::refined(&p, &done)?);
+            }
+            if trajectory.is_some() {
+                let traj = diffdrive_refine::front::trajectory::sample(
+                    &p,
+                    &done.refined.timing,
+                    rate.unwrap_or(1.0 / p.period),
+                )?;
+                let text = if yaml {
+                    diffdrive_refine::front::trajectory::joint_trajectory_yaml(
+                        &traj,
+                        [&joints[0], &joints[1]],
+                    )?
+                } else {
+                    diffdrive_refine::front::trajectory::csv(&traj)
+                };
+                // write_to ends the file with the one newline.
+                texts.push(text.trim_end_matches('\n').to_string());
             }
             for ((file, target), text) in files.iter_mut().zip(&texts) {
                 write_to(file, target, text)?;
@@ -649,6 +688,7 @@ mod plots {
     use diffdrive_refine::{
         front::{tool::Refinement, Problem},
         path::Path,
+        refine::ObjectiveKind,
     };
 
     /// Size of the two-panel figures.
@@ -657,12 +697,25 @@ mod plots {
     pub fn refined(p: &Problem, done: &Refinement) -> Result<String, PlotError> {
         let (geo, r) = (&done.geometry, &done.refined);
         let len = p.path.length();
-        let desired: Vec<(f64, f64)> = (0..=1000)
-            .map(|k| {
-                let s = len * k as f64 / 1000.0;
-                (s, p.desired.speed_at(s))
+        // The schedule is drawn only when there is one (and only where the objective uses it:
+        // the time-optimal law does not look at it).
+        let desired: Option<Vec<(f64, f64)>> = p
+            .desired
+            .as_ref()
+            .filter(|_| {
+                !matches!(
+                    p.objective,
+                    ObjectiveKind::TimeOptimal | ObjectiveKind::FlyingLap
+                )
             })
-            .collect();
+            .map(|d| {
+                (0..=1000)
+                    .map(|k| {
+                        let s = len * k as f64 / 1000.0;
+                        (s, d.speed_at(s))
+                    })
+                    .collect()
+            });
         let speeds = r.timing.node_speeds();
         let refined: Vec<(f64, f64)> = r
             .path_arc_lengths()
@@ -686,13 +739,15 @@ mod plots {
             }
         }
         let um = p.limits.wheel_speed;
-        let speed = Panel::new(
+        let mut speed = Panel::new(
             "CoM speed along the path",
             "path arc length s (m)",
             "speed (m/s)",
-        )
-        .series("desired", desired)
-        .series("refined", refined);
+        );
+        if let Some(desired) = desired {
+            speed = speed.series("desired", desired);
+        }
+        let speed = speed.series("refined", refined);
         let wheels = Panel::new(
             "Wheel speeds of the refined law, both sides of the chattering (limits in grey)",
             "t (s)",

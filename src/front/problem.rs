@@ -95,27 +95,49 @@ impl From<Error> for ProblemError {
     }
 }
 
-#[derive(Debug, Clone, Deserialize)]
+/// A problem for `diffdrive-refine`: a differential-drive robot, its wheel limits, a path and
+/// what to compute (FORMAT.md explains every key).
+#[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(title = "diffdrive-refine problem")]
 struct File {
+    /// The robot: the paper's `com_distance` and `phi`, or its `track_width` and `point_ahead`.
     robot: RobotFields,
+    /// Wheel limits (rad/s, rad/s^2) and the safety margin.
     limits: Limits,
+    /// The start pose (default: the path's first point, in the steady heading).
     #[serde(default)]
     start: StartFields,
+    /// The direction law of Theorem III and the control period.
     #[serde(default)]
     controller: ControllerFields,
-    path: PathSpec,
-    timing: TimingSpec,
+    /// The path.
+    path: PathFields,
+    /// The desired timing: needed by the objectives that keep or scale a schedule.
+    #[serde(default)]
+    timing: Option<TimingSpec>,
+    /// Speeds at the ends (default: at rest under an acceleration limit).
     #[serde(default)]
     boundary: Option<Boundary>,
+    /// What `refine` computes (default `time_optimal`).
     #[serde(default)]
     objective: ObjectiveKind,
+    /// Grid segments (default: one per path point, or 1000).
     #[serde(default)]
     grid: Option<usize>,
+    /// How the grid's segments are spaced (default `graded`).
     #[serde(default)]
     spacing: Spacing,
+    /// Re-solve until the dense resampling shows no excess over the limits (default true).
     #[serde(default = "default_strict")]
     strict: bool,
+}
+
+/// The problem file's JSON Schema (draft 2020-12), generated from the types the parser reads
+/// it with, so the two cannot drift apart. It states the keys, their types and which are
+/// required; the checks of values (ranges, one path kind) are the parser's.
+pub fn schema() -> serde_json::Value {
+    schemars::schema_for!(File).to_value()
 }
 
 fn default_strict() -> bool {
@@ -124,16 +146,21 @@ fn default_strict() -> bool {
 
 /// The robot as the paper gives it (`com_distance`, `phi`) or by its dimensions
 /// (`track_width`, `point_ahead`, see [`Robot::from_dimensions`]).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 struct RobotFields {
+    /// Wheel radius r (m).
     wheel_radius: f64,
+    /// The paper's L: distance from the wheels' midpoint to the controlled point (m).
     #[serde(default)]
     com_distance: Option<f64>,
+    /// The paper's phi (rad, in (0, pi/2)).
     #[serde(default)]
     phi: Option<f64>,
+    /// Distance between the wheels' contact points (m).
     #[serde(default)]
     track_width: Option<f64>,
+    /// Distance of the controlled point ahead of the axle (m).
     #[serde(default)]
     point_ahead: Option<f64>,
 }
@@ -168,22 +195,27 @@ impl RobotFields {
     }
 }
 
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 struct StartFields {
+    /// Heading beta (rad; default the steady heading, or a ROS path's first orientation).
     #[serde(default)]
     heading: Option<f64>,
+    /// Position [x, y] (m; default the path's first point).
     #[serde(default)]
     position: Option<[f64; 2]>,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 struct ControllerFields {
+    /// The approach angle eta (rad, in (0, pi/2)).
     #[serde(default = "default_eta")]
     eta: f64,
+    /// `"sign"` (the paper's) or `{"boundary_layer": eps}`.
     #[serde(default)]
     switching: Switching,
+    /// The control period (s).
     #[serde(default = "default_period")]
     period: f64,
 }
@@ -206,28 +238,242 @@ impl Default for ControllerFields {
     }
 }
 
-/// A path in the problem file.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(rename_all = "snake_case", deny_unknown_fields)]
+/// A path in the problem file: exactly one of its kinds (`points`, `csv`, `ros_path`, `line`,
+/// `arc`, `composite`), with `closed` and `laps` for a track of points.
+#[derive(Debug, Clone, Default, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct PathFields {
+    /// Points `[x, y]` (m) that a cubic spline interpolates.
+    #[serde(default)]
+    points: Option<Vec<[f64; 2]>>,
+    /// A CSV file of points (relative to the problem file): columns by header.
+    #[serde(default)]
+    csv: Option<String>,
+    /// The CSV's x and y columns (default `["x", "y"]`).
+    #[serde(default)]
+    columns: Option<[String; 2]>,
+    /// A ROS `nav_msgs/Path` as YAML (`ros2 topic echo --once`), relative to the problem file.
+    #[serde(default)]
+    ros_path: Option<String>,
+    /// A straight segment.
+    #[serde(default)]
+    line: Option<LineFields>,
+    /// A circular arc.
+    #[serde(default)]
+    arc: Option<ArcFields>,
+    /// Pieces joined end to start.
+    #[serde(default)]
+    composite: Option<Vec<PathFields>>,
+    /// The points make a closed track: a periodic spline, back to the first point.
+    #[serde(default)]
+    closed: bool,
+    /// Laps of a closed track (default 1).
+    #[serde(default)]
+    laps: Option<usize>,
+}
+
+#[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct LineFields {
+    start: [f64; 2],
+    end: [f64; 2],
+}
+
+#[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct ArcFields {
+    centre: [f64; 2],
+    radius: f64,
+    start_angle: f64,
+    sweep: f64,
+}
+
+/// A path spec once its files are read: what the path is built from.
+#[derive(Debug, Clone)]
 enum PathSpec {
-    Points(Vec<[f64; 2]>),
-    Line {
-        start: [f64; 2],
-        end: [f64; 2],
+    Points {
+        points: Vec<[f64; 2]>,
+        /// `Some(laps)` for a closed track.
+        laps: Option<usize>,
     },
-    Arc {
-        centre: [f64; 2],
-        radius: f64,
-        start_angle: f64,
-        sweep: f64,
-    },
+    Line(LineFields),
+    Arc(ArcFields),
     Composite(Vec<PathSpec>),
 }
 
-#[derive(Debug, Clone, Deserialize)]
+/// A closed track: its points (once) and laps, from which the objectives that need a lap
+/// build theirs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClosedTrack {
+    /// The track's points, once round (the closing chord back to the first is implied).
+    pub points: Arc<[[f64; 2]]>,
+    /// Laps the path runs.
+    pub laps: usize,
+}
+
+/// Where relative file names in a problem are found, and what the files held (hashed with
+/// the problem, so a law is bound to the data it was computed from).
+struct Sources<'a> {
+    dir: Option<&'a std::path::Path>,
+    /// What the files gave (the points and heading, not the columns not read), hashed.
+    texts: Vec<String>,
+    /// The first pose's heading of a ROS path at the top level.
+    heading: Option<f64>,
+}
+
+impl Sources<'_> {
+    fn read(&mut self, name: &str, field: &str) -> Result<String, ProblemError> {
+        let file = std::path::Path::new(name);
+        let file = match self.dir {
+            Some(dir) if file.is_relative() => dir.join(file),
+            _ => file.to_path_buf(),
+        };
+        super::path_files::read_text(&file, field)
+    }
+}
+
+/// Most laps times points a closed track may have.
+fn check_laps(points: usize, laps: usize, at: &str) -> Result<(), ProblemError> {
+    if laps == 0 {
+        return Err(ProblemError::new(
+            format!("{at}.laps"),
+            "must be at least 1",
+        ));
+    }
+    if points.saturating_mul(laps) > MAX_POINTS {
+        return Err(ProblemError::new(
+            format!("{at}.laps"),
+            format!("{laps} laps of {points} points make more than {MAX_POINTS} points, the most accepted"),
+        ));
+    }
+    Ok(())
+}
+
+/// The spec of `fields` (at `at`), its files read.
+fn resolve(
+    fields: &PathFields,
+    at: &str,
+    sources: &mut Sources<'_>,
+    top: bool,
+) -> Result<PathSpec, ProblemError> {
+    let kinds = [
+        ("points", fields.points.is_some()),
+        ("csv", fields.csv.is_some()),
+        ("ros_path", fields.ros_path.is_some()),
+        ("line", fields.line.is_some()),
+        ("arc", fields.arc.is_some()),
+        ("composite", fields.composite.is_some()),
+    ];
+    let given: Vec<&str> = kinds.iter().filter(|k| k.1).map(|k| k.0).collect();
+    let all = "points, csv, ros_path, line, arc or composite";
+    let kind = match given[..] {
+        [one] => one,
+        [] => return Err(ProblemError::new(at, format!("needs one of {all}"))),
+        _ => {
+            return Err(ProblemError::new(
+                at,
+                format!("gives {}: one of {all}, not several", given.join(" and ")),
+            ))
+        }
+    };
+    let of_points = matches!(kind, "points" | "csv" | "ros_path");
+    if fields.columns.is_some() && kind != "csv" {
+        return Err(ProblemError::new(
+            format!("{at}.columns"),
+            "names the columns of a csv path; there is none here",
+        ));
+    }
+    if fields.closed && !of_points {
+        return Err(ProblemError::new(
+            format!("{at}.closed"),
+            "closes a track of points (points, csv or ros_path), not a line, arc or composite",
+        ));
+    }
+    if fields.closed && !top {
+        return Err(ProblemError::new(
+            format!("{at}.closed"),
+            "a piece of a composite path cannot be closed: the track is the whole path",
+        ));
+    }
+    if fields.laps.is_some() && !fields.closed {
+        return Err(ProblemError::new(
+            format!("{at}.laps"),
+            "runs a closed track: set closed to true",
+        ));
+    }
+    let read = |points: Vec<[f64; 2]>, field: String, sources: &mut Sources<'_>| {
+        if points.len() < 2 {
+            return Err(ProblemError::new(
+                field,
+                format!("holds {} point(s); a path needs at least 2", points.len()),
+            ));
+        }
+        sources.texts.push(format!("{points:?}"));
+        Ok(points)
+    };
+    let points = |points: Vec<[f64; 2]>| -> Result<PathSpec, ProblemError> {
+        let laps = fields.closed.then_some(fields.laps.unwrap_or(1));
+        if let Some(laps) = laps {
+            check_laps(points.len(), laps, at)?;
+        }
+        Ok(PathSpec::Points { points, laps })
+    };
+    match kind {
+        "points" => points(fields.points.clone().unwrap_or_default()),
+        "csv" => {
+            let field = format!("{at}.csv");
+            let name = fields.csv.as_deref().unwrap_or_default();
+            let text = sources.read(name, &field)?;
+            let cols = fields
+                .columns
+                .clone()
+                .unwrap_or_else(|| ["x".to_string(), "y".to_string()]);
+            let pts = super::path_files::read_csv(&text, [&cols[0], &cols[1]], &field)?;
+            points(read(pts, field, sources)?)
+        }
+        "ros_path" => {
+            let field = format!("{at}.ros_path");
+            let name = fields.ros_path.as_deref().unwrap_or_default();
+            let text = sources.read(name, &field)?;
+            let ros = super::path_files::read_ros_path(&text, &field)?;
+            if top {
+                sources.heading = ros.heading;
+            }
+            sources.texts.push(format!("{:?}", ros.heading));
+            points(read(ros.points, field, sources)?)
+        }
+        "line" => Ok(PathSpec::Line(fields.line.clone().unwrap_or(LineFields {
+            start: [0.0; 2],
+            end: [0.0; 2],
+        }))),
+        "arc" => Ok(PathSpec::Arc(fields.arc.clone().unwrap_or(ArcFields {
+            centre: [0.0; 2],
+            radius: 0.0,
+            start_angle: 0.0,
+            sweep: 0.0,
+        }))),
+        _ => {
+            let pieces = fields.composite.as_deref().unwrap_or_default();
+            let mut out = Vec::with_capacity(pieces.len());
+            for (i, piece) in pieces.iter().enumerate() {
+                out.push(resolve(
+                    piece,
+                    &format!("{at}.composite[{i}]"),
+                    sources,
+                    false,
+                )?);
+            }
+            Ok(PathSpec::Composite(out))
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 enum TimingSpec {
+    /// A constant speed along the path (m/s).
     Speed(f64),
+    /// A time for each path point (s), from 0.
     Times(Vec<f64>),
 }
 
@@ -247,8 +493,9 @@ pub struct Problem {
     pub period: f64,
     /// The path.
     pub path: Arc<dyn Path>,
-    /// The desired timing law along the path.
-    pub desired: Arc<dyn TimingLaw>,
+    /// The desired timing law along the path (the file's `timing`; only the objectives that
+    /// keep or scale a schedule need one).
+    pub desired: Option<Arc<dyn TimingLaw>>,
     /// Boundary speeds.
     pub boundary: Boundary,
     /// The objective of `refine`.
@@ -259,6 +506,8 @@ pub struct Problem {
     pub spacing: Spacing,
     /// Re-solve until the dense resampling shows no excess (default on in files).
     pub strict: bool,
+    /// The closed track, when the path is one (`path.closed`).
+    pub closed: Option<ClosedTrack>,
     /// Things the user should know about defaults that were taken.
     pub warnings: Vec<Warning>,
     /// SHA-256 of the problem as parsed (keys sorted, numbers in shortest form), in hex: a
@@ -292,7 +541,15 @@ fn finite_pair(path: &str, p: [f64; 2]) -> Result<Vector2<f64>, ProblemError> {
 /// that the spline's chord parameter does not advance ([`Spline::new`] refuses those).
 fn drop_repeated(spec: &mut PathSpec, at: &str, warnings: &mut Vec<Warning>) {
     match spec {
-        PathSpec::Points(pts) => {
+        PathSpec::Points { points: pts, laps } => {
+            // A closed track's last point may repeat its first: the track closes there anyway.
+            if laps.is_some() && pts.len() > 1 {
+                if let (Some(&a), Some(&b)) = (pts.first(), pts.last()) {
+                    if crate::path::chord_parameter(0.0, b, a).is_none() {
+                        pts.pop();
+                    }
+                }
+            }
             let before = pts.len();
             let mut u = 0.0f64;
             let mut kept: Vec<[f64; 2]> = Vec::with_capacity(before);
@@ -324,7 +581,7 @@ fn drop_repeated(spec: &mut PathSpec, at: &str, warnings: &mut Vec<Warning>) {
 
 fn count_points(spec: &PathSpec) -> usize {
     match spec {
-        PathSpec::Points(pts) => pts.len(),
+        PathSpec::Points { points, laps } => points.len() * laps.unwrap_or(1),
         PathSpec::Composite(pieces) => pieces.iter().map(count_points).sum(),
         _ => 1,
     }
@@ -333,18 +590,22 @@ fn count_points(spec: &PathSpec) -> usize {
 fn build_path(spec: &PathSpec, at: &str) -> Result<Arc<dyn Path>, ProblemError> {
     let lib = |e: Error| ProblemError::from_lib(at, e);
     Ok(match spec {
-        PathSpec::Points(pts) => Arc::new(Spline::new(pts).map_err(lib)?),
-        PathSpec::Line { start, end } => {
+        PathSpec::Points { points, laps: None } => Arc::new(Spline::new(points).map_err(lib)?),
+        PathSpec::Points {
+            points,
+            laps: Some(laps),
+        } => Arc::new(Spline::closed(points, *laps).map_err(lib)?),
+        PathSpec::Line(LineFields { start, end }) => {
             let a = finite_pair(&format!("{at}.line.start"), *start)?;
             let b = finite_pair(&format!("{at}.line.end"), *end)?;
             Arc::new(Line::new(a, b).map_err(lib)?)
         }
-        PathSpec::Arc {
+        PathSpec::Arc(ArcFields {
             centre,
             radius,
             start_angle,
             sweep,
-        } => {
+        }) => {
             let c = finite_pair(&format!("{at}.arc.centre"), *centre)?;
             Arc::new(CircularArc::new(c, *radius, *start_angle, *sweep).map_err(lib)?)
         }
@@ -404,23 +665,53 @@ fn parse_error(path: &str, message: &str) -> ProblemError {
 
 /// A digest of the problem as parsed, whatever its layout: a refined law carries it, so a law
 /// is never run on a problem it was not computed for.
-fn problem_hash(text: &str) -> String {
+fn problem_hash(text: &str, files: &[String]) -> String {
     use sha2::{Digest, Sha256};
     // Keys sorted and numbers in shortest form: the same problem always hashes the same.
     let canonical = serde_json::from_str::<serde_json::Value>(text)
         .map(|v| v.to_string())
         .unwrap_or_else(|_| text.to_string());
-    let digest = Sha256::digest(canonical.as_bytes());
+    let mut hasher = Sha256::new();
+    hasher.update(canonical.as_bytes());
+    // The files the problem names, each after its length: a law is bound to the data too.
+    for f in files {
+        hasher.update((f.len() as u64).to_le_bytes());
+        hasher.update(f.as_bytes());
+    }
+    let digest = hasher.finalize();
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 impl Problem {
-    /// Parses and validates a problem file.
+    /// Parses and validates a problem file; the files it names (`path.csv`, `path.ros_path`)
+    /// are found relative to the current directory. See [`Problem::from_json_in`].
     ///
     /// # Errors
     /// A [`ProblemError`] naming the field: unknown fields, wrong types, missing fields,
     /// numbers that are not finite, and every check of the library's constructors.
     pub fn from_json(text: &str) -> Result<Self, ProblemError> {
+        Self::from_json_in(text, None)
+    }
+
+    /// Reads and validates the problem file `file` (at most
+    /// [`MAX_FILE_BYTES`](super::path_files::MAX_FILE_BYTES)); the files it names are found
+    /// relative to its directory.
+    ///
+    /// # Errors
+    /// As [`Problem::from_json`], and a file that cannot be read, named by its path.
+    pub fn read(file: &std::path::Path) -> Result<Self, ProblemError> {
+        let text = super::path_files::read_text(file, &file.display().to_string())?;
+        Self::from_json_in(&text, file.parent())
+    }
+
+    /// Parses and validates a problem file whose relative file names are found in `dir`
+    /// (the current directory when `None`). Its [`hash`](Problem::hash) covers those files'
+    /// contents too.
+    ///
+    /// # Errors
+    /// As [`Problem::from_json`]; a file named in it that cannot be read or does not hold a
+    /// path is named by its field (`path.csv`).
+    pub fn from_json_in(text: &str, dir: Option<&std::path::Path>) -> Result<Self, ProblemError> {
         // A byte-order mark is not JSON, but editors write one.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         if !text.trim_start().starts_with('{') {
@@ -434,31 +725,48 @@ impl Problem {
         // One object per file: text after it is an error, not ignored.
         de.end()
             .map_err(|e| ProblemError::new("(file)", format!("after the problem object: {e}")))?;
-        let mut problem = Self::build(file)?;
-        problem.hash = problem_hash(text);
+        let mut sources = Sources {
+            dir: dir.filter(|d| !d.as_os_str().is_empty()),
+            texts: vec![],
+            heading: None,
+        };
+        let spec = resolve(&file.path, "path", &mut sources, true)?;
+        let mut problem = Self::build(file, spec, sources.heading)?;
+        problem.hash = problem_hash(text, &sources.texts);
         Ok(problem)
     }
 
-    fn build(mut f: File) -> Result<Self, ProblemError> {
+    fn build(f: File, mut spec: PathSpec, ros_heading: Option<f64>) -> Result<Self, ProblemError> {
         let mut warnings = vec![];
         // Points that repeat the one before them, as real data has, are dropped with a
         // warning, except where each point has its own time.
-        if !matches!(f.timing, TimingSpec::Times(_)) {
-            drop_repeated(&mut f.path, "path", &mut warnings);
+        if !matches!(f.timing, Some(TimingSpec::Times(_))) {
+            drop_repeated(&mut spec, "path", &mut warnings);
         }
+        let closed = match &spec {
+            PathSpec::Points {
+                points,
+                laps: Some(laps),
+            } => Some(ClosedTrack {
+                points: points.clone().into(),
+                laps: *laps,
+            }),
+            _ => None,
+        };
+        check_objective(&f, closed.as_ref())?;
         let robot = f.robot.robot()?;
         let limits = f.limits;
         limits
             .validate()
             .map_err(|e| ProblemError::from_lib("limits", e))?;
-        let points = count_points(&f.path);
+        let points = count_points(&spec);
         if points > MAX_POINTS {
             return Err(ProblemError::new(
                 "path",
                 format!("has {points} points; at most {MAX_POINTS} are accepted"),
             ));
         }
-        let path = build_path(&f.path, "path")?;
+        let path = build_path(&spec, "path")?;
         let first = path.point(0.0);
         let position = match f.start.position {
             Some(p) => finite_pair("start.position", p)?,
@@ -471,7 +779,7 @@ impl Problem {
         steering
             .validate()
             .map_err(|e| ProblemError::from_lib("controller", e))?;
-        let heading = match f.start.heading {
+        let heading = match f.start.heading.or(ros_heading) {
             Some(h) if !(h.abs() <= MAX_HEADING) => {
                 return Err(ProblemError::new(
                     "start.heading",
@@ -501,14 +809,21 @@ impl Problem {
                 steady: ClosedLoopGeometry::steady_heading(path.as_ref(), position, &steering),
             });
         }
-        let desired: Arc<dyn TimingLaw> = match (&f.timing, &f.path) {
-            (TimingSpec::Speed(v), _) => Arc::new({
+        let desired: Option<Arc<dyn TimingLaw>> = match (&f.timing, &spec) {
+            (None, _) => None,
+            (Some(TimingSpec::Speed(v)), _) => Some(Arc::new({
                 crate::error::scale("speed", *v)
                     .map_err(|e| ProblemError::from_lib("timing", e))?;
                 ConstantSpeed::new(*v, path.length())
                     .map_err(|e| ProblemError::from_lib("timing", e))?
-            }),
-            (TimingSpec::Times(times), PathSpec::Points(pts)) => {
+            })),
+            (
+                Some(TimingSpec::Times(times)),
+                PathSpec::Points {
+                    points: pts,
+                    laps: None,
+                },
+            ) => {
                 if times.len() != pts.len() {
                     return Err(ProblemError::new(
                         "timing.times",
@@ -524,22 +839,22 @@ impl Problem {
                 let mut s = s;
                 // The first knot is at 0 by construction; the last at the length up to rounding.
                 s[0] = 0.0;
-                Arc::new(
+                Some(Arc::new(
                     SampledTiming::new(times.clone(), s)
                         .map_err(|e| ProblemError::from_lib("timing", e))?,
-                )
+                ))
             }
-            (TimingSpec::Times(_), _) => {
+            (Some(TimingSpec::Times(_)), _) => {
                 return Err(ProblemError::new(
                     "timing.times",
-                    "needs a path given by points (one time per point)",
+                    "needs an open path given by points (one time per point); a closed track runs its points more than once",
                 ))
             }
         };
         let boundary = f.boundary.unwrap_or_default();
-        let grid = match (f.grid, &f.path) {
+        let grid = match (f.grid, &spec) {
             (Some(n), _) => n,
-            (None, PathSpec::Points(pts)) => pts.len(),
+            (None, PathSpec::Points { points, laps }) => points.len() * laps.unwrap_or(1),
             (None, _) => DEFAULT_GRID,
         };
         // The refiner's own checks of the grid and the boundary speeds, named as in the file.
@@ -566,8 +881,62 @@ impl Problem {
             grid,
             spacing: f.spacing,
             strict: f.strict,
+            closed,
             warnings,
             hash: String::new(),
         })
+    }
+
+    /// The desired timing, which `use_` (what needs it, for the message) cannot do without.
+    ///
+    /// # Errors
+    /// `timing: missing` with `use_`, when the problem has no `timing`.
+    pub fn schedule(&self, use_: &str) -> Result<&Arc<dyn TimingLaw>, ProblemError> {
+        self.desired.as_ref().ok_or_else(|| {
+            ProblemError::new(
+                "timing",
+                format!("missing: {use_}; give timing.speed or timing.times"),
+            )
+        })
+    }
+}
+
+/// The objective's needs: a schedule for those that keep or scale one, a closed track of one
+/// lap (and no boundary speeds, which the lap sets) for the flying lap.
+fn check_objective(f: &File, closed: Option<&ClosedTrack>) -> Result<(), ProblemError> {
+    let name = |k: ObjectiveKind| {
+        serde_json::to_value(k)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default()
+    };
+    match f.objective {
+        ObjectiveKind::MinimalWarp | ObjectiveKind::GlobalRescale | ObjectiveKind::OnlineGamma
+            if f.timing.is_none() =>
+        {
+            Err(ProblemError::new(
+                "timing",
+                format!(
+                    "missing: objective \"{}\" follows the desired timing; give timing.speed or timing.times",
+                    name(f.objective)
+                ),
+            ))
+        }
+        ObjectiveKind::FlyingLap => match closed {
+            None => Err(ProblemError::new(
+                "objective",
+                "\"flying_lap\" is the steady lap of a closed track: set path.closed to true",
+            )),
+            Some(track) if track.laps != 1 => Err(ProblemError::new(
+                "path.laps",
+                format!("the flying lap is one lap, got {}; \"time_optimal\" runs several from the start", track.laps),
+            )),
+            Some(_) if f.boundary.is_some() => Err(ProblemError::new(
+                "boundary",
+                "the flying lap starts and ends at the speed of the steady lap: no boundary speeds",
+            )),
+            Some(_) => Ok(()),
+        },
+        _ => Ok(()),
     }
 }

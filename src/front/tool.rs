@@ -44,7 +44,8 @@ use crate::error::Error;
 use crate::front::problem::{Problem, ProblemError};
 use crate::geometry::{ClosedLoopGeometry, Progress};
 use crate::refine::{
-    Grid, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming, Refiner, SolveStatus,
+    Boundary, Grid, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming, Refiner,
+    SolveStatus,
 };
 use crate::retime::Retimer;
 use crate::robot::{ReachableSet, SpeedBound};
@@ -160,9 +161,10 @@ fn verdict_json(v: &Verdict) -> Value {
 /// As [`geometry`], and a non-finite figure (named by its key).
 pub fn check(p: &Problem) -> Result<Value, ProblemError> {
     let set = ReachableSet::new(p.robot, p.limits.wheel_speed).map_err(ProblemError::from)?;
-    let traj = Trajectory::new(p.path.clone(), p.desired.clone()).map_err(ProblemError::from)?;
+    let desired = p.schedule("check tests the desired trajectory (Theorems I and II)")?;
+    let traj = Trajectory::new(p.path.clone(), desired.clone()).map_err(ProblemError::from)?;
     let geo = geometry(p)?;
-    let law = SpeedLaw::new(p.desired.clone(), SpeedSource::PathArcLength);
+    let law = SpeedLaw::new(desired.clone(), SpeedSource::PathArcLength);
     let exact = geo.check(&law, &set);
     let v = json!({
         "bounds": {
@@ -229,7 +231,7 @@ fn refine_error(p: &Problem, e: Error, fastest: impl FnOnce() -> Option<f64>) ->
                     "timing",
                     format!(
                         "the {problem} for this desired timing stopped with status {status} after {iterations} iterations (desired duration {:.6e} s{against}); a desired law closer to what the limits allow, or objective \"time_optimal\", avoids it",
-                        p.desired.duration()
+                        p.desired.as_ref().map_or(f64::NAN, |d| d.duration())
                     ),
                 )
             }
@@ -284,14 +286,20 @@ fn refiner<'g>(p: &Problem, geo: &'g ClosedLoopGeometry) -> Result<Refiner<'g>, 
 /// is not finite.
 pub fn refine(p: &Problem) -> Result<Refinement, ProblemError> {
     let start = Instant::now();
+    if p.objective == ObjectiveKind::FlyingLap {
+        return flying_lap(p, start);
+    }
     let geometry = geometry(p)?;
     let refiner = refiner(p, &geometry)?;
-    let d: &dyn TimingLaw = p.desired.as_ref();
+    let schedule = || p.schedule("the objective follows the desired timing");
     let objective = match p.objective {
         ObjectiveKind::TimeOptimal => Objective::TimeOptimal,
-        ObjectiveKind::MinimalWarp => Objective::MinimalWarp(d),
-        ObjectiveKind::GlobalRescale => Objective::GlobalRescale(d, SufficientBound::TightDisc),
-        ObjectiveKind::OnlineGamma => Objective::OnlineGamma(d),
+        ObjectiveKind::MinimalWarp => Objective::MinimalWarp(schedule()?.as_ref()),
+        ObjectiveKind::GlobalRescale => {
+            Objective::GlobalRescale(schedule()?.as_ref(), SufficientBound::TightDisc)
+        }
+        ObjectiveKind::OnlineGamma => Objective::OnlineGamma(schedule()?.as_ref()),
+        ObjectiveKind::FlyingLap => Objective::TimeOptimal,
     };
     let refined = refiner.solve(objective).map_err(|e| {
         refine_error(p, e, || {
@@ -299,6 +307,79 @@ pub fn refine(p: &Problem) -> Result<Refinement, ProblemError> {
             Some(fastest.report.duration)
         })
     })?;
+    report(p, geometry, refined, start)
+}
+
+/// Laps of the unrolled track whose middle lap is the flying lap: the transient from the
+/// start heading and the passes' free ends settle within a lap on either side.
+const UNROLLED_LAPS: usize = 3;
+
+/// The flying lap of a closed track: the speed where the lap closes is the steady one,
+/// read off the time-optimal law of [`UNROLLED_LAPS`] laps with free ends at the start of
+/// its middle lap; the lap is then solved with that speed at both of its ends.
+fn flying_lap(p: &Problem, start: Instant) -> Result<Refinement, ProblemError> {
+    let track = p.closed.as_ref().ok_or_else(|| {
+        ProblemError::new(
+            "objective",
+            "\"flying_lap\" is the steady lap of a closed track: set path.closed to true",
+        )
+    })?;
+    let unrolled = crate::path::Spline::closed(&track.points, UNROLLED_LAPS)
+        .map_err(|e| ProblemError::from_lib("path", e))?;
+    let lap_length = p.path.length();
+    let long = Problem {
+        path: Arc::new(unrolled),
+        grid: p.grid * UNROLLED_LAPS,
+        boundary: Boundary {
+            free: true,
+            ..Boundary::default()
+        },
+        ..p.clone()
+    };
+    let long_geo = geometry(&long)?;
+    let long_law = refiner(&long, &long_geo)?
+        .solve(Objective::TimeOptimal)
+        .map_err(|e| refine_error(&long, e, || None))?;
+    // The closed loop's travel where the projection passes the end of the first lap.
+    let (sigma, _) = long_geo.travel_at(lap_length).ok_or_else(|| {
+        ProblemError::new(
+            "path",
+            "the closed loop does not pass the end of the first lap (it stands still there)",
+        )
+    })?;
+    let v = long_law.timing.speed_at(sigma);
+    // The lap's own grid allows its ends a little less or more than the long one's nodes:
+    // the lap is solved with the steady speed, lowered to what its ends admit.
+    let mut speed = v;
+    let geometry = geometry(p)?;
+    for _ in 0..2 {
+        let lap = Problem {
+            boundary: Boundary {
+                start_speed: Some(speed),
+                end_speed: Some(speed),
+                free: false,
+            },
+            ..p.clone()
+        };
+        match refiner(&lap, &geometry)?.solve(Objective::TimeOptimal) {
+            Ok(refined) => return report(p, geometry, refined, start),
+            Err(Error::BoundaryTooFast { largest, .. }) if largest < speed => speed = largest,
+            Err(e) => return Err(refine_error(&lap, e, || None)),
+        }
+    }
+    Err(ProblemError::new(
+        "objective",
+        format!("the flying lap's speed where the track closes ({v} m/s on {UNROLLED_LAPS} laps) is not admissible at the lap's ends: a finer grid"),
+    ))
+}
+
+/// The file of a law `refined` on the problem's closed loop `geometry`.
+fn report(
+    p: &Problem,
+    geometry: ClosedLoopGeometry,
+    refined: Refined,
+    start: Instant,
+) -> Result<Refinement, ProblemError> {
     let r = &refined;
     let mut warnings = p.warnings.clone();
     warnings.extend(r.report.warnings.iter().cloned());
@@ -507,10 +588,11 @@ fn expected_duration(p: &Problem, geo: &ClosedLoopGeometry, law: Option<&Refined
         .zip(geo.node_sigmas().skip(1))
         .map(|(a, b)| {
             let smp = geo.sample_near(0.5 * (a + b), &mut cursor);
-            let v = p
+            let desired = p
                 .desired
-                .speed_at(smp.s)
-                .min(um / geo.wheel_path(&smp).max_rate());
+                .as_ref()
+                .map_or(f64::INFINITY, |d| d.speed_at(smp.s));
+            let v = desired.min(um / geo.wheel_path(&smp).max_rate());
             (b - a) / v
         })
         .sum()
@@ -671,7 +753,11 @@ pub fn simulate<S: FnMut(&Record)>(
     let by_travel = law.is_some();
     let speed_law = match law {
         Some(l) => SpeedLaw::new(Arc::new(l), SpeedSource::Travel),
-        None => SpeedLaw::new(p.desired.clone(), SpeedSource::PathArcLength),
+        None => SpeedLaw::new(
+            p.schedule("without a law (--timing) the simulation runs the desired timing")?
+                .clone(),
+            SpeedSource::PathArcLength,
+        ),
     };
     let mut follower = PathFollower::new(
         p.robot,

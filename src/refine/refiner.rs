@@ -146,7 +146,8 @@ impl<'g> Refiner<'g> {
             return Ok(());
         }
         let n = self.grid.nodes.len() - 1;
-        let rest = |v: Option<f64>| v.is_none_or(|v| v == 0.0);
+        let free = self.settings.boundary.free;
+        let rest = |v: Option<f64>| v.map_or(!free, |v| v == 0.0);
         let stops = |i: usize| {
             self.grid.nodes[i].b_max == 0.0
                 || (i == 0 && rest(self.settings.boundary.start_speed))
@@ -386,8 +387,9 @@ impl<'g> Refiner<'g> {
     fn accel_problem(&self, accel_scale: &[f64]) -> Result<(Cow<'_, [Stage]>, Ends)> {
         let stages = self.stages(accel_scale);
         let sq = |v: Option<f64>| v.map(|x| x * x);
-        let start = sq(self.settings.boundary.start_speed).or(Some(0.0));
-        let end = sq(self.settings.boundary.end_speed).or(Some(0.0));
+        let rest = (!self.settings.boundary.free).then_some(0.0);
+        let start = sq(self.settings.boundary.start_speed).or(rest);
+        let end = sq(self.settings.boundary.end_speed).or(rest);
         if let Some(b0) = start.filter(|&b0| b0 > stages[0].b_max) {
             return Err(Error::BoundaryTooFast {
                 field: "boundary.start_speed",

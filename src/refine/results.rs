@@ -26,7 +26,9 @@ pub enum Objective<'a> {
 
 /// Which objective: what a law was computed for, and what a problem file asks for (its
 /// `objective` key, in snake case).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum ObjectiveKind {
     /// Minimum time.
@@ -38,6 +40,10 @@ pub enum ObjectiveKind {
     GlobalRescale,
     /// The online scaling of eq. (18).
     OnlineGamma,
+    /// The steady lap of a closed track: the time-optimal lap that starts and ends at the same
+    /// speed, as every lap after the first of a long run does (a problem file's objective,
+    /// solved as [`Objective::TimeOptimal`] with those boundary speeds).
+    FlyingLap,
 }
 
 impl Objective<'_> {

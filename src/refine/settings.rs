@@ -24,7 +24,7 @@ pub const ROUNDING_EXCESS: f64 = 1e-12;
 /// let l = Limits::new(10.0).with_accel(40.0);
 /// assert_eq!((l.wheel_speed, l.wheel_accel, l.margin), (10.0, Some(40.0), 0.005));
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Limits {
     /// $U_m$, the largest wheel angular speed (rad/s).
@@ -97,15 +97,21 @@ impl Limits {
     }
 }
 
-/// CoM speeds at the two ends. `None`: at rest when the acceleration is limited, free
-/// otherwise.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+/// CoM speeds at the two ends. `None`: at rest when the acceleration is limited (free
+/// otherwise), or free with [`Boundary::free`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Boundary {
     /// Speed at the start (m/s).
+    #[serde(default)]
     pub start_speed: Option<f64>,
     /// Speed at the end (m/s).
+    #[serde(default)]
     pub end_speed: Option<f64>,
+    /// An end without a speed is free, as fast as the limits allow there, instead of at rest
+    /// (the robot is already moving, or goes on past the end).
+    #[serde(default)]
+    pub free: bool,
 }
 
 /// The grid in travelled distance.
@@ -133,7 +139,9 @@ pub enum Grid {
 }
 
 /// How a count of grid segments is spaced (a problem file's `spacing`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Spacing {
     /// [`Grid::Graded`] (default).

@@ -142,6 +142,13 @@ impl RefinedTiming {
         (0..self.v_start.len()).map(|i| self.accel(i)).collect()
     }
 
+    /// The path acceleration $\ddot\sigma$ at time `t` (that of the segment holding `t`; at a
+    /// node, the segment it starts). `t` is clamped to the law's duration.
+    pub fn acceleration(&self, t: f64) -> f64 {
+        let t = t.clamp(0.0, self.duration());
+        self.accel(self.segment_by_time(t))
+    }
+
     /// Number of segments.
     pub fn segments(&self) -> usize {
         self.v_start.len()

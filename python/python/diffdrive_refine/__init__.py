@@ -20,7 +20,10 @@ gives the same results as the tool::
 
 Objectives: ``time_optimal`` (the fastest law under the wheel speed and acceleration limits
 everywhere along the path), ``minimal_warp`` (closest to the desired schedule),
-``global_rescale`` (eq. 15) and ``online_gamma`` (eq. 18). Errors are :class:`ProblemError`
+``global_rescale`` (eq. 15), ``online_gamma`` (eq. 18) and ``flying_lap`` (the steady lap of
+a closed track). Paths come from points, lines, arcs, a CSV file (:func:`csv`) or a ROS
+``nav_msgs/Path`` in YAML (:func:`ros_path`); ``Refined.trajectory()`` samples a law in time
+for a wheel controller. Errors are :class:`ProblemError`
 (a ``ValueError`` naming the field, ``err.field == "robot.phi"``) and :class:`SolverError`
 (a convex solver's status).
 """
@@ -58,6 +61,7 @@ class SolverError(RuntimeError):
 
 from ._native import Problem, Refined, Robot, SharedLaw, SimResult  # noqa: E402
 from ._native import refine_many, shared_time_optimal  # noqa: E402
+from ._native import schema_json as _schema_json  # noqa: E402
 from ._native import __version__  # noqa: E402
 
 __all__ = [
@@ -71,12 +75,16 @@ __all__ = [
     "arc",
     "check",
     "composite",
+    "csv",
+    "from_dict",
     "line",
     "load_problem",
     "points",
     "problem",
     "refine",
     "refine_many",
+    "ros_path",
+    "schema",
     "shared_time_optimal",
     "simulate",
 ]
@@ -107,13 +115,51 @@ def _pair(p: Sequence[float], name: str) -> List[float]:
     return [float(a[0]), float(a[1])]
 
 
-def points(xy: Any) -> PathSpec:
+def _track(spec: PathSpec, closed: bool, laps: Optional[int]) -> PathSpec:
+    if closed:
+        spec["closed"] = True
+    if laps is not None:
+        spec["laps"] = laps
+    return spec
+
+
+def points(xy: Any, *, closed: bool = False, laps: Optional[int] = None) -> PathSpec:
     """A cubic spline through the points ``xy`` (an n x 2 array, n >= 2), parametrised by
-    arc length."""
+    arc length. ``closed``: a closed track through them (a periodic spline back to the first
+    point, n >= 3), run ``laps`` times (default 1)."""
     a = _np.asarray(xy, dtype=float)
     if a.ndim != 2 or a.shape[1] != 2:
         raise ProblemError(f"must be an n x 2 array of points, got shape {a.shape}", "path.points")
-    return {"points": a.tolist()}
+    return _track({"points": a.tolist()}, closed, laps)
+
+
+def csv(
+    file: Union[str, "_os.PathLike[str]"],
+    *,
+    columns: Optional[Sequence[str]] = None,
+    closed: bool = False,
+    laps: Optional[int] = None,
+) -> PathSpec:
+    """The points of a CSV file: its columns ``x`` and ``y`` (or the two named in
+    ``columns``) by the header row, other columns ignored, ``#`` lines comments. ``closed``
+    and ``laps`` as for :func:`points`."""
+    spec: PathSpec = {"csv": _os.fspath(file)}
+    if columns is not None:
+        spec["columns"] = [str(c) for c in columns]
+    return _track(spec, closed, laps)
+
+
+def ros_path(
+    file: Union[str, "_os.PathLike[str]"], *, closed: bool = False, laps: Optional[int] = None
+) -> PathSpec:
+    """The points of a ROS ``nav_msgs/Path`` in YAML, as ``ros2 topic echo --once`` prints it;
+    its first pose's orientation is the start heading unless ``heading`` is given."""
+    return _track({"ros_path": _os.fspath(file)}, closed, laps)
+
+
+def schema() -> Dict[str, Any]:
+    """The problem file's JSON Schema (``diffdrive-refine schema`` prints the same)."""
+    return _json.loads(_schema_json())
 
 
 def line(start: Sequence[float], end: Sequence[float]) -> PathSpec:
@@ -156,6 +202,7 @@ def problem(
     times: Optional[Any] = None,
     start_speed: Optional[float] = None,
     end_speed: Optional[float] = None,
+    free_ends: bool = False,
     objective: str = "time_optimal",
     grid: Optional[int] = None,
     spacing: Optional[str] = None,
@@ -168,9 +215,11 @@ def problem(
     path's first point) with heading ``heading`` (rad; None: the steady heading there, with no
     transient). The Theorem III follower approaches the path at ``eta`` (default 0.3 rad)
     with the sign law, or a boundary layer of ``boundary_layer`` metres, sampled every
-    ``period`` seconds (default 1e-3; the law is certified for that sampled loop). The desired timing is a constant ``speed`` (m/s, default
-    0.3) or ``times`` (one per path point, with :func:`points`). ``start_speed`` and
-    ``end_speed`` (m/s) default to rest. ``grid`` segments default to the number of path
+    ``period`` seconds (default 1e-3; the law is certified for that sampled loop). The desired
+    timing is a constant ``speed`` (m/s) or ``times`` (one per path point, with
+    :func:`points`); the objectives that keep or scale a schedule need one, ``time_optimal``
+    and ``flying_lap`` do not. ``start_speed`` and ``end_speed`` (m/s) default to rest (to
+    as fast as the limits allow with ``free_ends``). ``grid`` segments default to the number of path
     points for :func:`points`, else 1000, spaced ``"graded"`` (the default) or ``"uniform"``
     (``spacing``); ``strict`` re-solves until the dense resampling
     shows no excess over the limits. Values may be numpy scalars and arrays; a value that is
@@ -191,10 +240,11 @@ def problem(
         controller["switching"] = {"boundary_layer": boundary_layer}
     if period is not None:
         controller["period"] = period
+    timing: Optional[Dict[str, Any]] = None
     if times is not None:
-        timing: Dict[str, Any] = {"times": _np.asarray(times, dtype=float).tolist()}
-    else:
-        timing = {"speed": 0.3 if speed is None else speed}
+        timing = {"times": _np.asarray(times, dtype=float).tolist()}
+    elif speed is not None:
+        timing = {"speed": speed}
     file: Dict[str, Any] = {
         "robot": {
             "wheel_radius": robot.wheel_radius,
@@ -205,25 +255,40 @@ def problem(
         "start": start,
         "controller": controller,
         "path": path,
-        "timing": timing,
         "objective": objective,
         "strict": strict,
     }
-    if start_speed is not None or end_speed is not None:
-        file["boundary"] = {
+    if timing is not None:
+        file["timing"] = timing
+    if start_speed is not None or end_speed is not None or free_ends:
+        boundary: Dict[str, Any] = {
             k: v for k, v in (("start_speed", start_speed), ("end_speed", end_speed)) if v is not None
         }
+        if free_ends:
+            boundary["free"] = True
+        file["boundary"] = boundary
     if grid is not None:
         file["grid"] = grid
     if spacing is not None:
         file["spacing"] = spacing
-    return Problem.from_json(_json.dumps(_plain(file, ""), allow_nan=False))
+    return from_dict(file)
+
+
+def from_dict(file: Dict[str, Any], directory: Optional[Union[str, "_os.PathLike[str]"]] = None) -> Problem:
+    """The problem of a dict laid out as a problem file (``FORMAT.md``): numpy scalars and
+    arrays are taken as the numbers and lists they hold, a number that is not finite is
+    refused by its field; files it names are found in ``directory`` (default the current
+    one)."""
+    if not isinstance(file, dict):
+        raise ProblemError(f"must be a dict laid out as a problem file, got {type(file).__name__}", "(file)")
+    text = _json.dumps(_plain(file, ""), allow_nan=False)
+    return Problem.from_json(text, None if directory is None else _os.fspath(directory))
 
 
 def load_problem(path: Union[str, "_os.PathLike[str]"]) -> Problem:
-    """The problem of a problem file (``FORMAT.md``)."""
-    with open(path, encoding="utf-8") as f:
-        return Problem.from_json(f.read())
+    """The problem of a problem file (``FORMAT.md``); the files it names (``path.csv``,
+    ``path.ros_path``) are found relative to its directory."""
+    return Problem.read(_os.fspath(path))
 
 
 def refine(robot: Robot, path: PathSpec, wheel_speed: float, **kwargs: Any) -> Refined:

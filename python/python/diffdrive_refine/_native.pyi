@@ -1,6 +1,6 @@
 """Type stubs of the native module (PyO3). See the package docstring for the maths."""
 
-from typing import List, Optional, Tuple, Union, overload
+from typing import Dict, List, Optional, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -35,7 +35,9 @@ class Problem:
     """A validated problem, as a problem file of the command-line tool (FORMAT.md)."""
 
     @staticmethod
-    def from_json(text: str) -> Problem: ...
+    def from_json(text: str, directory: Optional[str] = None) -> Problem: ...
+    @staticmethod
+    def read(path: str) -> Problem: ...
     @property
     def hash(self) -> str: ...
     @property
@@ -101,6 +103,7 @@ class Refined:
     def speed_at(self, t: Floats) -> Floats: ...
     def wheel_path(self) -> Tuple[Floats, Floats]:
         """(q', q'') at the nodes, n x 4 each: both wheels for both directions."""
+    def trajectory(self, rate: Optional[float] = None) -> Dict[str, Floats]: ...
     def to_json(self) -> str: ...
 
 class SimResult:
@@ -172,3 +175,5 @@ def shared_time_optimal(
 ) -> SharedLaw:
     """The time-optimal law of a common parameter p in [0, 1], each robot at the fraction p
     of its own path, under every robot's limits (the first problem's, shared by all)."""
+def schema_json() -> str:
+    """The problem file's JSON Schema as JSON text."""
