@@ -1057,12 +1057,23 @@ impl ClosedLoopGeometry {
             velocity: std::cell::Cell::new((f64::NAN, Vector2::zeros())),
         };
         let p0 = path.project(start.position(), Some(0.0));
+        let cusps = path.cusps();
         if p0.s >= len {
+            // A path that turns back on itself can end where it started: the cusp, not the
+            // start, is what is wrong then.
+            if let Some(&c) = cusps.first() {
+                let at = path.point(c);
+                return Err(Error::Cusp {
+                    s: c,
+                    x: at.x,
+                    y: at.y,
+                });
+            }
             return Err(Error::StartAtEnd {
                 distance: (start.position() - path.point(len)).norm(),
             });
         }
-        if let Some(&c) = path.cusps().iter().find(|&&c| c >= p0.s) {
+        if let Some(&c) = cusps.iter().find(|&&c| c >= p0.s) {
             let at = path.point(c);
             return Err(Error::Cusp {
                 s: c,

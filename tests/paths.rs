@@ -3,6 +3,7 @@
 mod common;
 
 use std::f64::consts::{PI, TAU};
+use std::sync::Arc;
 
 use diffdrive_refine::{
     error::Error,
@@ -346,4 +347,35 @@ fn cusps_are_where_the_path_turns_back_on_itself() {
     assert_eq!(joint(v(0.0, 0.0)).cusps(), vec![1.0]);
     let a = 170f64.to_radians();
     assert!(joint(v(1.0 + a.cos(), a.sin())).cusps().is_empty());
+}
+
+/// A path that goes out and back to where the robot starts is refused for its cusp, not for
+/// a start that projects onto the path's end (where the reversal brings it back).
+#[test]
+fn an_out_and_back_path_is_refused_for_its_cusp() {
+    use diffdrive_refine::geometry::ClosedLoopGeometry;
+    use diffdrive_refine::robot::Robot;
+    use diffdrive_refine::steering::{Pose, SteeringSettings};
+    let back: Arc<dyn Path> = Arc::new(
+        Composite::new(vec![
+            Box::new(Line::new(v(0.0, 0.0), v(1.0, 0.0)).expect("valid")),
+            Box::new(Line::new(v(1.0, 0.0), v(0.0, 0.0)).expect("valid")),
+        ])
+        .expect("joined"),
+    );
+    for start in [Pose::new(0.0, 0.02, 3.0), Pose::new(0.3, 0.02, 3.0)] {
+        let start = start.expect("a pose");
+        let err = ClosedLoopGeometry::new(
+            Robot::table_i(),
+            back.clone(),
+            start,
+            SteeringSettings::default(),
+        )
+        .expect_err("a cusp");
+        assert!(
+            matches!(err, Error::Cusp { s, .. } if (s - 1.0).abs() < 1e-12),
+            "{err}"
+        );
+        assert_eq!(err.field(), Some("path"));
+    }
 }

@@ -1358,3 +1358,20 @@ fn a_very_slow_schedule_gets_a_law_near_it() {
     assert_ne!(done.file.status, SolveStatus::Solved);
     assert!(done.file.max_wheel_accel.is_some_and(|a| a <= 40.0));
 }
+
+/// A word where a value belongs (an unquoted string) is named by its field, with what a
+/// value looks like.
+#[test]
+fn an_unquoted_word_is_named_with_what_a_value_is() {
+    let text = valid().to_string();
+    let text = match text.find("\"objective\"") {
+        Some(_) => text.replace(
+            "\"objective\":\"time_optimal\"",
+            "\"objective\":time_optimal",
+        ),
+        None => format!("{},\"objective\":time_optimal}}", &text[..text.len() - 1]),
+    };
+    let e = Problem::from_json(&text).expect_err("not JSON");
+    assert_eq!(e.path, "objective", "{e}");
+    assert!(e.message.contains("double quotes"), "{e}");
+}

@@ -653,6 +653,14 @@ fn parse_error(path: &str, message: &str) -> ProblemError {
         }
     }
     let path = if parent.is_empty() { "(file)" } else { parent };
+    // A JSON syntax error where a value should be (an unquoted word, a trailing comma):
+    // serde says "expected value"; say what a value is.
+    if let Some(rest) = message.strip_prefix("expected value") {
+        return ProblemError::new(
+            path,
+            format!("is not a JSON value{rest}: a string needs double quotes (\"time_optimal\"), a number is plain (0.3), an object braces"),
+        );
+    }
     // A point of `points` (or a pair such as `start.position`) with another number of
     // coordinates: serde says "trailing characters" or "invalid length".
     let pair = path.ends_with(']') || path.ends_with("position");

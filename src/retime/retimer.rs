@@ -30,22 +30,27 @@ pub struct Retimer<'g> {
     geometry: &'g ClosedLoopGeometry,
     limits: Limits,
     settings: RefineSettings,
-    rule: SampleRule,
+    pub(super) rule: SampleRule,
     original: Refined,
     pub(super) core: Core<NODE_ROWS>,
-    /// Pieces of closed loop spliced in after pushes, in order of travelled distance.
-    pieces: Vec<Piece>,
+    /// Pieces of closed loop spliced in after pushes, in order of travelled distance, from
+    /// the grid node before the last push on.
+    pub(super) pieces: Vec<Piece>,
+    /// Where the last piece dropped behind the robot ended and the stored loop's shift after
+    /// it: what the pieces no re-time can reach again leave (so that many pushes cost the
+    /// pieces ahead, not every one since the start).
+    pub(super) behind: Option<(f64, f64)>,
     /// The stored loop, shared with the followers that correct their progress along it.
     stored: Arc<ClosedLoopGeometry>,
 }
 
 /// A piece of closed loop integrated from a measured pose (see [`Retimer::splice`]).
 #[derive(Debug, Clone)]
-struct Piece {
+pub(super) struct Piece {
     /// The re-timer's travelled distance where it starts and where it rejoins the stored
     /// loop.
-    from: f64,
-    to: f64,
+    pub(super) from: f64,
+    pub(super) to: f64,
     /// The path arc length where its sub-path starts.
     s_from: f64,
     /// Its loop, from 0 at `from`.
@@ -102,6 +107,7 @@ impl<'g> Retimer<'g> {
             original,
             core,
             pieces: Vec::new(),
+            behind: None,
         })
     }
 
@@ -264,13 +270,21 @@ impl<'g> Retimer<'g> {
                 (st, travel + grid[k], unit)
             })
             .collect();
+        // The grid node before the push: no re-time from here on samples the loop behind it.
+        let keep_from = self.core.problem.nodes[first.saturating_sub(1)];
         self.core.splice(first, &new, delta);
         self.pieces.retain(|p| p.from < travel);
         if let Some(last_piece) = self.pieces.last_mut() {
             last_piece.to = last_piece.to.min(travel);
         }
         // Every piece now ends at or before the push: the stored loop's shift there.
-        let shift_before = loop_at(&self.pieces, self.geometry, self.rule, travel).origin;
+        let shift_before = self.loop_at(travel).origin;
+        let gone = self.pieces.partition_point(|p| p.to <= keep_from);
+        if gone > 0 {
+            let last_gone = &self.pieces[gone - 1];
+            self.behind = Some((last_gone.to, last_gone.shift_after));
+            self.pieces.drain(..gone);
+        }
         self.pieces.push(Piece {
             from: travel,
             to: piece_end,
@@ -286,11 +300,21 @@ impl<'g> Retimer<'g> {
         })
     }
 
+    /// The loop at `travel` ([`loop_at`] on this re-timer's pieces).
+    fn loop_at(&self, travel: f64) -> LoopAt<'_> {
+        loop_at(&self.pieces, self.behind, self.geometry, self.rule, travel)
+    }
+
     /// The stored loop's travelled distance at path arc length `s`, in the re-timer's
     /// travelled distance (moved by the splices before it).
     fn stored_travel(&self, s: f64) -> Option<f64> {
         let (x, _) = self.geometry.travel_at(s)?;
-        let shift = self.pieces.last().map_or(0.0, |p| p.shift_after);
+        let shift = self
+            .pieces
+            .last()
+            .map(|p| p.shift_after)
+            .or(self.behind.map(|b| b.1))
+            .unwrap_or(0.0);
         Some(x + shift)
     }
 
@@ -307,16 +331,17 @@ impl<'g> Retimer<'g> {
     /// to correct).
     pub fn progress(&self) -> Progress {
         let p = Progress::new(self.stored.clone());
-        match self.pieces.last() {
-            Some(piece) => p.spliced(piece.shift_after, piece.to),
-            None => p,
+        match (self.pieces.last(), self.behind) {
+            (Some(piece), _) => p.spliced(piece.shift_after, piece.to),
+            (None, Some((to, shift))) => p.spliced(shift, to),
+            (None, None) => p,
         }
     }
 
     /// The closed loop at the re-timer's travelled distance `travel`: on a spliced piece, or
     /// the stored loop moved by the splices before.
     pub fn sample(&self, travel: f64) -> GeometrySample {
-        let on = loop_at(&self.pieces, self.geometry, self.rule, travel);
+        let on = self.loop_at(travel);
         let mut smp = on.geometry.sample(travel - on.origin);
         smp.s += on.s_from;
         smp.sigma = travel;
@@ -338,11 +363,12 @@ impl<'g> Retimer<'g> {
     /// is too fast for the problem's own limits ahead (it cannot slow down in time even if
     /// nothing changed), and [`Error::StartAtEnd`] at the path's end.
     pub fn retime(&mut self, state: RetimeState, changes: &Changes<'_>) -> Result<Retimed<'_>> {
-        let (pieces, geometry, rule) = (&self.pieces, self.geometry, self.rule);
+        let (pieces, behind, geometry, rule) =
+            (&self.pieces, self.behind, self.geometry, self.rule);
         // The search hint along the stored loop (a piece's own starts afresh).
         let mut cursor = 0;
         let mut point = |x: f64, window: (f64, f64)| {
-            let on = loop_at(pieces, geometry, rule, x);
+            let on = loop_at(pieces, behind, geometry, rule, x);
             let mut fresh = 0;
             let hint = if on.piece { &mut fresh } else { &mut cursor };
             let w = (window.0 - on.origin, window.1 - on.origin);
@@ -358,17 +384,19 @@ impl<'g> Retimer<'g> {
 /// The loop that holds the re-timer's travelled distance `travel`, where its own travelled
 /// distance starts (`origin`) and where its path's arc length starts (`s_from`), and how it is
 /// sampled: a spliced piece, or the stored loop moved by the splices before it.
-struct LoopAt<'a> {
+pub(super) struct LoopAt<'a> {
     geometry: &'a ClosedLoopGeometry,
     rule: SampleRule,
-    origin: f64,
-    s_from: f64,
-    piece: bool,
+    pub(super) origin: f64,
+    pub(super) s_from: f64,
+    pub(super) piece: bool,
 }
 
-/// The one answer to "which loop at `travel`", for samples and for a re-time's start.
-fn loop_at<'a>(
+/// The one answer to "which loop at `travel`", for samples and for a re-time's start
+/// (`behind`: the end and shift of the pieces dropped behind the robot).
+pub(super) fn loop_at<'a>(
     pieces: &'a [Piece],
+    behind: Option<(f64, f64)>,
     stored: &'a ClosedLoopGeometry,
     rule: SampleRule,
     travel: f64,
@@ -392,7 +420,9 @@ fn loop_at<'a>(
                 .iter()
                 .rev()
                 .find(|p| p.to <= travel)
-                .map_or(0.0, |p| p.shift_after),
+                .map(|p| p.shift_after)
+                .or(behind.filter(|b| b.0 <= travel).map(|b| b.1))
+                .unwrap_or(0.0),
             s_from: 0.0,
             piece: false,
         },

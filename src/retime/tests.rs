@@ -5,6 +5,7 @@ use std::sync::Arc;
 use nalgebra::Vector2;
 
 use super::engine::Span;
+use super::retimer::{loop_at, Piece};
 use super::*;
 use crate::geometry::ClosedLoopGeometry;
 use crate::path::{CircularArc, Line, Path};
@@ -169,4 +170,62 @@ fn moved_changes_start_where_a_full_scan_says() {
         }
     }
     assert!(moved >= 2, "{moved}");
+}
+
+/// Many pushes cost the pieces ahead of the robot, not every one since the start: after a
+/// push every 0.1 m along a 4 m line, at most the pieces from the grid node before the last
+/// push are kept, and samples and re-times ahead are those of a re-timer that kept them all
+/// (the loop, to the last bit; the law's duration too).
+#[test]
+fn pieces_behind_the_robot_are_dropped_with_their_shift_kept() {
+    let path: Arc<dyn Path> =
+        Arc::new(Line::new(Vector2::new(0.0, 0.0), Vector2::new(4.0, 0.0)).expect("valid"));
+    let robot = Robot::table_i();
+    let start = Pose::new(0.0, 0.0, std::f64::consts::PI).expect("valid");
+    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, SteeringSettings::default())
+        .expect("reaches the end");
+    let settings = RefineSettings {
+        grid: Grid::Uniform(400),
+        ..RefineSettings::default()
+    };
+    let refiner = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), settings).expect("valid");
+    let mut retimer = Retimer::new(&refiner).expect("valid");
+    for k in 1..=30 {
+        let travel = 0.1 * k as f64;
+        let at = retimer.sample(travel);
+        let side = if k % 2 == 0 { 0.02 } else { -0.02 };
+        let pose = Pose::new(at.point.x, at.point.y + side, at.heading).expect("a pose");
+        let kept: Vec<Piece> = retimer.pieces.clone();
+        let behind = retimer.behind;
+        retimer.splice(&path, travel, pose).expect("a splice");
+        assert!(
+            retimer.pieces.len() <= 2,
+            "{k}: {} pieces",
+            retimer.pieces.len()
+        );
+        // The loop ahead is what the pieces before this push, all of them, give.
+        let mut all = kept;
+        all.retain(|p| p.from < travel);
+        if let Some(last) = all.last_mut() {
+            last.to = last.to.min(travel);
+        }
+        all.extend(retimer.pieces.iter().filter(|p| p.from >= travel).cloned());
+        for j in 0..=20 {
+            let x = travel + 0.05 * j as f64;
+            let a = loop_at(&retimer.pieces, retimer.behind, &geo, retimer.rule, x);
+            let b = loop_at(&all, behind, &geo, retimer.rule, x);
+            assert_eq!(
+                (a.origin, a.s_from, a.piece),
+                (b.origin, b.s_from, b.piece),
+                "{k} {x}"
+            );
+        }
+    }
+    assert!(retimer.behind.is_some());
+    let state = RetimeState {
+        travel: 3.05,
+        speed: 0.2,
+    };
+    let r = retimer.retime(state, &Changes::default()).expect("a law");
+    assert!(r.duration().is_finite() && r.duration() > 0.0);
 }
