@@ -297,7 +297,7 @@ impl std::fmt::Display for Message<'_> {
         match self.0 {
             Error::NotFinite { value, .. } => write!(f, "must be a finite number, got {value}"),
             Error::NotPositive { value, .. } => write!(f, "must be positive, got {value}"),
-            Error::OutOfRange { range, value, note, .. } => write!(f, "must lie in {range}, got {value}{note}"),
+            Error::OutOfRange { range, value, note, .. } => write!(f, "must lie in {range}, got {}{note}", Shown(*value)),
             Error::TooFewPoints { required, got, .. } => write!(f, "needs at least {required} points, got {got}"),
             Error::RepeatedPoint { index, x, y, .. } => write!(f, "points {index} and {} coincide at ({x}, {y})", index + 1),
             Error::ZeroLength { .. } => write!(f, "has zero length"),
@@ -469,6 +469,40 @@ pub(crate) fn scale(field: &'static str, value: f64) -> Result<f64> {
             range: "[1e-30, 1e30]",
             value,
             note: " (further scales overflow the squared speeds the solvers use)",
+        });
+    }
+    Ok(value)
+}
+
+/// A number in a message: as Rust prints it, but with an exponent where that would be a
+/// long run of digits (1e30, not thirty zeros).
+struct Shown(f64);
+
+impl std::fmt::Display for Shown {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        if v.is_finite() && v != 0.0 && !(1e-5..1e16).contains(&v.abs()) {
+            write!(f, "{v:e}")
+        } else {
+            write!(f, "{v}")
+        }
+    }
+}
+
+/// The range of a robot's dimensions (m): from a micro-robot's wheel to past the largest
+/// wheeled vehicle's.
+pub const ROBOT_LENGTH_RANGE: (f64, f64) = (1e-6, 1e3);
+
+/// `value` of `field` is a robot dimension (m) in [`ROBOT_LENGTH_RANGE`]: a wheel of 1e30 m is
+/// no robot, and would give travelled distances no path has.
+pub(crate) fn robot_length(field: &'static str, value: f64) -> Result<f64> {
+    positive(field, value)?;
+    if !(value >= ROBOT_LENGTH_RANGE.0 && value <= ROBOT_LENGTH_RANGE.1) {
+        return Err(Error::OutOfRange {
+            field,
+            range: "[1e-6, 1e3] m",
+            value,
+            note: " (a robot's dimension, from a micro-robot to past the largest wheeled vehicle)",
         });
     }
     Ok(value)

@@ -510,11 +510,21 @@ fn a_failed_minimal_warp_names_the_timing() {
     assert!(e.message.contains("against the fastest admissible"), "{e}");
 }
 
-/// Valid extremes of scale are solved, within their limits, or rejected at once by name.
+/// Valid extremes of scale are solved, within their limits, or rejected at once by name; a
+/// robot dimension no robot has is refused with the range.
 #[test]
 fn extreme_scales_are_solved_within_their_limits() {
+    for (field, value) in [
+        ("wheel_radius", 1e6),
+        ("com_distance", 1e30),
+        ("wheel_radius", 1e-7),
+    ] {
+        let e = parse(&with(valid(), &["robot", field], json!(value))).expect_err("no robot");
+        assert_eq!(e.path, format!("robot.{field}"), "{e}");
+        assert!(e.message.contains("[1e-6, 1e3] m"), "{e}");
+    }
     for (place, value) in [
-        (["robot", "wheel_radius"], 1e6),
+        (["robot", "wheel_radius"], 1e3),
         (["limits", "wheel_speed"], 1e9),
         (["limits", "wheel_accel"], 1e-9),
         (["robot", "wheel_radius"], 1e-4),
@@ -531,7 +541,7 @@ fn extreme_scales_are_solved_within_their_limits() {
                     e.message.contains("longest period"),
                     "{place:?} {value}: {e}"
                 );
-                assert!(value >= 1e6, "{place:?} {value}: {e}");
+                assert!(value >= 1e3, "{place:?} {value}: {e}");
                 continue;
             }
             Err(e) => panic!("{place:?} {value}: {e}"),

@@ -138,12 +138,13 @@ impl Robot {
     /// A robot from wheel radius `r`, CoM-to-wheel distance `l` and angle `phi` (radians).
     ///
     /// # Errors
-    /// [`Error::NotFinite`] or [`Error::NotPositive`] for `r` or `l`, and
-    /// [`Error::OutOfRange`] for `phi` outside $(0, \pi/2)$ (at 0 the matrix $B_V$ is singular,
+    /// [`Error::NotFinite`] or [`Error::NotPositive`] for `r` or `l`, [`Error::OutOfRange`]
+    /// for either outside [`ROBOT_LENGTH_RANGE`](crate::error::ROBOT_LENGTH_RANGE), and
+    /// for `phi` outside $(0, \pi/2)$ (at 0 the matrix $B_V$ is singular,
     /// at $\pi/2$ the wheels coincide).
     pub fn new(r: f64, l: f64, phi: f64) -> Result<Self> {
-        crate::error::scale("wheel_radius", r)?;
-        crate::error::scale("com_distance", l)?;
+        crate::error::robot_length("wheel_radius", r)?;
+        crate::error::robot_length("com_distance", l)?;
         crate::error::finite("phi", phi)?;
         if phi <= 0.0 || phi >= std::f64::consts::FRAC_PI_2 {
             return Err(Error::OutOfRange {
@@ -185,8 +186,8 @@ impl Robot {
     /// [`Error::NotFinite`] or [`Error::NotPositive`] (or out of the accepted scales) for
     /// `wheel_radius`, `track_width` or `point_ahead`.
     pub fn from_dimensions(wheel_radius: f64, track_width: f64, point_ahead: f64) -> Result<Self> {
-        crate::error::scale("track_width", track_width)?;
-        crate::error::scale("point_ahead", point_ahead)?;
+        crate::error::robot_length("track_width", track_width)?;
+        crate::error::robot_length("point_ahead", point_ahead)?;
         let half = 0.5 * track_width;
         Robot::new(
             wheel_radius,
