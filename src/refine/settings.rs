@@ -281,10 +281,13 @@ impl RefineSettings {
         check_rounds(self.max_rounds)?;
         check_period("period", self.period)?;
         finite("smoothness", self.smoothness)?;
+        // Zero is allowed (no smoothing): the error says so.
         if self.smoothness < 0.0 {
-            return Err(Error::NotPositive {
+            return Err(Error::OutOfRange {
                 field: "smoothness",
+                range: "[0, inf)",
                 value: self.smoothness,
+                note: "",
             });
         }
         for (field, v) in [
@@ -293,8 +296,14 @@ impl RefineSettings {
         ] {
             if let Some(v) = v {
                 finite(field, v)?;
+                // At rest (0) is a speed: the error says what is allowed.
                 if v < 0.0 {
-                    return Err(Error::NotPositive { field, value: v });
+                    return Err(Error::OutOfRange {
+                        field,
+                        range: "[0, inf) m/s",
+                        value: v,
+                        note: "",
+                    });
                 }
             }
         }
