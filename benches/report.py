@@ -39,6 +39,17 @@ RATIOS = [
      "end to end facing along the path, against the steady start (N = 1000)"),
     ("starts/facing_along/end_to_end/graded/10000", "starts/steady/end_to_end/graded/10000",
      "end to end facing along the path, against the steady start (N = 10000)"),
+] + [
+    (f"peer/{path}/{start}/{ours}/{n}", f"peer/{path}/{start}/{theirs}/{n}",
+     f"{what}, {path_what} from {start_what} (N = {n})")
+    for ours, theirs, what in [
+        ("ours_end_to_end", "copp_build_and_solve",
+         "ours end to end against copp building its constraints from the wheel path and solving"),
+        ("ours_given_problem", "copp_solve", "ours given the problem against copp's solve"),
+    ]
+    for path, path_what in [("s_curve_12m", "12 m S-curve"), ("track_50m", "50 m kinked track")]
+    for start, start_what in [("steady", "the steady heading"), ("facing_along", "facing along")]
+    for n in (1000, 10000)
 ]
 
 
