@@ -337,7 +337,11 @@ fn malformed_files_are_rejected_with_the_field_named() {
             with(&["boundary"], json!({"start_speed": 5.0})),
             "boundary.start_speed: 5 m/s cannot be met: the largest admissible is",
         ),
-        ("not_json", "{\"robot\": ".to_string(), "robot: EOF"),
+        (
+            "not_json",
+            "{\"robot\": ".to_string(),
+            "robot: the file ends before this is complete (EOF",
+        ),
         ("not_an_object", "[1, 2]".to_string(), "(file)"),
     ];
     for (name, text, field) in &cases {

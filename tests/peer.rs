@@ -67,6 +67,8 @@ fn copp_agrees_with_the_time_optimal_law_on_the_same_wheel_path() {
                         "{name}, {:.0} m, N = {n}, between nodes {between_nodes}: ours {d} s, copp {theirs} s ({rel:e})",
                         path.length()
                     );
+                    // The figures of the benchmark report (`-- --nocapture`).
+                    eprintln!("{case}");
                     if !between_nodes {
                         assert!(rel.abs() <= agree, "{case}");
                         continue;
@@ -84,6 +86,7 @@ fn copp_agrees_with_the_time_optimal_law_on_the_same_wheel_path() {
                             .expect("copp's law");
                         let (speed, accel) = refiner.measure(&law).expect("our grid");
                         let excess = (speed / um - 1.0).max(accel / am - 1.0);
+                        eprintln!("  copp's excess on the dense resampling {excess:.3e}");
                         assert!(
                             excess > 1e-6,
                             "{case}: copp's law keeps the limits ({excess:e})"

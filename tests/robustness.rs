@@ -1385,3 +1385,27 @@ fn an_unquoted_word_is_named_with_what_a_value_is() {
     assert_eq!(e.path, "objective", "{e}");
     assert!(e.message.contains("double quotes"), "{e}");
 }
+
+/// A file that ends or breaks inside an object names the object, never `controller.?`.
+#[test]
+fn a_file_that_breaks_inside_an_object_names_the_object() {
+    let head =
+        r#"{"robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63}, "controller": {"#;
+    for (text, field, what) in [
+        (head.to_string(), "controller", "the file ends"),
+        (
+            format!("{head}\"eta\": "),
+            "controller.eta",
+            "the file ends",
+        ),
+        (
+            format!("{head}\"eta\": 0.3,}}}}"),
+            "controller",
+            "trailing comma",
+        ),
+    ] {
+        let e = Problem::from_json(&text).expect_err("broken");
+        assert_eq!(e.path, field, "{text}: {e}");
+        assert!(e.message.contains(what), "{text}: {e}");
+    }
+}

@@ -635,8 +635,17 @@ fn build_path(spec: &PathSpec, at: &str) -> Result<Arc<dyn Path>, ProblemError> 
 /// The field path of a parse error. serde names a missing or repeated key only by its
 /// parent (`robot` for `robot.phi`): the key goes into the path here.
 fn parse_error(path: &str, message: &str) -> ProblemError {
-    // The root is ".", and "?" where the text ends or breaks before any key.
+    // The root is ".", and "?" where the text ends or breaks before any key (also inside an
+    // object: `controller.?` is the object `controller`).
+    let path = path.strip_suffix(".?").unwrap_or(path);
     let parent = if path == "." || path == "?" { "" } else { path };
+    if let Some(rest) = message.strip_prefix("EOF while parsing") {
+        let at = if parent.is_empty() { "(file)" } else { parent };
+        return ProblemError::new(
+            at,
+            format!("the file ends before this is complete (EOF while parsing{rest})"),
+        );
+    }
     for (prefix, what) in [
         ("missing field `", "missing (a required field)"),
         ("duplicate field `", "given twice"),
