@@ -65,6 +65,27 @@ fn limits_at(base: (f64, f64), retimes: &[RetimeRecord], t: f64, travel: f64) ->
     }
 }
 
+/// The refiner of `settings`, at the longest period that works (90 % of it) where the
+/// settings' 1 ms is too long for a fast robot: its law is certified, and run, there.
+fn refiner_at_a_working_period<'g>(
+    geo: &'g ClosedLoopGeometry,
+    limits: Limits,
+    settings: RefineSettings,
+) -> Refiner<'g> {
+    match Refiner::new(geo, limits, settings.clone()) {
+        Err(diffdrive_refine::Error::PeriodTooLong { longest, .. }) => Refiner::new(
+            geo,
+            limits,
+            RefineSettings {
+                period: 0.9 * longest,
+                ..settings
+            },
+        )
+        .expect("valid at the period that works"),
+        other => other.expect("valid"),
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -88,7 +109,7 @@ proptest! {
         // too (without it the dense resampling may exceed them by up to about 1 %, which the
         // tick-to-tick check below would see).
         let strict = RefineSettings { strict: true, ..RefineSettings::default() };
-        let refiner = Refiner::new(&geo, limits, strict).expect("valid");
+        let refiner = refiner_at_a_working_period(&geo, limits, strict);
         let mut retimer = Retimer::new(&refiner).expect("valid");
         let original = retimer.original().report.duration;
         let travel = geo.travel();
@@ -114,7 +135,7 @@ proptest! {
         events.sort_by(|a, b| a.time().total_cmp(&b.time()));
         let mut f = PathFollower::new(robot, path, steering, retimer.original().speed_law(), Some(um))
             .expect("valid");
-        let period = (5e-4 * robot.axle_offset() / peak).min(1e-3);
+        let period = (5e-4 * robot.axle_offset() / peak).min(refiner.settings().period);
         let settings = EventSettings {
             sim: SimSettings {
                 period,
@@ -524,12 +545,12 @@ proptest! {
         prop_assume!(case.is_some());
         let Some((path, start, steering, geo)) = case else { return Ok(()) };
         prop_assume!((dx * dx + dy * dy).sqrt() > 0.015);
-        let refiner = Refiner::new(&geo, Limits::new(um).with_accel(am), RefineSettings::default())
-            .expect("valid");
+        let limits = Limits::new(um).with_accel(am);
+        let refiner = refiner_at_a_working_period(&geo, limits, RefineSettings::default());
         let mut retimer = Retimer::new(&refiner).expect("valid");
         let original = retimer.original().report.duration;
         let peak = retimer.original().timing.max_speed().speed;
-        let period = (5e-4 * robot.axle_offset() / peak).min(1e-3);
+        let period = (5e-4 * robot.axle_offset() / peak).min(refiner.settings().period);
         let settings = EventSettings {
             sim: SimSettings {
                 period,

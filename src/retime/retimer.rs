@@ -270,8 +270,6 @@ impl<'g> Retimer<'g> {
                 (st, travel + grid[k], unit)
             })
             .collect();
-        // The grid node before the push: no re-time from here on samples the loop behind it.
-        let keep_from = self.core.problem.nodes[first.saturating_sub(1)];
         self.core.splice(first, &new, delta);
         self.pieces.retain(|p| p.from < travel);
         if let Some(last_piece) = self.pieces.last_mut() {
@@ -279,7 +277,9 @@ impl<'g> Retimer<'g> {
         }
         // Every piece now ends at or before the push: the stored loop's shift there.
         let shift_before = self.loop_at(travel).origin;
-        let gone = self.pieces.partition_point(|p| p.to <= keep_from);
+        // Every re-time and sample from here on is at or after the push (a re-time's first
+        // segment runs from the robot's state): the pieces before it are not reached again.
+        let gone = self.pieces.partition_point(|p| p.to <= travel);
         if gone > 0 {
             let last_gone = &self.pieces[gone - 1];
             self.behind = Some((last_gone.to, last_gone.shift_after));
