@@ -325,6 +325,20 @@ fn laps_take_flying_laps_plus_the_start_and_the_stop() {
         "{speeds:?}"
     );
     assert!(fly.max_wheel_speed <= 20.0 && fly.max_wheel_accel.expect("limited") <= 40.0);
+    // Without an acceleration limit the speed may jump: the flying lap is the time-optimal
+    // lap, with no warning about boundary speeds.
+    let path = format!(r#"{{"points": {track}, "closed": true}}"#);
+    let lap = |objective: &str| {
+        let text = format!(
+            r#"{{{ROBOT}, "limits": {{"wheel_speed": 20.0}}, "path": {path}, "objective": "{objective}", "grid": 400}}"#
+        );
+        tool::refine(&Problem::from_json_in(&text, Some(&dir)).expect("a track"))
+            .expect("a law")
+            .file
+    };
+    let (free, fastest) = (lap("flying_lap"), lap("time_optimal"));
+    assert_eq!(free.t, fastest.t);
+    assert!(free.warnings.is_empty(), "{:?}", free.warnings);
     let t: Vec<f64> = (1..=3).map(|n| run(n, "time_optimal").duration).collect();
     let transient = t[0] - fly.duration;
     assert!(

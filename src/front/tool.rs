@@ -324,6 +324,14 @@ fn flying_lap(p: &Problem, start: Instant) -> Result<Refinement, ProblemError> {
             "\"flying_lap\" is the steady lap of a closed track: set path.closed to true",
         )
     })?;
+    // Without an acceleration limit the speed may jump: every lap is the time-optimal lap.
+    if p.limits.wheel_accel.is_none() {
+        let geometry = geometry(p)?;
+        let refined = refiner(p, &geometry)?
+            .solve(Objective::TimeOptimal)
+            .map_err(|e| refine_error(p, e, || None))?;
+        return report(p, geometry, refined, start);
+    }
     let unrolled = crate::path::Spline::closed(&track.points, UNROLLED_LAPS)
         .map_err(|e| ProblemError::from_lib("path", e))?;
     let lap_length = p.path.length();
