@@ -277,12 +277,21 @@ fn minimal_warp_keeps_an_admissible_schedule() {
         let desired = ConstantSpeed::new(0.1, path.length()).expect("valid");
         let warp = r.solve(Objective::MinimalWarp(&desired)).expect("feasible");
         let dev = warp.report.schedule_deviation.expect("schedule");
-        assert!(dev.max < 1e-6, "{dev:?}");
+        assert!(
+            dev.max < 1e-9 * times_end(&warp),
+            "{dev:?} of {} s",
+            times_end(&warp)
+        );
         // Too fast a schedule: never faster than the limits.
         let fast = ConstantSpeed::new(1.0, path.length()).expect("valid");
         let warp = r.solve(Objective::MinimalWarp(&fast)).expect("feasible");
         assert!(warp.report.max_wheel_speed <= 20.0 * (1.0 - DEFAULT_MARGIN) * (1.0 + 1e-9));
     }
+}
+
+/// A law's duration: what a node-time deviation is measured against.
+fn times_end(r: &Refined) -> f64 {
+    r.report.duration
 }
 
 /// The minimal-warp objective: the sum of squared node-time differences.
@@ -387,7 +396,11 @@ fn minimal_warp_under_an_acceleration_limit() {
         let desired = SampledTiming::new(times, s).expect("increasing");
         let warp = r.solve(Objective::MinimalWarp(&desired)).expect("feasible");
         let dev = warp.report.schedule_deviation.expect("schedule");
-        assert!(dev.max < 1e-6, "{dev:?}");
+        assert!(
+            dev.max < 1e-9 * times_end(&warp),
+            "{dev:?} of {} s",
+            times_end(&warp)
+        );
     }
 }
 
