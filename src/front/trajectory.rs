@@ -235,18 +235,33 @@ pub struct RosStamp {
     pub nanosec: u32,
 }
 
+/// A list written in YAML's flow style, `[a, b]`: a point is then three short lines, not ten.
+fn flow<S: serde::Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+    serde_saphyr::FlowSeq(v).serialize(s)
+}
+
+/// A duration written in YAML's flow style, `{sec: 1, nanosec: 5}`.
+fn flow_duration<S: serde::Serializer>(d: &RosDuration, s: S) -> Result<S::Ok, S::Error> {
+    serde_saphyr::FlowMap(d).serialize(s)
+}
+
 /// `trajectory_msgs/JointTrajectoryPoint`.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct JointTrajectoryPoint {
     /// Joint angles (rad), left then right.
+    #[serde(serialize_with = "flow")]
     pub positions: Vec<f64>,
     /// Joint speeds (rad/s).
+    #[serde(serialize_with = "flow")]
     pub velocities: Vec<f64>,
     /// Joint accelerations (rad/s^2).
+    #[serde(serialize_with = "flow")]
     pub accelerations: Vec<f64>,
     /// Unused (empty).
+    #[serde(serialize_with = "flow")]
     pub effort: Vec<f64>,
     /// When the point is reached.
+    #[serde(serialize_with = "flow_duration")]
     pub time_from_start: RosDuration,
 }
 
