@@ -477,10 +477,10 @@ fn errors_name_the_field_the_value_and_the_bound() {
     );
 }
 
-/// A minimal-warp QP that fails names the desired timing, with the status and how far the
-/// desired law is from the fastest admissible one.
+/// A desired law a million times faster than the limits allow: the minimal warp is solved by
+/// the interior point, from rest and to a nonzero end speed, within the limits.
 #[test]
-fn a_failed_minimal_warp_names_the_timing() {
+fn a_minimal_warp_far_from_the_limits_is_solved() {
     let eight = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/examples/data/figure_eight.json"
@@ -501,13 +501,17 @@ fn a_failed_minimal_warp_names_the_timing() {
         .max_wheel_accel
         .is_some_and(|a| a <= 1e-9 * (1.0 + 1e-9)));
     assert!(done.file.duration > 1e6, "{}", done.file.duration);
-    // With a nonzero end speed it has no strictly feasible start; the Gauss-Newton QPs cannot
-    // progress, and the error says so.
+    // With a nonzero end speed too, from a start strictly inside every row (the fastest law
+    // under lowered limits), where the Gauss-Newton QPs could not progress. (The message of
+    // a solver that stops is tested in `tool`.)
     let v = with(v, &["boundary"], json!({"end_speed": 1e-7}));
-    let e = refine_error(&v);
-    assert_eq!(e.path, "timing", "{e}");
-    assert!(e.message.contains("status"), "{e}");
-    assert!(e.message.contains("against the fastest admissible"), "{e}");
+    let done = tool::refine(&parse(&v).expect("valid")).expect("solved");
+    assert_eq!(done.file.status, SolveStatus::Solved);
+    assert_eq!(done.file.speed[done.file.speed.len() - 1], 1e-7);
+    assert!(done
+        .file
+        .max_wheel_accel
+        .is_some_and(|a| a <= 1e-9 * (1.0 + 1e-9)));
 }
 
 /// Valid extremes of scale are solved, within their limits, or rejected at once by name; a

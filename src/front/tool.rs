@@ -780,3 +780,42 @@ pub fn simulate<S: FnMut(&Record)>(
     }
     simulate_stream(&mut follower, p.start, &settings, sink).map_err(ProblemError::from)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::{ConvexFailure, ConvexProblem};
+
+    /// A minimal-warp solver that stops is named by the desired timing, with its status, the
+    /// desired duration and the fastest admissible one; any other solver by the objective.
+    #[test]
+    fn a_failed_minimal_warp_names_the_timing_with_its_status() {
+        let text = r#"{
+          "robot": {"wheel_radius": 0.0346, "com_distance": 0.05, "phi": 0.63},
+          "limits": {"wheel_speed": 10.0, "wheel_accel": 40.0},
+          "path": {"line": {"start": [0.0, 0.0], "end": [1.0, 0.0]}},
+          "timing": {"speed": 0.3}, "objective": "minimal_warp", "grid": 200
+        }"#;
+        let p = Problem::from_json(text).expect("valid");
+        let failed = |problem| Error::Solver {
+            problem,
+            status: ConvexFailure::MaxIterations,
+            iterations: 200,
+        };
+        let e = refine_error(&p, failed(ConvexProblem::MinimalWarpGaussNewton), || {
+            Some(4.25)
+        });
+        assert_eq!(e.path, "timing", "{e}");
+        assert_eq!(e.solver_status, Some(ConvexFailure::MaxIterations));
+        for part in [
+            "status",
+            "after 200 iterations",
+            "desired duration 3.333333e0 s",
+            "against the fastest admissible 4.250000e0 s",
+        ] {
+            assert!(e.message.contains(part), "{part}: {e}");
+        }
+        let e = refine_error(&p, failed(ConvexProblem::TimeOptimalSocp), || None);
+        assert_eq!(e.path, "objective", "{e}");
+    }
+}

@@ -503,12 +503,35 @@ impl<'g> Refiner<'g> {
             desired: t,
             smoothness: self.settings.smoothness,
         };
+        // With a fixed nonzero end speed, a start strictly inside every row: the fastest law
+        // under limits lowered by a few per mille (the fixed ends keep their bounds).
+        let moving = |b: Option<f64>| b.is_some_and(|v| v > 0.0);
+        let inner = if moving(ends.0) || moving(ends.1) {
+            const LOWERED: f64 = 1e-3;
+            let lowered: Vec<Stage<NODE_ROWS>> = stages
+                .iter()
+                .enumerate()
+                .map(|(i, st)| Stage {
+                    b_max: if (i == 0 && moving(ends.0)) || (i == n && moving(ends.1)) {
+                        st.b_max
+                    } else {
+                        st.b_max * (1.0 - LOWERED)
+                    },
+                    ..*st
+                })
+                .collect();
+            time_optimal(self.chain(&lowered, am * (1.0 - LOWERED), ends), solver)
+                .ok()
+                .map(|found| found.0)
+        } else {
+            None
+        };
         // The interior-point method on the chain; the Gauss-Newton QPs on Clarabel where it
         // has no strictly feasible start or does not converge.
         let interior = warp::minimal_warp_speeds(
             (&stages, sigma, am, ends),
             (t, self.settings.smoothness),
-            (&initial, &fastest),
+            (&initial, &fastest, inner.as_deref()),
         );
         let (b, info) = match interior {
             Some(found) => found,

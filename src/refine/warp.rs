@@ -725,20 +725,20 @@ pub(crate) fn best_slowing(
 /// Squared node speeds of the minimal warp under the acceleration limit `accel` (the rows of
 /// `stages` on `sigma`, the fixed `ends`), towards the `desired` node times, from the
 /// admissible `fastest` law (the time-optimal one) and the desired squared speeds
-/// `initial`; `None` where there is no strictly feasible start (a fixed nonzero end speed)
-/// or the method does not converge.
+/// `initial`, or the `inner` law (admissible under lowered limits: strictly inside every row)
+/// where a fixed nonzero end speed leaves those outside; `None` where no start is strictly
+/// feasible or the method does not converge.
 pub(crate) fn minimal_warp_speeds<const R: usize>(
     (stages, sigma, accel, ends): (&[Stage<R>], &[f64], f64, Ends),
     (desired, smoothness): (&[f64], f64),
-    (initial, fastest): (&[f64], &[f64]),
+    (initial, fastest, inner): (&[f64], &[f64], Option<&[f64]>),
 ) -> Option<(Vec<f64>, SolverInfo)> {
     let clock = std::time::Instant::now();
     let n = stages.len() - 1;
     let fixed = fixed_speeds(stages, ends);
-    if fixed.iter().any(|f| f.is_some_and(|v| v != 0.0)) {
-        return None;
-    }
     let scale = speed_scale(stages);
+    // A fixed node's part of a row moves to its side.
+    let at = |i: usize| fixed[i].unwrap_or(0.0) / scale;
     let free: Vec<usize> = (0..=n).filter(|&i| fixed[i].is_none()).collect();
     let mut var = vec![None; n + 1];
     for (j, &i) in free.iter().enumerate() {
@@ -757,8 +757,8 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
         for (on_x, on_y, h) in sides {
             match (var[i], var[i + 1]) {
                 (Some(j), Some(_)) => rows.push(j, (on_x, on_y), h),
-                (Some(j), None) if on_x != 0.0 => rows.push(j, (on_x, 0.0), h),
-                (None, Some(j)) => rows.push(j, (on_y, 0.0), h),
+                (Some(j), None) if on_x != 0.0 => rows.push(j, (on_x, 0.0), h - on_y * at(i + 1)),
+                (None, Some(j)) => rows.push(j, (on_y, 0.0), h - on_x * at(i)),
                 _ => {}
             }
         }
@@ -817,14 +817,20 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
             .map(|(&i, e)| THETA * law[i] / scale + 0.25 * (1.0 - THETA) * e)
             .collect()
     };
+    // With a fixed nonzero speed the rows are not homogeneous and that start may break them
+    // (from a fast start the first segment's braking row bounds x_1 from below): then the
+    // caller's `inner` law, strictly inside every row.
     let mut s = vec![0.0; rows.len()];
-    let mut x = start(initial);
-    if !rows.slacks(&x, &mut s) {
-        x = start(fastest);
-        if !rows.slacks(&x, &mut s) {
-            return None;
-        }
-    }
+    let inner_start = |law: &[f64]| -> Vec<f64> { free.iter().map(|&i| law[i] / scale).collect() };
+    let candidates = [
+        Some(start(initial)),
+        Some(start(fastest)),
+        inner.map(inner_start),
+    ];
+    let mut x = candidates
+        .into_iter()
+        .flatten()
+        .find(|x| rows.slacks(x, &mut s))?;
     let duration = desired[n].abs().max(f64::MIN_POSITIVE);
     let floor = 1e-8 * duration * duration;
     let outcome = interior_point(&mut problem, &rows, &mut x, floor)?;
@@ -1002,7 +1008,7 @@ mod tests {
             let (b, info) = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
                 (&desired, lambda),
-                (&initial, &fastest),
+                (&initial, &fastest, None),
             )
             .expect("converges");
             prop_assert_eq!(info.status, SolveStatus::Solved);
@@ -1015,6 +1021,61 @@ mod tests {
                 let mut notes = Vec::new();
                 if let Ok((g, _)) = convex::minimal_warp_accel(problem, (start, &fastest), &mut notes) {
                     let fg = warp_objective(&times(&g, &sigma), &desired, lambda);
+                    prop_assert!(f <= fg * (1.0 + 1e-6) + 1e-15, "interior point {f}, Gauss-Newton {fg}");
+                }
+            }
+        }
+
+        /// From a moving start (a fraction of the fastest speed the chain admits there) to
+        /// rest: started from the fastest law under limits lowered by 1e-3 (strictly inside
+        /// every row, where the homogeneous start is not), the method converges, its law
+        /// meets every constraint and starts at that speed, and its objective is no larger than
+        /// the Gauss-Newton QPs' from either of their starts (to 1e-6 relative).
+        #[test]
+        fn the_warp_from_a_moving_start_is_no_worse_than_gauss_newton(
+            nodes in 5usize..80,
+            delta in 0.005f64..0.05,
+            coef in prop::collection::vec((-1.0f64..1.0, -20.0f64..20.0, 0.2f64..3.0), 80),
+            speed in 1.0f64..4.0,
+            fraction in 0.05f64..0.95,
+        ) {
+            let (sigma, stages, _) = rest_chain(nodes, delta, &coef);
+            let all = leans(&stages, &sigma, false);
+            let pass = |stages: &[Stage<4>], accel: f64, ends: Ends| {
+                let chain = Chain { stages, leans: &all, sigma: &sigma, accel: Some(accel), ends };
+                let mut ws = reachability::Workspace::default();
+                reachability::solve(chain, false, &mut ws).ok().map(|_| ws.x)
+            };
+            let largest = pass(&stages, 1.0, (None, Some(0.0))).expect("a free start")[0];
+            prop_assume!(largest > 0.0);
+            let ends = (Some(fraction * largest), Some(0.0));
+            let fastest = pass(&stages, 1.0, ends).expect("a slower start is feasible");
+            let lowered: Vec<Stage<4>> = stages
+                .iter()
+                .enumerate()
+                .map(|(i, st)| Stage { b_max: if i == 0 { st.b_max } else { st.b_max * (1.0 - 1e-3) }, ..*st })
+                .collect();
+            let inner = pass(&lowered, 1.0 - 1e-3, ends);
+            prop_assume!(inner.is_some());
+            let desired: Vec<f64> = sigma.iter().map(|s| s / speed).collect();
+            let initial: Vec<f64> = fastest.iter().map(|&b| b.min(speed * speed)).collect();
+            let (b, info) = minimal_warp_speeds(
+                (&stages, &sigma, 1.0, ends),
+                (&desired, 0.0),
+                (&initial, &fastest, inner.as_deref()),
+            )
+            .expect("converges");
+            prop_assert_eq!(info.status, SolveStatus::Solved);
+            prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
+            prop_assert_eq!(b[0], fraction * largest);
+            let f = warp_objective(&times(&b, &sigma), &desired, 0.0);
+            let problem = convex::WarpProblem {
+                stages: &stages, sigma: &sigma, accel: 1.0, ends, desired: &desired, smoothness: 0.0,
+            };
+            for start in [&initial, &fastest] {
+                let mut notes = Vec::new();
+                if let Ok((g, _)) = convex::minimal_warp_accel(problem, (start, &fastest), &mut notes) {
+                    let fg = warp_objective(&times(&g, &sigma), &desired, 0.0);
                     prop_assert!(f <= fg * (1.0 + 1e-6) + 1e-15, "interior point {f}, Gauss-Newton {fg}");
                 }
             }
@@ -1041,7 +1102,7 @@ mod tests {
             let (b, _) = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
                 (&desired, 0.0),
-                (&slow, &fastest),
+                (&slow, &fastest, None),
             )
             .expect("converges");
             let tau = times(&b, &sigma);
