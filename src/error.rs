@@ -460,18 +460,36 @@ pub(crate) fn positive(field: &'static str, value: f64) -> Result<f64> {
 /// infinite).
 pub const SCALE_RANGE: (f64, f64) = (1e-30, 1e30);
 
-/// Checks that `value` is positive and within [`SCALE_RANGE`].
-pub(crate) fn scale(field: &'static str, value: f64) -> Result<f64> {
+/// A positive `value` of `field` within `(lo, hi)`, which `range` and `note` state in the
+/// error: one check for every kind of magnitude.
+fn positive_within(
+    field: &'static str,
+    value: f64,
+    (lo, hi): (f64, f64),
+    range: &'static str,
+    note: &'static str,
+) -> Result<f64> {
     positive(field, value)?;
-    if !(value >= SCALE_RANGE.0 && value <= SCALE_RANGE.1) {
+    if !(value >= lo && value <= hi) {
         return Err(Error::OutOfRange {
             field,
-            range: "[1e-30, 1e30]",
+            range,
             value,
-            note: " (further scales overflow the squared speeds the solvers use)",
+            note,
         });
     }
     Ok(value)
+}
+
+/// Checks that `value` is positive and within [`SCALE_RANGE`].
+pub(crate) fn scale(field: &'static str, value: f64) -> Result<f64> {
+    positive_within(
+        field,
+        value,
+        SCALE_RANGE,
+        "[1e-30, 1e30]",
+        " (further scales overflow the squared speeds the solvers use)",
+    )
 }
 
 /// A number in a message: as Rust prints it, but with an exponent where that would be a
@@ -496,16 +514,13 @@ pub const ROBOT_LENGTH_RANGE: (f64, f64) = (1e-6, 1e3);
 /// `value` of `field` is a robot dimension (m) in [`ROBOT_LENGTH_RANGE`]: a wheel of 1e30 m is
 /// no robot, and would give travelled distances no path has.
 pub(crate) fn robot_length(field: &'static str, value: f64) -> Result<f64> {
-    positive(field, value)?;
-    if !(value >= ROBOT_LENGTH_RANGE.0 && value <= ROBOT_LENGTH_RANGE.1) {
-        return Err(Error::OutOfRange {
-            field,
-            range: "[1e-6, 1e3] m",
-            value,
-            note: " (a robot's dimension, from a micro-robot to past the largest wheeled vehicle)",
-        });
-    }
-    Ok(value)
+    positive_within(
+        field,
+        value,
+        ROBOT_LENGTH_RANGE,
+        "[1e-6, 1e3] m",
+        " (a robot's dimension, from a micro-robot to past the largest wheeled vehicle)",
+    )
 }
 
 #[cfg(test)]

@@ -63,11 +63,23 @@ struct Row {
     paper: Option<f64>,
     reproduced: f64,
     tolerance: f64,
-    /// The value the row is compared with, for `near`.
-    target: Option<f64>,
-    criterion: &'static str,
+    /// How `reproduced` is compared with `tolerance` (and the target, for `near`).
+    #[serde(flatten)]
+    criterion: Criterion,
     verdict: String,
     pass: bool,
+}
+
+/// A row's test, in the JSON as its rule (`criterion`) and, for `near`, its `target`.
+#[derive(Debug, Clone, Copy, Serialize)]
+#[serde(tag = "criterion")]
+enum Criterion {
+    #[serde(rename = "|reproduced - target| <= tolerance")]
+    Near { target: f64 },
+    #[serde(rename = "reproduced <= tolerance")]
+    AtMost,
+    #[serde(rename = "reproduced >= tolerance")]
+    AtLeast,
 }
 
 #[derive(Default)]
@@ -130,41 +142,20 @@ impl Claim<'_> {
     /// |value - target| <= tol.
     fn near(self, value: f64, target: f64, tol: f64) {
         let ok = (value - target).abs() <= tol;
-        self.push(
-            value,
-            (tol, Some(target)),
-            "|reproduced - target| <= tolerance",
-            ok,
-        );
+        self.push(value, tol, Criterion::Near { target }, ok);
     }
 
     /// value <= bound.
     fn at_most(self, value: f64, bound: f64) {
-        self.push(
-            value,
-            (bound, None),
-            "reproduced <= tolerance",
-            value <= bound,
-        );
+        self.push(value, bound, Criterion::AtMost, value <= bound);
     }
 
     /// value >= bound.
     fn at_least(self, value: f64, bound: f64) {
-        self.push(
-            value,
-            (bound, None),
-            "reproduced >= tolerance",
-            value >= bound,
-        );
+        self.push(value, bound, Criterion::AtLeast, value >= bound);
     }
 
-    fn push(
-        self,
-        value: f64,
-        (tolerance, target): (f64, Option<f64>),
-        criterion: &'static str,
-        ok: bool,
-    ) {
+    fn push(self, value: f64, tolerance: f64, criterion: Criterion, ok: bool) {
         let slip_shown = match (self.verdict, self.paper) {
             (Verdict::Slip, Some(p)) => (value - p).abs() > self.precision,
             _ => true,
@@ -181,7 +172,6 @@ impl Claim<'_> {
             paper: self.paper,
             reproduced: value,
             tolerance,
-            target,
             criterion,
             verdict,
             pass: ok && slip_shown && value.is_finite(),
@@ -283,10 +273,10 @@ fn num(x: f64) -> String {
 
 /// The row's criterion in words: `within 5e-5 of 0.0808`, `at most 10`, `at least 0.99`.
 fn criterion_text(r: &Row) -> String {
-    match (r.criterion.starts_with("|reproduced"), r.target) {
-        (true, Some(target)) => format!("within {:.1e} of {}", r.tolerance, num(target)),
-        _ if r.criterion.contains("<=") => format!("at most {}", num(r.tolerance)),
-        _ => format!("at least {}", num(r.tolerance)),
+    match r.criterion {
+        Criterion::Near { target } => format!("within {:.1e} of {}", r.tolerance, num(target)),
+        Criterion::AtMost => format!("at most {}", num(r.tolerance)),
+        Criterion::AtLeast => format!("at least {}", num(r.tolerance)),
     }
 }
 

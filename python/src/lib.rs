@@ -522,21 +522,7 @@ impl Refined {
                 raise(py, ProblemError { path: field, ..e })
             })?;
         let out = pyo3::types::PyDict::new(py);
-        for (name, column) in [
-            ("t", &traj.t),
-            ("s", &traj.s),
-            ("x", &traj.x),
-            ("y", &traj.y),
-            ("heading", &traj.heading),
-            ("v", &traj.v),
-            ("omega", &traj.omega),
-            ("u_left", &traj.u_left),
-            ("u_right", &traj.u_right),
-            ("a_left", &traj.a_left),
-            ("a_right", &traj.a_right),
-            ("theta_left", &traj.theta_left),
-            ("theta_right", &traj.theta_right),
-        ] {
+        for (name, column) in traj.columns() {
             out.set_item(name, array(py, column))?;
         }
         Ok(out)

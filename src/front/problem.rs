@@ -356,28 +356,41 @@ fn resolve(
     sources: &mut Sources<'_>,
     top: bool,
 ) -> Result<PathSpec, ProblemError> {
-    let kinds = [
-        ("points", fields.points.is_some()),
-        ("csv", fields.csv.is_some()),
-        ("ros_path", fields.ros_path.is_some()),
-        ("line", fields.line.is_some()),
-        ("arc", fields.arc.is_some()),
-        ("composite", fields.composite.is_some()),
-    ];
-    let given: Vec<&str> = kinds.iter().filter(|k| k.1).map(|k| k.0).collect();
+    // The kinds given, each with its value: exactly one is allowed.
+    let given: Vec<(&str, Kind<'_>)> = [
+        fields
+            .points
+            .as_deref()
+            .map(|p| ("points", Kind::Points(p))),
+        fields.csv.as_deref().map(|f| ("csv", Kind::Csv(f))),
+        fields
+            .ros_path
+            .as_deref()
+            .map(|f| ("ros_path", Kind::RosPath(f))),
+        fields.line.as_ref().map(|l| ("line", Kind::Line(l))),
+        fields.arc.as_ref().map(|a| ("arc", Kind::Arc(a))),
+        fields
+            .composite
+            .as_deref()
+            .map(|c| ("composite", Kind::Composite(c))),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     let all = "points, csv, ros_path, line, arc or composite";
-    let kind = match given[..] {
-        [one] => one,
+    let (_, value) = match &given[..] {
+        [one] => *one,
         [] => return Err(ProblemError::new(at, format!("needs one of {all}"))),
         _ => {
+            let names: Vec<&str> = given.iter().map(|g| g.0).collect();
             return Err(ProblemError::new(
                 at,
-                format!("gives {}: one of {all}, not several", given.join(" and ")),
-            ))
+                format!("gives {}: one of {all}, not several", names.join(" and ")),
+            ));
         }
     };
-    let of_points = matches!(kind, "points" | "csv" | "ros_path");
-    if fields.columns.is_some() && kind != "csv" {
+    let of_points = matches!(value, Kind::Points(_) | Kind::Csv(_) | Kind::RosPath(_));
+    if fields.columns.is_some() && !matches!(value, Kind::Csv(_)) {
         return Err(ProblemError::new(
             format!("{at}.columns"),
             "names the columns of a csv path; there is none here",
@@ -418,22 +431,18 @@ fn resolve(
         }
         Ok(PathSpec::Points { points, laps })
     };
-    match kind {
-        "points" => points(fields.points.clone().unwrap_or_default()),
-        "csv" => {
+    match value {
+        Kind::Points(pts) => points(pts.to_vec()),
+        Kind::Csv(name) => {
             let field = format!("{at}.csv");
-            let name = fields.csv.as_deref().unwrap_or_default();
             let text = sources.read(name, &field)?;
-            let cols = fields
-                .columns
-                .clone()
-                .unwrap_or_else(|| ["x".to_string(), "y".to_string()]);
+            let default = ["x".to_string(), "y".to_string()];
+            let cols = fields.columns.as_ref().unwrap_or(&default);
             let pts = super::path_files::read_csv(&text, [&cols[0], &cols[1]], &field)?;
             points(read(pts, field, sources)?)
         }
-        "ros_path" => {
+        Kind::RosPath(name) => {
             let field = format!("{at}.ros_path");
-            let name = fields.ros_path.as_deref().unwrap_or_default();
             let text = sources.read(name, &field)?;
             let ros = super::path_files::read_ros_path(&text, &field)?;
             if top {
@@ -442,18 +451,9 @@ fn resolve(
             sources.texts.push(format!("{:?}", ros.heading));
             points(read(ros.points, field, sources)?)
         }
-        "line" => Ok(PathSpec::Line(fields.line.clone().unwrap_or(LineFields {
-            start: [0.0; 2],
-            end: [0.0; 2],
-        }))),
-        "arc" => Ok(PathSpec::Arc(fields.arc.clone().unwrap_or(ArcFields {
-            centre: [0.0; 2],
-            radius: 0.0,
-            start_angle: 0.0,
-            sweep: 0.0,
-        }))),
-        _ => {
-            let pieces = fields.composite.as_deref().unwrap_or_default();
+        Kind::Line(line) => Ok(PathSpec::Line(line.clone())),
+        Kind::Arc(arc) => Ok(PathSpec::Arc(arc.clone())),
+        Kind::Composite(pieces) => {
             let mut out = Vec::with_capacity(pieces.len());
             for (i, piece) in pieces.iter().enumerate() {
                 out.push(resolve(
@@ -466,6 +466,17 @@ fn resolve(
             Ok(PathSpec::Composite(out))
         }
     }
+}
+
+/// One path kind of a [`PathFields`], with its value.
+#[derive(Clone, Copy)]
+enum Kind<'a> {
+    Points(&'a [[f64; 2]]),
+    Csv(&'a str),
+    RosPath(&'a str),
+    Line(&'a LineFields),
+    Arc(&'a ArcFields),
+    Composite(&'a [PathFields]),
 }
 
 #[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]

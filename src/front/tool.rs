@@ -286,11 +286,6 @@ fn refiner<'g>(p: &Problem, geo: &'g ClosedLoopGeometry) -> Result<Refiner<'g>, 
 /// is not finite.
 pub fn refine(p: &Problem) -> Result<Refinement, ProblemError> {
     let start = Instant::now();
-    if p.objective == ObjectiveKind::FlyingLap {
-        return flying_lap(p, start);
-    }
-    let geometry = geometry(p)?;
-    let refiner = refiner(p, &geometry)?;
     let schedule = || p.schedule("the objective follows the desired timing");
     let objective = match p.objective {
         ObjectiveKind::TimeOptimal => Objective::TimeOptimal,
@@ -299,8 +294,10 @@ pub fn refine(p: &Problem) -> Result<Refinement, ProblemError> {
             Objective::GlobalRescale(schedule()?.as_ref(), SufficientBound::TightDisc)
         }
         ObjectiveKind::OnlineGamma => Objective::OnlineGamma(schedule()?.as_ref()),
-        ObjectiveKind::FlyingLap => Objective::TimeOptimal,
+        ObjectiveKind::FlyingLap => return flying_lap(p, start),
     };
+    let geometry = geometry(p)?;
+    let refiner = refiner(p, &geometry)?;
     let refined = refiner.solve(objective).map_err(|e| {
         refine_error(p, e, || {
             let fastest = refiner.solve(Objective::TimeOptimal).ok()?;

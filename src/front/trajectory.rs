@@ -166,26 +166,43 @@ pub fn sample(p: &Problem, law: &RefinedTiming, rate: f64) -> Result<Trajectory,
     Ok(out)
 }
 
+impl Trajectory {
+    /// Every column by name, in order; the CSV holds the first [`CSV_COLUMNS`].
+    pub fn columns(&self) -> [(&'static str, &[f64]); 13] {
+        [
+            ("t", &self.t),
+            ("s", &self.s),
+            ("x", &self.x),
+            ("y", &self.y),
+            ("heading", &self.heading),
+            ("v", &self.v),
+            ("omega", &self.omega),
+            ("u_left", &self.u_left),
+            ("u_right", &self.u_right),
+            ("a_left", &self.a_left),
+            ("a_right", &self.a_right),
+            ("theta_left", &self.theta_left),
+            ("theta_right", &self.theta_right),
+        ]
+    }
+}
+
+/// How many of [`Trajectory::columns`] the CSV holds: `t` to `u_right`.
+pub const CSV_COLUMNS: usize = 9;
+
 /// The trajectory as CSV: a header, then `t, s, x, y, heading, v, omega, u_left, u_right` per
 /// sample, each number in the shortest form that reads back to the same value.
 pub fn csv(traj: &Trajectory) -> String {
     use std::fmt::Write;
-    let mut out = String::from("t,s,x,y,heading,v,omega,u_left,u_right\n");
+    let columns = traj.columns();
+    let columns = &columns[..CSV_COLUMNS];
+    let names: Vec<&str> = columns.iter().map(|c| c.0).collect();
+    let mut out = names.join(",");
+    out.push('\n');
     for k in 0..traj.t.len() {
-        let row = [
-            traj.t[k],
-            traj.s[k],
-            traj.x[k],
-            traj.y[k],
-            traj.heading[k],
-            traj.v[k],
-            traj.omega[k],
-            traj.u_left[k],
-            traj.u_right[k],
-        ];
-        for (i, v) in row.iter().enumerate() {
+        for (i, (_, column)) in columns.iter().enumerate() {
             let sep = if i == 0 { "" } else { "," };
-            let _ = write!(out, "{sep}{v:?}");
+            let _ = write!(out, "{sep}{:?}", column[k]);
         }
         out.push('\n');
     }

@@ -33,8 +33,8 @@ pub struct Retimer<'g> {
     pub(super) rule: SampleRule,
     original: Refined,
     pub(super) core: Core<NODE_ROWS>,
-    /// Pieces of closed loop spliced in after pushes, in order of travelled distance, from
-    /// the grid node before the last push on.
+    /// Pieces of closed loop spliced in after pushes, in order of travelled distance: those
+    /// that end after the last push.
     pub(super) pieces: Vec<Piece>,
     /// Where the last piece dropped behind the robot ended and the stored loop's shift after
     /// it: what the pieces no re-time can reach again leave (so that many pushes cost the
