@@ -277,14 +277,19 @@ pub(crate) fn sample_point(
     (a, b): (f64, f64),
     cursor: &mut usize,
 ) -> (Point, f64) {
-    let x = x.min(b - 1e-9 * (b - a));
-    let mut smp = geometry.sample_near(x, cursor);
-    if rule.chatter_from.is_some_and(|c| x >= c) && !smp.sliding {
+    // A segment's end is sampled a hair inside it (its own side of a corner).
+    let inside = x.min(b - 1e-9 * (b - a));
+    let mut smp = geometry.sample_near(inside, cursor);
+    if rule.chatter_from.is_some_and(|c| inside >= c) && !smp.sliding {
         smp.direction += geometry.steering().eta * smp.offset.signum();
         smp.sliding = true;
     }
     // One wheel path for both: the rows and the sampled loop's factor on them.
     let wp = geometry.wheel_path(&smp);
     let tick = geometry.tick_inflation_of(&smp, &wp, rule.wheel_step);
-    (Point::at(&smp, &wp, tick.factor), tick.strain)
+    let mut point = Point::at(&smp, &wp, tick.factor);
+    // The path arc length at `x` itself (a schedule is read there: where the law ends at
+    // rest, a hair's distance is a visible time), to second order in the hair.
+    point.s += smp.s_rate * (x - inside);
+    (point, tick.strain)
 }
