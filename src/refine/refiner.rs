@@ -477,87 +477,15 @@ impl<'g> Refiner<'g> {
         accel_scale: &[f64],
         notes: &mut Vec<Warning>,
     ) -> Result<(RefinedTiming, SolverInfo)> {
-        let sigma = &self.sigma;
         let (stages, ends) = self.accel_problem(accel_scale)?;
-        let solver = self.settings.solver;
-        let fastest = time_optimal(self.chain(&stages, am, ends), solver)?.0;
-        // Start from the desired speeds, clipped to the fastest law (which bounds every
-        // admissible one when the pass is exact).
-        let seg_speed = |i: usize| (sigma[i + 1] - sigma[i]) / (t[i + 1] - t[i]);
-        let n = sigma.len() - 1;
-        let initial: Vec<f64> = (0..=n)
-            .map(|i| {
-                let v = match i {
-                    0 => seg_speed(0),
-                    _ if i == n => seg_speed(n - 1),
-                    _ => 0.5 * (seg_speed(i - 1) + seg_speed(i)),
-                };
-                (v * v).min(fastest[i])
-            })
-            .collect();
-        let problem = convex::WarpProblem {
-            stages: &stages,
-            sigma,
-            accel: am,
-            ends,
-            desired: t,
-            smoothness: self.settings.smoothness,
-        };
-        // With a fixed nonzero end speed, a start strictly inside every row: the fastest law
-        // under limits lowered by a few per mille (the fixed ends keep their bounds).
-        let moving = |b: Option<f64>| b.is_some_and(|v| v > 0.0);
-        let inner = if moving(ends.0) || moving(ends.1) {
-            const LOWERED: f64 = 1e-3;
-            let lowered: Vec<Stage<NODE_ROWS>> = stages
-                .iter()
-                .enumerate()
-                .map(|(i, st)| Stage {
-                    b_max: if (i == 0 && moving(ends.0)) || (i == n && moving(ends.1)) {
-                        st.b_max
-                    } else {
-                        st.b_max * (1.0 - LOWERED)
-                    },
-                    ..*st
-                })
-                .collect();
-            time_optimal(self.chain(&lowered, am * (1.0 - LOWERED), ends), solver)
-                .ok()
-                .map(|found| found.0)
-        } else {
-            None
-        };
-        // The interior-point method on the chain; the Gauss-Newton QPs on Clarabel where it
-        // has no strictly feasible start or does not converge.
-        let interior = warp::minimal_warp_speeds(
-            (&stages, sigma, am, ends),
-            (t, self.settings.smoothness),
-            (&initial, &fastest, inner.as_deref()),
-        );
-        let (b, info) = match interior {
-            Some(found) => found,
-            None => {
-                let (b, mut info) =
-                    convex::minimal_warp_accel(problem, (&initial, &fastest), notes)?;
-                // Never farther from the schedule than the best uniformly slowed fastest law
-                // (admissible with the ends at rest): where the QPs stall far from the answer
-                // (a schedule much slower than the limits allow), that law is the answer given.
-                let at_rest = |b: Option<f64>| b.is_none_or(|v| v == 0.0);
-                let (slowed, factor) =
-                    warp::best_slowing(&fastest, sigma, t, self.settings.smoothness);
-                let objective = |b: &[f64]| {
-                    let law = RefinedTiming::from_squared_speeds(sigma.clone(), b);
-                    warp::warp_objective(law.node_times(), t, self.settings.smoothness)
-                };
-                if at_rest(ends.0) && at_rest(ends.1) && objective(&slowed) < objective(&b) {
-                    info.status = SolveStatus::AlmostSolved;
-                    notes.push(Warning::WarpSlowedFastest { factor });
-                    (slowed, info)
-                } else {
-                    (b, info)
-                }
-            }
-        };
-        Ok((RefinedTiming::from_squared_speeds(sigma.clone(), &b), info))
+        let chain = self.chain(&stages, am, ends);
+        let fastest = time_optimal(chain, self.settings.solver)?.0;
+        let (b, info) =
+            warp::minimal_warp_law(chain, (t, self.settings.smoothness), &fastest, notes)?;
+        Ok((
+            RefinedTiming::from_squared_speeds(self.sigma.clone(), &b),
+            info,
+        ))
     }
 
     /// The minimal warp of the desired node times `t` under speed limits only: one QP.

@@ -49,9 +49,14 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::band::Band;
-use super::chain::leans;
+use super::chain::{leans, Chain};
+use super::convex;
 use super::problem::{fixed_speeds, speed_scale, Ends, Stage};
 use super::results::{SolveStatus, SolverInfo};
+use super::settings::TimeOptimalSolver;
+use super::windowed;
+use crate::error::{Error, Result, Why};
+use crate::warning::Warning;
 
 /// Complementarity $\lambda^T s$ at which the method stops, relative to the objective (or to
 /// its floor, where the schedule can be kept and the objective falls to zero).
@@ -110,6 +115,50 @@ impl Rows {
         ok
     }
 
+    /// These rows with, of the rows on one variable, only the tightest bound above and below
+    /// each of the `n` variables: the same set, without the duplicates (a fixed node turns
+    /// every row of its segment into a bound on its neighbour, several equal where the rows
+    /// meet at its speed) whose duals the method cannot split, which stall its residual.
+    fn tightest_bounds(self, n: usize) -> Rows {
+        let (mut above, mut below) = (vec![None::<(f64, usize)>; n], vec![None::<(f64, usize)>; n]);
+        let mut out = Rows::default();
+        for r in 0..self.len() {
+            let (j, a) = (self.var[r], self.a[r]);
+            if self.b[r] != 0.0 || a == 0.0 {
+                out.push(j, (a, self.b[r]), self.h[r]);
+                continue;
+            }
+            let bound = self.h[r] / a;
+            if a > 0.0 {
+                if above[j].is_none_or(|(v, _)| bound < v) {
+                    above[j] = Some((bound, r));
+                }
+            } else if below[j].is_none_or(|(v, _)| bound > v) {
+                below[j] = Some((bound, r));
+            }
+        }
+        for (_, r) in above.into_iter().chain(below).flatten() {
+            out.push(self.var[r], (self.a[r], 0.0), self.h[r]);
+        }
+        out
+    }
+
+    /// Whether every row holds `x` to rounding (relative to its terms).
+    fn hold_within_rounding(&self, x: &[f64]) -> bool {
+        (0..self.len()).all(|r| {
+            let j = self.var[r];
+            let (ax, by) = (
+                self.a[r] * x[j],
+                if self.b[r] != 0.0 {
+                    self.b[r] * x[j + 1]
+                } else {
+                    0.0
+                },
+            );
+            ax + by - self.h[r] <= 1e-9 * (self.h[r].abs() + ax.abs() + by.abs())
+        })
+    }
+
     /// `out += G^T v`.
     fn add_gt(&self, v: &[f64], out: &mut [f64]) {
         for r in 0..self.len() {
@@ -117,6 +166,17 @@ impl Rows {
             out[j] += self.a[r] * v[r];
             if self.b[r] != 0.0 {
                 out[j + 1] += self.b[r] * v[r];
+            }
+        }
+    }
+
+    /// `out += |G|^T v` for nonnegative `v` (each variable's sum of the rows' pulls on it).
+    fn add_gt_abs(&self, v: &[f64], out: &mut [f64]) {
+        for r in 0..self.len() {
+            let j = self.var[r];
+            out[j] += self.a[r].abs() * v[r];
+            if self.b[r] != 0.0 {
+                out[j + 1] += self.b[r].abs() * v[r];
             }
         }
     }
@@ -206,7 +266,17 @@ pub(crate) fn interior_point<P: Smooth>(
         rows.add_gt(&lam, &mut rd);
         let gap: f64 = lam.iter().zip(&s).map(|(l, s)| l * s).sum();
         let residual = rd.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let res_tol = RESIDUAL * g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        // Relative to the larger of the terms it sums (the gradient and the rows' pull), as
+        // Clarabel measures its own: where active rows carry large duals the sum's rounding
+        // is theirs.
+        gt.iter_mut().for_each(|v| *v = 0.0);
+        rows.add_gt_abs(&lam, &mut gt);
+        let pull = gt.iter().fold(0.0f64, |a, v| a.max(*v));
+        let res_scale = g
+            .iter()
+            .fold(pull, |a, v| a.max(v.abs()))
+            .max(f64::MIN_POSITIVE);
+        let res_tol = RESIDUAL * res_scale;
         // Stationary, or at the objective's floor (it is nonnegative: the global minimum).
         let at_floor = value <= GAP * floor;
         if gap <= GAP * value.max(floor) && (residual <= res_tol || at_floor) {
@@ -245,7 +315,10 @@ pub(crate) fn interior_point<P: Smooth>(
             .clamp(0.0, 1.0)
             .powi(3)
             .max((0.1 * lagging).min(0.5));
-        let target = sigma * mu;
+        // No lower than a tenth of the complementarity's tolerance: below it the active
+        // slacks' weights lambda / s grow past what the band factor resolves, and the dual
+        // residual stalls while the complementarity falls for nothing.
+        let target = (sigma * mu).max(0.1 * GAP * value.max(floor) / m.max(1) as f64);
         // Corrector, and the pure barrier step where it does not descend on the merit (the
         // barrier function at the target).
         let merit_slope = |dx: &[f64], ds: &mut [f64], s: &[f64]| -> f64 {
@@ -273,6 +346,22 @@ pub(crate) fn interior_point<P: Smooth>(
             }
             problem.solve(dx);
         };
+        // With the complementarity within its tolerance, the Newton decrement of the barrier
+        // merit (its slope along the pure barrier step, the decrease its quadratic model
+        // predicts, Boyd & Vandenberghe 9.5.1) within the same tolerance certifies the
+        // stationary point too: where the objective is flat along a smooth mode of the
+        // residual (a time shift of a long kept tail), that mode's residual falls only
+        // linearly and would cost tens of iterations for no visible change of the law.
+        if gap <= GAP * value.max(floor) {
+            step(false, &mut dx);
+            let decrement = -merit_slope(&dx, &mut ds, &s);
+            if decrement <= GAP * value.max(floor) {
+                return Some(Outcome {
+                    iterations: iteration,
+                    converged: true,
+                });
+            }
+        }
         step(true, &mut dx);
         let mut slope = merit_slope(&dx, &mut ds, &s);
         if !(slope < 0.0) {
@@ -671,6 +760,42 @@ impl SpeedsProblem<'_> {
     }
 }
 
+/// The squared node speeds of the law that keeps the `desired` node times exactly (constant
+/// path acceleration between nodes, from the fixed start speed: $\sqrt{x_{i+1}} =
+/// 2\Delta_i/h_i - \sqrt{x_i}$), where there is one: the schedule starts now, every segment
+/// takes time, no speed falls below zero and the fixed speeds are met, to rounding.
+fn schedule_law(fixed: &[Option<f64>], sigma: &[f64], desired: &[f64]) -> Option<Vec<f64>> {
+    let n = sigma.len() - 1;
+    let duration = desired[n] - desired[0];
+    if desired[0].abs() > 1e-12 * duration.abs() {
+        return None;
+    }
+    let mut v = fixed[0]?.max(0.0).sqrt();
+    let mut roots = Vec::with_capacity(n + 1);
+    roots.push(v);
+    for i in 0..n {
+        let h = desired[i + 1] - desired[i];
+        if !(h > 0.0) {
+            return None;
+        }
+        v = 2.0 * (sigma[i + 1] - sigma[i]) / h - v;
+        roots.push(v);
+    }
+    let tol = 1e-9 * roots.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+    let mut b = Vec::with_capacity(n + 1);
+    for (i, &r) in roots.iter().enumerate() {
+        if r < -tol {
+            return None;
+        }
+        match fixed[i] {
+            Some(f) if (r.max(0.0) - f.max(0.0).sqrt()).abs() > tol => return None,
+            Some(f) => b.push(f),
+            None => b.push(r.max(0.0) * r.max(0.0)),
+        }
+    }
+    Some(b)
+}
+
 /// The squared speeds `theta * fastest` with the factor `theta` in (0, 1] whose law is closest
 /// to the `desired` node times (a golden-section search on the objective in $\ln\theta$; the
 /// law's duration scales as $\theta^{-1/2}$). With the ends at rest every such law is
@@ -683,16 +808,7 @@ pub(crate) fn best_slowing(
     smoothness: f64,
 ) -> (Vec<f64>, f64) {
     let law = |theta: f64| -> Vec<f64> { fastest.iter().map(|b| theta * b).collect() };
-    let f = |theta: f64| {
-        let b = law(theta);
-        let mut tau = vec![0.0];
-        for i in 0..b.len() - 1 {
-            let h =
-                2.0 * (sigma[i + 1] - sigma[i]) / (b[i].max(0.0).sqrt() + b[i + 1].max(0.0).sqrt());
-            tau.push(tau[i] + h);
-        }
-        warp_objective(&tau, desired, smoothness)
-    };
+    let f = |theta: f64| warp_objective(&node_times(&law(theta), sigma), desired, smoothness);
     // The duration scales as 1 / sqrt(theta): search in u = ln theta over theta in
     // [1e-12, 1].
     let (mut lo, mut hi) = (-12.0f64 * std::f64::consts::LN_10, 0.0f64);
@@ -720,6 +836,116 @@ pub(crate) fn best_slowing(
         (0.5 * (lo + hi)).exp()
     };
     (law(best), best)
+}
+
+/// Squared node speeds of the minimal warp on `chain` (an acceleration limit among its
+/// settings) towards the `desired` node times, from its admissible `fastest` law (the
+/// time-optimal one): the interior point started from the desired speeds clipped to
+/// `fastest`, or, where a fixed nonzero end speed leaves that start outside a row, from the
+/// fastest law under limits lowered by 1e-3 (strictly inside every row); the Gauss-Newton QPs
+/// on Clarabel where it has no start or does not converge, never farther from the schedule
+/// than the best uniformly slowed `fastest` (admissible with the ends at rest, and then given
+/// `almost_solved` with [`Warning::WarpSlowedFastest`]). The offline refiner and the online
+/// re-timer both solve their warps here.
+pub(crate) fn minimal_warp_law<const R: usize>(
+    chain: Chain<'_, R>,
+    (desired, smoothness): (&[f64], f64),
+    fastest: &[f64],
+    notes: &mut Vec<Warning>,
+) -> Result<(Vec<f64>, SolverInfo)> {
+    let Chain {
+        stages,
+        sigma,
+        ends,
+        ..
+    } = chain;
+    let Some(accel) = chain.accel else {
+        return Err(Error::Unsupported {
+            field: "limits.wheel_accel",
+            why: Why::RetimeWithoutAccel,
+        });
+    };
+    let n = sigma.len() - 1;
+    // The desired speed of each node (the mean of its segments'), clipped to the fastest law,
+    // which bounds every admissible one when the pass is exact. A segment the schedule
+    // crosses in no time has no desired speed: the fastest law's there.
+    let seg_speed = |i: usize| (sigma[i + 1] - sigma[i]) / (desired[i + 1] - desired[i]);
+    let initial: Vec<f64> = (0..=n)
+        .map(|i| {
+            let v = match i {
+                0 => seg_speed(0),
+                _ if i == n => seg_speed(n - 1),
+                _ => 0.5 * (seg_speed(i - 1) + seg_speed(i)),
+            };
+            (v * v).min(fastest[i])
+        })
+        .collect();
+    let moving = |b: Option<f64>| b.is_some_and(|v| v > 0.0);
+    let inner = if moving(ends.0) || moving(ends.1) {
+        const LOWERED: f64 = 1e-3;
+        let lowered: Vec<Stage<R>> = stages
+            .iter()
+            .enumerate()
+            .map(|(i, st)| Stage {
+                b_max: if (i == 0 && moving(ends.0)) || (i == n && moving(ends.1)) {
+                    st.b_max
+                } else {
+                    st.b_max * (1.0 - LOWERED)
+                },
+                ..*st
+            })
+            .collect();
+        let lowered_chain = Chain {
+            stages: &lowered,
+            accel: Some(accel * (1.0 - LOWERED)),
+            ..chain
+        };
+        windowed::time_optimal(lowered_chain, TimeOptimalSolver::Reachability)
+            .ok()
+            .map(|found| found.0)
+    } else {
+        None
+    };
+    let interior = minimal_warp_speeds(
+        (stages, sigma, accel, ends),
+        (desired, smoothness),
+        (&initial, fastest, inner.as_deref()),
+    );
+    if let Some(found) = interior {
+        return Ok(found);
+    }
+    let problem = convex::WarpProblem {
+        stages,
+        sigma,
+        accel,
+        ends,
+        desired,
+        smoothness,
+    };
+    let (b, mut info) = convex::minimal_warp_accel(problem, (&initial, fastest), notes)?;
+    // Where the QPs stall far from the answer (a schedule much slower than the limits
+    // allow), the best uniformly slowed fastest law is the answer given.
+    let at_rest = |b: Option<f64>| b.is_none_or(|v| v == 0.0);
+    let (slowed, factor) = best_slowing(fastest, sigma, desired, smoothness);
+    let objective = |b: &[f64]| warp_objective(&node_times(b, sigma), desired, smoothness);
+    if at_rest(ends.0) && at_rest(ends.1) && objective(&slowed) < objective(&b) {
+        info.status = SolveStatus::AlmostSolved;
+        notes.push(Warning::WarpSlowedFastest { factor });
+        return Ok((slowed, info));
+    }
+    Ok((b, info))
+}
+
+/// Node times from 0 of the squared node speeds `b` on `sigma` (constant path acceleration
+/// between nodes).
+fn node_times(b: &[f64], sigma: &[f64]) -> Vec<f64> {
+    let mut tau = Vec::with_capacity(b.len());
+    tau.push(0.0);
+    for i in 0..b.len() - 1 {
+        let h = 2.0 * (sigma[i + 1] - sigma[i]) / (b[i].max(0.0).sqrt() + b[i + 1].max(0.0).sqrt());
+        tau.push(tau[i] + h);
+    }
+    tau
 }
 
 /// Squared node speeds of the minimal warp under the acceleration limit `accel` (the rows of
@@ -767,6 +993,20 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
         if let Some(j) = var[i] {
             rows.push(j, (1.0, 0.0), bound);
             rows.push(j, (-1.0, 0.0), 0.0);
+        }
+    }
+    let rows = rows.tightest_bounds(free.len());
+    // A schedule the limits allow is its own minimal warp: the objective's global minimum,
+    // 0, where the law through its node times (from the fixed start speed) holds every row.
+    if let Some(b) = schedule_law(&fixed, sigma, desired) {
+        let x: Vec<f64> = free.iter().map(|&i| b[i] / scale).collect();
+        if rows.hold_within_rounding(&x) {
+            let info = SolverInfo {
+                status: SolveStatus::Solved,
+                iterations: 0,
+                seconds: clock.elapsed().as_secs_f64(),
+            };
+            return Some((b, info));
         }
     }
     // Band positions: x_i then y_i, node by node.
@@ -855,6 +1095,96 @@ mod tests {
     use crate::refine::problem::violation;
     use crate::refine::{convex, reachability};
     use proptest::prelude::*;
+
+    /// The Newton matrix of the warp in the squared speeds is the objective's Hessian: its
+    /// inverse applied to unit vectors (the saddle-point solve, no rows) against central
+    /// differences of the gradient, on a chain from rest with a fixed end at rest.
+    #[test]
+    fn the_newton_matrix_is_the_objectives_hessian() {
+        let n = 7;
+        let sigma: Vec<f64> = (0..=n)
+            .map(|i| 0.1 * i as f64 + 0.003 * (i * i) as f64)
+            .collect();
+        let desired: Vec<f64> = (0..=n)
+            .map(|i| 0.5 * i as f64 + 0.1 * (i as f64).sin())
+            .collect();
+        let fixed: Vec<Option<f64>> = (0..=n).map(|i| (i == 0 || i == n).then_some(0.0)).collect();
+        let free: Vec<usize> = (1..n).collect();
+        let mut var = vec![None; n + 1];
+        for (j, &i) in free.iter().enumerate() {
+            var[i] = Some(j);
+        }
+        let (mut at_var, mut at_seg, mut p) = (vec![], vec![], 0);
+        for i in 0..=n {
+            if var[i].is_some() {
+                at_var.push(p);
+                p += 1;
+            }
+            if i < n {
+                at_seg.push(p);
+                p += 1;
+            }
+        }
+        for smoothness in [0.0, 0.3] {
+            let mut problem = SpeedsProblem {
+                nodes: fixed.iter().map(|f| f.unwrap_or(0.0)).collect(),
+                free: free.clone(),
+                var: var.clone(),
+                sigma: &sigma,
+                desired: &desired,
+                smoothness,
+                scale: 0.7,
+                band: Band::zeros(p, 2),
+                at_var: at_var.clone(),
+                at_seg: at_seg.clone(),
+                rhs: vec![0.0; p],
+            };
+            let x: Vec<f64> = (0..free.len()).map(|j| 0.05 + 0.04 * j as f64).collect();
+            let m = free.len();
+            let zeros = vec![0.0; m];
+            assert!(
+                problem.factor(&x, &zeros, &zeros),
+                "the exact matrix factors here"
+            );
+            let grad = |problem: &SpeedsProblem<'_>, x: &[f64]| {
+                let mut g = vec![0.0; m];
+                problem.gradient(x, &mut g);
+                g
+            };
+            // The gradient against central differences of the value.
+            let g = grad(&problem, &x);
+            for j in 0..m {
+                let e = 1e-6 * x[j];
+                let (mut up, mut down) = (x.clone(), x.clone());
+                up[j] += e;
+                down[j] -= e;
+                let fd = (problem.value(&up) - problem.value(&down)) / (2.0 * e);
+                assert!(
+                    (fd - g[j]).abs() <= 1e-5 * g[j].abs().max(1.0),
+                    "gradient {j}: {fd} against {}",
+                    g[j]
+                );
+            }
+            for j in 0..m {
+                let mut col = vec![0.0; m];
+                col[j] = 1.0;
+                problem.solve(&mut col);
+                // H col should be e_j: H by central differences of the gradient.
+                let e = 1e-6;
+                let up: Vec<f64> = x.iter().zip(&col).map(|(a, c)| a + e * c).collect();
+                let down: Vec<f64> = x.iter().zip(&col).map(|(a, c)| a - e * c).collect();
+                let (gu, gd) = (grad(&problem, &up), grad(&problem, &down));
+                for k in 0..m {
+                    let hc = (gu[k] - gd[k]) / (2.0 * e);
+                    let want = if k == j { 1.0 } else { 0.0 };
+                    assert!(
+                        (hc - want).abs() <= 1e-4,
+                        "(H H^-1)[{k}][{j}] = {hc}, smoothness {smoothness}"
+                    );
+                }
+            }
+        }
+    }
 
     /// The speed-only warp without smoothness is an isotonic regression: with
     /// $M_k = \sum_{i<k} m_i$, $u_k = \tau_k - M_k$ is nondecreasing from $u_0 = 0$ and
