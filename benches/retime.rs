@@ -51,10 +51,7 @@ fn retime(c: &mut Criterion) {
             let law = retimer.original().timing.clone();
             // Between grid nodes, as a control tick finds the robot.
             let here = 0.3 * geo.travel() + 0.37 * geo.travel() / n as f64;
-            let state = RetimeState {
-                travel: here,
-                speed: law.speed_at(here),
-            };
+            let state = RetimeState::new(here, law.speed_at(here));
             let lowered = [LimitChange {
                 from: here,
                 wheel_speed: 8.0,
@@ -108,10 +105,7 @@ fn disturbance(c: &mut Criterion) {
         at.heading,
     )
     .expect("valid");
-    let state = RetimeState {
-        travel: here,
-        speed: law.speed_at(here),
-    };
+    let state = RetimeState::new(here, law.speed_at(here));
     let mut group = c.benchmark_group("disturbance");
     group.bench_function("section_v_push_5cm/splice_and_retime", |b| {
         b.iter_batched(
@@ -138,10 +132,7 @@ fn fleet(c: &mut Criterion) {
         SharedRetimer::new(&members, plan.total_angle(), limits, settings).expect("valid");
     let law = retimer.original().parameter.clone();
     let p = 0.3 * plan.total_angle();
-    let state = RetimeState {
-        travel: p,
-        speed: law.speed_at(p),
-    };
+    let state = RetimeState::new(p, law.speed_at(p));
     let drop = [LimitChange {
         from: p,
         wheel_speed: 10.0,

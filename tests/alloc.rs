@@ -52,10 +52,7 @@ fn a_retime_allocates_nothing() {
         Changes::default().with_stop(2.9).with_limits(&lowered),
     ];
     // The counter counts (the law handed to a follower allocates, outside the hot path).
-    let state = RetimeState {
-        travel: 1.0,
-        speed: law.speed_at(1.0),
-    };
+    let state = RetimeState::new(1.0, law.speed_at(1.0));
     let counted = allocation_counter::measure(|| {
         let r = retimer.retime(state, &Changes::default()).ok();
         std::hint::black_box(r.map(|r| r.to_timing()));
@@ -63,18 +60,12 @@ fn a_retime_allocates_nothing() {
     assert!(counted.count_total >= 1);
     // The first re-times grow the buffers to the problem's size.
     for c in &cases {
-        let state = RetimeState {
-            travel: 1.0,
-            speed: law.speed_at(1.0),
-        };
+        let state = RetimeState::new(1.0, law.speed_at(1.0));
         retimer.retime(state, c).expect("feasible");
     }
     // Before the limit change, so that the robot (on the original law) is not already over it.
     for here in [1.0, 2.85, 2.5, 0.3, 2.97] {
-        let state = RetimeState {
-            travel: here,
-            speed: law.speed_at(here),
-        };
+        let state = RetimeState::new(here, law.speed_at(here));
         for c in &cases {
             let mut status = None;
             let info = allocation_counter::measure(|| {

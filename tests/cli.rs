@@ -554,6 +554,73 @@ fn simulate_with_events_retimes_and_reports_each_retime() {
     assert_eq!(out.status.code(), Some(2));
 }
 
+/// With objective `minimal_warp` the events re-time to the schedule: held 2 s, the robot
+/// catches up and arrives when the run without the hold does (within 20 ms), every re-time
+/// solved; an objective no re-timer keeps (the flying lap) is refused by name.
+#[test]
+fn simulate_with_events_keeps_the_schedule_of_a_minimal_warp() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text =
+        std::fs::read_to_string(root.join("examples/data/section_v_robot2.json")).expect("read");
+    let mut v: Value = serde_json::from_str(&text).expect("JSON");
+    v["objective"] = Value::from("minimal_warp");
+    v["timing"] = serde_json::json!({"speed": 0.2});
+    let problem = tmp("warp-events.json");
+    std::fs::write(&problem, v.to_string()).expect("write");
+    let hold = tmp("warp-hold.json");
+    std::fs::write(&hold, r#"[{"kind": "stop", "time": 15.0, "wait": 2.0}]"#).expect("write");
+    let nothing = tmp("warp-nothing.json");
+    std::fs::write(&nothing, "[]").expect("write");
+    let log = tmp("warp-events-log.csv");
+    let (p, l) = (
+        problem.to_str().expect("utf-8"),
+        log.to_str().expect("utf-8"),
+    );
+    let mut arrivals = vec![];
+    for events in [&hold, &nothing] {
+        let out = run(&[
+            "simulate",
+            p,
+            "--events",
+            events.to_str().expect("utf-8"),
+            "-o",
+            l,
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{stderr}");
+        let line: Value = serde_json::from_slice(&out.stdout).expect("a JSON summary");
+        assert_eq!(line["stop"], "arrived");
+        assert_eq!(line["min_gamma"], 1.0);
+        let retimes = line["retimes"].as_array().expect("retimes");
+        assert!(
+            retimes.iter().all(|r| r["status"] == "solved"),
+            "{retimes:?}"
+        );
+        arrivals.push(line["duration"].as_f64().expect("duration"));
+    }
+    assert!(
+        (arrivals[0] - arrivals[1]).abs() <= 0.02,
+        "held {} against {}",
+        arrivals[0],
+        arrivals[1]
+    );
+    let lap = root.join("examples/data/lab_track.json");
+    let out = run(&[
+        "simulate",
+        lap.to_str().expect("utf-8"),
+        "--events",
+        hold.to_str().expect("utf-8"),
+        "-o",
+        l,
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("objective") && stderr.contains("flying_lap"),
+        "{stderr}"
+    );
+}
+
 /// Every warning goes to stderr as well as into the law, and a run that does not arrive says
 /// why there (besides exit 3 and the summary's `stop`).
 #[test]

@@ -8,7 +8,8 @@ use std::sync::Arc;
 use common::{heading_amplification, practical_robot, smooth_points};
 use diffdrive_refine::prelude::*;
 use diffdrive_refine::{
-    retime::SharedRetimer,
+    refine::SolveStatus,
+    retime::{Goal, SharedRetimer},
     sim::{
         simulate_events, simulate_fleet_events, validate_events, Event, EventRun, EventSettings,
         RetimeRecord,
@@ -454,17 +455,51 @@ fn bad_events_name_their_field() {
     );
 }
 
+/// Runs Section V's pair on `retimer`'s member laws through `events`: the run, which
+/// arrives, and the rod's largest length error.
+fn run_pair(
+    retimer: &mut SharedRetimer<'_, '_>,
+    pair: &diffdrive_refine::front::paper::SectionVPair,
+    events: &[Event],
+    settings: &EventSettings,
+) -> (diffdrive_refine::sim::FleetEventRun, f64) {
+    let (robot, steering) = (Robot::table_i(), SteeringSettings::default());
+    let mut followers: Vec<PathFollower> = pair
+        .paths
+        .iter()
+        .zip(&retimer.original().members)
+        .map(|(path, m)| {
+            let law = SpeedLaw::new(m.clone(), SpeedSource::Travel);
+            PathFollower::new(robot, path.clone(), steering, law, Some(20.0)).expect("valid")
+        })
+        .collect();
+    let mut poses = [vec![], vec![]];
+    let run = simulate_fleet_events(
+        retimer,
+        &mut followers,
+        &pair.starts,
+        events,
+        settings,
+        |i, r| poses[i].push(r.pose.position()),
+    )
+    .expect("valid");
+    assert_eq!(run.reason, StopReason::Arrived);
+    let rod = poses[0]
+        .iter()
+        .zip(&poses[1])
+        .map(|(a, b)| ((a - b).norm() - 1.0).abs())
+        .fold(0.0, f64::max);
+    (run, rod)
+}
+
 /// Section V's pair with the shared warp at Um = 20, Am = 40; at 10 s the limit drops to 10:
 /// one re-time of the common law for both robots keeps gamma at 1 and the rod within a
 /// millimetre, where the shared gamma alone scales the commands down.
 #[test]
 fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
     use diffdrive_refine::front::paper::{section_v_plan, SectionVPair};
-    let robot = Robot::table_i();
     let plan = section_v_plan().expect("circles meet");
-    let steering = SteeringSettings::default();
-    let pair = SectionVPair::new(&plan, steering).expect("reaches");
-    let (paths, starts) = (&pair.paths, pair.starts);
+    let pair = SectionVPair::new(&plan, SteeringSettings::default()).expect("reaches");
     let members = pair.members();
     let settings = SectionVPair::shared_settings();
     let limits = Limits::new(20.0).with_accel(40.0);
@@ -474,13 +509,7 @@ fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
     let law = retimer.original().parameter.clone();
     let (p, v) = (law.nodes().to_vec(), law.node_speeds());
     let r = retimer
-        .retime(
-            RetimeState {
-                travel: p[700],
-                speed: v[700],
-            },
-            &Changes::default(),
-        )
+        .retime(RetimeState::new(p[700], v[700]), &Changes::default())
         .expect("feasible");
     let remainder = law.duration() - law.node_times()[700];
     assert!((r.duration() - remainder).abs() < 1e-9 * remainder);
@@ -491,34 +520,11 @@ fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
     }];
     let mut runs = vec![];
     for retime in [true, false] {
-        let mut followers: Vec<PathFollower> = paths
-            .iter()
-            .zip(&retimer.original().members)
-            .map(|(path, m)| {
-                let law = SpeedLaw::new(m.clone(), SpeedSource::Travel);
-                PathFollower::new(robot, path.clone(), steering, law, Some(20.0)).expect("valid")
-            })
-            .collect();
-        let mut poses = [vec![], vec![]];
         let settings = EventSettings {
             retime,
             ..EventSettings::default()
         };
-        let run = simulate_fleet_events(
-            &mut retimer,
-            &mut followers,
-            &starts,
-            &drop,
-            &settings,
-            |i, r| poses[i].push(r.pose.position()),
-        )
-        .expect("valid");
-        assert_eq!(run.reason, StopReason::Arrived);
-        let rod = poses[0]
-            .iter()
-            .zip(&poses[1])
-            .map(|(a, b)| ((a - b).norm() - 1.0).abs())
-            .fold(0.0, f64::max);
+        let (run, rod) = run_pair(&mut retimer, &pair, &drop, &settings);
         runs.push((run, rod));
     }
     let (with, rod) = &runs[0];
@@ -527,6 +533,167 @@ fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
     assert!(*rod < 1e-3, "rod error {rod}");
     let (without, _) = &runs[1];
     assert!(without.summaries.iter().all(|s| s.min_gamma < 0.99));
+}
+
+/// A robot placed facing along a curvy spline keeps a schedule the wheels allow at 0.6 of
+/// the fastest law's mean speed; held for 2 s halfway, the minimal-warp re-timer brings it
+/// back to its schedule (it arrives within 10 ms of the schedule's law), where the
+/// time-optimal one runs ahead; both keep gamma at 1 and the wheel limits.
+#[test]
+fn a_held_robot_rejoins_its_schedule() {
+    let pts = [
+        [0.0, 0.0],
+        [1.0, 0.5],
+        [2.0, -0.2],
+        [3.0, 0.4],
+        [4.0, 0.0],
+        [5.0, 0.3],
+    ];
+    let path = spline(&pts);
+    let f0 = path.frame(0.0);
+    let start = Pose::new(f0.point.x, f0.point.y, f0.tangent_angle).expect("finite");
+    let steering = SteeringSettings::default();
+    let robot = Robot::table_i();
+    let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let refiner = refiner_at_a_working_period(&geo, limits, RefineSettings::default());
+    let fastest = refiner.solve(Objective::TimeOptimal).expect("solves");
+    let speed = 0.6 * path.length() / fastest.report.duration;
+    let schedule: Arc<dyn TimingLaw> = Arc::new(
+        diffdrive_refine::timing::ConstantSpeed::new(speed, path.length()).expect("valid"),
+    );
+    let mut arrivals = vec![];
+    for goal in [Goal::Schedule(schedule.clone()), Goal::Fastest] {
+        let mut retimer = Retimer::with_goal(&refiner, goal).expect("solves");
+        let planned = retimer.original().report.duration;
+        let events = [Event::Stop {
+            time: 0.5 * planned,
+            at: None,
+            wait: Some(2.0),
+        }];
+        let mut follower = PathFollower::new(
+            robot,
+            path.clone(),
+            steering,
+            retimer.original().speed_law(),
+            Some(10.0),
+        )
+        .expect("valid");
+        let run = simulate_events(
+            &mut retimer,
+            &mut follower,
+            start,
+            &events,
+            &EventSettings::default(),
+            |_| {},
+        )
+        .expect("valid");
+        assert_eq!(run.reason, StopReason::Arrived);
+        assert_eq!(run.summary.min_gamma, 1.0);
+        assert!(
+            run.summary.max_wheel_speed <= 10.0,
+            "{}",
+            run.summary.max_wheel_speed
+        );
+        assert!(
+            run.retimes
+                .iter()
+                .all(|r| r.status != SolveStatus::AlmostSolved),
+            "{:?}",
+            run.retimes
+        );
+        arrivals.push((planned, run.summary.duration));
+    }
+    let ((kept, warped), (fastest, rushed)) = (arrivals[0], arrivals[1]);
+    assert!(
+        (warped - kept).abs() <= 0.01,
+        "arrives at {warped:.4} s for the schedule's {kept:.4} s"
+    );
+    assert!(
+        rushed < fastest + 2.5 && rushed < warped - 1.0,
+        "the fastest re-time arrives at {rushed:.3} s"
+    );
+}
+
+/// Section V's pair keeping a schedule of the common parameter the wheels allow (the fastest
+/// shared law at 0.6 of its rate): from the start the shared re-timer gives its original law,
+/// and held for 2 s halfway the pair rejoins the schedule (arrives within 10 ms of it) with the
+/// rod within a millimetre, every re-time solved.
+#[test]
+fn a_held_fleet_rejoins_its_schedule() {
+    use diffdrive_refine::front::paper::{section_v_plan, SectionVPair};
+    let plan = section_v_plan().expect("circles meet");
+    let pair = SectionVPair::new(&plan, SteeringSettings::default()).expect("reaches");
+    let members = pair.members();
+    let settings = SectionVPair::shared_settings();
+    let limits = Limits::new(20.0).with_accel(40.0);
+    let total = plan.total_angle();
+    let fastest = SharedRetimer::new(&members, total, limits, settings).expect("valid");
+    // The fastest shared law at 0.6 of its rate: a schedule the wheels allow everywhere.
+    let quick = &fastest.original().parameter;
+    let times: Vec<f64> = quick.node_times().iter().map(|t| t / 0.6).collect();
+    let rates: Vec<f64> = quick.node_speeds().iter().map(|v| v * 0.6).collect();
+    let schedule: Arc<dyn TimingLaw> = Arc::new(
+        diffdrive_refine::refine::RefinedTiming::from_nodes(quick.nodes().to_vec(), &times, &rates)
+            .expect("valid"),
+    );
+    let mut retimer = SharedRetimer::with_goal(
+        &members,
+        total,
+        limits,
+        settings,
+        Goal::Schedule(schedule.clone()),
+    )
+    .expect("valid");
+    // From the start, the original law to the solver's tolerance: the same objective (the
+    // squared deviations from the schedule at the nodes) to 1e-8 of it, the same duration to
+    // 1e-6 s (the stopping rule leaves the law free along the objective's flat directions).
+    let law = retimer.original().parameter.clone();
+    let deviations = |nodes: &[f64], times: &[f64]| -> f64 {
+        nodes
+            .iter()
+            .zip(times)
+            .map(|(&p, &t)| (t - schedule.time_at(p)).powi(2))
+            .sum()
+    };
+    let offline = deviations(law.nodes(), law.node_times());
+    let r = retimer
+        .retime(RetimeState::new(0.0, 0.0), &Changes::default())
+        .expect("feasible");
+    let online = deviations(r.nodes, r.times);
+    assert_ne!(r.solver.status, SolveStatus::AlmostSolved);
+    assert!(
+        (online - offline).abs() <= 1e-8 * offline,
+        "objective {online} against {offline}"
+    );
+    assert!(
+        (r.duration() - law.duration()).abs() <= 1e-6,
+        "{} against {}",
+        r.duration(),
+        law.duration()
+    );
+    let planned = law.duration();
+    let hold = [Event::Stop {
+        time: 0.5 * planned,
+        at: None,
+        wait: Some(2.0),
+    }];
+    let (run, rod) = run_pair(&mut retimer, &pair, &hold, &EventSettings::default());
+    assert!(rod < 1e-3, "rod error {rod}");
+    assert!(
+        run.retimes
+            .iter()
+            .all(|r| r.status != SolveStatus::AlmostSolved),
+        "{:?}",
+        run.retimes
+    );
+    for s in &run.summaries {
+        assert!(
+            (s.duration - planned).abs() <= 0.01,
+            "arrives at {:.4} s for {planned:.4} s",
+            s.duration
+        );
+    }
 }
 
 proptest! {

@@ -7,7 +7,9 @@ use std::sync::Arc;
 
 use common::rel;
 use diffdrive_refine::prelude::*;
-use diffdrive_refine::retime::{LimitChange, Retimed, SpeedZone};
+use diffdrive_refine::refine::{RefinedTiming, SolveStatus};
+use diffdrive_refine::retime::{Goal, LimitChange, Retimed, SpeedZone};
+use diffdrive_refine::timing::ConstantSpeed;
 use nalgebra::Vector2;
 
 fn spline(pts: &[[f64; 2]]) -> Arc<dyn Path> {
@@ -78,10 +80,7 @@ fn a_retime_with_no_change_is_the_original_remainder() {
         let (sigma, v) = (law.nodes().to_vec(), law.node_speeds());
         // Back and forth: a re-time leaves the grid as it found it.
         for j in [0, 1, 57, 200, 399, 58, 0, 200] {
-            let state = RetimeState {
-                travel: sigma[j],
-                speed: v[j],
-            };
+            let state = RetimeState::new(sigma[j], v[j]);
             let r = retimer
                 .retime(state, &Changes::default())
                 .expect("feasible");
@@ -102,10 +101,7 @@ fn a_retime_between_nodes_is_the_remainder_up_to_its_first_segment() {
         let law = retimer.original().timing.clone();
         for f in [0.013, 0.31, 0.5, 0.77, 0.3101, 0.012] {
             let travel = f * geo.travel();
-            let state = RetimeState {
-                travel,
-                speed: law.speed_at(travel),
-            };
+            let state = RetimeState::new(travel, law.speed_at(travel));
             let r = retimer
                 .retime(state, &Changes::default())
                 .expect("feasible");
@@ -137,7 +133,7 @@ fn at_rest_a_rounding_short_of_a_node_is_at_the_node() {
         let sigma = retimer.original().timing.nodes().to_vec();
         let node = sigma[sigma.len() - 2];
         let at = |travel: f64, retimer: &mut Retimer| {
-            let state = RetimeState { travel, speed: 0.0 };
+            let state = RetimeState::new(travel, 0.0);
             retimer
                 .retime(state, &Changes::default())
                 .expect("feasible")
@@ -167,10 +163,7 @@ fn lowered_limits_from_the_start_equal_a_fresh_solve() {
                     wheel_accel: Some(am),
                 }];
                 let changes = Changes::default().with_limits(&change);
-                let state = RetimeState {
-                    travel: 0.0,
-                    speed: 0.0,
-                };
+                let state = RetimeState::new(0.0, 0.0);
                 let r = retimer.retime(state, &changes).expect("feasible");
                 // The re-timer keeps the rows sampled for the problem's limit: at a lowered
                 // one, those of a controller with the same wheel step per period.
@@ -227,10 +220,7 @@ fn a_stop_is_honoured_where_it_can_be_and_is_the_earliest_where_not() {
     let am = 40.0 * (1.0 - limits().margin);
     let braking = speed * speed * rate / (2.0 * am);
     let segment = geo.travel() / 600.0;
-    let state = RetimeState {
-        travel: here,
-        speed,
-    };
+    let state = RetimeState::new(here, speed);
     // Ahead of the braking distance: honoured, at the node at or before the request.
     let want = here + 3.0 * braking;
     let r = retimer
@@ -269,10 +259,7 @@ fn a_speed_zone_caps_the_law() {
             to: b,
             speed: cap,
         }];
-        let state = RetimeState {
-            travel: 0.1 * geo.travel(),
-            speed: law.speed_at(0.1 * geo.travel()),
-        };
+        let state = RetimeState::new(0.1 * geo.travel(), law.speed_at(0.1 * geo.travel()));
         let r = retimer
             .retime(state, &Changes::default().with_zones(&zone))
             .expect("feasible");
@@ -296,10 +283,7 @@ fn a_limit_the_robot_cannot_meet_at_once_starts_where_it_can() {
     let mut retimer = Retimer::new(&refiner).expect("valid");
     let law = retimer.original().timing.clone();
     let peak = law.max_speed();
-    let state = RetimeState {
-        travel: peak.s,
-        speed: peak.speed,
-    };
+    let state = RetimeState::new(peak.s, peak.speed);
     // The limit halves right here: the robot is over it and needs some way to slow down.
     let change = [LimitChange {
         from: peak.s,
@@ -336,12 +320,9 @@ fn bad_states_and_changes_name_their_field() {
     let geo = &cases()[0];
     let refiner = Refiner::new(geo, limits(), settings(100)).expect("valid");
     let mut retimer = Retimer::new(&refiner).expect("valid");
-    let ok = RetimeState {
-        travel: 1.0,
-        speed: 0.2,
-    };
+    let ok = RetimeState::new(1.0, 0.2);
     let field = |r: Result<Retimed<'_>>| r.err().and_then(|e| e.field());
-    let bad = |travel, speed| RetimeState { travel, speed };
+    let bad = |travel, speed| RetimeState::new(travel, speed);
     let none = Changes::default();
     assert_eq!(
         field(retimer.retime(bad(f64::NAN, 0.0), &none)),
@@ -436,13 +417,183 @@ fn a_splice_is_the_loop_from_the_pushed_pose() {
             assert!((a.s - b.s).abs() < 1e-5, "{f} {x}");
         }
         // The re-time after it runs on the spliced loop to its new end.
-        let state = RetimeState {
-            travel: here,
-            speed: 0.1,
-        };
+        let state = RetimeState::new(here, 0.1);
         let r = retimer
             .retime(state, &Changes::default())
             .expect("feasible");
         assert!((r.nodes[r.nodes.len() - 1] - retimer.travel()).abs() < 1e-12);
     }
+}
+
+/// A schedule seen from a later start: `law`'s time at path arc length `from + s`, less `now`
+/// (the offline problem of the rest of the path, for a robot at `from` at time `now`).
+#[derive(Debug)]
+struct Later {
+    law: Arc<dyn TimingLaw>,
+    from: f64,
+    now: f64,
+}
+
+impl TimingLaw for Later {
+    fn duration(&self) -> f64 {
+        self.law.duration() - self.now
+    }
+    fn arc_length(&self, t: f64) -> f64 {
+        self.law.arc_length(t + self.now) - self.from
+    }
+    fn speed(&self, t: f64) -> f64 {
+        self.law.speed(t + self.now)
+    }
+    fn time_at(&self, s: f64) -> f64 {
+        self.law.time_at(s + self.from) - self.now
+    }
+    fn max_speed(&self) -> diffdrive_refine::timing::SpeedPeak {
+        self.law.max_speed()
+    }
+}
+
+/// The squared node speeds of a law.
+fn squared(law: &RefinedTiming) -> Vec<f64> {
+    law.node_speeds().iter().map(|v| v * v).collect()
+}
+
+/// A schedule the limits allow everywhere: the time-optimal law of `refiner` at `factor` of
+/// its speed (the rows are homogeneous in the squared speeds with the ends at rest), by the
+/// path arc length of its nodes (as a schedule is read).
+fn slowed_fastest(refiner: &Refiner<'_>, factor: f64) -> Arc<dyn TimingLaw> {
+    let fastest = refiner.solve(Objective::TimeOptimal).expect("solves");
+    let law = &fastest.timing;
+    let at: Vec<_> = law
+        .nodes()
+        .iter()
+        .map(|&x| refiner.geometry().sample(x))
+        .collect();
+    let s: Vec<f64> = at.iter().map(|smp| smp.s).collect();
+    let times: Vec<f64> = law.node_times().iter().map(|t| t / factor).collect();
+    let speeds: Vec<f64> = law
+        .node_speeds()
+        .iter()
+        .zip(&at)
+        .map(|(v, smp)| v * factor * smp.s_rate)
+        .collect();
+    Arc::new(RefinedTiming::from_nodes(s, &times, &speeds).expect("valid"))
+}
+
+#[test]
+fn a_schedule_retimer_from_the_start_gives_the_offline_minimal_warp() {
+    // On each case (heading transients), a schedule faster than the wheels allow in places.
+    for geo in cases() {
+        let refiner = Refiner::new(&geo, limits(), settings(400)).expect("valid");
+        let schedule: Arc<dyn TimingLaw> =
+            Arc::new(ConstantSpeed::new(0.45, geo.sample(geo.travel()).s).expect("valid"));
+        let mut retimer =
+            Retimer::with_goal(&refiner, Goal::Schedule(schedule.clone())).expect("solves");
+        let offline = refiner
+            .solve(Objective::MinimalWarp(schedule.as_ref()))
+            .expect("solves");
+        let original = squared(&retimer.original().timing);
+        assert_eq!(original, squared(&offline.timing));
+        let law = retimer
+            .retime(RetimeState::new(0.0, 0.0), &Changes::default())
+            .expect("re-times");
+        assert_eq!(law.solver.status, SolveStatus::Solved);
+        let g = gap(law.squared_speeds, &original);
+        assert!(
+            g <= 1e-9,
+            "from the start the re-time is off the offline warp by {g:.2e}"
+        );
+    }
+}
+
+#[test]
+fn after_a_two_second_hold_the_warp_meets_the_schedule_again_as_offline() {
+    // A 6 m line from its steady heading (the loop is the path, so the rest of the path is
+    // the same problem offline), a schedule the limits allow at 0.6 of the fastest speed.
+    let end = 6.0;
+    let line = |from: f64| -> Arc<dyn Path> {
+        Arc::new(Line::new(Vector2::new(from, 0.0), Vector2::new(end, 0.0)).expect("valid"))
+    };
+    let steering = SteeringSettings::default();
+    let robot = Robot::table_i();
+    let on = |path: &Arc<dyn Path>, x: f64| {
+        let heading =
+            ClosedLoopGeometry::steady_heading(path.as_ref(), Vector2::new(x, 0.0), &steering);
+        Pose::new(x, 0.0, heading).expect("valid")
+    };
+    let path = line(0.0);
+    let geo =
+        ClosedLoopGeometry::new(robot, path.clone(), on(&path, 0.0), steering).expect("valid");
+    let refiner = Refiner::new(&geo, limits(), settings(600)).expect("valid");
+    let schedule = slowed_fastest(&refiner, 0.6);
+    let mut retimer =
+        Retimer::with_goal(&refiner, Goal::Schedule(schedule.clone())).expect("solves");
+    // The schedule comes back unchanged offline.
+    let kept = retimer.original().timing.node_times().to_vec();
+    let wanted: Vec<f64> = refiner
+        .nodes()
+        .iter()
+        .map(|&x| schedule.time_at(geo.sample(x).s))
+        .collect();
+    let off = kept
+        .iter()
+        .zip(&wanted)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        off <= 1e-9 * schedule.duration(),
+        "a feasible schedule moved by {off:.2e} s"
+    );
+    // Held at rest at the middle node for 2 s.
+    let k = 300;
+    let here = refiner.nodes()[k];
+    let s_here = geo.sample(here).s;
+    let now = schedule.time_at(s_here) + 2.0;
+    let state = RetimeState::new(here, 0.0).at_time(now);
+    let law = retimer
+        .retime(state, &Changes::default())
+        .expect("re-times");
+    assert_eq!(law.solver.status, SolveStatus::Solved);
+    let (nodes, speeds, times) = (
+        law.nodes.to_vec(),
+        law.squared_speeds.to_vec(),
+        law.times.to_vec(),
+    );
+    // It catches up, then keeps to the schedule before the end (within 0.1 ms: the least
+    // squares trade the last microseconds of the tail against the nodes where it meets it).
+    let behind: Vec<f64> = nodes
+        .iter()
+        .zip(&times)
+        .map(|(&x, &t)| now + t - schedule.time_at(geo.sample(x).s))
+        .collect();
+    assert!((behind[0] - 2.0).abs() <= 1e-12);
+    let met = behind
+        .iter()
+        .position(|d| d.abs() <= 1e-4)
+        .expect("meets the schedule again");
+    assert!(
+        nodes[met] < end - 1.0,
+        "meets the schedule only at {:.3} m",
+        nodes[met]
+    );
+    let after = behind[met..].iter().fold(0.0f64, |m, d| m.max(d.abs()));
+    assert!(after <= 1e-4, "after meeting it strays by {after:.2e} s");
+    // The same law as the offline minimal warp of the rest of the path from that state.
+    let rest = line(s_here);
+    let sub =
+        ClosedLoopGeometry::new(robot, rest.clone(), on(&rest, s_here), steering).expect("valid");
+    let offline = Refiner::new(&sub, limits(), settings(600 - k)).expect("valid");
+    let later = Later {
+        law: schedule,
+        from: s_here,
+        now,
+    };
+    let refined = offline
+        .solve(Objective::MinimalWarp(&later))
+        .expect("solves");
+    assert_eq!(refined.report.solver.status, SolveStatus::Solved);
+    let g = gap(&speeds, &squared(&refined.timing));
+    assert!(
+        g <= 1e-9,
+        "the re-time is off the offline warp from its state by {g:.2e}"
+    );
 }

@@ -47,7 +47,7 @@ use crate::refine::{
     Boundary, Grid, Objective, ObjectiveKind, RefineSettings, Refined, RefinedTiming, Refiner,
     SolveStatus,
 };
-use crate::retime::Retimer;
+use crate::retime::{Goal, Retimer};
 use crate::robot::{ReachableSet, SpeedBound};
 use crate::sim::{simulate_stream, Record, SimSettings, SimSummary, StopReason};
 use crate::sim::{validate_events, Event, EventRun, EventSettings};
@@ -621,8 +621,9 @@ pub fn read_events(text: &str) -> Result<Vec<Event>, ProblemError> {
     Ok(events)
 }
 
-/// `simulate --events`: the problem's time-optimal law (its grid, boundary and `strict`),
-/// re-timed at each event by a [`Retimer`] (or, with `retime` off, only the online gamma
+/// `simulate --events`: the problem's law (its grid, boundary and `strict`; time-optimal, or
+/// with objective `minimal_warp` the minimal warp of its timing), re-timed at each event by a
+/// [`Retimer`] to the same goal (or, with `retime` off, only the online gamma
 /// scaling to the new limits). Each record goes to `sink`; the run's re-times are in the
 /// result.
 ///
@@ -637,7 +638,24 @@ pub fn simulate_scenario<S: FnMut(&Record)>(
     sink: S,
 ) -> Result<EventRun, ProblemError> {
     let refiner = refiner(p, geo)?;
-    let mut retimer = Retimer::new(&refiner).map_err(|e| refine_error(p, e, || None))?;
+    let goal = match p.objective {
+        ObjectiveKind::TimeOptimal => Goal::Fastest,
+        ObjectiveKind::MinimalWarp => Goal::Schedule(
+            p.schedule("the re-times keep to the desired timing")?
+                .clone(),
+        ),
+        other => {
+            return Err(ProblemError::new(
+                "objective",
+                format!(
+                    "simulate --events re-times to \"time_optimal\" or \"minimal_warp\", not {}",
+                    serde_json::to_string(&other).unwrap_or_default()
+                ),
+            ))
+        }
+    };
+    let mut retimer =
+        Retimer::with_goal(&refiner, goal).map_err(|e| refine_error(p, e, || None))?;
     // Twice the law with every wait, plus a second, unless given.
     let waits: f64 = events
         .iter()

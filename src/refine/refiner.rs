@@ -566,3 +566,158 @@ fn deviation(tau: &[f64], t: &[f64]) -> ScheduleDeviation {
         max,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::path::{Path, Spline};
+    use crate::refine::settings::Grid;
+    use crate::robot::Robot;
+    use crate::steering::{Pose, SteeringSettings};
+    use crate::timing::ConstantSpeed;
+    use proptest::prelude::*;
+
+    /// A spline marching forward with bounded turns, from a start facing along it (turned by
+    /// `off`), and its closed loop.
+    fn geometry(robot: Robot, turns: &[f64], step: f64, off: f64) -> Option<ClosedLoopGeometry> {
+        let (mut x, mut y, mut a) = (0.0, 0.0, 0.0);
+        let mut pts = vec![[x, y]];
+        for t in turns {
+            a += t;
+            x += step * f64::cos(a);
+            y += step * f64::sin(a);
+            pts.push([x, y]);
+        }
+        let path: Arc<dyn Path> = Arc::new(Spline::new(&pts).ok()?);
+        let f0 = path.frame(0.0);
+        let start = Pose::new(f0.point.x, f0.point.y, f0.tangent_angle + off).ok()?;
+        ClosedLoopGeometry::new(robot, path, start, SteeringSettings::default()).ok()
+    }
+
+    /// The warp objective of a law against the desired node times.
+    fn objective(law: &RefinedTiming, t: &[f64], smoothness: f64) -> f64 {
+        warp::warp_objective(law.node_times(), t, smoothness)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+
+        /// Random robots and paths (facing along, at 400 segments, `strict`), schedules the
+        /// wheels allow everywhere (the fastest law slowed), faster than they allow in places,
+        /// and slower than they allow everywhere, with and without Am: the minimal warp is
+        /// solved (but see below), within the limits on the dense resampling (`strict`), and
+        /// no worse than the independent solves: the Gauss-Newton QPs on Clarabel from the
+        /// desired speeds and from the fastest law under Am, the general QP without.
+        #[test]
+        fn the_minimal_warp_is_solved_admissible_and_no_worse_than_the_qps(
+            (r, l, phi) in (0.02f64..0.1, 0.03f64..0.3, 0.2f64..1.3),
+            turns in prop::collection::vec(-0.5f64..0.5, 3..5),
+            step in 0.6f64..1.2,
+            off in -0.3f64..0.3,
+            um in 5.0f64..30.0,
+            am in prop::option::of(20.0f64..200.0),
+            kind in 0usize..3,
+            factor in 0.3f64..0.9,
+            smoothness in prop_oneof![Just(0.0), 0.0f64..2.0],
+        ) {
+            let robot = Robot::new(r, l, phi).expect("in range");
+            let geo = geometry(robot, &turns, step, off);
+            prop_assume!(geo.is_some());
+            let Some(geo) = geo else { return Ok(()) };
+            let limits = match am {
+                Some(a) => Limits::new(um).with_accel(a),
+                None => Limits::new(um),
+            };
+            let settings = RefineSettings {
+                grid: Grid::Uniform(400),
+                strict: true,
+                smoothness,
+                ..RefineSettings::default()
+            };
+            let refiner = Refiner::new(&geo, limits, settings);
+            prop_assume!(refiner.is_ok());
+            let Ok(refiner) = refiner else { return Ok(()) };
+            let fastest = refiner.solve(Objective::TimeOptimal);
+            prop_assume!(fastest.is_ok());
+            let Ok(fastest) = fastest else { return Ok(()) };
+            let length = geo.sample(geo.travel()).s;
+            let mean = length / fastest.report.duration;
+            let schedule: Arc<dyn TimingLaw> = match kind {
+                0 => {
+                    let law = &fastest.timing;
+                    let s: Vec<f64> = refiner.grid.nodes.iter().map(|n| n.s).collect();
+                    let times: Vec<f64> = law.node_times().iter().map(|t| t / factor).collect();
+                    let rates: Vec<f64> = law
+                        .node_speeds()
+                        .iter()
+                        .zip(&refiner.sigma)
+                        .map(|(v, &x)| v * factor * geo.sample(x).s_rate)
+                        .collect();
+                    Arc::new(RefinedTiming::from_nodes(s, &times, &rates).expect("valid"))
+                }
+                1 => Arc::new(ConstantSpeed::new(1.5 * mean, length).expect("valid")),
+                _ => Arc::new(ConstantSpeed::new(0.5 * factor * mean, length).expect("valid")),
+            };
+            let (refined, scales) = refiner
+                .solve_scaled(Objective::MinimalWarp(schedule.as_ref()))
+                .expect("solves");
+            // Solved, except on schedules slower than the wheels allow everywhere (from rest,
+            // where the interior point does not converge): there the Gauss-Newton QPs' law,
+            // almost solved and saying so.
+            let status = refined.report.solver.status;
+            let says = refined.report.warnings.iter().any(|w| {
+                matches!(w, Warning::WarpNotSettled { .. } | Warning::WarpSlowedFastest { .. })
+            });
+            prop_assert!(status == SolveStatus::Solved || (kind == 2 && says),
+                "schedule kind {}: {:?}, {:?}", kind, status, refined.report.warnings);
+            prop_assert!(refined.report.max_wheel_speed <= um * (1.0 + 1e-9));
+            if let (Some(a), Some(peak)) = (am, refined.report.max_wheel_accel) {
+                prop_assert!(peak <= a * (1.0 + 1e-9), "{} over {}", peak, a);
+            }
+            let t = refiner.desired_times(schedule.as_ref()).expect("finite");
+            let ours = objective(&refined.timing, &t, smoothness);
+            let sigma = &refiner.sigma;
+            let reference = match limits.margined().1 {
+                Some(am) => {
+                    let (stages, ends) = refiner.accel_problem(&scales).expect("valid");
+                    let quickest = time_optimal(refiner.chain(&stages, am, ends), settings_solver(&refiner))
+                        .expect("solves")
+                        .0;
+                    let initial = warp::desired_speeds(sigma, &t, &quickest);
+                    let problem = convex::WarpProblem {
+                        stages: &stages,
+                        sigma,
+                        accel: am,
+                        ends,
+                        desired: &t,
+                        smoothness,
+                    };
+                    [&initial, &quickest]
+                        .into_iter()
+                        .filter_map(|from| {
+                            convex::minimal_warp_accel(problem, (from, &quickest), &mut vec![]).ok()
+                        })
+                        .map(|(b, _)| {
+                            objective(&RefinedTiming::from_squared_speeds(sigma.clone(), &b), &t, smoothness)
+                        })
+                        .fold(f64::INFINITY, f64::min)
+                }
+                None => {
+                    let vmax = refiner.segment_vmax(limits.margined().0);
+                    let min_dt: Vec<f64> =
+                        (0..vmax.len()).map(|i| (sigma[i + 1] - sigma[i]) / vmax[i]).collect();
+                    let (tau, _) = convex::minimal_warp_qp(&t, &min_dt, smoothness).expect("solves");
+                    warp::warp_objective(&tau, &t, smoothness)
+                }
+            };
+            let duration = t[t.len() - 1];
+            let floor = 1e-12 * (t.len() as f64) * duration * duration;
+            prop_assert!(ours <= reference * (1.0 + 1e-6) + floor,
+                "kind {}: objective {} against the independent {}", kind, ours, reference);
+        }
+    }
+
+    fn settings_solver(refiner: &Refiner<'_>) -> crate::refine::settings::TimeOptimalSolver {
+        refiner.settings.solver
+    }
+}

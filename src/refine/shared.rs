@@ -31,6 +31,7 @@ use super::settings::{
     DEFAULT_PERIOD, ROUNDING_EXCESS,
 };
 use super::timing::RefinedTiming;
+use super::warp;
 use super::windowed::time_optimal;
 use crate::error::{positive, Error, Result, Why};
 use crate::geometry::ClosedLoopGeometry;
@@ -301,7 +302,7 @@ pub fn shared_time_optimal(
     settings: SharedSettings,
 ) -> Result<SharedRefined> {
     Ok(SharedProblem::new(members, p_end, limits, settings)?
-        .solve()?
+        .solve(None)?
         .0)
 }
 
@@ -399,8 +400,12 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
     }
 
     /// The time-optimal shared law (strict's loop when asked), with the acceleration scales
-    /// strict ended with.
-    pub(crate) fn solve(&self) -> Result<(SharedRefined, Vec<f64>)> {
+    /// strict ended with; with a `schedule` of the common parameter (and an acceleration
+    /// limit), the minimal warp of its node times instead (without the smoothness term).
+    pub(crate) fn solve(
+        &self,
+        schedule: Option<&dyn TimingLaw>,
+    ) -> Result<(SharedRefined, Vec<f64>)> {
         let (limits, settings, grid, disc, leans) = (
             self.limits,
             self.settings,
@@ -412,6 +417,14 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         let n = grid.len() - 1;
         let mut stages = disc.nodes.clone();
         let mut scales = vec![1.0; n];
+        let desired: Option<Vec<f64>> = schedule.map(|law| {
+            let mut t: Vec<f64> = grid.iter().map(|&p| law.time_at(p)).collect();
+            for i in 1..t.len() {
+                t[i] = t[i].max(t[i - 1]);
+            }
+            t
+        });
+        let mut notes = vec![];
         let measured = until_within(
             settings.strict,
             limits.wheel_accel,
@@ -432,7 +445,20 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
                             accel: am,
                             ends,
                         };
-                        time_optimal(chain, solver)?.0
+                        let fastest = time_optimal(chain, solver)?.0;
+                        match &desired {
+                            Some(t) => {
+                                notes.clear();
+                                warp::minimal_warp_law(chain, (t, 0.0), &fastest, &mut notes)?.0
+                            }
+                            None => fastest,
+                        }
+                    }
+                    None if desired.is_some() => {
+                        return Err(Error::Unsupported {
+                            field: "limits.wheel_accel",
+                            why: Why::RetimeWithoutAccel,
+                        })
                     }
                     None => stages.iter().map(|s| s.b_max).collect(),
                 };
@@ -456,7 +482,7 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         )?;
         let (max_u, max_a) = measured.peaks();
         let (law, rounds) = (measured.law, measured.rounds);
-        let mut warnings = vec![];
+        let mut warnings = notes;
         if limits
             .wheel_accel
             .is_some_and(|a| max_a > a * (1.0 + ROUNDING_EXCESS))

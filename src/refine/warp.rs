@@ -866,20 +866,7 @@ pub(crate) fn minimal_warp_law<const R: usize>(
         });
     };
     let n = sigma.len() - 1;
-    // The desired speed of each node (the mean of its segments'), clipped to the fastest law,
-    // which bounds every admissible one when the pass is exact. A segment the schedule
-    // crosses in no time has no desired speed: the fastest law's there.
-    let seg_speed = |i: usize| (sigma[i + 1] - sigma[i]) / (desired[i + 1] - desired[i]);
-    let initial: Vec<f64> = (0..=n)
-        .map(|i| {
-            let v = match i {
-                0 => seg_speed(0),
-                _ if i == n => seg_speed(n - 1),
-                _ => 0.5 * (seg_speed(i - 1) + seg_speed(i)),
-            };
-            (v * v).min(fastest[i])
-        })
-        .collect();
+    let initial = desired_speeds(sigma, desired, fastest);
     let moving = |b: Option<f64>| b.is_some_and(|v| v > 0.0);
     let inner = if moving(ends.0) || moving(ends.1) {
         const LOWERED: f64 = 1e-3;
@@ -934,6 +921,25 @@ pub(crate) fn minimal_warp_law<const R: usize>(
         return Ok((slowed, info));
     }
     Ok((b, info))
+}
+
+/// The desired squared speed of each node (the mean of its segments' speeds under the
+/// `desired` node times), clipped to the `fastest` law, which bounds every admissible one when
+/// the pass is exact. A segment the schedule crosses in no time has no desired speed: the
+/// fastest law's there.
+pub(crate) fn desired_speeds(sigma: &[f64], desired: &[f64], fastest: &[f64]) -> Vec<f64> {
+    let n = sigma.len() - 1;
+    let seg_speed = |i: usize| (sigma[i + 1] - sigma[i]) / (desired[i + 1] - desired[i]);
+    (0..=n)
+        .map(|i| {
+            let v = match i {
+                0 => seg_speed(0),
+                _ if i == n => seg_speed(n - 1),
+                _ => 0.5 * (seg_speed(i - 1) + seg_speed(i)),
+            };
+            (v * v).min(fastest[i])
+        })
+        .collect()
 }
 
 /// Node times from 0 of the squared node speeds `b` on `sigma` (constant path acceleration

@@ -2,9 +2,11 @@
 //! changes, speed zones and stop in force, and the re-timed law with where each took effect.
 
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 use crate::refine::results::SolverInfo;
 use crate::refine::timing::RefinedTiming;
+use crate::timing::TimingLaw;
 
 /// Where the robot is on its law: the distance it has travelled (the geometry's $\sigma$, the
 /// follower's odometer) and its speed $\dot\sigma$ there.
@@ -15,6 +17,41 @@ pub struct RetimeState {
     pub travel: f64,
     /// Speed $\dot\sigma$ (m/s), at least 0.
     pub speed: f64,
+    /// The time now on the schedule's clock (s): since the law's start, waits included. Only
+    /// a re-timer that keeps a schedule ([`Goal::Schedule`]) reads it; 0 by default.
+    #[serde(default)]
+    pub time: f64,
+}
+
+impl RetimeState {
+    /// At travelled distance `travel` with speed `speed`, at time 0.
+    pub fn new(travel: f64, speed: f64) -> Self {
+        RetimeState {
+            travel,
+            speed,
+            time: 0.0,
+        }
+    }
+
+    /// This state at time `time` on the schedule's clock.
+    pub fn at_time(self, time: f64) -> Self {
+        RetimeState { time, ..self }
+    }
+}
+
+/// What a re-time minimises.
+#[derive(Debug, Clone, Default)]
+pub enum Goal {
+    /// The time-optimal law: the rest of the path as fast as the limits allow.
+    #[default]
+    Fastest,
+    /// Keep to a schedule: the minimal warp of its times (as
+    /// [`Objective::MinimalWarp`](crate::refine::Objective::MinimalWarp) offline) from the
+    /// robot's state at [`RetimeState::time`], so that a robot held or slowed catches up as
+    /// fast as the limits allow and then keeps to it. The schedule gives the time at each
+    /// path arc length (for a [`SharedRetimer`](crate::retime::SharedRetimer), at each value
+    /// of the common parameter), from 0 at the start.
+    Schedule(Arc<dyn TimingLaw>),
 }
 
 /// New wheel limits from a travelled distance on (the margin of the refiner's limits applies

@@ -11,6 +11,7 @@
 //! A re-time runs in steps: locate the state on the grid, place the start, meet the changes
 //! (from the earliest node the robot can, or braking first), place the stop, solve.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use super::changes::{Changes, LimitChange, Placement, RetimeState, Retimed, SpeedZone};
@@ -20,7 +21,9 @@ use crate::refine::problem::Stage;
 use crate::refine::reachability::{self, Workspace};
 use crate::refine::results::{SolveStatus, SolverInfo};
 use crate::refine::settings::Limits;
+use crate::refine::warp;
 use crate::refine::windowed::windowed;
+use crate::timing::TimingLaw;
 
 /// The problem a re-timer answers (one robot's, or a shared warp's with `R` rows), fixed
 /// between splices.
@@ -57,6 +60,8 @@ pub(crate) struct Cache<const R: usize> {
     pub(super) ws: Workspace,
     /// The last law's node times.
     pub(super) times: Vec<f64>,
+    /// The schedule's node times from now, for a re-time that keeps one.
+    desired: Vec<f64>,
     /// The controllable sets under the changes from the robot on (see `Core::moved_to`).
     spare: Vec<(f64, f64)>,
     /// The states of a braking start (see `Core::brake`).
@@ -112,6 +117,19 @@ pub(crate) struct Core<const R: usize> {
     pub(super) start: Start,
     /// The work span of the last re-time's law.
     pub(super) last_span: Option<(usize, usize)>,
+    /// The schedule a re-time keeps to, when it has one (see [`Schedule`]).
+    pub(super) schedule: Option<Schedule>,
+}
+
+/// A schedule the re-times keep to: the minimal warp of its node times (with the
+/// smoothness term of [`RefineSettings::smoothness`](crate::refine::RefineSettings::smoothness)) in place of the time-optimal law.
+#[derive(Debug, Clone)]
+pub(crate) struct Schedule {
+    /// The desired law: its time at a node's path arc length (`by_parameter`: at the node's
+    /// travelled distance, a shared warp's common parameter).
+    pub(crate) law: Arc<dyn TimingLaw>,
+    pub(crate) by_parameter: bool,
+    pub(crate) smoothness: f64,
 }
 
 /// Where a re-time solves: the slice of the work arrays and its end condition.
@@ -159,6 +177,7 @@ impl<const R: usize> Problem<R> {
             });
         }
         non_negative("state.speed", state.speed)?;
+        finite("state.time", state.time)?;
         for (i, c) in changes.limits.iter().enumerate() {
             finite("changes.limits.from", c.from)?;
             scale("changes.limits.wheel_speed", c.wheel_speed)?;
@@ -274,6 +293,7 @@ impl<const R: usize> Core<R> {
                 sigma,
                 ws,
                 times: Vec::with_capacity(n),
+                desired: Vec::new(),
                 spare: Vec::with_capacity(n),
                 brake: Vec::with_capacity(n),
                 dirty: (0, 0),
@@ -285,6 +305,7 @@ impl<const R: usize> Core<R> {
                 middle: None,
             },
             last_span: None,
+            schedule: None,
         }
     }
 
@@ -366,6 +387,46 @@ impl<const R: usize> Core<R> {
             ends: (Some(plan.x0), Some(span.end)),
         };
         let mut solver = windowed(chain, &mut cache.ws)?;
+        if let Some(schedule) = &self.schedule {
+            // From the time the law starts (after a braking start, when the braking ends),
+            // the schedule's node times from then: the minimal warp of those, from the
+            // fastest law just solved.
+            let mut start = state.time;
+            if let Some(from) = plan.braked_from {
+                for (k, pair) in cache.brake.windows(2).enumerate() {
+                    let d = cache.sigma[from + k + 1] - cache.sigma[from + k];
+                    start += 2.0 * d / (pair[0].max(0.0).sqrt() + pair[1].max(0.0).sqrt());
+                }
+            }
+            cache.desired.clear();
+            for w in first..=last {
+                let at = if schedule.by_parameter {
+                    cache.sigma[w]
+                } else {
+                    cache.work[w].s
+                };
+                let t = schedule.law.time_at(at) - start;
+                // Never earlier than the node before (as the refiner's desired times).
+                let t = cache.desired.last().map_or(t, |&prev: &f64| t.max(prev));
+                cache.desired.push(t);
+            }
+            if cache.desired.iter().any(|t| !t.is_finite()) {
+                return Err(Error::NotFinite {
+                    field: "schedule",
+                    value: f64::NAN,
+                });
+            }
+            let fastest = std::mem::take(&mut cache.ws.x);
+            let mut notes = Vec::new();
+            let (law, info) = warp::minimal_warp_law(
+                chain,
+                (&cache.desired, schedule.smoothness),
+                &fastest,
+                &mut notes,
+            )?;
+            cache.ws.x = law;
+            solver = info;
+        }
         if let Some(from) = plan.braked_from {
             // The braking before the law: its states, then the law's from where it ends.
             let m = cache.brake.len() - 1;

@@ -2,8 +2,8 @@
 
 use std::sync::Arc;
 
-use super::changes::{Changes, RetimeState, Retimed};
-use super::engine::Core;
+use super::changes::{Changes, Goal, RetimeState, Retimed};
+use super::engine::{Core, Schedule};
 use crate::error::{Error, Result, Why};
 use crate::refine::problem::SHARED_ROWS;
 use crate::refine::settings::Limits;
@@ -46,6 +46,23 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
         limits: Limits,
         settings: SharedSettings,
     ) -> Result<Self> {
+        Self::with_goal(members, p_end, limits, settings, Goal::Fastest)
+    }
+
+    /// A shared re-timer whose laws minimise `goal`: with [`Goal::Schedule`] (a schedule of
+    /// the common parameter) the original law is the minimal warp of the schedule's node
+    /// times, and so is every re-time from the state's [`RetimeState::time`] on (without the
+    /// smoothness term).
+    ///
+    /// # Errors
+    /// As [`SharedRetimer::new`], and the minimal warp's solver errors.
+    pub fn with_goal(
+        members: &'m [SharedMember<'g>],
+        p_end: f64,
+        limits: Limits,
+        settings: SharedSettings,
+        goal: Goal,
+    ) -> Result<Self> {
         if limits.wheel_accel.is_none() {
             return Err(Error::Unsupported {
                 field: "limits.wheel_accel",
@@ -53,9 +70,20 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
             });
         }
         let problem = SharedProblem::new(members, p_end, limits, settings)?;
-        let (original, scales) = problem.solve()?;
+        let schedule = match &goal {
+            Goal::Fastest => None,
+            Goal::Schedule(law) => Some(law.as_ref()),
+        };
+        let (original, scales) = problem.solve(schedule)?;
         let ends = (0.0, problem.inflation_bound());
-        let core = Core::new((&problem.disc.nodes, &problem.grid), &scales, limits, ends);
+        let mut core = Core::new((&problem.disc.nodes, &problem.grid), &scales, limits, ends);
+        if let Goal::Schedule(law) = goal {
+            core.schedule = Some(Schedule {
+                law,
+                by_parameter: true,
+                smoothness: 0.0,
+            });
+        }
         Ok(SharedRetimer {
             problem,
             original,
@@ -63,7 +91,7 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
         })
     }
 
-    /// The shared law as [`shared_time_optimal`](crate::refine::shared_time_optimal) gives it.
+    /// The shared law for the goal (time-optimal as [`shared_time_optimal`](crate::refine::shared_time_optimal) gives it, or the minimal warp of the schedule).
     pub fn original(&self) -> &SharedRefined {
         &self.original
     }
@@ -73,8 +101,8 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
         &self.problem.limits
     }
 
-    /// The time-optimal law of the common parameter from `state` ($p$, $\dot p$) to the end
-    /// (or the stop) under `changes`, as [`Retimer::retime`](crate::retime::Retimer::retime); the robots' laws are
+    /// The law of the common parameter from `state` ($p$, $\dot p$) to the end (or the
+    /// stop) under `changes` (time-optimal, or the minimal warp of the schedule), as [`Retimer::retime`](crate::retime::Retimer::retime); the robots' laws are
     /// [`SharedRetimer::member_laws`].
     ///
     /// # Errors

@@ -1,6 +1,8 @@
 //! Online re-timing: the time-optimal law for the rest of the path, from the robot's current
 //! travelled distance and speed, under changed limits, speed zones and stop requests, at
-//! control rate.
+//! control rate; or, with [`Goal::Schedule`], the minimal warp of a schedule from the robot's
+//! state and the time on the schedule's clock (the interior point of the refiner's warp,
+//! started at the robot's speed, from the time-optimal law the pass gives).
 //!
 //! # Why it is cheap
 //! The closed-loop geometry does not depend on the timing, so neither do the wheel path
@@ -48,7 +50,7 @@
 //! let law = retimer.original().timing.clone();
 //! // Halfway, the battery sags: the wheel-speed limit drops to 6 rad/s from there on.
 //! let here = 2.0;
-//! let state = RetimeState { travel: here, speed: law.speed_at(here) };
+//! let state = RetimeState::new(here, law.speed_at(here));
 //! let drop = [LimitChange { from: here, wheel_speed: 6.0, wheel_accel: None }];
 //! let changes = Changes::default().with_limits(&drop);
 //! let retimed = retimer.retime(state, &changes)?;
@@ -68,6 +70,6 @@ mod retimer;
 #[cfg(test)]
 mod tests;
 
-pub use changes::{Changes, LimitChange, Placement, RetimeState, Retimed, SpeedZone};
+pub use changes::{Changes, Goal, LimitChange, Placement, RetimeState, Retimed, SpeedZone};
 pub use fleet::SharedRetimer;
 pub use retimer::{Retimer, Splice};

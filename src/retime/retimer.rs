@@ -4,8 +4,8 @@
 use serde::Serialize;
 use std::sync::Arc;
 
-use super::changes::{Changes, RetimeState, Retimed};
-use super::engine::Core;
+use super::changes::{Changes, Goal, RetimeState, Retimed};
+use super::engine::{Core, Schedule};
 use crate::error::{finite, Error, Result, Why};
 use crate::geometry::{ClosedLoopGeometry, GeometrySample, Progress};
 use crate::path::{wrap_angle, Path, SubPath};
@@ -80,6 +80,16 @@ impl<'g> Retimer<'g> {
     /// [`Error::Unsupported`] without an acceleration limit; the refiner's errors for its
     /// time-optimal law.
     pub fn new(refiner: &Refiner<'g>) -> Result<Self> {
+        Self::with_goal(refiner, Goal::Fastest)
+    }
+
+    /// A re-timer whose laws minimise `goal`: with [`Goal::Schedule`] the original law is the
+    /// refiner's minimal warp of the schedule ([`Objective::MinimalWarp`]), and every re-time
+    /// the minimal warp of the schedule's times from the state's [`RetimeState::time`] on.
+    ///
+    /// # Errors
+    /// As [`Retimer::new`], and the refiner's errors for the minimal warp.
+    pub fn with_goal(refiner: &Refiner<'g>, goal: Goal) -> Result<Self> {
         let limits = *refiner.limits();
         if limits.wheel_accel.is_none() {
             return Err(Error::Unsupported {
@@ -87,17 +97,27 @@ impl<'g> Retimer<'g> {
                 why: Why::RetimeWithoutAccel,
             });
         }
-        let (original, scales) = refiner.solve_scaled(Objective::TimeOptimal)?;
+        let (original, scales) = match &goal {
+            Goal::Fastest => refiner.solve_scaled(Objective::TimeOptimal)?,
+            Goal::Schedule(law) => refiner.solve_scaled(Objective::MinimalWarp(law.as_ref()))?,
+        };
         let end = refiner.settings().boundary.end_speed.map_or(0.0, |v| v * v);
         let inflation = refiner
             .geometry()
             .tick_inflation_bound(refiner.rule().wheel_step);
-        let core = Core::new(
+        let mut core = Core::new(
             (refiner.stages_unscaled(), refiner.nodes()),
             &scales,
             limits,
             (end, inflation),
         );
+        if let Goal::Schedule(law) = goal {
+            core.schedule = Some(Schedule {
+                law,
+                by_parameter: false,
+                smoothness: refiner.settings().smoothness,
+            });
+        }
         Ok(Retimer {
             stored: Arc::new(refiner.geometry().clone()),
             geometry: refiner.geometry(),
@@ -111,7 +131,8 @@ impl<'g> Retimer<'g> {
         })
     }
 
-    /// The time-optimal law of the refiner's problem, as [`Refiner::solve`] gives it.
+    /// The refiner's law for the goal (time-optimal, or the minimal warp of the schedule), as
+    /// [`Refiner::solve`] gives it.
     pub fn original(&self) -> &Refined {
         &self.original
     }
@@ -348,8 +369,10 @@ impl<'g> Retimer<'g> {
         smp
     }
 
-    /// The time-optimal law from `state` to the end of the path (or to the stop), under
-    /// `changes`.
+    /// The law from `state` to the end of the path (or to the stop), under `changes`: the
+    /// time-optimal one, or with [`Goal::Schedule`] the minimal warp of the schedule's times
+    /// from [`RetimeState::time`] on (the Gauss-Newton QPs on Clarabel where its interior
+    /// point does not converge, which the status says).
     ///
     /// A state exactly at a grid node reproduces the original law's remainder when nothing
     /// changed; between nodes the first segment runs from the state to the next node. A robot

@@ -45,10 +45,7 @@ fn lowered_limits_from_a_moving_state_equal_the_socp_of_a_fresh_problem() {
         let law = retimer.original().timing.clone();
         let (sigma, v) = (law.nodes().to_vec(), law.node_speeds());
         for (j, um, am) in [(40, 7.0, 30.0), (150, 9.0, 20.0), (220, 10.0, 40.0)] {
-            let state = RetimeState {
-                travel: sigma[j],
-                speed: (v[j] * 0.9).min(1.0),
-            };
+            let state = RetimeState::new(sigma[j], (v[j] * 0.9).min(1.0));
             let change = [LimitChange {
                 from: sigma[j],
                 wheel_speed: um,
@@ -115,10 +112,7 @@ fn moved_changes_start_where_a_full_scan_says() {
     let mut moved = 0;
     for f in [0.2, 0.45, 0.6] {
         let here = f * geo.travel();
-        let state = RetimeState {
-            travel: here,
-            speed: law.speed_at(here),
-        };
+        let state = RetimeState::new(here, law.speed_at(here));
         let drops = [
             LimitChange {
                 from: here,
@@ -222,10 +216,7 @@ fn pieces_behind_the_robot_are_dropped_with_their_shift_kept() {
         }
     }
     assert!(retimer.behind.is_some());
-    let state = RetimeState {
-        travel: 3.05,
-        speed: 0.2,
-    };
+    let state = RetimeState::new(3.05, 0.2);
     let r = retimer.retime(state, &Changes::default()).expect("a law");
     assert!(r.duration().is_finite() && r.duration() > 0.0);
 }

@@ -4,7 +4,8 @@
 //!
 //! Each event has a time. At the first control tick at or after it the event joins the
 //! changes in force (by travelled distance, from where the robot is then: see
-//! [`Changes`]), and the [`Retimer`] gives the time-optimal law for the rest of the path
+//! [`Changes`]), and the [`Retimer`] gives the law of its goal (time-optimal, or the minimal
+//! warp of a schedule, on the run's clock) for the rest of the path
 //! from the robot's travelled distance and speed, which the follower takes before that
 //! tick's command. The law starts at the robot's state, so the commanded wheel speeds go on
 //! without a jump; the re-timed law meets the new limits, so $\gamma$ stays 1. A stop ends
@@ -300,8 +301,9 @@ trait Laws {
     fn limits(&self) -> Limits;
     /// Each robot's original law.
     fn originals(&self) -> Vec<SpeedLaw>;
-    /// Where the robots are on their laws and how fast: from the first robot's odometer.
-    fn state(&self, followers: &[PathFollower]) -> RetimeState;
+    /// Where the robots are on their laws and how fast at time `t`: from the first robot's
+    /// odometer.
+    fn state(&self, followers: &[PathFollower], t: f64) -> RetimeState;
     /// How far the first robot at `pose` is from its predicted closed-loop curve, where the
     /// re-timer can splice (one robot).
     fn deviation(&self, followers: &[PathFollower], pose: &Pose) -> Option<f64>;
@@ -363,12 +365,9 @@ impl Laws for Retimer<'_> {
         vec![Some(Retimer::progress(self))]
     }
 
-    fn state(&self, followers: &[PathFollower]) -> RetimeState {
+    fn state(&self, followers: &[PathFollower], t: f64) -> RetimeState {
         let travel = followers[0].travel().min(self.travel());
-        RetimeState {
-            travel,
-            speed: followers[0].law().timing.speed_at(travel),
-        }
+        RetimeState::new(travel, followers[0].law().timing.speed_at(travel)).at_time(t)
     }
 
     fn retime(
@@ -415,14 +414,11 @@ impl Laws for Fleet<'_, '_, '_> {
         })
     }
 
-    fn state(&self, followers: &[PathFollower]) -> RetimeState {
+    fn state(&self, followers: &[PathFollower], t: f64) -> RetimeState {
         // The member laws share the common law's node times: the first robot's time on its
         // law is the fleet's.
         let tau = followers[0].law().timing.time_at(followers[0].travel());
-        RetimeState {
-            travel: self.parameter.arc_length(tau),
-            speed: self.parameter.speed(tau),
-        }
+        RetimeState::new(self.parameter.arc_length(tau), self.parameter.speed(tau)).at_time(t)
     }
 
     fn retime(
@@ -648,7 +644,7 @@ impl<L: Laws> Hook for Scenario<'_, L> {
         // Where the robots are on their laws, read only when an event, a pending limit, a
         // splice or the end of a wait needs it.
         let due = *next_event < order.len() && events[order[*next_event]].time() <= t + 1e-12;
-        let mut state = (due || pending.is_some()).then(|| laws.state(followers));
+        let mut state = (due || pending.is_some()).then(|| laws.state(followers, t));
         let at = state.map_or(f64::NAN, |s| s.travel);
         let mut cause = None;
         let mut pushed = None;
@@ -736,7 +732,7 @@ impl<L: Laws> Hook for Scenario<'_, L> {
         }
         let standing_now = standing.is_some_and(|until| t + 1e-12 < until);
         if state.is_none() && (spliced.is_some() || (standing.is_some() && !standing_now)) {
-            state = Some(laws.state(followers));
+            state = Some(laws.state(followers, t));
         }
         let from = if standing_now {
             // Events while standing take effect at the start from rest.
