@@ -7,7 +7,10 @@
 //! earliest stop is found by galloping); a speed zone over 2 m. Group `disturbance`: the
 //! Section V robot 1 path at N = 1000, pushed 5 cm sideways 40 % along it: the splice of the
 //! closed loop from the pushed pose and the re-time after it. Group `fleet`: the Section V
-//! pair's shared warp at N = 2000, the limit dropping from 20 to 10 rad/s 30 % along.
+//! pair's shared warp at N = 2000, the limit dropping from 20 to 10 rad/s 30 % along. Group
+//! `retime_to_schedule`: the S-curve at N = 1000 and 10000 re-timed to the minimal warp of a
+//! schedule at 0.6 of the time-optimal law's mean speed, from a robot 30 % along on its law
+//! and from one held there at rest for 2 s.
 
 use std::hint::black_box;
 use std::sync::Arc;
@@ -17,11 +20,12 @@ use diffdrive_refine::front::paper::{section_v_plan, SectionVPair};
 use diffdrive_refine::{
     geometry::ClosedLoopGeometry,
     path::{Path, Spline},
+    refine::Objective,
     refine::{Grid, Limits, RefineSettings, Refiner},
-    retime::{Changes, LimitChange, RetimeState, Retimer, SharedRetimer, SpeedZone},
+    retime::{Changes, Goal, LimitChange, RetimeState, Retimer, SharedRetimer, SpeedZone},
     robot::Robot,
     steering::{Pose, SteeringSettings},
-    timing::TimingLaw,
+    timing::{ConstantSpeed, TimingLaw},
 };
 
 #[path = "../examples/common/starts.rs"]
@@ -74,6 +78,52 @@ fn retime(c: &mut Criterion) {
                     b.iter(|| {
                         retimer
                             .retime(black_box(state), black_box(&changes))
+                            .expect("feasible")
+                            .duration()
+                    })
+                });
+            }
+        }
+    }
+    group.finish();
+}
+
+fn retime_to_schedule(c: &mut Criterion) {
+    let path: Arc<dyn Path> =
+        Arc::new(Spline::new(&common_starts::points_1001()).expect("distinct points"));
+    let starts = common_starts::user_starts(path.as_ref());
+    let (robot, steering) = (Robot::table_i(), SteeringSettings::default());
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let mut group = c.benchmark_group("retime_to_schedule");
+    group.sample_size(10);
+    for (name, start) in starts
+        .into_iter()
+        .filter(|(n, _)| *n == "steady" || *n == "facing_along")
+    {
+        let geo =
+            ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches the end");
+        for n in [1000usize, 10_000] {
+            let settings = RefineSettings {
+                grid: Grid::Uniform(n),
+                ..RefineSettings::default()
+            };
+            let refiner = Refiner::new(&geo, limits, settings).expect("valid");
+            let fastest = refiner.solve(Objective::TimeOptimal).expect("solves");
+            let length = path.length();
+            let speed = 0.6 * length / fastest.report.duration;
+            let schedule: Arc<dyn TimingLaw> =
+                Arc::new(ConstantSpeed::new(speed, length).expect("valid"));
+            let mut retimer =
+                Retimer::with_goal(&refiner, Goal::Schedule(schedule)).expect("valid");
+            let law = retimer.original().timing.clone();
+            let here = refiner.nodes()[3 * n / 10];
+            let on = RetimeState::new(here, law.speed_at(here)).at_time(law.time_at(here));
+            let held = RetimeState::new(here, 0.0).at_time(law.time_at(here) + 2.0);
+            for (case, state) in [("on_schedule", on), ("after_hold_2s", held)] {
+                group.bench_function(BenchmarkId::new(format!("{name}/{case}"), n), |b| {
+                    b.iter(|| {
+                        retimer
+                            .retime(black_box(state), &Changes::default())
                             .expect("feasible")
                             .duration()
                     })
@@ -159,5 +209,5 @@ fn fleet(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, retime, disturbance, fleet);
+criterion_group!(benches, retime, retime_to_schedule, disturbance, fleet);
 criterion_main!(benches);
