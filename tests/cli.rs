@@ -621,6 +621,43 @@ fn simulate_with_events_keeps_the_schedule_of_a_minimal_warp() {
     );
 }
 
+/// A run of a refined law whose applied wheel speeds change faster than the acceleration
+/// limit says so on stderr: with the sign law (its switching), naming the boundary layer that
+/// keeps it; with the boundary layer the same problem's law keeps the limit and says nothing.
+#[test]
+fn an_acceleration_over_the_limit_in_closed_loop_is_a_warning() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text =
+        std::fs::read_to_string(root.join("examples/data/section_v_robot2.json")).expect("read");
+    let mut v: Value = serde_json::from_str(&text).expect("JSON");
+    let log = tmp("accel-log.csv");
+    let l = log.to_str().expect("utf-8");
+    for layer in [false, true] {
+        if layer {
+            v["controller"]["switching"] = serde_json::json!({"boundary_layer": 0.01});
+        }
+        let problem = tmp(&format!("accel-{layer}.json"));
+        std::fs::write(&problem, v.to_string()).expect("write");
+        let law = tmp(&format!("accel-law-{layer}.json"));
+        let (p, w) = (
+            problem.to_str().expect("utf-8"),
+            law.to_str().expect("utf-8"),
+        );
+        assert_eq!(run(&["refine", p, "-o", w]).status.code(), Some(0));
+        let out = run(&["simulate", p, "--timing", w, "-o", l]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{stderr}");
+        let line: Value = serde_json::from_slice(&out.stdout).expect("a JSON summary");
+        let peak = line["max_wheel_accel"].as_f64().expect("a number");
+        let warned = stderr.contains("over wheel_accel 40");
+        assert_eq!(warned, peak > 40.0, "peak {peak}: {stderr}");
+        assert_eq!(warned, !layer, "peak {peak}: {stderr}");
+        if warned {
+            assert!(stderr.contains("boundary_layer"), "{stderr}");
+        }
+    }
+}
+
 /// Every warning goes to stderr as well as into the law, and a run that does not arrive says
 /// why there (besides exit 3 and the summary's `stop`).
 #[test]

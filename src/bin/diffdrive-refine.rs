@@ -19,7 +19,8 @@ use clap::{Parser, Subcommand};
 use diffdrive_refine::front::plot::{Envelope, PlotError};
 use diffdrive_refine::{
     front::{tool, Problem, ProblemError},
-    sim::{Record, StopReason},
+    sim::{Event, Record, StopReason},
+    steering::Switching,
     warning::Warning,
 };
 
@@ -546,6 +547,26 @@ fn run(cmd: Command) -> Res<ExitCode> {
                 eprintln!(
                     "warning: the online scaling gamma acted (down to {}): the law asked more of the wheels than their limit",
                     summary.min_gamma
+                );
+            }
+            // The highest acceleration limit ever in force: an excess over it is one.
+            let highest = events
+                .iter()
+                .flatten()
+                .filter_map(|e| match e {
+                    Event::Limits { wheel_accel, .. } => *wheel_accel,
+                    _ => None,
+                })
+                .chain(p.limits.wheel_accel)
+                .reduce(f64::max);
+            if let Some(am) = highest.filter(|&am| summary.max_wheel_accel > am * (1.0 + 1e-6)) {
+                let why = match p.steering.switching {
+                    Switching::Sign => ": the sign law switches between its two commanded directions from tick to tick while it slides, and the wheel speeds jump between them (the law keeps the limit along each); controller.switching {\"boundary_layer\": WIDTH} gives commands that keep it",
+                    _ => "",
+                };
+                eprintln!(
+                    "warning: the applied wheel speeds changed by up to {} rad/s^2 between ticks, over wheel_accel {am}{why}",
+                    summary.max_wheel_accel
                 );
             }
             let mut line = serde_json::to_value(summary).map_err(|e| err_at!("summary", "{e}"))?;
