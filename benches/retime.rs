@@ -5,8 +5,8 @@
 //! robot). Cases: nothing changed; new limits from here on (Um 10 -> 8 rad/s, Am 40 -> 30
 //! rad/s^2); a stop request 1 m ahead; a stop the robot cannot make (0.5 cm ahead: the
 //! earliest stop is found by galloping); a speed zone over 2 m. Group `disturbance`: the
-//! Section V robot 1 path at N = 1000, pushed 5 cm sideways 40 % along it: the splice of the
-//! closed loop from the pushed pose and the re-time after it. Group `fleet`: the Section V
+//! Section V robot 1 path at N = 1000 and 10000, pushed 5 cm sideways 40 % along it: the
+//! splice of the closed loop from the pushed pose, and with the re-time after it. Group `fleet`: the Section V
 //! pair's shared warp at N = 2000, the limit dropping from 20 to 10 rad/s 30 % along. Group
 //! `retime_to_schedule`: the S-curve at N = 1000 and 10000 re-timed to the minimal warp of a
 //! schedule at 0.6 of the time-optimal law's mean speed, from a robot 30 % along on its law
@@ -139,36 +139,48 @@ fn disturbance(c: &mut Criterion) {
     let steering = SteeringSettings::default();
     let pair = SectionVPair::new(&plan, steering).expect("reaches");
     let (geo, path) = (&pair.geometries[0], pair.paths[0].clone());
-    let settings = RefineSettings {
-        grid: Grid::Uniform(1000),
-        ..RefineSettings::default()
-    };
-    let refiner = Refiner::new(geo, Limits::new(10.0).with_accel(40.0), settings).expect("ok");
-    let retimer = Retimer::new(&refiner).expect("valid");
-    let law = retimer.original().timing.clone();
-    let here = 0.4 * geo.travel();
-    let at = geo.sample(here);
-    let normal = path.frame(at.s).normal();
-    let pushed = Pose::new(
-        at.point.x + 0.05 * normal.x,
-        at.point.y + 0.05 * normal.y,
-        at.heading,
-    )
-    .expect("valid");
-    let state = RetimeState::new(here, law.speed_at(here));
     let mut group = c.benchmark_group("disturbance");
-    group.bench_function("section_v_push_5cm/splice_and_retime", |b| {
-        b.iter_batched(
-            || retimer.clone(),
-            |mut r| {
-                r.splice(&path, here, pushed).expect("integrates");
-                r.retime(state, &Changes::default())
-                    .expect("feasible")
-                    .duration()
-            },
-            BatchSize::SmallInput,
+    for n in [1000usize, 10_000] {
+        let settings = RefineSettings {
+            grid: Grid::Uniform(n),
+            ..RefineSettings::default()
+        };
+        let refiner = Refiner::new(geo, Limits::new(10.0).with_accel(40.0), settings).expect("ok");
+        let retimer = Retimer::new(&refiner).expect("valid");
+        let law = retimer.original().timing.clone();
+        let here = 0.4 * geo.travel();
+        let at = geo.sample(here);
+        let normal = path.frame(at.s).normal();
+        let pushed = Pose::new(
+            at.point.x + 0.05 * normal.x,
+            at.point.y + 0.05 * normal.y,
+            at.heading,
         )
-    });
+        .expect("valid");
+        let state = RetimeState::new(here, law.speed_at(here));
+        group.bench_function(BenchmarkId::new("section_v_push_5cm/splice", n), |b| {
+            b.iter_batched(
+                || retimer.clone(),
+                |mut r| r.splice(&path, here, pushed).expect("integrates").nodes,
+                BatchSize::LargeInput,
+            )
+        });
+        group.bench_function(
+            BenchmarkId::new("section_v_push_5cm/splice_and_retime", n),
+            |b| {
+                b.iter_batched(
+                    || retimer.clone(),
+                    |mut r| {
+                        r.splice(&path, here, pushed).expect("integrates");
+                        r.retime(state, &Changes::default())
+                            .expect("feasible")
+                            .duration()
+                    },
+                    BatchSize::LargeInput,
+                )
+            },
+        );
+    }
     group.finish();
 }
 
