@@ -1,11 +1,12 @@
 //! Time-warp refinement: the time-optimal law end to end (heading profile, wheel path,
 //! both passes, dense report) for N = 100 ... 100000, the same without the heading profile
-//! and given the discretised problem,
-//! and the minimal warp at N = 1000 (one QP with speed limits; the Gauss-Newton sequence
-//! with an acceleration limit too). Group `starts`: a 1001-point spline path (12 m) from the
-//! starts users have (steady heading, facing along the path, facing across it, 0.3 m off the
-//! path), the sign law and a wheel acceleration limit, at N = 1000 and 10000: the solve given
-//! the problem (where a heading transient needs the exact windows) and end to end.
+//! and given the discretised problem, and the minimal warp at N = 1000 and 10000 beside the
+//! time-optimal solve of the same problem (`Refiner::solve` given the refiner: the banded
+//! interior point, with speed limits only and with an acceleration limit too). Group
+//! `starts`: a 1001-point spline path (12 m) from the starts users have (steady heading,
+//! facing along the path, facing across it, 0.3 m off the path), the sign law and a wheel
+//! acceleration limit, at N = 1000 and 10000: the solve given the problem (where a heading
+//! transient needs the exact windows) and end to end.
 
 use std::hint::black_box;
 use std::sync::Arc;
