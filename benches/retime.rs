@@ -31,71 +31,15 @@ use diffdrive_refine::{
 #[path = "../examples/common/starts.rs"]
 mod common_starts;
 
-fn retime(c: &mut Criterion) {
-    let path: Arc<dyn Path> =
-        Arc::new(Spline::new(&common_starts::points_1001()).expect("distinct points"));
-    let starts = common_starts::user_starts(path.as_ref());
-    let robot = Robot::table_i();
-    let steering = SteeringSettings::default();
-    let limits = Limits::new(10.0).with_accel(40.0);
-    let mut group = c.benchmark_group("retime");
-    for (name, start) in starts
-        .into_iter()
-        .filter(|(n, _)| *n == "steady" || *n == "facing_along")
-    {
-        let geo =
-            ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches the end");
-        for n in [1000usize, 10_000] {
-            let settings = RefineSettings {
-                grid: Grid::Uniform(n),
-                ..RefineSettings::default()
-            };
-            let refiner = Refiner::new(&geo, limits, settings).expect("valid");
-            let mut retimer = Retimer::new(&refiner).expect("valid");
-            let law = retimer.original().timing.clone();
-            // Between grid nodes, as a control tick finds the robot.
-            let here = 0.3 * geo.travel() + 0.37 * geo.travel() / n as f64;
-            let state = RetimeState::new(here, law.speed_at(here));
-            let lowered = [LimitChange {
-                from: here,
-                wheel_speed: 8.0,
-                wheel_accel: Some(30.0),
-            }];
-            let zone = [SpeedZone {
-                from: here + 1.0,
-                to: here + 3.0,
-                speed: 0.2,
-            }];
-            let cases = [
-                ("no_change", Changes::default()),
-                ("new_limits", Changes::default().with_limits(&lowered)),
-                ("stop_1m_ahead", Changes::default().with_stop(here + 1.0)),
-                ("stop_too_close", Changes::default().with_stop(here + 0.005)),
-                ("speed_zone", Changes::default().with_zones(&zone)),
-            ];
-            for (case, changes) in cases {
-                group.bench_function(BenchmarkId::new(format!("{name}/{case}"), n), |b| {
-                    b.iter(|| {
-                        retimer
-                            .retime(black_box(state), black_box(&changes))
-                            .expect("feasible")
-                            .duration()
-                    })
-                });
-            }
-        }
-    }
-    group.finish();
-}
-
-fn retime_to_schedule(c: &mut Criterion) {
+/// Calls `case` with the S-curve's refiner (Um 10, Am 40, uniform grid) from the steady
+/// heading and from facing along, at N = 1000 and 10000: the start's name, N, the refiner and
+/// the path's length.
+fn s_curve_cases(mut case: impl FnMut(&str, usize, &Refiner<'_>, f64)) {
     let path: Arc<dyn Path> =
         Arc::new(Spline::new(&common_starts::points_1001()).expect("distinct points"));
     let starts = common_starts::user_starts(path.as_ref());
     let (robot, steering) = (Robot::table_i(), SteeringSettings::default());
     let limits = Limits::new(10.0).with_accel(40.0);
-    let mut group = c.benchmark_group("retime_to_schedule");
-    group.sample_size(10);
     for (name, start) in starts
         .into_iter()
         .filter(|(n, _)| *n == "steady" || *n == "facing_along")
@@ -108,29 +52,75 @@ fn retime_to_schedule(c: &mut Criterion) {
                 ..RefineSettings::default()
             };
             let refiner = Refiner::new(&geo, limits, settings).expect("valid");
-            let fastest = refiner.solve(Objective::TimeOptimal).expect("solves");
-            let length = path.length();
-            let speed = 0.6 * length / fastest.report.duration;
-            let schedule: Arc<dyn TimingLaw> =
-                Arc::new(ConstantSpeed::new(speed, length).expect("valid"));
-            let mut retimer =
-                Retimer::with_goal(&refiner, Goal::Schedule(schedule)).expect("valid");
-            let law = retimer.original().timing.clone();
-            let here = refiner.nodes()[3 * n / 10];
-            let on = RetimeState::new(here, law.speed_at(here)).at_time(law.time_at(here));
-            let held = RetimeState::new(here, 0.0).at_time(law.time_at(here) + 2.0);
-            for (case, state) in [("on_schedule", on), ("after_hold_2s", held)] {
-                group.bench_function(BenchmarkId::new(format!("{name}/{case}"), n), |b| {
-                    b.iter(|| {
-                        retimer
-                            .retime(black_box(state), &Changes::default())
-                            .expect("feasible")
-                            .duration()
-                    })
-                });
-            }
+            case(name, n, &refiner, path.length());
         }
     }
+}
+
+fn retime(c: &mut Criterion) {
+    let mut group = c.benchmark_group("retime");
+    s_curve_cases(|name, n, refiner, _| {
+        let geo = refiner.geometry();
+        let mut retimer = Retimer::new(refiner).expect("valid");
+        let law = retimer.original().timing.clone();
+        // Between grid nodes, as a control tick finds the robot.
+        let here = 0.3 * geo.travel() + 0.37 * geo.travel() / n as f64;
+        let state = RetimeState::new(here, law.speed_at(here));
+        let lowered = [LimitChange {
+            from: here,
+            wheel_speed: 8.0,
+            wheel_accel: Some(30.0),
+        }];
+        let zone = [SpeedZone {
+            from: here + 1.0,
+            to: here + 3.0,
+            speed: 0.2,
+        }];
+        let cases = [
+            ("no_change", Changes::default()),
+            ("new_limits", Changes::default().with_limits(&lowered)),
+            ("stop_1m_ahead", Changes::default().with_stop(here + 1.0)),
+            ("stop_too_close", Changes::default().with_stop(here + 0.005)),
+            ("speed_zone", Changes::default().with_zones(&zone)),
+        ];
+        for (case, changes) in cases {
+            group.bench_function(BenchmarkId::new(format!("{name}/{case}"), n), |b| {
+                b.iter(|| {
+                    retimer
+                        .retime(black_box(state), black_box(&changes))
+                        .expect("feasible")
+                        .duration()
+                })
+            });
+        }
+    });
+    group.finish();
+}
+
+fn retime_to_schedule(c: &mut Criterion) {
+    let mut group = c.benchmark_group("retime_to_schedule");
+    group.sample_size(10);
+    s_curve_cases(|name, n, refiner, length| {
+        let fastest = refiner.solve(Objective::TimeOptimal).expect("solves");
+        let speed = 0.6 * length / fastest.report.duration;
+        let schedule: Arc<dyn TimingLaw> =
+            Arc::new(ConstantSpeed::new(speed, length).expect("valid"));
+        let mut retimer = Retimer::with_goal(refiner, Goal::Schedule(schedule)).expect("valid");
+        let law = retimer.original().timing.clone();
+        let here = refiner.nodes()[3 * n / 10];
+        let on = RetimeState::new(here, law.speed_at(here)).at_time(law.time_at(here));
+        let held = RetimeState::new(here, 0.0).at_time(law.time_at(here) + 2.0);
+        for (case, state) in [("on_schedule", on), ("after_hold_2s", held)] {
+            group.bench_function(BenchmarkId::new(format!("{name}/{case}"), n), |b| {
+                b.iter(|| {
+                    retimer
+                        .retime(black_box(state), &Changes::default())
+                        .expect("feasible")
+                        .duration()
+                })
+            });
+        }
+    });
     group.finish();
 }
 

@@ -621,6 +621,50 @@ fn segment(x: f64, y: f64, delta: f64) -> (f64, f64, f64, f64, f64, f64) {
     (h, hx, hy, hxx, hxy, hyy)
 }
 
+impl<'a> SpeedsProblem<'a> {
+    /// The problem on `sigma` with the `fixed` node speeds (the others are its variables,
+    /// scaled by `scale`), towards the `desired` node times: the saddle-point system's layout,
+    /// $x_i$ then $y_i$ node by node (half-bandwidth 2).
+    fn new(
+        fixed: &[Option<f64>],
+        sigma: &'a [f64],
+        (desired, smoothness): (&'a [f64], f64),
+        scale: f64,
+    ) -> Self {
+        let n = fixed.len() - 1;
+        let free: Vec<usize> = (0..=n).filter(|&i| fixed[i].is_none()).collect();
+        let mut var = vec![None; n + 1];
+        for (j, &i) in free.iter().enumerate() {
+            var[i] = Some(j);
+        }
+        let (mut at_var, mut at_seg) = (Vec::with_capacity(free.len()), Vec::with_capacity(n));
+        let mut p = 0;
+        for i in 0..=n {
+            if var[i].is_some() {
+                at_var.push(p);
+                p += 1;
+            }
+            if i < n {
+                at_seg.push(p);
+                p += 1;
+            }
+        }
+        SpeedsProblem {
+            nodes: fixed.iter().map(|f| f.unwrap_or(0.0)).collect(),
+            free,
+            var,
+            sigma,
+            desired,
+            smoothness,
+            scale,
+            band: Band::zeros(p, 2),
+            at_var,
+            at_seg,
+            rhs: vec![0.0; p],
+        }
+    }
+}
+
 impl SpeedsProblem<'_> {
     /// The squared node speeds of the variables `x`.
     fn nodes_of(&self, x: &[f64]) -> Vec<f64> {
@@ -633,14 +677,7 @@ impl SpeedsProblem<'_> {
 
     /// Node times of the squared node speeds `nodes`.
     fn times(&self, nodes: &[f64]) -> Vec<f64> {
-        let mut tau = Vec::with_capacity(nodes.len());
-        tau.push(0.0);
-        for i in 0..nodes.len() - 1 {
-            let d = self.sigma[i + 1] - self.sigma[i];
-            let h = 2.0 * d / (nodes[i].max(0.0).sqrt() + nodes[i + 1].max(0.0).sqrt());
-            tau.push(tau[i] + h);
-        }
-        tau
+        node_times(nodes, self.sigma)
     }
 
     /// The weights $W_i = \partial F / \partial h_i$ at the node times `tau`.
@@ -971,11 +1008,8 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
     let scale = speed_scale(stages);
     // A fixed node's part of a row moves to its side.
     let at = |i: usize| fixed[i].unwrap_or(0.0) / scale;
-    let free: Vec<usize> = (0..=n).filter(|&i| fixed[i].is_none()).collect();
-    let mut var = vec![None; n + 1];
-    for (j, &i) in free.iter().enumerate() {
-        var[i] = Some(j);
-    }
+    let mut problem = SpeedsProblem::new(&fixed, sigma, (desired, smoothness), scale);
+    let (free, var) = (problem.free.clone(), problem.var.clone());
     // The rows in the scaled free variables: each segment's acceleration rows as the pass
     // takes them (the sides that can bind below the node's bound, $\pm(x_{i+1} - s x_i) \le
     // A h$, and the cap on $x_i$ alone), and the speed bounds.
@@ -1015,32 +1049,6 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
             return Some((b, info));
         }
     }
-    // Band positions: x_i then y_i, node by node.
-    let (mut at_var, mut at_seg) = (Vec::with_capacity(free.len()), Vec::with_capacity(n));
-    let mut p = 0;
-    for i in 0..=n {
-        if var[i].is_some() {
-            at_var.push(p);
-            p += 1;
-        }
-        if i < n {
-            at_seg.push(p);
-            p += 1;
-        }
-    }
-    let mut problem = SpeedsProblem {
-        nodes: (0..=n).map(|i| fixed[i].unwrap_or(0.0)).collect(),
-        free: free.clone(),
-        var,
-        sigma,
-        desired,
-        smoothness,
-        scale,
-        band: Band::zeros(p, 2),
-        at_var,
-        at_seg,
-        rhs: vec![0.0; p],
-    };
     // A strictly feasible start from an admissible law x (the rows are homogeneous in x with
     // the ends at rest): z = theta x + eps with eps_j a quarter of (1 - theta) times the least
     // of 1 and the limits of the rows at j. A row, its coefficients at most 1 in size, then
@@ -1115,36 +1123,9 @@ mod tests {
             .map(|i| 0.5 * i as f64 + 0.1 * (i as f64).sin())
             .collect();
         let fixed: Vec<Option<f64>> = (0..=n).map(|i| (i == 0 || i == n).then_some(0.0)).collect();
-        let free: Vec<usize> = (1..n).collect();
-        let mut var = vec![None; n + 1];
-        for (j, &i) in free.iter().enumerate() {
-            var[i] = Some(j);
-        }
-        let (mut at_var, mut at_seg, mut p) = (vec![], vec![], 0);
-        for i in 0..=n {
-            if var[i].is_some() {
-                at_var.push(p);
-                p += 1;
-            }
-            if i < n {
-                at_seg.push(p);
-                p += 1;
-            }
-        }
         for smoothness in [0.0, 0.3] {
-            let mut problem = SpeedsProblem {
-                nodes: fixed.iter().map(|f| f.unwrap_or(0.0)).collect(),
-                free: free.clone(),
-                var: var.clone(),
-                sigma: &sigma,
-                desired: &desired,
-                smoothness,
-                scale: 0.7,
-                band: Band::zeros(p, 2),
-                at_var: at_var.clone(),
-                at_seg: at_seg.clone(),
-                rhs: vec![0.0; p],
-            };
+            let mut problem = SpeedsProblem::new(&fixed, &sigma, (&desired, smoothness), 0.7);
+            let free = problem.free.clone();
             let x: Vec<f64> = (0..free.len()).map(|j| 0.05 + 0.04 * j as f64).collect();
             let m = free.len();
             let zeros = vec![0.0; m];
