@@ -11,7 +11,12 @@
 //! **Speed limits only.** The law holds one speed per segment, at most the segment's bound,
 //! so $h_i \ge m_i = \Delta_i/\bar v_i$: a convex QP in $\tau_1, \dots, \tau_N$ whose Hessian
 //! $2I + 2\lambda D^TD$ ($D$ the differences) is tridiagonal, as is $G$, the rows
-//! $\tau_i - \tau_{i+1} \le -m_i$. The method below finds its optimum.
+//! $\tau_i - \tau_{i+1} \le -m_i$. Without the smoothness term ($\lambda = 0$) it is an
+//! isotonic regression: with $M_k = \sum_{i<k} m_i$, $u_k = \tau_k - M_k$ is nondecreasing
+//! from $u_0 = 0$ and closest to $t_k - M_k$ in the sum of squares, whose exact optimum pool
+//! adjacent violators gives in one pass, $O(N)$ ([`isotonic_times`]; the bound $u \ge 0$ is
+//! the unbounded regression clipped at 0). With smoothness the method below finds the QP's
+//! optimum.
 //!
 //! **With an acceleration limit.** The variables are the squared node speeds $x$, with the
 //! constraints of the time-optimal problem (the speed bounds and the acceleration rows,
@@ -521,14 +526,77 @@ impl Smooth for TimesProblem<'_> {
     }
 }
 
+/// The speed-only minimal warp without smoothness, exactly: node times $\tau_0 = 0, \dots,
+/// \tau_N$ minimising $\sum_k (\tau_k - t_k)^2$ (`desired` the $t_k$) with segment `i` lasting
+/// at least `min_dt[i]`, by pool adjacent violators on $u_k = \tau_k - M_k$ (module docs).
+/// Each block of pooled nodes keeps the sum of its targets and its count, so that a block's
+/// level is one division, not a running mean.
+pub(crate) fn isotonic_times(desired: &[f64], min_dt: &[f64]) -> Vec<f64> {
+    let n = min_dt.len();
+    // Blocks of consecutive nodes 1..=n: (sum of u targets, count), levels nondecreasing.
+    let mut blocks: Vec<(f64, usize)> = Vec::with_capacity(n);
+    let mut least = 0.0;
+    for k in 1..=n {
+        least += min_dt[k - 1];
+        let mut block = (desired[k] - least, 1usize);
+        // Pool while the block before sits above this one: a.sum/a.n > b.sum/b.n.
+        while let Some(&(sum, count)) = blocks.last() {
+            if sum * block.1 as f64 <= block.0 * count as f64 {
+                break;
+            }
+            blocks.pop();
+            block = (block.0 + sum, block.1 + count);
+        }
+        blocks.push(block);
+    }
+    let mut tau = Vec::with_capacity(n + 1);
+    tau.push(0.0);
+    let mut least = 0.0;
+    let mut k = 0;
+    for (sum, count) in blocks {
+        let level = (sum / count as f64).max(0.0);
+        for _ in 0..count {
+            least += min_dt[k];
+            k += 1;
+            // Never shorter than the least duration, whatever the rounding of the level.
+            let prev = tau[k - 1];
+            tau.push((level + least).max(prev + min_dt[k - 1]));
+        }
+    }
+    tau
+}
+
 /// Node times of the speed-only minimal warp (`desired` node times, `min_dt[i]` the least
-/// duration of segment `i`), or `None` where the method does not converge.
+/// duration of segment `i`), or `None` where the method does not converge: exact by
+/// [`isotonic_times`] without smoothness, by the interior point with it.
 pub(crate) fn minimal_warp_times(
     desired: &[f64],
     min_dt: &[f64],
     smoothness: f64,
 ) -> Option<(Vec<f64>, SolverInfo)> {
     let clock = std::time::Instant::now();
+    if smoothness == 0.0 {
+        let tau = isotonic_times(desired, min_dt);
+        return Some((
+            tau,
+            SolverInfo {
+                status: SolveStatus::Solved,
+                iterations: 0,
+                seconds: clock.elapsed().as_secs_f64(),
+            },
+        ));
+    }
+    interior_point_times(desired, min_dt, smoothness, clock)
+}
+
+/// [`minimal_warp_times`] by the interior point (any smoothness), `clock` started by the
+/// caller.
+fn interior_point_times(
+    desired: &[f64],
+    min_dt: &[f64],
+    smoothness: f64,
+    clock: std::time::Instant,
+) -> Option<(Vec<f64>, SolverInfo)> {
     let n = min_dt.len();
     let mut rows = Rows::default();
     for (i, &m) in min_dt.iter().enumerate() {
@@ -1173,44 +1241,6 @@ mod tests {
         }
     }
 
-    /// The speed-only warp without smoothness is an isotonic regression: with
-    /// $M_k = \sum_{i<k} m_i$, $u_k = \tau_k - M_k$ is nondecreasing from $u_0 = 0$ and
-    /// closest to $t_k - M_k$. Pool adjacent violators, then the lower bound 0.
-    fn isotonic(desired: &[f64], min_dt: &[f64]) -> Vec<f64> {
-        let mut m = 0.0;
-        let y: Vec<f64> = (1..desired.len())
-            .map(|k| {
-                m += min_dt[k - 1];
-                desired[k] - m
-            })
-            .collect();
-        let mut blocks: Vec<(f64, usize)> = Vec::new();
-        for &v in &y {
-            blocks.push((v, 1));
-            while blocks.len() > 1 {
-                let (b, nb) = blocks[blocks.len() - 1];
-                let (a, na) = blocks[blocks.len() - 2];
-                if a <= b {
-                    break;
-                }
-                blocks.pop();
-                let last = blocks.len() - 1;
-                blocks[last] = ((a * na as f64 + b * nb as f64) / (na + nb) as f64, na + nb);
-            }
-        }
-        let mut tau = vec![0.0];
-        let mut m = 0.0;
-        let mut k = 0;
-        for (v, count) in blocks {
-            for _ in 0..count {
-                m += min_dt[k];
-                tau.push(v.max(0.0) + m);
-                k += 1;
-            }
-        }
-        tau
-    }
-
     fn times(b: &[f64], sigma: &[f64]) -> Vec<f64> {
         let mut tau = vec![0.0];
         for i in 0..b.len() - 1 {
@@ -1265,9 +1295,10 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(128))]
 
-        /// Speed limits only: without smoothness the law equals the isotonic regression
-        /// (pool adjacent violators, exact), with it the objective equals the QP's on
-        /// Clarabel; both to 1e-9 relative (or to the objective's floor).
+        /// Speed limits only: the law is the QP's optimum on Clarabel (to its tolerance,
+        /// 1e-6 relative below, 1e-9 above) with and without smoothness; without it the exact
+        /// pool adjacent violators, checked also against the interior point that solves the
+        /// smooth case (to 1e-9 relative).
         #[test]
         fn the_speed_only_warp_is_the_qps_optimum(
             dts in prop::collection::vec((0.01f64..1.0, 0.0f64..2.0), 2..300),
@@ -1282,26 +1313,29 @@ mod tests {
             let lambda = smooth.unwrap_or(0.0);
             let (tau, info) = minimal_warp_times(&desired, &min_dt, lambda).expect("converges");
             prop_assert_eq!(info.status, SolveStatus::Solved);
+            prop_assert_eq!(tau[0], 0.0);
             for i in 0..min_dt.len() {
                 prop_assert!(tau[i + 1] - tau[i] >= min_dt[i] * (1.0 - 1e-12));
             }
             let f = warp_objective(&tau, &desired, lambda);
-            let reference = match smooth {
-                None => warp_objective(&isotonic(&desired, &min_dt), &desired, 0.0),
-                Some(l) => {
-                    let (t, _) = convex::minimal_warp_qp(&desired, &min_dt, l).expect("solves");
-                    warp_objective(&t, &desired, l)
-                }
-            };
             let duration = desired[desired.len() - 1].max(min_dt.iter().sum());
             let floor = 1e-12 * (desired.len() as f64) * duration * duration;
-            // No worse than the reference; below it only by the QP's tolerance on Clarabel (the
-            // isotonic regression is exact).
-            let below = if smooth.is_some() { 1e-6 } else { 1e-9 };
+            let (t, _) = convex::minimal_warp_qp(&desired, &min_dt, lambda).expect("solves");
+            let qp = warp_objective(&t, &desired, lambda);
             prop_assert!(
-                f <= reference * (1.0 + 1e-9) + floor && f >= reference * (1.0 - below) - floor,
-                "interior point {f}, reference {reference}"
+                f <= qp * (1.0 + 1e-9) + floor && f >= qp * (1.0 - 1e-6) - floor,
+                "warp {f}, QP on Clarabel {qp}"
             );
+            if smooth.is_none() {
+                let clock = std::time::Instant::now();
+                let (t, _) = interior_point_times(&desired, &min_dt, 0.0, clock)
+                    .expect("converges");
+                let ip = warp_objective(&t, &desired, 0.0);
+                prop_assert!(
+                    (f - ip).abs() <= 1e-9 * ip + floor,
+                    "isotonic {f}, interior point {ip}"
+                );
+            }
         }
 
         /// Under an acceleration limit, from rest to rest on random chains, a schedule faster
