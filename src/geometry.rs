@@ -239,6 +239,31 @@ pub struct ClosedLoopGeometry {
     breaks: Vec<f64>,
     /// sin and cos of eta, for the two chattering directions of every sample.
     eta_sin_cos: (f64, f64),
+    /// The robot's constants every sample's rows use: $1/r$, $k = 1/\tan\phi$,
+    /// $1/(L\sin\phi)$ and the amplitude $\sqrt{1 + k^2}/r$ of a wheel's rate.
+    rows: RowConstants,
+}
+
+/// Per-robot constants of the wheel path's rows, computed once (the refiner reads them at
+/// every dense sample).
+#[derive(Debug, Clone, Copy)]
+struct RowConstants {
+    inv_r: f64,
+    k: f64,
+    inv_axle: f64,
+    amplitude: f64,
+}
+
+impl RowConstants {
+    fn of(robot: &Robot) -> Self {
+        let (r, k) = (robot.wheel_radius(), robot.lateral_cost());
+        RowConstants {
+            inv_r: 1.0 / r,
+            k,
+            inv_axle: 1.0 / robot.axle_offset(),
+            amplitude: (1.0 + k * k).sqrt() / r,
+        }
+    }
 }
 
 struct Integrator<'a> {
@@ -1148,6 +1173,7 @@ impl ClosedLoopGeometry {
             corners,
             breaks,
             eta_sin_cos: steering.eta.sin_cos(),
+            rows: RowConstants::of(&robot),
         }
     }
 
@@ -1331,15 +1357,30 @@ impl ClosedLoopGeometry {
     /// since both grow with the period, the period divided by it is the longest for which
     /// the bound holds here. `wheel_step` 0 (a continuous controller) gives $F = 1$.
     pub fn tick_inflation(&self, sample: &GeometrySample, wheel_step: f64) -> TickInflation {
-        self.tick_inflation_of(sample, &self.wheel_path(sample), wheel_step)
+        self.wheel_rows(sample, wheel_step).1
     }
 
-    /// [`tick_inflation`](Self::tick_inflation) with the sample's wheel path `wp` already
-    /// computed (the refiner's rows need it too).
-    pub(crate) fn tick_inflation_of(
+    /// The sample's wheel path and its [`tick_inflation`](Self::tick_inflation) together,
+    /// from one evaluation of $\psi = \theta_c - \beta$'s sine and cosine: what the refiner
+    /// needs at every dense sample.
+    pub(crate) fn wheel_rows(
+        &self,
+        sample: &GeometrySample,
+        wheel_step: f64,
+    ) -> (WheelPath, TickInflation) {
+        let psi = (sample.direction - sample.heading).sin_cos();
+        let wp = self.wheel_path_at(sample, psi);
+        let tick = self.tick_inflation_of(sample, &wp, psi.1.abs(), wheel_step);
+        (wp, tick)
+    }
+
+    /// [`tick_inflation`](Self::tick_inflation) with the sample's wheel path `wp` and
+    /// $|\cos\psi|$ (`cos_rel`) already computed.
+    fn tick_inflation_of(
         &self,
         sample: &GeometrySample,
         wp: &WheelPath,
+        cos_rel: f64,
         wheel_step: f64,
     ) -> TickInflation {
         let none = TickInflation {
@@ -1353,25 +1394,24 @@ impl ClosedLoopGeometry {
         if !(r0 > 0.0) {
             return none;
         }
-        let k = self.robot.lateral_cost();
-        let cos_rel = (sample.direction - sample.heading).cos().abs();
+        let c = self.rows;
+        let (se, ce) = self.eta_sin_cos;
         let swing = if sample.sliding {
-            self.eta_sin_cos.0 * cos_rel / self.robot.axle_offset()
+            se * cos_rel * c.inv_axle
         } else {
             0.0
         };
-        let tick = wheel_step / r0;
+        let inv_r0 = 1.0 / r0;
+        let tick = wheel_step * inv_r0;
         let eps = tick * (swing + 0.5 * sample.heading_rate.abs());
-        let (_, ce) = self.eta_sin_cos;
-        let stiffness = cos_rel * if sample.sliding { ce } else { 1.0 } / self.robot.axle_offset();
+        let stiffness = cos_rel * if sample.sliding { ce } else { 1.0 } * c.inv_axle;
         let strain = (eps / MAX_TICK_SWING).max(tick * stiffness / MAX_TICK_RELAXATION);
         let slope = wp.turning[..wp.count]
             .iter()
             .map(WheelSpeeds::max_abs)
             .fold(0.0, f64::max);
-        let amplitude = (1.0 + k * k).sqrt() / self.robot.wheel_radius();
         TickInflation {
-            factor: 1.0 + (eps * slope + 0.5 * eps * eps * amplitude) / r0,
+            factor: 1.0 + (eps * slope + 0.5 * eps * eps * c.amplitude) * inv_r0,
             strain,
         }
     }
@@ -1399,16 +1439,18 @@ impl ClosedLoopGeometry {
     /// $q^\prime = M^{-1}(\cos(\theta_c-\beta), \sin(\theta_c-\beta))$ and
     /// $q^{\prime\prime} = M^{-1}(\theta_c^\prime - \beta^\prime)(-\sin(\theta_c-\beta), \cos(\theta_c-\beta))$.
     pub fn wheel_path(&self, sample: &GeometrySample) -> WheelPath {
+        self.wheel_path_at(sample, (sample.direction - sample.heading).sin_cos())
+    }
+
+    /// [`wheel_path`](Self::wheel_path) given $(\sin\psi, \cos\psi)$.
+    fn wheel_path_at(&self, sample: &GeometrySample, (s0, c0): (f64, f64)) -> WheelPath {
         let count = if sample.sliding { 2 } else { 1 };
         let rate = sample.direction_rate - sample.heading_rate;
-        // One division per sample rather than four: the refiner calls this ten times per
-        // grid segment.
-        let inv_r = 1.0 / self.robot.wheel_radius();
-        let k = self.robot.lateral_cost();
+        // No division per sample: the refiner calls this eleven times per grid segment.
+        let (inv_r, k) = (self.rows.inv_r, self.rows.k);
         let mut first = [WheelSpeeds::default(); 2];
         let mut second = [WheelSpeeds::default(); 2];
         let mut turning = [WheelSpeeds::default(); 2];
-        let (s0, c0) = (sample.direction - sample.heading).sin_cos();
         for j in 0..count {
             // Body-frame components of the unit direction and of its sigma-derivative:
             // (cos psi, sin psi) and rate (-sin psi, cos psi), psi = theta_c - beta; then M^-1.

@@ -285,8 +285,7 @@ pub(crate) fn sample_point(
         smp.sliding = true;
     }
     // One wheel path for both: the rows and the sampled loop's factor on them.
-    let wp = geometry.wheel_path(&smp);
-    let tick = geometry.tick_inflation_of(&smp, &wp, rule.wheel_step);
+    let (wp, tick) = geometry.wheel_rows(&smp, rule.wheel_step);
     let mut point = Point::at(&smp, &wp, tick.factor);
     // The path arc length at `x` itself (a schedule is read there: where the law ends at
     // rest, a hair's distance is a visible time), to second order in the hair.

@@ -192,9 +192,8 @@ fn rows_at(
             0.0
         };
         let smp = m.geometry.sample(sigma);
-        let wp = m.geometry.wheel_path(&smp);
         // The sampled loop's wheel speeds, as for one robot (`Stage::at`).
-        let tick = m.geometry.tick_inflation_of(&smp, &wp, wheel_step);
+        let (wp, tick) = m.geometry.wheel_rows(&smp, wheel_step);
         let factor = tick.factor;
         strain = strain.max(tick.strain);
         for k in 0..wp.count {
