@@ -24,6 +24,11 @@ use diffdrive_refine::{
     warning::Warning,
 };
 
+/// A one-shot run reuses the memory it frees (glibc's malloc maps a large buffer afresh each
+/// time, and every page of it faults again on first touch).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 const EXAMPLES: &str = "Examples:
   diffdrive-refine check examples/data/section_v_robot2.json
   diffdrive-refine refine examples/data/section_v_robot2.json -o refined.json --plot refined.svg
