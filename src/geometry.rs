@@ -242,6 +242,8 @@ pub struct ClosedLoopGeometry {
     /// The robot's constants every sample's rows use: $1/r$, $k = 1/\tan\phi$,
     /// $1/(L\sin\phi)$ and the amplitude $\sqrt{1 + k^2}/r$ of a wheel's rate.
     rows: RowConstants,
+    /// [`turning_roots`](Self::turning_roots), computed at its first use.
+    turning: std::sync::OnceLock<Vec<f64>>,
 }
 
 /// Per-robot constants of the wheel path's rows, computed once (the refiner reads them at
@@ -1174,6 +1176,7 @@ impl ClosedLoopGeometry {
             breaks,
             eta_sin_cos: steering.eta.sin_cos(),
             rows: RowConstants::of(&robot),
+            turning: std::sync::OnceLock::new(),
         }
     }
 
@@ -1213,6 +1216,44 @@ impl ClosedLoopGeometry {
     /// Number of internal integration nodes.
     pub fn node_count(&self) -> usize {
         self.nodes.len()
+    }
+
+    /// Per interval between consecutive integration nodes, $\sqrt w$ with
+    /// $w = |\psi^{\prime\prime}| + \psi^{\prime 2}$, $\psi^\prime = \theta_c^\prime - \beta^\prime$ the
+    /// direction's turning rate in the body frame, from samples at the interval's quarter
+    /// points (so that a break or a corner, where $\psi^\prime$ jumps, is never differenced
+    /// across); 0 where it is not finite. What a graded grid is graded by (`refine::grid`),
+    /// kept with the loop: a refiner rebuilt for this loop does not compute it again.
+    pub(crate) fn turning_roots(&self) -> &[f64] {
+        self.turning.get_or_init(|| {
+            let mut cursor = 0;
+            let mut turning = |x: f64| {
+                let s = self.sample_near(x, &mut cursor);
+                s.direction_rate - s.heading_rate
+            };
+            self.nodes
+                .windows(2)
+                .map(|pair| {
+                    let (x0, h) = (pair[0].sigma, pair[1].sigma - pair[0].sigma);
+                    if !(h > 0.0) {
+                        return 0.0;
+                    }
+                    let (a, b) = (turning(x0 + 0.25 * h), turning(x0 + 0.75 * h));
+                    let mid = 0.5 * (a + b);
+                    let w = ((b - a) / (0.5 * h)).abs() + mid * mid;
+                    if w.is_finite() {
+                        w.sqrt()
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
+    }
+
+    /// The travelled distance of internal node `j` (below [`node_count`](Self::node_count)).
+    pub(crate) fn node_sigma(&self, j: usize) -> f64 {
+        self.nodes[j].sigma
     }
 
     /// The travelled distances of the internal nodes (where the integrator stepped).

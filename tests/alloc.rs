@@ -1,5 +1,6 @@
 //! A re-time allocates nothing once the re-timer is built (where no heading transient ahead
-//! needs an exact window), counted by allocation-counter's allocator.
+//! needs an exact window), and a refiner rebuilt for a new path of the same size allocates
+//! nothing; counted by allocation-counter's allocator.
 
 use std::sync::Arc;
 
@@ -77,6 +78,65 @@ fn a_retime_allocates_nothing() {
                 "feasible, and no window here"
             );
             assert_eq!(info.count_total, 0, "{c:?} from {here}");
+        }
+    }
+}
+
+/// A spline through `points` sampled from `f` on [0, 10], from 0.2 rad off its direction at
+/// the start (as a robot placed on a path faces), its closed loop under the default steering.
+fn loop_along(f: impl Fn(f64) -> f64) -> ClosedLoopGeometry {
+    let points: Vec<[f64; 2]> = (0..=400)
+        .map(|i| {
+            let x = 0.025 * i as f64;
+            [x, f(x)]
+        })
+        .collect();
+    let path: Arc<dyn Path> = Arc::new(Spline::new(&points).expect("distinct points"));
+    let frame = path.frame(0.0);
+    let start = Pose::new(frame.point.x, frame.point.y, frame.tangent_angle + 0.2).expect("valid");
+    ClosedLoopGeometry::new(Robot::table_i(), path, start, SteeringSettings::default())
+        .expect("reaches the end")
+}
+
+#[test]
+fn a_refiner_rebuilt_for_a_new_path_of_the_same_size_allocates_nothing() {
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let first = loop_along(|x| 0.4 * (0.7 * x).sin());
+    let others = [
+        loop_along(|x| 0.6 * (0.5 * x).cos() - 0.6),
+        loop_along(|x| 0.05 * x * x),
+    ];
+    for grid in [Grid::Graded(1000), Grid::Uniform(1000)] {
+        let settings = RefineSettings {
+            grid: grid.clone(),
+            ..RefineSettings::default()
+        };
+        let mut refiner = Refiner::new(&first, limits, settings.clone()).expect("valid");
+        for geo in &others {
+            // Built afresh first: the loop computes what a graded grid is graded by once, at
+            // the first graded grid on it, and keeps it (the loop's, not the refiner's).
+            let fresh = Refiner::new(geo, limits, settings.clone()).expect("valid");
+            // The same grid size on a new path: every buffer has room already.
+            let mut rebuilt = None;
+            let counted = allocation_counter::measure(|| {
+                rebuilt = Some(refiner.rebuild(geo, limits, settings.clone()));
+            });
+            let Some(Ok(next)) = rebuilt else {
+                panic!("rebuilt on {grid:?}");
+            };
+            // Cloning the settings allocates nothing either (no grid nodes of the caller's).
+            assert_eq!(counted.count_total, 0, "{grid:?}");
+            // The same discretisation as the refiner built afresh, to the bit.
+            assert_eq!(next.nodes(), fresh.nodes());
+            let (a, b) = (
+                next.solve(Objective::TimeOptimal).expect("feasible"),
+                fresh.solve(Objective::TimeOptimal).expect("feasible"),
+            );
+            assert_eq!(a.timing.node_speeds(), b.timing.node_speeds());
+            assert_eq!(a.report.max_wheel_speed, b.report.max_wheel_speed);
+            refiner = next
+                .rebuild(&first, limits, settings.clone())
+                .expect("valid");
         }
     }
 }

@@ -206,11 +206,22 @@ pub(crate) fn leans<const R: usize>(
     sigma: &[f64],
     prune: bool,
 ) -> Vec<Lean<R>> {
+    let mut out = Vec::with_capacity(stages.len());
+    leans_into(stages, sigma, prune, &mut out);
+    out
+}
+
+/// [`leans`] into `out` (cleared first), reusing its buffer.
+pub(crate) fn leans_into<const R: usize>(
+    stages: &[Stage<R>],
+    sigma: &[f64],
+    prune: bool,
+    out: &mut Vec<Lean<R>>,
+) {
     let n = stages.len() - 1;
-    (0..=n)
-        .map(|i| match i < n {
-            true => Lean::new(&stages[i], sigma[i + 1] - sigma[i], prune),
-            false => Lean::empty(),
-        })
-        .collect()
+    out.clear();
+    out.extend((0..=n).map(|i| match i < n {
+        true => Lean::new(&stages[i], sigma[i + 1] - sigma[i], prune),
+        false => Lean::empty(),
+    }));
 }

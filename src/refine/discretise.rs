@@ -23,7 +23,7 @@ use crate::error::{Error, Result};
 use crate::geometry::ClosedLoopGeometry;
 
 /// Node stages and dense samples of a grid.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub(crate) struct Discretisation<const R: usize, const Q: usize> {
     /// One stage per node, with the bounds and rows above.
     pub nodes: Vec<Stage<R>>,
@@ -31,6 +31,10 @@ pub(crate) struct Discretisation<const R: usize, const Q: usize> {
     pub dense: Vec<Stage<Q>>,
     /// Samples per segment from its start.
     pub m: usize,
+    /// Work of [`discretise_into`]: each segment's bounds for its end nodes, and one
+    /// segment's bound points ([`bounds_between`]).
+    corner_bounds: Vec<(f64, f64)>,
+    points: Vec<(f64, f64)>,
 }
 
 impl<const R: usize, const Q: usize> Discretisation<R, Q> {
@@ -49,13 +53,36 @@ pub(crate) fn discretise<const R: usize, const Q: usize>(
     stops: &[bool],
     m: usize,
     between_nodes: bool,
-    mut sample: impl FnMut(f64, (f64, f64)) -> Result<Stage<Q>>,
+    sample: impl FnMut(f64, (f64, f64)) -> Result<Stage<Q>>,
 ) -> Result<Discretisation<R, Q>> {
+    let mut out = Discretisation::default();
+    discretise_into(&mut out, grid, stops, m, between_nodes, sample)?;
+    Ok(out)
+}
+
+/// [`discretise`] into `out`, whose buffers it reuses: a grid no larger than the last
+/// allocates nothing.
+pub(crate) fn discretise_into<const R: usize, const Q: usize>(
+    out: &mut Discretisation<R, Q>,
+    grid: &[f64],
+    stops: &[bool],
+    m: usize,
+    between_nodes: bool,
+    mut sample: impl FnMut(f64, (f64, f64)) -> Result<Stage<Q>>,
+) -> Result<()> {
     let n = grid.len() - 1;
-    let mut dense = Vec::with_capacity(n * (m + 1));
+    let Discretisation {
+        nodes,
+        dense,
+        m: out_m,
+        corner_bounds,
+        points,
+    } = out;
+    *out_m = m;
+    dense.clear();
+    nodes.clear();
     // Each segment's bounds for its two end nodes, taken while its samples are at hand.
-    let mut corner_bounds = Vec::with_capacity(n);
-    let mut points = Vec::with_capacity(8 * (m + 1));
+    corner_bounds.clear();
     for i in 0..n {
         let window = (grid[i], grid[i + 1]);
         let first = dense.len();
@@ -66,19 +93,15 @@ pub(crate) fn discretise<const R: usize, const Q: usize>(
         let mut end = sample(grid[i + 1], window)?;
         end.sigma = grid[i + 1];
         dense.push(end);
-        bounds_between(&dense[first..], &mut points);
-        corner_bounds.push(segment_corner(&points));
+        bounds_between(&dense[first..], points);
+        corner_bounds.push(segment_corner(points));
     }
-    let mut out = Discretisation {
-        nodes: Vec::with_capacity(n + 1),
-        dense,
-        m,
-    };
+    let segment = |i: usize| &dense[i * (m + 1)..(i + 1) * (m + 1)];
     for i in 0..=n {
         let mut st: Stage<R> = if i < n {
-            out.segment(i)[0].widen()
+            segment(i)[0].widen()
         } else {
-            out.segment(n - 1)[m].widen()
+            segment(n - 1)[m].widen()
         };
         if between_nodes {
             let right = corner_bounds.get(i).map_or(f64::INFINITY, |c| c.0);
@@ -92,13 +115,13 @@ pub(crate) fn discretise<const R: usize, const Q: usize>(
         }
         if i < n && between_nodes {
             let delta = grid[i + 1] - grid[i];
-            let seg = out.segment(i);
+            let seg = segment(i);
             st.add_segment_point(&seg[m / 2], 0.5, delta);
             st.add_segment_point(&seg[m], 1.0, delta);
         }
-        out.nodes.push(st);
+        nodes.push(st);
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The speed bounds along one segment as (fraction of the segment, bound on $b$): each

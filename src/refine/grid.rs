@@ -55,22 +55,30 @@ use crate::geometry::ClosedLoopGeometry;
 const MAX_DENSITY: f64 = 2.0;
 
 /// The nodes of `grid` on `geometry`, from 0 to its travel, with every corner and break a
-/// node. A graded grid is graded only under an acceleration limit (`accel_limited`), see the
-/// module docs.
+/// node, into `sigma` (cleared first; no other buffer). A graded grid is graded only under an acceleration
+/// limit (`accel_limited`), see the module docs.
 ///
 /// # Errors
 /// The caller's nodes when they do not start at 0, end at the travel or increase.
-pub(crate) fn nodes(
+pub(crate) fn nodes_into(
     grid: &Grid,
     geometry: &ClosedLoopGeometry,
     accel_limited: bool,
-) -> Result<Vec<f64>> {
+    sigma: &mut Vec<f64>,
+) -> Result<()> {
     let travel = geometry.travel();
-    let mut sigma = match grid {
-        Grid::Uniform(n) => uniform(travel, *n),
-        Grid::Graded(n) if accel_limited => graded(geometry, *n),
-        Grid::Graded(n) => uniform(travel, *n),
-        Grid::Nodes(nodes) => check_nodes(nodes, travel)?,
+    sigma.clear();
+    match grid {
+        Grid::Uniform(n) => uniform(travel, *n, sigma),
+        Grid::Graded(n) if accel_limited => graded(geometry, *n, sigma),
+        Grid::Graded(n) => uniform(travel, *n, sigma),
+        Grid::Nodes(nodes) => {
+            check_nodes(nodes, travel)?;
+            sigma.extend_from_slice(nodes);
+            // Within the tolerance of the ends: exactly on them.
+            let n = sigma.len() - 1;
+            (sigma[0], sigma[n]) = (0.0, travel);
+        }
     };
     // Corners and breaks are always nodes: the wheel path or its derivative jumps there.
     let gap = 1e-9 * (1.0 + travel);
@@ -81,89 +89,60 @@ pub(crate) fn nodes(
             sigma.insert(k, c);
         }
     }
-    Ok(sigma)
+    Ok(())
 }
 
-fn uniform(travel: f64, n: usize) -> Vec<f64> {
-    let mut s: Vec<f64> = (0..=n).map(|i| travel * i as f64 / n as f64).collect();
-    s[n] = travel;
-    s
+/// `n` equal segments into `out` (empty).
+fn uniform(travel: f64, n: usize, out: &mut Vec<f64>) {
+    out.extend((0..=n).map(|i| travel * i as f64 / n as f64));
+    out[n] = travel;
 }
 
-/// `n` segments with density $\rho$ of the module docs.
-fn graded(geometry: &ClosedLoopGeometry, n: usize) -> Vec<f64> {
+/// `n` segments with density $\rho$ of the module docs, into `out` (empty): three passes
+/// over the integration intervals (the mean of $\sqrt w$, the total density, its inverse at
+/// `n` equal steps), with no buffer of their own.
+fn graded(geometry: &ClosedLoopGeometry, n: usize, out: &mut Vec<f64>) {
     let travel = geometry.travel();
-    let xs: Vec<f64> = geometry.node_sigmas().collect();
-    let mut cursor = 0;
-    let mut turning = |x: f64| {
-        let s = geometry.sample_near(x, &mut cursor);
-        s.direction_rate - s.heading_rate
-    };
-    // sqrt(w) per integration interval, from samples at its quarter points.
-    let root: Vec<f64> = xs
-        .windows(2)
-        .map(|pair| {
-            let h = pair[1] - pair[0];
-            if !(h > 0.0) {
-                return 0.0;
-            }
-            let (a, b) = (turning(pair[0] + 0.25 * h), turning(pair[0] + 0.75 * h));
-            let mid = 0.5 * (a + b);
-            let w = ((b - a) / (0.5 * h)).abs() + mid * mid;
-            if w.is_finite() {
-                w.sqrt()
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    let mean = xs
-        .windows(2)
-        .zip(&root)
-        .map(|(pair, r)| r * (pair[1] - pair[0]))
-        .sum::<f64>()
-        / travel;
+    let root = geometry.turning_roots();
+    let x = |j: usize| geometry.node_sigma(j);
+    let len = |j: usize| x(j + 1) - x(j);
+    let mean = (0..root.len()).map(|j| root[j] * len(j)).sum::<f64>() / travel;
     // No turning anywhere (a line from its steady heading), or fewer than two integration
     // nodes: nothing to grade by.
     if !(mean > 0.0 && mean.is_finite()) {
-        return uniform(travel, n);
+        return uniform(travel, n, out);
     }
-    // The cumulative density is piecewise linear over the integration intervals: invert it
-    // at n equal steps.
-    let mut cum = Vec::with_capacity(xs.len());
-    cum.push(0.0);
-    for (pair, r) in xs.windows(2).zip(&root) {
-        let last = cum[cum.len() - 1];
-        cum.push(last + (0.5 + 0.5 * r / mean).min(MAX_DENSITY) * (pair[1] - pair[0]));
-    }
-    let total = cum[cum.len() - 1];
-    let mut out = Vec::with_capacity(n + 1);
+    let span = |j: usize| (0.5 + 0.5 * root[j] / mean).min(MAX_DENSITY) * len(j);
+    let total = (0..root.len()).map(span).sum::<f64>();
+    // The cumulative density is piecewise linear over the intervals: invert it at n equal
+    // steps, walking the intervals once (`below`, the density before interval `j`).
     out.push(0.0);
-    let mut j = 0;
+    let (mut j, mut below) = (0, 0.0);
     for i in 1..n {
         let target = total * i as f64 / n as f64;
-        while j + 2 < cum.len() && cum[j + 1] < target {
+        while j + 1 < root.len() && below + span(j) < target {
+            below += span(j);
             j += 1;
         }
-        let span = cum[j + 1] - cum[j];
-        let f = if span > 0.0 {
-            ((target - cum[j]) / span).clamp(0.0, 1.0)
+        let here = span(j);
+        let f = if here > 0.0 {
+            ((target - below) / here).clamp(0.0, 1.0)
         } else {
             0.0
         };
-        let x = xs[j] + f * (xs[j + 1] - xs[j]);
+        let at = x(j) + f * len(j);
         // Strictly increasing even where an interval is shorter than rounding.
         let prev = out[out.len() - 1];
-        out.push(if x > prev { x } else { prev.next_up() });
+        out.push(if at > prev { at } else { prev.next_up() });
     }
     out.push(travel);
     if out[n - 1] >= travel {
-        return uniform(travel, n);
+        out.clear();
+        uniform(travel, n, out);
     }
-    out
 }
 
-fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {
+fn check_nodes(nodes: &[f64], travel: f64) -> Result<()> {
     if nodes.len() < 2 {
         return Err(Error::TooFewPoints {
             field: "grid",
@@ -202,11 +181,7 @@ fn check_nodes(nodes: &[f64], travel: f64) -> Result<Vec<f64>> {
             });
         }
     }
-    let mut out = nodes.to_vec();
-    out[0] = 0.0;
-    let n = out.len() - 1;
-    out[n] = travel;
-    Ok(out)
+    Ok(())
 }
 
 #[cfg(test)]
@@ -230,12 +205,18 @@ mod tests {
     /// The graded grid has `n` segments, increasing from 0 to the travel, none longer than
     /// twice the uniform one, and the start transient holds more nodes than the uniform
     /// grid gives it.
+    fn graded_nodes(geo: &ClosedLoopGeometry, n: usize) -> Vec<f64> {
+        let mut out = vec![];
+        graded(geo, n, &mut out);
+        out
+    }
+
     #[test]
     fn graded_nodes_concentrate_in_the_transient() {
         let geo = geometry(0.2);
         let travel = geo.travel();
         for n in [1, 2, 10, 1000] {
-            let g = graded(&geo, n);
+            let g = graded_nodes(&geo, n);
             assert_eq!(g.len(), n + 1);
             assert_eq!((g[0], g[n]), (0.0, travel));
             for pair in g.windows(2) {
@@ -244,7 +225,7 @@ mod tests {
             }
         }
         // The first 5 % of the travel, where the heading turns onto the path.
-        let g = graded(&geo, 1000);
+        let g = graded_nodes(&geo, 1000);
         let early = g.iter().filter(|&&x| x < 0.05 * travel).count();
         assert!(early > 2 * 50, "{early} nodes in the first 5 %");
     }

@@ -8,7 +8,7 @@ use std::time::Instant;
 use super::chain::Chain;
 use super::chain::{self, Lean};
 use super::convex;
-use super::discretise::{check_strain, discretise, sample_point, Discretisation, SampleRule};
+use super::discretise::{check_strain, discretise_into, sample_point, Discretisation, SampleRule};
 use super::grid;
 use super::problem::{segment_extremes, until_within, Ends, Point, Stage, NODE_ROWS};
 use super::results::{
@@ -64,6 +64,24 @@ pub struct Refiner<'g> {
     /// How the loop is sampled into rows (the sign law's chattering, the control period).
     rule: SampleRule,
     setup_seconds: f64,
+    /// Work of the discretisation, kept for [`rebuild`](Self::rebuild).
+    scratch: Scratch,
+}
+
+/// What [`Refiner::new`] needs besides what the refiner keeps: the nodes that must be at
+/// rest.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    stops: Vec<bool>,
+}
+
+/// The buffers a refiner is built into: new ones, or those of a refiner rebuilt.
+#[derive(Default)]
+struct Buffers {
+    sigma: Vec<f64>,
+    grid: Discretisation<NODE_ROWS, 4>,
+    leans: Vec<Lean<NODE_ROWS>>,
+    scratch: Scratch,
 }
 
 impl<'g> Refiner<'g> {
@@ -78,11 +96,72 @@ impl<'g> Refiner<'g> {
         limits: Limits,
         settings: RefineSettings,
     ) -> Result<Self> {
+        Self::build(geometry, limits, settings, Buffers::default())
+    }
+
+    /// [`new`](Self::new) for another problem (a new path's loop, new limits or settings)
+    /// in this refiner's buffers: where the grid has no more nodes than this one's, it
+    /// allocates nothing (a graded grid reads what it is graded by from the loop, which
+    /// computes it at the first graded grid on it and keeps it). The refiner is consumed (its
+    /// buffers are the new one's, and are lost with it on an error).
+    ///
+    /// # Errors
+    /// As [`new`](Self::new).
+    ///
+    /// # Examples
+    /// ```
+    /// use std::sync::Arc;
+    /// use diffdrive_refine::prelude::*;
+    /// use nalgebra::Vector2;
+    /// let limits = Limits::new(10.0).with_accel(40.0);
+    /// let line = |y: f64| -> Result<ClosedLoopGeometry, diffdrive_refine::Error> {
+    ///     let path: Arc<dyn Path> =
+    ///         Arc::new(Line::new(Vector2::new(0.0, y), Vector2::new(2.0, y))?);
+    ///     ClosedLoopGeometry::new(Robot::table_i(), path, Pose::new(0.0, y, 3.0)?,
+    ///                             SteeringSettings::default())
+    /// };
+    /// let (first, second) = (line(0.0)?, line(1.0)?);
+    /// let refiner = Refiner::new(&first, limits, RefineSettings::default())?;
+    /// let before = refiner.solve(Objective::TimeOptimal)?.report.duration;
+    /// let refiner = refiner.rebuild(&second, limits, RefineSettings::default())?;
+    /// let after = refiner.solve(Objective::TimeOptimal)?.report.duration;
+    /// assert!((after - before).abs() < 1e-9); // the same line, one metre over
+    /// # Ok::<(), diffdrive_refine::Error>(())
+    /// ```
+    pub fn rebuild<'h>(
+        self,
+        geometry: &'h ClosedLoopGeometry,
+        limits: Limits,
+        settings: RefineSettings,
+    ) -> Result<Refiner<'h>> {
+        let buffers = Buffers {
+            sigma: self.sigma,
+            grid: self.grid,
+            leans: self.leans,
+            scratch: self.scratch,
+        };
+        Refiner::build(geometry, limits, settings, buffers)
+    }
+
+    /// Discretises the closed loop into `buffers`.
+    fn build(
+        geometry: &'g ClosedLoopGeometry,
+        limits: Limits,
+        settings: RefineSettings,
+        buffers: Buffers,
+    ) -> Result<Self> {
         let start = Instant::now();
         limits.validate()?;
         settings.validate()?;
+        let Buffers {
+            mut sigma,
+            mut grid,
+            mut leans,
+            mut scratch,
+        } = buffers;
         let travel = geometry.travel();
-        let sigma = grid::nodes(&settings.grid, geometry, limits.wheel_accel.is_some())?;
+        let accel_limited = limits.wheel_accel.is_some();
+        grid::nodes_into(&settings.grid, geometry, accel_limited, &mut sigma)?;
         let gap = 1e-9 * (1.0 + travel);
         let m = settings.oversample;
         let n = sigma.len() - 1;
@@ -105,17 +184,17 @@ impl<'g> Refiner<'g> {
             strain = strain.max(s);
             Ok(p)
         };
-        let stops: Vec<bool> = sigma
-            .iter()
-            .map(|&x| {
-                limits.wheel_accel.is_some()
-                    && geometry.corners().iter().any(|&c| (c - x).abs() <= gap)
-            })
-            .collect();
-        let mut grid = discretise(&sigma, &stops, m, settings.between_nodes, sample)?;
+        let stops = &mut scratch.stops;
+        stops.clear();
+        stops.extend(
+            sigma.iter().map(|&x| {
+                accel_limited && geometry.corners().iter().any(|&c| (c - x).abs() <= gap)
+            }),
+        );
+        discretise_into(&mut grid, &sigma, stops, m, settings.between_nodes, sample)?;
         check_strain("period", strain, settings.period)?;
         // Not pruned: for one solve the pruning costs more than it saves.
-        let leans = chain::leans(&grid.nodes, &sigma, false);
+        chain::leans_into(&grid.nodes, &sigma, false, &mut leans);
         // The solvers take the node bounds for the margined limit.
         let um = limits.margined().0;
         for st in &mut grid.nodes {
@@ -130,6 +209,7 @@ impl<'g> Refiner<'g> {
             leans,
             rule,
             setup_seconds: 0.0,
+            scratch,
         };
         refiner.check_no_segment_between_stops()?;
         Ok(Refiner {
