@@ -1226,19 +1226,29 @@ impl ClosedLoopGeometry {
     /// kept with the loop: a refiner rebuilt for this loop does not compute it again.
     pub(crate) fn turning_roots(&self) -> &[f64] {
         self.turning.get_or_init(|| {
-            let mut cursor = 0;
-            let mut turning = |x: f64| {
-                let s = self.sample_near(x, &mut cursor);
-                s.direction_rate - s.heading_rate
-            };
             self.nodes
                 .windows(2)
                 .map(|pair| {
-                    let (x0, h) = (pair[0].sigma, pair[1].sigma - pair[0].sigma);
+                    let h = pair[1].sigma - pair[0].sigma;
                     if !(h > 0.0) {
                         return 0.0;
                     }
-                    let (a, b) = (turning(x0 + 0.25 * h), turning(x0 + 0.75 * h));
+                    // psi' of the interval's cubic Hermite interpolant (what `sample` gives
+                    // as direction_rate - heading_rate) at its quarter points.
+                    let psi = |n: &Node| {
+                        (
+                            n.value.direction - n.value.heading,
+                            n.rate.direction - n.rate.heading,
+                        )
+                    };
+                    let ((p0, m0), (p1, m1)) = (psi(&pair[0]), psi(&pair[1]));
+                    let rate = |t: f64| {
+                        let t2 = t * t;
+                        ((6.0 * t2 - 6.0 * t) * (p0 - p1)) / h
+                            + (3.0 * t2 - 4.0 * t + 1.0) * m0
+                            + (3.0 * t2 - 2.0 * t) * m1
+                    };
+                    let (a, b) = (rate(0.25), rate(0.75));
                     let mid = 0.5 * (a + b);
                     let w = ((b - a) / (0.5 * h)).abs() + mid * mid;
                     if w.is_finite() {
