@@ -220,6 +220,7 @@ pub(crate) fn leans_into<const R: usize>(
 ) {
     let n = stages.len() - 1;
     out.clear();
+    out.reserve(n + 1);
     out.extend((0..=n).map(|i| match i < n {
         true => Lean::new(&stages[i], sigma[i + 1] - sigma[i], prune),
         false => Lean::empty(),

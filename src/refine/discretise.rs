@@ -79,10 +79,15 @@ pub(crate) fn discretise_into<const R: usize, const Q: usize>(
         points,
     } = out;
     *out_m = m;
+    // Sized once: grown by doubling, the dense samples would be copied and allocated twice
+    // over.
     dense.clear();
+    dense.reserve(n * (m + 1));
     nodes.clear();
+    nodes.reserve(n + 1);
     // Each segment's bounds for its two end nodes, taken while its samples are at hand.
     corner_bounds.clear();
+    corner_bounds.reserve(n);
     for i in 0..n {
         let window = (grid[i], grid[i + 1]);
         let first = dense.len();

@@ -116,6 +116,7 @@ fn graded(geometry: &ClosedLoopGeometry, n: usize, out: &mut Vec<f64>) {
     let total = (0..root.len()).map(span).sum::<f64>();
     // The cumulative density is piecewise linear over the intervals: invert it at n equal
     // steps, walking the intervals once (`below`, the density before interval `j`).
+    out.reserve(n + 1);
     out.push(0.0);
     let (mut j, mut below) = (0, 0.0);
     for i in 1..n {
