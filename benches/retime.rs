@@ -151,7 +151,12 @@ fn disturbance(c: &mut Criterion) {
         group.bench_function(BenchmarkId::new("section_v_push_5cm/splice", n), |b| {
             b.iter_batched(
                 || retimer.clone(),
-                |mut r| r.splice(&path, here, pushed).expect("integrates").nodes,
+                // The re-timer is handed back, so that its drop (which frees the whole
+                // problem) falls outside the timing: a robot keeps its re-timer.
+                |mut r| {
+                    r.splice(&path, here, pushed).expect("integrates");
+                    r
+                },
                 BatchSize::LargeInput,
             )
         });
@@ -162,9 +167,12 @@ fn disturbance(c: &mut Criterion) {
                     || retimer.clone(),
                     |mut r| {
                         r.splice(&path, here, pushed).expect("integrates");
-                        r.retime(state, &Changes::default())
-                            .expect("feasible")
-                            .duration()
+                        black_box(
+                            r.retime(state, &Changes::default())
+                                .expect("feasible")
+                                .duration(),
+                        );
+                        r
                     },
                     BatchSize::LargeInput,
                 )

@@ -332,10 +332,20 @@ impl<const R: usize> Core<R> {
             let delta = problem.nodes[i + 1] - problem.nodes[i];
             problem.leans[i] = Lean::new(&problem.stages[i], delta, true);
         }
-        // The work arrays hold the grid again, from the slot before the piece on.
-        for i in from.saturating_sub(1)..=n {
+        // The work arrays hold the grid again: the slots the last start overwrote and the
+        // piece's (from the slot before it) get the grid's stages back; after the piece only
+        // the travelled distances moved. The bounds and acceleration scales of the work
+        // stages are not restored: every re-time writes them over its whole span before it
+        // reads them (`fill`).
+        for w in cache.dirty.0.max(1)..cache.dirty.1 {
+            cache.work[w] = problem.stages[w - 1];
+            cache.leans[w] = problem.leans[w - 1];
+        }
+        for i in from.saturating_sub(1)..end.min(n) + 1 {
             cache.work[i + 1] = problem.stages[i];
             cache.leans[i + 1] = problem.leans[i];
+        }
+        for i in from.saturating_sub(1)..=n {
             cache.sigma[i + 1] = problem.nodes[i];
         }
         cache.dirty = (0, 0);
