@@ -45,6 +45,15 @@ pub enum Warning {
         /// The factor on the fastest law's squared speeds.
         factor: f64,
     },
+    /// The minimal warp's interior point stopped short of its tolerance (at its iteration
+    /// limit, or where its merit stopped falling), and its last iterate, closer to the
+    /// schedule than the Gauss-Newton QPs' law, is the law given.
+    WarpNotConverged {
+        /// Interior-point iterations run.
+        iterations: u32,
+        /// Dual residual reached, relative to the gradient's and the rows' largest entry.
+        residual: f64,
+    },
     /// The minimal warp's Gauss-Newton sequence used all its QPs while still improving.
     WarpNotSettled {
         /// QPs run.
@@ -131,6 +140,7 @@ impl std::fmt::Display for Warning {
             Warning::StrictNotApplicable => write!(f, "strict does not apply to this baseline: its excess is reported as measured"),
             Warning::WarpQpFailed { reason } => write!(f, "minimal warp: a Gauss-Newton QP failed ({reason}); the law is the last admissible iterate"),
             Warning::WarpSlowedFastest { factor } => write!(f, "minimal warp: the Gauss-Newton QPs stalled farther from the schedule than the fastest law slowed uniformly (its squared speeds times {factor:.3e}), which is the law given; a desired law closer to what the limits allow converges"),
+            Warning::WarpNotConverged { iterations, residual } => write!(f, "minimal warp: the interior point stopped after {iterations} iterations with its dual residual at {residual:.1e} of its scale (not a certified stationary point); the law is its last iterate, admissible and closer to the schedule than the Gauss-Newton QPs' law"),
             Warning::WarpNotSettled { rounds, last_decrease } => write!(f, "minimal warp: the Gauss-Newton sequence used all its {rounds} QPs and was still improving (last relative decrease {last_decrease:.1e}); the law is admissible, but a closer one may exist"),
             Warning::RepeatedPointsDropped { field, count } => write!(f, "{field}: {count} point(s) that repeat the one before them were dropped"),
             Warning::StartHeadingMoved { from, to } => write!(f, "start.heading: {from} rad lies within {UNSTABLE_HEADING_BAND} rad of the heading's unstable equilibrium (facing where the controller sends the robot), where no law can predict where it turns round; moved to {to} rad, for the refined law and the simulation alike (the robot turns round; omit start.heading to start in the steady heading)"),

@@ -621,6 +621,54 @@ fn simulate_with_events_keeps_the_schedule_of_a_minimal_warp() {
     );
 }
 
+/// The 56 m lab track on a schedule (0.4 m/s, near the wheels' limit in its turns) with the
+/// boundary layer, held 2 s at 40 s: the re-time after the hold catches up with the schedule
+/// and the robot arrives when it would have without the hold (within 20 ms). Where the
+/// interior point stopped short, the Gauss-Newton QPs had settled 0.61 s behind the schedule
+/// for the rest of the track (wheels at 8.3 of 20 rad/s) and called it solved.
+#[test]
+fn a_held_robot_on_the_lab_track_rejoins_its_schedule() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("examples/data/lab_track.json")).expect("read");
+    let mut v: Value = serde_json::from_str(&text).expect("JSON");
+    v["objective"] = Value::from("minimal_warp");
+    v["timing"] = serde_json::json!({"speed": 0.4});
+    v["controller"] = serde_json::json!({"switching": {"boundary_layer": 0.01}});
+    let csv = root.join("examples/data/lab_track.csv");
+    v["path"]["csv"] = Value::from(csv.to_str().expect("utf-8"));
+    let problem = tmp("lab-schedule.json");
+    std::fs::write(&problem, v.to_string()).expect("write");
+    let hold = tmp("lab-hold.json");
+    std::fs::write(&hold, r#"[{"kind": "stop", "time": 40.0, "wait": 2.0}]"#).expect("write");
+    let nothing = tmp("lab-nothing.json");
+    std::fs::write(&nothing, "[]").expect("write");
+    let log = tmp("lab-schedule-log.csv");
+    let mut arrivals = vec![];
+    for events in [&hold, &nothing] {
+        let out = run(&[
+            "simulate",
+            problem.to_str().expect("utf-8"),
+            "--events",
+            events.to_str().expect("utf-8"),
+            "-o",
+            log.to_str().expect("utf-8"),
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{stderr}");
+        let line: Value = serde_json::from_slice(&out.stdout).expect("a JSON summary");
+        assert_eq!(line["stop"], "arrived");
+        assert_eq!(line["min_gamma"], 1.0);
+        assert!(line["max_wheel_speed"].as_f64().expect("a speed") <= 20.0);
+        arrivals.push(line["duration"].as_f64().expect("duration"));
+    }
+    assert!(
+        (arrivals[0] - arrivals[1]).abs() <= 0.02,
+        "held {} against {}",
+        arrivals[0],
+        arrivals[1]
+    );
+}
+
 /// A run of a refined law whose applied wheel speeds change faster than the acceleration
 /// limit says so on stderr: with the sign law (its switching), naming the boundary layer that
 /// keeps it; with the boundary layer the same problem's law keeps the limit and says nothing.

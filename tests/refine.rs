@@ -304,10 +304,11 @@ fn deviation_of(times: &[f64], desired: &[f64]) -> f64 {
 }
 
 #[test]
-fn minimal_warp_says_when_its_qp_sequence_did_not_settle() {
-    // A slow schedule from rest on the S-curve: the Gauss-Newton rounds still lower the
-    // objective by about 8 % each when they run out. The law must stay admissible, and the
-    // report must say that it is not settled (not Solved).
+fn minimal_warp_says_when_it_did_not_settle() {
+    // A slow schedule from rest on the S-curve: the interior point stops short of its
+    // tolerance and the Gauss-Newton rounds still lower the objective by about 8 % each when
+    // they run out. The law must stay admissible (the closer of the two to the schedule), and
+    // the report must say that it is not settled (not Solved) and why.
     let robot = Robot::table_i();
     let path = spline(&[[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.4]]);
     let f = path.frame(0.0);
@@ -319,10 +320,10 @@ fn minimal_warp_says_when_its_qp_sequence_did_not_settle() {
     let warp = r.solve(Objective::MinimalWarp(&desired)).expect("feasible");
     assert_eq!(warp.report.solver.status, SolveStatus::AlmostSolved);
     assert!(
-        warp.report
-            .warnings
-            .iter()
-            .any(|w| matches!(w, Warning::WarpNotSettled { .. })),
+        warp.report.warnings.iter().any(|w| matches!(
+            w,
+            Warning::WarpNotConverged { .. } | Warning::WarpNotSettled { .. }
+        )),
         "{:?}",
         warp.report.warnings
     );

@@ -742,11 +742,16 @@ mod tests {
                 .solve_scaled(Objective::MinimalWarp(schedule.as_ref()))
                 .expect("solves");
             // Solved, except on schedules slower than the wheels allow everywhere (from rest,
-            // where the interior point does not converge): there the Gauss-Newton QPs' law,
-            // almost solved and saying so.
+            // where the interior point does not converge): there the interior point's last
+            // iterate or the Gauss-Newton QPs' law, almost solved and saying so.
             let status = refined.report.solver.status;
             let says = refined.report.warnings.iter().any(|w| {
-                matches!(w, Warning::WarpNotSettled { .. } | Warning::WarpSlowedFastest { .. })
+                matches!(
+                    w,
+                    Warning::WarpNotConverged { .. }
+                        | Warning::WarpNotSettled { .. }
+                        | Warning::WarpSlowedFastest { .. }
+                )
             });
             prop_assert!(status == SolveStatus::Solved || (kind == 2 && says),
                 "schedule kind {}: {:?}, {:?}", kind, status, refined.report.warnings);

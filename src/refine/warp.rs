@@ -48,7 +48,9 @@
 //! a certified optimum ($F - F^* \le \lambda^T s + r^T(x - x^*)$), for the warp under an
 //! acceleration limit a certified stationary point. It needs a strictly feasible start; the
 //! caller falls back to the QPs on Clarabel where there is none (a fixed nonzero end speed) or
-//! the iterations run out.
+//! the iterations run out, then linearised first at the method's last iterate (admissible, as
+//! every iterate is), and keeps that iterate where it is the closer to the schedule: the QPs'
+//! sequence stops where a round no longer improves, which certifies nothing.
 
 // The rows, slacks and duals are parallel arrays indexed by row.
 #![allow(clippy::needless_range_loop)]
@@ -228,6 +230,9 @@ pub(crate) struct Outcome {
     pub iterations: usize,
     /// Whether both tolerances were met.
     pub converged: bool,
+    /// The last dual residual measured, relative to its scale (the gradient's and the rows'
+    /// pull's largest entry).
+    pub residual: f64,
 }
 
 /// The primal-dual interior-point method of the module docs on `problem` under `rows`, from
@@ -265,6 +270,7 @@ pub(crate) fn interior_point<P: Smooth>(
         (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
     let (mut w, mut tmp, mut trial_s) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
     let (mut trial, mut gt) = (vec![0.0; n], vec![0.0; n]);
+    let mut last_residual = f64::INFINITY;
     for iteration in 0..MAX_ITERATIONS {
         problem.gradient(x, &mut g);
         rd.copy_from_slice(&g);
@@ -282,12 +288,14 @@ pub(crate) fn interior_point<P: Smooth>(
             .fold(pull, |a, v| a.max(v.abs()))
             .max(f64::MIN_POSITIVE);
         let res_tol = RESIDUAL * res_scale;
+        last_residual = residual / res_scale;
         // Stationary, or at the objective's floor (it is nonnegative: the global minimum).
         let at_floor = value <= GAP * floor;
         if gap <= GAP * value.max(floor) && (residual <= res_tol || at_floor) {
             return Some(Outcome {
                 iterations: iteration,
                 converged: true,
+                residual: last_residual,
             });
         }
         for r in 0..m {
@@ -364,6 +372,7 @@ pub(crate) fn interior_point<P: Smooth>(
                 return Some(Outcome {
                     iterations: iteration,
                     converged: true,
+                    residual: last_residual,
                 });
             }
         }
@@ -408,6 +417,7 @@ pub(crate) fn interior_point<P: Smooth>(
             return Some(Outcome {
                 iterations: iteration + 1,
                 converged: false,
+                residual: last_residual,
             });
         };
         value = next;
@@ -420,6 +430,7 @@ pub(crate) fn interior_point<P: Smooth>(
     Some(Outcome {
         iterations: MAX_ITERATIONS,
         converged: false,
+        residual: last_residual,
     })
 }
 
@@ -948,9 +959,11 @@ pub(crate) fn best_slowing(
 /// time-optimal one): the interior point started from the desired speeds clipped to
 /// `fastest`, or, where a fixed nonzero end speed leaves that start outside a row, from the
 /// fastest law under limits lowered by 1e-3 (strictly inside every row); the Gauss-Newton QPs
-/// on Clarabel where it has no start or does not converge, never farther from the schedule
-/// than the best uniformly slowed `fastest` (admissible with the ends at rest, and then given
-/// `almost_solved` with [`Warning::WarpSlowedFastest`]). The offline refiner and the online
+/// on Clarabel where it has no start or does not converge (from its last iterate then, which
+/// is the law where it is closer to the schedule than theirs: `almost_solved` with
+/// [`Warning::WarpNotConverged`]), never farther from the schedule than the best uniformly
+/// slowed `fastest` (admissible with the ends at rest, and then given `almost_solved` with
+/// [`Warning::WarpSlowedFastest`]). The offline refiner and the online
 /// re-timer both solve their warps here.
 pub(crate) fn minimal_warp_law<const R: usize>(
     chain: Chain<'_, R>,
@@ -1003,9 +1016,12 @@ pub(crate) fn minimal_warp_law<const R: usize>(
         (desired, smoothness),
         (&initial, fastest, inner.as_deref()),
     );
-    if let Some(found) = interior {
-        return Ok(found);
-    }
+    let unsettled = match interior {
+        Some(found) if found.info.status == SolveStatus::Solved => {
+            return Ok((found.b, found.info));
+        }
+        other => other,
+    };
     let problem = convex::WarpProblem {
         stages,
         sigma,
@@ -1014,12 +1030,33 @@ pub(crate) fn minimal_warp_law<const R: usize>(
         desired,
         smoothness,
     };
-    let (b, mut info) = convex::minimal_warp_accel(problem, (&initial, fastest), notes)?;
+    // The QPs linearise first at the interior point's last iterate where it stopped short
+    // (an admissible law, usually much closer than the desired speeds).
+    let first = unsettled
+        .as_ref()
+        .map_or(&initial[..], |found| &found.b[..]);
+    let mut qp_notes = Vec::new();
+    let (b, mut info) = convex::minimal_warp_accel(problem, (first, fastest), &mut qp_notes)?;
+    let objective = |b: &[f64]| warp_objective(&node_times(b, sigma), desired, smoothness);
+    // Nothing the QPs settle on is certified: where the interior point's iterate is closer to
+    // the schedule, it is the law, with the residual it reached.
+    if let Some(found) = unsettled.filter(|found| objective(&found.b) < objective(&b)) {
+        notes.push(Warning::WarpNotConverged {
+            iterations: found.info.iterations,
+            residual: found.residual,
+        });
+        let info = SolverInfo {
+            iterations: found.info.iterations + info.iterations,
+            seconds: found.info.seconds + info.seconds,
+            ..found.info
+        };
+        return Ok((found.b, info));
+    }
+    notes.extend(qp_notes);
     // Where the QPs stall far from the answer (a schedule much slower than the limits
     // allow), the best uniformly slowed fastest law is the answer given.
     let at_rest = |b: Option<f64>| b.is_none_or(|v| v == 0.0);
     let (slowed, factor) = best_slowing(fastest, sigma, desired, smoothness);
-    let objective = |b: &[f64]| warp_objective(&node_times(b, sigma), desired, smoothness);
     if at_rest(ends.0) && at_rest(ends.1) && objective(&slowed) < objective(&b) {
         info.status = SolveStatus::AlmostSolved;
         notes.push(Warning::WarpSlowedFastest { factor });
@@ -1064,12 +1101,12 @@ fn node_times(b: &[f64], sigma: &[f64]) -> Vec<f64> {
 /// admissible `fastest` law (the time-optimal one) and the desired squared speeds
 /// `initial`, or the `inner` law (admissible under lowered limits: strictly inside every row)
 /// where a fixed nonzero end speed leaves those outside; `None` where no start is strictly
-/// feasible or the method does not converge.
+/// feasible or a Newton matrix cannot be factored.
 pub(crate) fn minimal_warp_speeds<const R: usize>(
     (stages, sigma, accel, ends): (&[Stage<R>], &[f64], f64, Ends),
     (desired, smoothness): (&[f64], f64),
     (initial, fastest, inner): (&[f64], &[f64], Option<&[f64]>),
-) -> Option<(Vec<f64>, SolverInfo)> {
+) -> Option<Interior> {
     let clock = std::time::Instant::now();
     let n = stages.len() - 1;
     let fixed = fixed_speeds(stages, ends);
@@ -1114,7 +1151,11 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
                 iterations: 0,
                 seconds: clock.elapsed().as_secs_f64(),
             };
-            return Some((b, info));
+            return Some(Interior {
+                b,
+                info,
+                residual: 0.0,
+            });
         }
     }
     // A strictly feasible start from an admissible law x (the rows are homogeneous in x with
@@ -1156,18 +1197,28 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
     let duration = desired[n].abs().max(f64::MIN_POSITIVE);
     let floor = 1e-8 * duration * duration;
     let outcome = interior_point(&mut problem, &rows, &mut x, floor)?;
-    if !outcome.converged {
-        return None;
-    }
-    let b = problem.nodes_of(&x);
-    Some((
-        b,
-        SolverInfo {
-            status: SolveStatus::Solved,
+    Some(Interior {
+        b: problem.nodes_of(&x),
+        info: SolverInfo {
+            status: if outcome.converged {
+                SolveStatus::Solved
+            } else {
+                SolveStatus::AlmostSolved
+            },
             iterations: outcome.iterations as u32,
             seconds: clock.elapsed().as_secs_f64(),
         },
-    ))
+        residual: outcome.residual,
+    })
+}
+
+/// What [`minimal_warp_speeds`] found: the squared node speeds of the interior point's last
+/// iterate, admissible (every iterate is strictly feasible); `Solved` where it converged,
+/// else `AlmostSolved`; and the dual residual it reached, relative to its scale.
+pub(crate) struct Interior {
+    pub b: Vec<f64>,
+    pub info: SolverInfo,
+    pub residual: f64,
 }
 
 #[cfg(test)]
@@ -1356,12 +1407,12 @@ mod tests {
             let desired: Vec<f64> = sigma.iter().map(|s| s / speed).collect();
             let initial: Vec<f64> = fastest.iter().map(|&b| b.min(speed * speed)).collect();
             let lambda = smooth.unwrap_or(0.0);
-            let (b, info) = minimal_warp_speeds(
+            let Interior { b, info, .. } = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
                 (&desired, lambda),
                 (&initial, &fastest, None),
             )
-            .expect("converges");
+            .expect("a start");
             prop_assert_eq!(info.status, SolveStatus::Solved);
             prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
             let f = warp_objective(&times(&b, &sigma), &desired, lambda);
@@ -1410,12 +1461,12 @@ mod tests {
             prop_assume!(inner.is_some());
             let desired: Vec<f64> = sigma.iter().map(|s| s / speed).collect();
             let initial: Vec<f64> = fastest.iter().map(|&b| b.min(speed * speed)).collect();
-            let (b, info) = minimal_warp_speeds(
+            let Interior { b, info, .. } = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
                 (&desired, 0.0),
                 (&initial, &fastest, inner.as_deref()),
             )
-            .expect("converges");
+            .expect("a start");
             prop_assert_eq!(info.status, SolveStatus::Solved);
             prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
             prop_assert_eq!(b[0], fraction * largest);
@@ -1450,12 +1501,12 @@ mod tests {
             let ends = (Some(0.0), Some(0.0));
             let slow: Vec<f64> = fastest.iter().map(|b| fraction * b).collect();
             let desired = times(&slow, &sigma);
-            let (b, _) = minimal_warp_speeds(
+            let Interior { b, .. } = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
                 (&desired, 0.0),
                 (&slow, &fastest, None),
             )
-            .expect("converges");
+            .expect("a start");
             let tau = times(&b, &sigma);
             let duration = desired[desired.len() - 1];
             for k in 0..tau.len() {
