@@ -554,6 +554,44 @@ fn simulate_with_events_retimes_and_reports_each_retime() {
     assert_eq!(out.status.code(), Some(2));
 }
 
+/// `simulate` of the problem `v` (written as `name`.json) held `wait` s at `time` and without
+/// events: each run's JSON summary, after checking that it arrived with gamma 1.
+fn held_and_unheld(v: &Value, name: &str, (time, wait): (f64, f64)) -> [Value; 2] {
+    let problem = tmp(&format!("{name}.json"));
+    std::fs::write(&problem, v.to_string()).expect("write");
+    let hold = tmp(&format!("{name}-hold.json"));
+    let events = serde_json::json!([{"kind": "stop", "time": time, "wait": wait}]);
+    std::fs::write(&hold, events.to_string()).expect("write");
+    let nothing = tmp(&format!("{name}-nothing.json"));
+    std::fs::write(&nothing, "[]").expect("write");
+    let log = tmp(&format!("{name}-log.csv"));
+    [&hold, &nothing].map(|events| {
+        let out = run(&[
+            "simulate",
+            problem.to_str().expect("utf-8"),
+            "--events",
+            events.to_str().expect("utf-8"),
+            "-o",
+            log.to_str().expect("utf-8"),
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{stderr}");
+        let line: Value = serde_json::from_slice(&out.stdout).expect("a JSON summary");
+        assert_eq!(line["stop"], "arrived");
+        assert_eq!(line["min_gamma"], 1.0);
+        line
+    })
+}
+
+/// The arrival times of two `simulate` summaries, held and not, within 20 ms of each other.
+fn arrive_together([held, unheld]: &[Value; 2]) {
+    let (a, b) = (
+        held["duration"].as_f64().expect("duration"),
+        unheld["duration"].as_f64().expect("duration"),
+    );
+    assert!((a - b).abs() <= 0.02, "held {a} against {b}");
+}
+
 /// With objective `minimal_warp` the events re-time to the schedule: held 2 s, the robot
 /// catches up and arrives when the run without the hold does (within 20 ms), every re-time
 /// solved; an objective no re-timer keeps (the flying lap) is refused by name.
@@ -565,45 +603,18 @@ fn simulate_with_events_keeps_the_schedule_of_a_minimal_warp() {
     let mut v: Value = serde_json::from_str(&text).expect("JSON");
     v["objective"] = Value::from("minimal_warp");
     v["timing"] = serde_json::json!({"speed": 0.2});
-    let problem = tmp("warp-events.json");
-    std::fs::write(&problem, v.to_string()).expect("write");
-    let hold = tmp("warp-hold.json");
-    std::fs::write(&hold, r#"[{"kind": "stop", "time": 15.0, "wait": 2.0}]"#).expect("write");
-    let nothing = tmp("warp-nothing.json");
-    std::fs::write(&nothing, "[]").expect("write");
-    let log = tmp("warp-events-log.csv");
-    let (p, l) = (
-        problem.to_str().expect("utf-8"),
-        log.to_str().expect("utf-8"),
-    );
-    let mut arrivals = vec![];
-    for events in [&hold, &nothing] {
-        let out = run(&[
-            "simulate",
-            p,
-            "--events",
-            events.to_str().expect("utf-8"),
-            "-o",
-            l,
-        ]);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(0), "{stderr}");
-        let line: Value = serde_json::from_slice(&out.stdout).expect("a JSON summary");
-        assert_eq!(line["stop"], "arrived");
-        assert_eq!(line["min_gamma"], 1.0);
+    let runs = held_and_unheld(&v, "warp-events", (15.0, 2.0));
+    for line in &runs {
         let retimes = line["retimes"].as_array().expect("retimes");
         assert!(
             retimes.iter().all(|r| r["status"] == "solved"),
             "{retimes:?}"
         );
-        arrivals.push(line["duration"].as_f64().expect("duration"));
     }
-    assert!(
-        (arrivals[0] - arrivals[1]).abs() <= 0.02,
-        "held {} against {}",
-        arrivals[0],
-        arrivals[1]
-    );
+    arrive_together(&runs);
+    let hold = tmp("warp-events-hold.json");
+    let l = tmp("warp-events-log.csv");
+    let l = l.to_str().expect("utf-8");
     let lap = root.join("examples/data/lab_track.json");
     let out = run(&[
         "simulate",
@@ -636,37 +647,11 @@ fn a_held_robot_on_the_lab_track_rejoins_its_schedule() {
     v["controller"] = serde_json::json!({"switching": {"boundary_layer": 0.01}});
     let csv = root.join("examples/data/lab_track.csv");
     v["path"]["csv"] = Value::from(csv.to_str().expect("utf-8"));
-    let problem = tmp("lab-schedule.json");
-    std::fs::write(&problem, v.to_string()).expect("write");
-    let hold = tmp("lab-hold.json");
-    std::fs::write(&hold, r#"[{"kind": "stop", "time": 40.0, "wait": 2.0}]"#).expect("write");
-    let nothing = tmp("lab-nothing.json");
-    std::fs::write(&nothing, "[]").expect("write");
-    let log = tmp("lab-schedule-log.csv");
-    let mut arrivals = vec![];
-    for events in [&hold, &nothing] {
-        let out = run(&[
-            "simulate",
-            problem.to_str().expect("utf-8"),
-            "--events",
-            events.to_str().expect("utf-8"),
-            "-o",
-            log.to_str().expect("utf-8"),
-        ]);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(0), "{stderr}");
-        let line: Value = serde_json::from_slice(&out.stdout).expect("a JSON summary");
-        assert_eq!(line["stop"], "arrived");
-        assert_eq!(line["min_gamma"], 1.0);
+    let runs = held_and_unheld(&v, "lab-schedule", (40.0, 2.0));
+    for line in &runs {
         assert!(line["max_wheel_speed"].as_f64().expect("a speed") <= 20.0);
-        arrivals.push(line["duration"].as_f64().expect("duration"));
     }
-    assert!(
-        (arrivals[0] - arrivals[1]).abs() <= 0.02,
-        "held {} against {}",
-        arrivals[0],
-        arrivals[1]
-    );
+    arrive_together(&runs);
 }
 
 /// A run of a refined law whose applied wheel speeds change faster than the acceleration
