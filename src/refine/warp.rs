@@ -76,8 +76,12 @@ const GAP: f64 = 1e-10;
 /// allow, the objective's floor) the floor decides instead.
 const RESIDUAL: f64 = 1e-7;
 
-/// Iterations after which the method gives up (the caller then uses the QPs).
-const MAX_ITERATIONS: usize = 100;
+/// Iterations after which the method gives up (the caller then uses the QPs). Where the law
+/// catches up with a schedule after a start at rest or a hold, the residual falls only
+/// linearly (the acceleration rows of the catch-up enter the active set a few at a time) and
+/// the method needs hundreds of iterations; each costs O(N), far less than one QP on
+/// Clarabel, and the QPs from its last iterate settle no closer.
+const MAX_ITERATIONS: usize = 1000;
 
 /// Linear constraints $a\,x_j + b\,x_{j+1} \le h$ on consecutive variables (`b` is 0 for a
 /// row on one variable).
