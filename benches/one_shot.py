@@ -2,7 +2,7 @@
 """What a one-shot run costs against the calls after it, through the CLI and from Python.
 
     cargo build --release --features cli && pip install ./python
-    python3 benches/one_shot.py [--cli PATH] [--runs 11]
+    python3 benches/one_shot.py [--cli PATH ...] [--runs 11] [--no-python]
 
 The problem: the 12 m S-curve through 1001 points, y = sin(3 pi x / 12) (the `starts` group's
 path), the Table I robot, Um = 10, Am = 40, the default graded grid of N = 1000 and 10000
@@ -11,7 +11,8 @@ segments, `strict`, from the path's first point facing 0.2 rad off its direction
 
 - CLI: `diffdrive-refine refine P -o law.json`, one process per run, reading the
   `solve_seconds` it writes (heading profile, wheel path, solve, report): the median over
-  `--runs` processes, each a first solve.
+  `--runs` processes, each a first solve; with several `--cli` builds their runs take turns,
+  so that the machine's drift falls on all alike.
 - Python: in a fresh interpreter per run, `Problem.refine()` six times, reading each law's
   `solve_seconds`: the medians over `--runs` interpreters of the first, the second and the
   sixth call.
@@ -67,27 +68,33 @@ def ms(values):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cli", default="target/release/diffdrive-refine")
+    parser.add_argument("--cli", nargs="+", default=["target/release/diffdrive-refine"])
     parser.add_argument("--runs", type=int, default=11)
+    parser.add_argument("--no-python", action="store_true")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         law = os.path.join(tmp, "law.json")
         for n in (1000, 10000):
             p = problem_file(tmp, n)
-            cli = []
+            cli = {path: [] for path in args.cli}
             for _ in range(args.runs):
-                subprocess.run([args.cli, "refine", p, "-o", law], check=True,
-                               stderr=subprocess.DEVNULL)
-                with open(law) as f:
-                    cli.append(json.load(f)["solve_seconds"])
+                for path in args.cli:
+                    subprocess.run([path, "refine", p, "-o", law], check=True,
+                                   stderr=subprocess.DEVNULL)
+                    with open(law) as f:
+                        cli[path].append(json.load(f)["solve_seconds"])
+            for path, runs in cli.items():
+                print(f"N = {n}: CLI one-shot {ms(runs)} ({path}, median of {args.runs})")
+            if args.no_python:
+                continue
             calls = []
             for _ in range(args.runs):
                 out = subprocess.run([sys.executable, "-c", PYTHON_CALLS, str(n), repr(HEADING)],
                                      check=True, capture_output=True, text=True).stdout
                 calls.append([float(v) for v in out.split()])
             first, second, sixth = ([c[k] for c in calls] for k in (0, 1, 5))
-            print(f"N = {n}: CLI one-shot {ms(cli)}; Python first call {ms(first)}, "
-                  f"second {ms(second)}, sixth {ms(sixth)} (medians of {args.runs})")
+            print(f"N = {n}: Python first call {ms(first)}, second {ms(second)}, "
+                  f"sixth {ms(sixth)} (medians of {args.runs})")
 
 
 if __name__ == "__main__":
