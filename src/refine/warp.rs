@@ -1487,6 +1487,60 @@ mod tests {
             }
         }
 
+        /// Whatever ends the minimal warp (the interior point converged, or stopped short and
+        /// the QPs took over from its last iterate), the law meets every constraint and is no
+        /// farther from the schedule than the interior point's last iterate nor than the QPs
+        /// from the desired speeds; `solved` only where the interior point converged or the
+        /// QPs' law won, and a law that is the iterate says so. Schedules from rest at a
+        /// constant speed below what the chain allows. (On these short chains the interior
+        /// point converges within its iterations; where it stops short the fallback is
+        /// checked by `minimal_warp_says_when_it_did_not_settle` in `tests/refine.rs` and by
+        /// the held lab track in `tests/cli.rs`.)
+        #[test]
+        fn the_warp_is_no_farther_than_any_of_its_methods(
+            nodes in 5usize..80,
+            delta in 0.005f64..0.05,
+            coef in prop::collection::vec((-1.0f64..1.0, -20.0f64..20.0, 0.2f64..3.0), 80),
+            fraction in 0.05f64..0.6,
+        ) {
+            let (sigma, stages, fastest) = rest_chain(nodes, delta, &coef);
+            let all = leans(&stages, &sigma, false);
+            let ends = (Some(0.0), Some(0.0));
+            let chain = Chain { stages: &stages, leans: &all, sigma: &sigma, accel: Some(1.0), ends };
+            // A constant speed from t = 0, a fraction of the fastest law's mean speed.
+            let mean = sigma[nodes - 1] / times(&fastest, &sigma)[nodes - 1];
+            let desired: Vec<f64> = sigma.iter().map(|s| s / (fraction * mean)).collect();
+            let mut notes = Vec::new();
+            let (b, info) = minimal_warp_law(chain, (&desired, 0.0), &fastest, &mut notes)
+                .expect("a law");
+            prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
+            let f = warp_objective(&times(&b, &sigma), &desired, 0.0);
+            let initial = desired_speeds(&sigma, &desired, &fastest);
+            if let Some(found) = minimal_warp_speeds(
+                (&stages, &sigma, 1.0, ends),
+                (&desired, 0.0),
+                (&initial, &fastest, None),
+            ) {
+                let fi = warp_objective(&times(&found.b, &sigma), &desired, 0.0);
+                prop_assert!(f <= fi * (1.0 + 1e-12) + 1e-15, "law {f}, interior point {fi}");
+                let iterate = notes.iter().any(|w| matches!(w, Warning::WarpNotConverged { .. }));
+                prop_assert!(!iterate || info.status == SolveStatus::AlmostSolved);
+                if found.info.status == SolveStatus::Solved {
+                    prop_assert_eq!(info.status, SolveStatus::Solved);
+                    prop_assert!(!iterate);
+                }
+            }
+            let problem = convex::WarpProblem {
+                stages: &stages, sigma: &sigma, accel: 1.0, ends, desired: &desired, smoothness: 0.0,
+            };
+            let mut qp_notes = Vec::new();
+            if let Ok((g, _)) = convex::minimal_warp_accel(problem, (&initial, &fastest), &mut qp_notes) {
+                // (A QP law that stands still somewhere takes forever: no comparison.)
+                let fg = warp_objective(&times(&g, &sigma), &desired, 0.0);
+                prop_assert!(!(fg < f * (1.0 - 1e-6) - 1e-15), "law {f}, Gauss-Newton {fg}");
+            }
+        }
+
         /// A schedule the limits allow everywhere (a fraction of the fastest law) comes back
         /// unchanged: node times within 1e-9 of the duration.
         #[test]
