@@ -6,8 +6,9 @@
 //! rad/s^2); a stop request 1 m ahead; a stop the robot cannot make (0.5 cm ahead: the
 //! earliest stop is found by galloping); a speed zone over 2 m. Group `disturbance`: the
 //! Section V robot 1 path at N = 1000 and 10000, pushed 5 cm sideways 40 % along it: the
-//! splice of the closed loop from the pushed pose, and with the re-time after it. Group `fleet`: the Section V
-//! pair's shared warp at N = 2000, the limit dropping from 20 to 10 rad/s 30 % along. Group
+//! splice of the closed loop from the pushed pose, and with the re-time after it. Group
+//! `fleet`: the Section V pair's shared warp at N = 2000, the limit dropping from 20 to 10
+//! rad/s 30 % along. Group
 //! `retime_to_schedule`: the S-curve at N = 1000 and 10000 re-timed to the minimal warp of a
 //! schedule at 0.6 of the time-optimal law's mean speed, from a robot 30 % along on its law
 //! and from one held there at rest for 2 s.

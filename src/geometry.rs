@@ -865,6 +865,18 @@ fn step_to_event(
     }
 }
 
+/// The derivatives in $t$ of the cubic Hermite basis on $[0, 1]$ at `t`: the weights of the
+/// start value, the start slope, the end value and the end slope (slopes per unit $t$).
+fn hermite_slopes(t: f64) -> (f64, f64, f64, f64) {
+    let t2 = t * t;
+    (
+        6.0 * t2 - 6.0 * t,
+        3.0 * t2 - 4.0 * t + 1.0,
+        -6.0 * t2 + 6.0 * t,
+        3.0 * t2 - 2.0 * t,
+    )
+}
+
 /// `a` shifted by a multiple of 2 pi to lie within pi of `reference`.
 fn unwrap_near(a: f64, reference: f64) -> f64 {
     reference + crate::path::wrap_angle(a - reference)
@@ -1220,9 +1232,10 @@ impl ClosedLoopGeometry {
 
     /// Per interval between consecutive integration nodes, $\sqrt w$ with
     /// $w = |\psi^{\prime\prime}| + \psi^{\prime 2}$, $\psi^\prime = \theta_c^\prime - \beta^\prime$ the
-    /// direction's turning rate in the body frame, from samples at the interval's quarter
-    /// points (so that a break or a corner, where $\psi^\prime$ jumps, is never differenced
-    /// across); 0 where it is not finite. What a graded grid is graded by (`refine::grid`),
+    /// direction's turning rate in the body frame, from $\psi^\prime$ of the interval's cubic
+    /// Hermite interpolant (what [`sample`](Self::sample) gives) at its quarter points, so
+    /// that a break or a corner, where $\psi^\prime$ jumps, is never differenced across; 0
+    /// where it is not finite. What a graded grid is graded by (`refine::grid`),
     /// kept with the loop: a refiner rebuilt for this loop does not compute it again.
     pub(crate) fn turning_roots(&self) -> &[f64] {
         self.turning.get_or_init(|| {
@@ -1233,8 +1246,6 @@ impl ClosedLoopGeometry {
                     if !(h > 0.0) {
                         return 0.0;
                     }
-                    // psi' of the interval's cubic Hermite interpolant (what `sample` gives
-                    // as direction_rate - heading_rate) at its quarter points.
                     let psi = |n: &Node| {
                         (
                             n.value.direction - n.value.heading,
@@ -1243,10 +1254,9 @@ impl ClosedLoopGeometry {
                     };
                     let ((p0, m0), (p1, m1)) = (psi(&pair[0]), psi(&pair[1]));
                     let rate = |t: f64| {
-                        let t2 = t * t;
-                        ((6.0 * t2 - 6.0 * t) * (p0 - p1)) / h
-                            + (3.0 * t2 - 4.0 * t + 1.0) * m0
-                            + (3.0 * t2 - 2.0 * t) * m1
+                        // d01 = -d00: the end values enter through their difference.
+                        let (d00, d10, _, d11) = hermite_slopes(t);
+                        (d00 * (p0 - p1)) / h + d10 * m0 + d11 * m1
                     };
                     let (a, b) = (rate(0.25), rate(0.75));
                     let mid = 0.5 * (a + b);
@@ -1312,12 +1322,7 @@ impl ClosedLoopGeometry {
                 -2.0 * t3 + 3.0 * t2,
                 t3 - t2,
             );
-            let (g00, g10, g01, g11) = (
-                6.0 * t2 - 6.0 * t,
-                3.0 * t2 - 4.0 * t + 1.0,
-                -6.0 * t2 + 6.0 * t,
-                3.0 * t2 - 2.0 * t,
-            );
+            let (g00, g10, g01, g11) = hermite_slopes(t);
             for i in 0..6 {
                 v[i] = h00 * av[i] + h10 * h * ad[i] + h01 * bv[i] + h11 * h * bd[i];
                 d[i] = (g00 * av[i] + g01 * bv[i]) / h + g10 * ad[i] + g11 * bd[i];
@@ -1497,7 +1502,7 @@ impl ClosedLoopGeometry {
     fn wheel_path_at(&self, sample: &GeometrySample, (s0, c0): (f64, f64)) -> WheelPath {
         let count = if sample.sliding { 2 } else { 1 };
         let rate = sample.direction_rate - sample.heading_rate;
-        // No division per sample: the refiner calls this eleven times per grid segment.
+        // No division per sample: the refiner calls this at every dense sample.
         let (inv_r, k) = (self.rows.inv_r, self.rows.k);
         let mut first = [WheelSpeeds::default(); 2];
         let mut second = [WheelSpeeds::default(); 2];

@@ -612,8 +612,9 @@ fn simulate_with_events_keeps_the_schedule_of_a_minimal_warp() {
         );
     }
     arrive_together(&runs);
-    let hold = tmp("warp-events-hold.json");
-    let l = tmp("warp-events-log.csv");
+    let hold = tmp("flying-lap-hold.json");
+    std::fs::write(&hold, r#"[{"kind": "stop", "time": 15.0, "wait": 2.0}]"#).expect("write");
+    let l = tmp("flying-lap-log.csv");
     let l = l.to_str().expect("utf-8");
     let lap = root.join("examples/data/lab_track.json");
     let out = run(&[
@@ -632,11 +633,12 @@ fn simulate_with_events_keeps_the_schedule_of_a_minimal_warp() {
     );
 }
 
-/// The 56 m lab track on a schedule (0.4 m/s, near the wheels' limit in its turns) with the
-/// boundary layer, held 2 s at 40 s: the re-time after the hold catches up with the schedule
-/// and the robot arrives when it would have without the hold (within 20 ms). Where the
-/// interior point stopped short, the Gauss-Newton QPs had settled 0.61 s behind the schedule
-/// for the rest of the track (wheels at 8.3 of 20 rad/s) and called it solved.
+/// The 56 m lab track on a schedule (0.4 m/s, near the wheels' limit in its turns), held 2 s
+/// at 40 s, with either switching law: the re-time after the hold catches up with the
+/// schedule and the robot arrives when it would have without the hold (within 20 ms), the
+/// wheels within their limit. With the boundary layer, where the interior point stopped
+/// short, the Gauss-Newton QPs had settled 0.61 s behind the schedule for the rest of the
+/// track (wheels at 8.3 of 20 rad/s) and called it solved.
 #[test]
 fn a_held_robot_on_the_lab_track_rejoins_its_schedule() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -644,14 +646,19 @@ fn a_held_robot_on_the_lab_track_rejoins_its_schedule() {
     let mut v: Value = serde_json::from_str(&text).expect("JSON");
     v["objective"] = Value::from("minimal_warp");
     v["timing"] = serde_json::json!({"speed": 0.4});
-    v["controller"] = serde_json::json!({"switching": {"boundary_layer": 0.01}});
     let csv = root.join("examples/data/lab_track.csv");
     v["path"]["csv"] = Value::from(csv.to_str().expect("utf-8"));
-    let runs = held_and_unheld(&v, "lab-schedule", (40.0, 2.0));
-    for line in &runs {
-        assert!(line["max_wheel_speed"].as_f64().expect("a speed") <= 20.0);
+    for (name, switching) in [
+        ("sign", serde_json::json!("sign")),
+        ("layer", serde_json::json!({"boundary_layer": 0.01})),
+    ] {
+        v["controller"] = serde_json::json!({ "switching": switching });
+        let runs = held_and_unheld(&v, &format!("lab-schedule-{name}"), (40.0, 2.0));
+        for line in &runs {
+            assert!(line["max_wheel_speed"].as_f64().expect("a speed") <= 20.0);
+        }
+        arrive_together(&runs);
     }
-    arrive_together(&runs);
 }
 
 /// A run of a refined law whose applied wheel speeds change faster than the acceleration

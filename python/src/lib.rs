@@ -28,9 +28,8 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 
-/// The extension's own allocations reuse the memory they free, so that a first call costs
-/// what the next does (glibc's malloc maps a large buffer afresh each time, and every page of
-/// it faults again on first touch).
+/// The extension's own allocations reuse the memory they free (glibc's malloc maps a large
+/// buffer afresh each time, and every page of it faults again on first touch).
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 

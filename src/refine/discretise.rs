@@ -40,8 +40,13 @@ pub(crate) struct Discretisation<const R: usize, const Q: usize> {
 impl<const R: usize, const Q: usize> Discretisation<R, Q> {
     /// Segment `i`'s dense samples, its end last.
     pub fn segment(&self, i: usize) -> &[Stage<Q>] {
-        &self.dense[i * (self.m + 1)..(i + 1) * (self.m + 1)]
+        segment_of(&self.dense, self.m, i)
     }
+}
+
+/// Segment `i`'s samples in `dense`, `m + 1` per segment.
+fn segment_of<T>(dense: &[T], m: usize, i: usize) -> &[T] {
+    &dense[i * (m + 1)..(i + 1) * (m + 1)]
 }
 
 /// Discretises `grid` with `m` samples per segment: `sample(x, (start, end))` gives the rows
@@ -101,7 +106,7 @@ pub(crate) fn discretise_into<const R: usize, const Q: usize>(
         bounds_between(&dense[first..], points);
         corner_bounds.push(segment_corner(points));
     }
-    let segment = |i: usize| &dense[i * (m + 1)..(i + 1) * (m + 1)];
+    let segment = |i: usize| segment_of(dense, m, i);
     for i in 0..=n {
         let mut st: Stage<R> = if i < n {
             segment(i)[0].widen()

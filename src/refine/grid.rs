@@ -55,8 +55,8 @@ use crate::geometry::ClosedLoopGeometry;
 const MAX_DENSITY: f64 = 2.0;
 
 /// The nodes of `grid` on `geometry`, from 0 to its travel, with every corner and break a
-/// node, into `sigma` (cleared first; no other buffer). A graded grid is graded only under an acceleration
-/// limit (`accel_limited`), see the module docs.
+/// node, into `sigma` (cleared first; no other buffer). A graded grid is graded only under
+/// an acceleration limit (`accel_limited`), see the module docs.
 ///
 /// # Errors
 /// The caller's nodes when they do not start at 0, end at the travel or increase.
@@ -203,15 +203,15 @@ mod tests {
             .expect("reaches the end")
     }
 
-    /// The graded grid has `n` segments, increasing from 0 to the travel, none longer than
-    /// twice the uniform one, and the start transient holds more nodes than the uniform
-    /// grid gives it.
     fn graded_nodes(geo: &ClosedLoopGeometry, n: usize) -> Vec<f64> {
         let mut out = vec![];
         graded(geo, n, &mut out);
         out
     }
 
+    /// The graded grid has `n` segments, increasing from 0 to the travel, none longer than
+    /// twice the uniform one, and the start transient holds more nodes than the uniform
+    /// grid gives it.
     #[test]
     fn graded_nodes_concentrate_in_the_transient() {
         let geo = geometry(0.2);

@@ -64,14 +64,8 @@ pub struct Refiner<'g> {
     /// How the loop is sampled into rows (the sign law's chattering, the control period).
     rule: SampleRule,
     setup_seconds: f64,
-    /// Work of the discretisation, kept for [`rebuild`](Self::rebuild).
-    scratch: Scratch,
-}
-
-/// What [`Refiner::new`] needs besides what the refiner keeps: the nodes that must be at
-/// rest.
-#[derive(Debug, Clone, Default)]
-struct Scratch {
+    /// Which nodes must be at rest: only the discretisation reads it, kept as a buffer for
+    /// [`rebuild`](Self::rebuild).
     stops: Vec<bool>,
 }
 
@@ -81,7 +75,7 @@ struct Buffers {
     sigma: Vec<f64>,
     grid: Discretisation<NODE_ROWS, 4>,
     leans: Vec<Lean<NODE_ROWS>>,
-    scratch: Scratch,
+    stops: Vec<bool>,
 }
 
 impl<'g> Refiner<'g> {
@@ -138,7 +132,7 @@ impl<'g> Refiner<'g> {
             sigma: self.sigma,
             grid: self.grid,
             leans: self.leans,
-            scratch: self.scratch,
+            stops: self.stops,
         };
         Refiner::build(geometry, limits, settings, buffers)
     }
@@ -157,7 +151,7 @@ impl<'g> Refiner<'g> {
             mut sigma,
             mut grid,
             mut leans,
-            mut scratch,
+            mut stops,
         } = buffers;
         let travel = geometry.travel();
         let accel_limited = limits.wheel_accel.is_some();
@@ -184,14 +178,13 @@ impl<'g> Refiner<'g> {
             strain = strain.max(s);
             Ok(p)
         };
-        let stops = &mut scratch.stops;
         stops.clear();
         stops.extend(
             sigma.iter().map(|&x| {
                 accel_limited && geometry.corners().iter().any(|&c| (c - x).abs() <= gap)
             }),
         );
-        discretise_into(&mut grid, &sigma, stops, m, settings.between_nodes, sample)?;
+        discretise_into(&mut grid, &sigma, &stops, m, settings.between_nodes, sample)?;
         check_strain("period", strain, settings.period)?;
         // Not pruned: for one solve the pruning costs more than it saves.
         chain::leans_into(&grid.nodes, &sigma, false, &mut leans);
@@ -209,7 +202,7 @@ impl<'g> Refiner<'g> {
             leans,
             rule,
             setup_seconds: 0.0,
-            scratch,
+            stops,
         };
         refiner.check_no_segment_between_stops()?;
         Ok(Refiner {

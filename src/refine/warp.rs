@@ -589,8 +589,8 @@ pub(crate) fn minimal_warp_times(
     min_dt: &[f64],
     smoothness: f64,
 ) -> Option<(Vec<f64>, SolverInfo)> {
-    let clock = std::time::Instant::now();
     if smoothness == 0.0 {
+        let clock = std::time::Instant::now();
         let tau = isotonic_times(desired, min_dt);
         return Some((
             tau,
@@ -601,17 +601,16 @@ pub(crate) fn minimal_warp_times(
             },
         ));
     }
-    interior_point_times(desired, min_dt, smoothness, clock)
+    interior_point_times(desired, min_dt, smoothness)
 }
 
-/// [`minimal_warp_times`] by the interior point (any smoothness), `clock` started by the
-/// caller.
+/// [`minimal_warp_times`] by the interior point (any smoothness).
 fn interior_point_times(
     desired: &[f64],
     min_dt: &[f64],
     smoothness: f64,
-    clock: std::time::Instant,
 ) -> Option<(Vec<f64>, SolverInfo)> {
+    let clock = std::time::Instant::now();
     let n = min_dt.len();
     let mut rows = Rows::default();
     for (i, &m) in min_dt.iter().enumerate() {
@@ -1296,13 +1295,23 @@ mod tests {
         }
     }
 
-    fn times(b: &[f64], sigma: &[f64]) -> Vec<f64> {
-        let mut tau = vec![0.0];
-        for i in 0..b.len() - 1 {
-            let (h, ..) = segment(b[i], b[i + 1], sigma[i + 1] - sigma[i]);
-            tau.push(tau[i] + h);
-        }
-        tau
+    /// The objectives of the Gauss-Newton QPs on Clarabel from each of `starts` (those that
+    /// solve), the independent reference of the interior point's warp.
+    fn gauss_newton_objectives(
+        problem: convex::WarpProblem<'_, 4>,
+        starts: &[&[f64]],
+        fastest: &[f64],
+    ) -> Vec<f64> {
+        starts
+            .iter()
+            .filter_map(|start| {
+                let mut notes = Vec::new();
+                let (g, _) =
+                    convex::minimal_warp_accel(problem, (start, fastest), &mut notes).ok()?;
+                let tau = node_times(&g, problem.sigma);
+                Some(warp_objective(&tau, problem.desired, problem.smoothness))
+            })
+            .collect()
     }
 
     fn chain_stages(coef: &[(f64, f64, f64)], sigma: &[f64]) -> Vec<Stage<4>> {
@@ -1382,9 +1391,7 @@ mod tests {
                 "warp {f}, QP on Clarabel {qp}"
             );
             if smooth.is_none() {
-                let clock = std::time::Instant::now();
-                let (t, _) = interior_point_times(&desired, &min_dt, 0.0, clock)
-                    .expect("converges");
+                let (t, _) = interior_point_times(&desired, &min_dt, 0.0).expect("converges");
                 let ip = warp_objective(&t, &desired, 0.0);
                 prop_assert!(
                     (f - ip).abs() <= 1e-9 * ip + floor,
@@ -1419,16 +1426,12 @@ mod tests {
             .expect("a start");
             prop_assert_eq!(info.status, SolveStatus::Solved);
             prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
-            let f = warp_objective(&times(&b, &sigma), &desired, lambda);
+            let f = warp_objective(&node_times(&b, &sigma), &desired, lambda);
             let problem = convex::WarpProblem {
                 stages: &stages, sigma: &sigma, accel: 1.0, ends, desired: &desired, smoothness: lambda,
             };
-            for start in [&initial, &fastest] {
-                let mut notes = Vec::new();
-                if let Ok((g, _)) = convex::minimal_warp_accel(problem, (start, &fastest), &mut notes) {
-                    let fg = warp_objective(&times(&g, &sigma), &desired, lambda);
-                    prop_assert!(f <= fg * (1.0 + 1e-6) + 1e-15, "interior point {f}, Gauss-Newton {fg}");
-                }
+            for fg in gauss_newton_objectives(problem, &[&initial, &fastest], &fastest) {
+                prop_assert!(f <= fg * (1.0 + 1e-6) + 1e-15, "interior point {f}, Gauss-Newton {fg}");
             }
         }
 
@@ -1474,16 +1477,12 @@ mod tests {
             prop_assert_eq!(info.status, SolveStatus::Solved);
             prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
             prop_assert_eq!(b[0], fraction * largest);
-            let f = warp_objective(&times(&b, &sigma), &desired, 0.0);
+            let f = warp_objective(&node_times(&b, &sigma), &desired, 0.0);
             let problem = convex::WarpProblem {
                 stages: &stages, sigma: &sigma, accel: 1.0, ends, desired: &desired, smoothness: 0.0,
             };
-            for start in [&initial, &fastest] {
-                let mut notes = Vec::new();
-                if let Ok((g, _)) = convex::minimal_warp_accel(problem, (start, &fastest), &mut notes) {
-                    let fg = warp_objective(&times(&g, &sigma), &desired, 0.0);
-                    prop_assert!(f <= fg * (1.0 + 1e-6) + 1e-15, "interior point {f}, Gauss-Newton {fg}");
-                }
+            for fg in gauss_newton_objectives(problem, &[&initial, &fastest], &fastest) {
+                prop_assert!(f <= fg * (1.0 + 1e-6) + 1e-15, "interior point {f}, Gauss-Newton {fg}");
             }
         }
 
@@ -1508,20 +1507,20 @@ mod tests {
             let ends = (Some(0.0), Some(0.0));
             let chain = Chain { stages: &stages, leans: &all, sigma: &sigma, accel: Some(1.0), ends };
             // A constant speed from t = 0, a fraction of the fastest law's mean speed.
-            let mean = sigma[nodes - 1] / times(&fastest, &sigma)[nodes - 1];
+            let mean = sigma[nodes - 1] / node_times(&fastest, &sigma)[nodes - 1];
             let desired: Vec<f64> = sigma.iter().map(|s| s / (fraction * mean)).collect();
             let mut notes = Vec::new();
             let (b, info) = minimal_warp_law(chain, (&desired, 0.0), &fastest, &mut notes)
                 .expect("a law");
             prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
-            let f = warp_objective(&times(&b, &sigma), &desired, 0.0);
+            let f = warp_objective(&node_times(&b, &sigma), &desired, 0.0);
             let initial = desired_speeds(&sigma, &desired, &fastest);
             if let Some(found) = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
                 (&desired, 0.0),
                 (&initial, &fastest, None),
             ) {
-                let fi = warp_objective(&times(&found.b, &sigma), &desired, 0.0);
+                let fi = warp_objective(&node_times(&found.b, &sigma), &desired, 0.0);
                 prop_assert!(f <= fi * (1.0 + 1e-12) + 1e-15, "law {f}, interior point {fi}");
                 let iterate = notes.iter().any(|w| matches!(w, Warning::WarpNotConverged { .. }));
                 prop_assert!(!iterate || info.status == SolveStatus::AlmostSolved);
@@ -1533,10 +1532,8 @@ mod tests {
             let problem = convex::WarpProblem {
                 stages: &stages, sigma: &sigma, accel: 1.0, ends, desired: &desired, smoothness: 0.0,
             };
-            let mut qp_notes = Vec::new();
-            if let Ok((g, _)) = convex::minimal_warp_accel(problem, (&initial, &fastest), &mut qp_notes) {
+            for fg in gauss_newton_objectives(problem, &[&initial], &fastest) {
                 // (A QP law that stands still somewhere takes forever: no comparison.)
-                let fg = warp_objective(&times(&g, &sigma), &desired, 0.0);
                 prop_assert!(!(fg < f * (1.0 - 1e-6) - 1e-15), "law {f}, Gauss-Newton {fg}");
             }
         }
@@ -1558,14 +1555,14 @@ mod tests {
             prop_assume!(fastest[1..nodes - 1].iter().all(|&b| b > 0.0));
             let ends = (Some(0.0), Some(0.0));
             let slow: Vec<f64> = fastest.iter().map(|b| fraction * b).collect();
-            let desired = times(&slow, &sigma);
+            let desired = node_times(&slow, &sigma);
             let Interior { b, .. } = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
                 (&desired, 0.0),
                 (&slow, &fastest, None),
             )
             .expect("a start");
-            let tau = times(&b, &sigma);
+            let tau = node_times(&b, &sigma);
             let duration = desired[desired.len() - 1];
             for k in 0..tau.len() {
                 prop_assert!(

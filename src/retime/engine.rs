@@ -70,6 +70,17 @@ pub(crate) struct Cache<const R: usize> {
     dirty: (usize, usize),
 }
 
+impl<const R: usize> Cache<R> {
+    /// The work slots `slots` hold their grid nodes again (slot `w` is grid node `w - 1`).
+    fn hold_grid(&mut self, problem: &Problem<R>, slots: std::ops::Range<usize>) {
+        for w in slots {
+            self.work[w] = problem.stages[w - 1];
+            self.leans[w] = problem.leans[w - 1];
+            self.sigma[w] = problem.nodes[w - 1];
+        }
+    }
+}
+
 /// Where one re-time starts, set when the start is placed.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Start {
@@ -337,14 +348,8 @@ impl<const R: usize> Core<R> {
         // the travelled distances moved. The bounds and acceleration scales of the work
         // stages are not restored: every re-time writes them over its whole span before it
         // reads them (`fill`).
-        for w in cache.dirty.0.max(1)..cache.dirty.1 {
-            cache.work[w] = problem.stages[w - 1];
-            cache.leans[w] = problem.leans[w - 1];
-        }
-        for i in from.saturating_sub(1)..end.min(n) + 1 {
-            cache.work[i + 1] = problem.stages[i];
-            cache.leans[i + 1] = problem.leans[i];
-        }
+        cache.hold_grid(problem, cache.dirty.0.max(1)..cache.dirty.1);
+        cache.hold_grid(problem, from.saturating_sub(1) + 1..end.min(n) + 2);
         for i in from.saturating_sub(1)..=n {
             cache.sigma[i + 1] = problem.nodes[i];
         }
@@ -662,11 +667,7 @@ impl<const R: usize> Core<R> {
         Q: FnMut(f64, (f64, f64)) -> Result<Stage<P>>,
     {
         let (problem, cache) = (&self.problem, &mut self.cache);
-        for w in cache.dirty.0.max(1)..cache.dirty.1 {
-            cache.work[w] = problem.stages[w - 1];
-            cache.leans[w] = problem.leans[w - 1];
-            cache.sigma[w] = problem.nodes[w - 1];
-        }
+        cache.hold_grid(problem, cache.dirty.0.max(1)..cache.dirty.1);
         let (j, travel) = (at.segment, at.travel);
         // Work index of grid node j is j + 1; the start goes there (or one before, with a
         // middle node after it).
