@@ -304,30 +304,44 @@ fn deviation_of(times: &[f64], desired: &[f64]) -> f64 {
 }
 
 #[test]
-fn minimal_warp_says_when_it_did_not_settle() {
-    // A slow schedule from rest on the S-curve: the interior point stops short of its
-    // tolerance and the Gauss-Newton rounds still lower the objective by about 8 % each when
-    // they run out. The law must stay admissible (the closer of the two to the schedule), and
-    // the report must say that it is not settled (not Solved) and why.
+fn minimal_warp_solves_slow_schedules_from_rest() {
+    // Slow schedules from rest on the S-curve, at 200 and 2000 segments, from the steady
+    // heading and facing along the path: a law from rest must lag and then catch up, and the
+    // law through the node times alone alternates between rest and twice the speed, which
+    // these limits allow. The warp is solved, within the limits, with no warning, and runs
+    // at the schedule's speed away from the ends: no node speed in the middle half of the
+    // path more than 2 % off it (the alternating law is 100 % off at every node).
     let robot = Robot::table_i();
     let path = spline(&[[0.0, 0.0], [1.0, 0.5], [2.0, -0.2], [3.0, 0.4]]);
     let f = path.frame(0.0);
-    let start =
-        Pose::new(f.point.x, f.point.y, f.tangent_angle + std::f64::consts::PI).expect("valid");
-    let geo = geometry(robot, path.clone(), start, Switching::BoundaryLayer(0.01));
-    let r = Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), settings(200)).expect("valid");
-    let desired = ConstantSpeed::new(0.05, path.length()).expect("valid");
-    let warp = r.solve(Objective::MinimalWarp(&desired)).expect("feasible");
-    assert_eq!(warp.report.solver.status, SolveStatus::AlmostSolved);
-    assert!(
-        warp.report.warnings.iter().any(|w| matches!(
-            w,
-            Warning::WarpNotConverged { .. } | Warning::WarpNotSettled { .. }
-        )),
-        "{:?}",
-        warp.report.warnings
-    );
-    assert!(warp.report.speed_excess < 1e-6 && warp.report.accel_excess.is_some_and(|e| e < 1e-6));
+    for heading in [std::f64::consts::PI, 0.2] {
+        let start = Pose::new(f.point.x, f.point.y, f.tangent_angle + heading).expect("valid");
+        let geo = geometry(robot, path.clone(), start, Switching::BoundaryLayer(0.01));
+        for n in [200, 2000] {
+            let r =
+                Refiner::new(&geo, Limits::new(10.0).with_accel(40.0), settings(n)).expect("valid");
+            for speed in [0.02, 0.05, 0.1] {
+                let desired = ConstantSpeed::new(speed, path.length()).expect("valid");
+                let warp = r.solve(Objective::MinimalWarp(&desired)).expect("feasible");
+                let report = &warp.report;
+                assert_eq!(report.solver.status, SolveStatus::Solved, "{report:?}");
+                assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+                assert!(report.speed_excess < 1e-6);
+                assert!(report.accel_excess.is_some_and(|e| e < 1e-6));
+                let s = warp.path_arc_lengths();
+                let length = path.length();
+                for (k, v) in warp.timing.node_speeds().iter().enumerate() {
+                    if s[k] > 0.25 * length && s[k] < 0.75 * length {
+                        // The travelled distance per path arc length is near 1 here.
+                        assert!(
+                            (v / speed - 1.0).abs() < 0.02,
+                            "n = {n}, {speed} m/s: node {k} at {v} m/s"
+                        );
+                    }
+                }
+            }
+        }
+    }
 }
 
 #[test]

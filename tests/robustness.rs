@@ -1352,8 +1352,8 @@ fn a_push_too_far_is_named_by_its_place_in_the_file() {
 }
 
 /// A schedule far slower than the limits need (0.005 m/s on the valid problem): the law given
-/// is never farther from it than the fastest law slowed uniformly (the Gauss-Newton QPs
-/// stalled at a law of 4.7e7 s before), and the report says how it was found.
+/// is near it (its duration within 5 %; the Gauss-Newton QPs alone stall at a law of
+/// 4.7e7 s), solved, and within the acceleration limit.
 #[test]
 fn a_very_slow_schedule_gets_a_law_near_it() {
     let v = with(
@@ -1369,7 +1369,7 @@ fn a_very_slow_schedule_gets_a_law_near_it() {
         "{} s against the desired {desired} s",
         done.file.duration
     );
-    assert_ne!(done.file.status, SolveStatus::Solved);
+    assert_eq!(done.file.status, SolveStatus::Solved);
     assert!(done.file.max_wheel_accel.is_some_and(|a| a <= 40.0));
 }
 

@@ -23,7 +23,9 @@
 //! $\tau_k(b) = \sum_{i<k} h_i(b_i, b_{i+1})$, $h_i = 2\Delta_i/(\sqrt{b_i} + \sqrt{b_{i+1}})$,
 //! are convex *functions* of $b$, so $\sum_k (\tau_k(b) - t_k)^2$ is not convex (it is where the
 //! law is behind the schedule, not where it is ahead). Gauss-Newton with a line search
-//! solves it: each round linearises the $h_i$ at the current $b$ (the node times become
+//! solves it (the objective with the pace term of the `warp` module, whose deviations
+//! $d_i(b) - c_i$ it linearises too, one auxiliary variable each): each round linearises the
+//! $h_i$ at the current $b$ (the node times become
 //! linear, through auxiliary variables $L_{k+1} = L_k + \hat h_k(b)$ that keep the QP sparse),
 //! adds a light Levenberg damping $10^{-3}\sum_i w_i (b_i - \bar b_i)^2$ ($w_i$ the squared
 //! sensitivity of the times to $b_i$), and solves the QP under the exact constraints. The
@@ -51,6 +53,7 @@ use clarabel::solver::{
 use super::chain::Chain;
 use super::problem::{fixed_speeds, restore, speed_scale, Ends, Stage};
 use super::results::{SolveStatus, SolverInfo};
+use super::warp::{law_objective, pace, Desired};
 use crate::error::{ConvexFailure, ConvexProblem, Error, Result};
 use crate::warning::Warning;
 
@@ -300,26 +303,6 @@ const WARP_TIME_RESOLUTION: f64 = 1e-8;
 /// Levenberg damping of the Gauss-Newton steps, relative to each node's sensitivity.
 const GN_DAMPING: f64 = 1e-3;
 
-/// The minimal-warp objective of squared node speeds `b`: node times against `desired`, and
-/// the smoothness term on segment durations.
-fn warp_objective(b: &[f64], sigma: &[f64], desired: &[f64], smoothness: f64) -> f64 {
-    let mut tau = 0.0;
-    let mut f = 0.0;
-    for i in 0..b.len() - 1 {
-        let h = segment_time(b[i], b[i + 1], sigma[i + 1] - sigma[i]);
-        tau += h;
-        let rate = h - (desired[i + 1] - desired[i]);
-        f += (tau - desired[i + 1]).powi(2) + smoothness * rate * rate;
-    }
-    f
-}
-
-/// Duration of a segment of length `delta` at constant path acceleration between squared
-/// speeds `x` and `y`.
-fn segment_time(x: f64, y: f64, delta: f64) -> f64 {
-    2.0 * delta / (x.max(0.0).sqrt() + y.max(0.0).sqrt())
-}
-
 /// The minimal-warp problem under an acceleration limit: node stages and distances, the
 /// limit, the fixed ends, the desired node times and the smoothness weight.
 #[derive(Clone, Copy)]
@@ -328,8 +311,7 @@ pub(crate) struct WarpProblem<'a, const R: usize> {
     pub sigma: &'a [f64],
     pub accel: f64,
     pub ends: Ends,
-    pub desired: &'a [f64],
-    pub smoothness: f64,
+    pub desired: Desired<'a>,
 }
 
 /// Squared node speeds of the minimal-warp law under an acceleration limit: the Gauss-Newton
@@ -341,21 +323,17 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
     notes: &mut Vec<Warning>,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     let clock = Instant::now();
-    let WarpProblem {
-        sigma,
-        desired,
-        smoothness,
-        ..
-    } = problem;
+    let WarpProblem { sigma, desired, .. } = problem;
     let round = |bar: &[f64]| problem.round(bar);
     // The start need not be admissible (desired speeds clipped to the fastest law may break an
     // acceleration row): it is only the first linearisation point. The first QP's answer is
     // admissible, and from it every step stays so. Should that QP fail, the fastest law (an
     // admissible point) is the linearisation point instead.
     let (mut b, info) = round(initial).or_else(|_| round(fastest))?;
-    let mut best = warp_objective(&b, sigma, desired, smoothness);
-    let duration = desired[desired.len() - 1].abs().max(f64::MIN_POSITIVE);
-    let resolution = desired.len() as f64 * (WARP_TIME_RESOLUTION * duration).powi(2);
+    let mut best = law_objective(&b, sigma, desired);
+    let times = desired.times;
+    let duration = times[times.len() - 1].abs().max(f64::MIN_POSITIVE);
+    let resolution = times.len() as f64 * (WARP_TIME_RESOLUTION * duration).powi(2);
     let mut iterations = info.iterations;
     let mut status = info.status;
     // Whether the sequence stopped for a reason of its own rather than at the round limit,
@@ -379,7 +357,7 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
         // The constraint set is convex: every point between two admissible laws is one.
         let mut step = 1.0;
         let mut next = cand.clone();
-        let mut f = warp_objective(&next, sigma, desired, smoothness);
+        let mut f = law_objective(&next, sigma, desired);
         while !(f < best) && step > 1.0 / 64.0 {
             step *= 0.5;
             next = b
@@ -387,7 +365,7 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
                 .zip(&cand)
                 .map(|(x, y)| x + step * (y - x))
                 .collect();
-            f = warp_objective(&next, sigma, desired, smoothness);
+            f = law_objective(&next, sigma, desired);
         }
         if !(f < best) {
             // No step along the QP's direction improves: the sequence has settled.
@@ -423,7 +401,8 @@ pub(crate) fn minimal_warp_accel<const R: usize>(
     ))
 }
 
-/// One Gauss-Newton QP: the node times and segment durations linearised at `bar`, under the
+/// One Gauss-Newton QP: the node times, segment durations and pace deviations linearised at
+/// `bar`, under the
 /// exact (linear) constraints, with a light damping. Its variables are the step
 /// $\delta = b - \bar b$ and the deviations $E_k = L_k - t_k$ themselves, so that the solver's
 /// tolerances act on the quantities that are small at the answer.
@@ -435,13 +414,18 @@ impl<const R: usize> WarpProblem<'_, R> {
             sigma,
             accel,
             ends: (start, end),
-            desired,
-            smoothness,
+            desired:
+                Desired {
+                    times: desired,
+                    smoothness,
+                    ..
+                },
         } = *self;
         let n = stages.len() - 1;
         let smooth = smoothness > 0.0;
-        let (ib, ie, ir) = (0, n + 1, 2 * n + 2);
-        let nvar = if smooth { 3 * n + 2 } else { 2 * n + 2 };
+        // The steps, the node deviations, the pace deviations and the smoothness residuals.
+        let (ib, ie, ip, ir) = (0, n + 1, 2 * n + 2, 3 * n + 2);
+        let nvar = if smooth { 4 * n + 2 } else { 3 * n + 2 };
         let floor = 1e-12 * bar.iter().copied().fold(0.0, f64::max).max(1e-300);
         let values = fixed_speeds(stages, (start, end));
         let fixed = |i: usize| values[i].is_some();
@@ -479,6 +463,17 @@ impl<const R: usize> WarpProblem<'_, R> {
             if smooth {
                 zero.row(&[(ir + i, 1.0), (ib + i, -gx), (ib + i + 1, -gy)], excess);
             }
+            // The pace deviation, linearised: P_i = d_i(bar) + grad d_i . step - the
+            // schedule's.
+            let (d, dx, dy, ..) = pace(bar[i], bar[i + 1], delta);
+            let (dx, dy) = (
+                if fixed(i) { 0.0 } else { dx },
+                if fixed(i + 1) { 0.0 } else { dy },
+            );
+            zero.row(
+                &[(ip + i, 1.0), (ib + i, -dx), (ib + i + 1, -dy)],
+                d - self.desired.pace(i),
+            );
         }
         for (i, v) in values.iter().enumerate() {
             if let Some(v) = v {
@@ -520,6 +515,9 @@ impl<const R: usize> WarpProblem<'_, R> {
         }
         for i in 0..=n {
             diag.push((ie + i, 2.0));
+        }
+        for i in 0..n {
+            diag.push((ip + i, 2.0));
         }
         if smooth {
             for i in 0..n {

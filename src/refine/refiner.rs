@@ -29,7 +29,8 @@ use crate::warning::Warning;
 /// What one solve computes: the objective with the desired node times it needs.
 enum Job<'d> {
     Fastest,
-    Warp(&'d [f64]),
+    /// The desired node times and segment middles.
+    Warp(&'d [f64], &'d [f64]),
     Rescale(&'d [f64], SufficientBound),
     Gamma(&'d [f64]),
 }
@@ -300,10 +301,12 @@ impl<'g> Refiner<'g> {
             | Objective::GlobalRescale(d, _)
             | Objective::OnlineGamma(d) => Some(self.desired_times(d)?),
         };
-        let t = desired.as_deref().unwrap_or_default();
+        let (t, middles) = desired
+            .as_ref()
+            .map_or((&[][..], &[][..]), |(t, m)| (&t[..], &m[..]));
         let job = match objective {
             Objective::TimeOptimal => Job::Fastest,
-            Objective::MinimalWarp(_) => Job::Warp(t),
+            Objective::MinimalWarp(_) => Job::Warp(t, middles),
             Objective::GlobalRescale(_, b) => Job::Rescale(t, b),
             Objective::OnlineGamma(_) => Job::Gamma(t),
         };
@@ -373,7 +376,9 @@ impl<'g> Refiner<'g> {
             warnings.push(Warning::StrictNotApplicable);
         }
         warnings.extend(notes);
-        let schedule_deviation = desired.as_ref().map(|t| deviation(law.node_times(), t));
+        let schedule_deviation = desired
+            .as_ref()
+            .map(|(t, _)| deviation(law.node_times(), t));
         let report = Report {
             duration: law.duration(),
             max_wheel_speed: max_u,
@@ -415,25 +420,19 @@ impl<'g> Refiner<'g> {
         self.rule
     }
 
-    /// Desired node times: the desired law's time at each node's path arc length (never
-    /// decreasing, should the projection step back by rounding).
-    fn desired_times(&self, desired: &dyn TimingLaw) -> Result<Vec<f64>> {
-        let mut t: Vec<f64> = self
-            .grid
-            .nodes
-            .iter()
-            .map(|n| desired.time_at(n.s))
-            .collect();
-        for i in 1..t.len() {
-            t[i] = t[i].max(t[i - 1]);
-        }
-        if t.iter().any(|x| !x.is_finite()) {
-            return Err(Error::NotFinite {
-                field: "desired timing",
-                value: f64::NAN,
-            });
-        }
-        Ok(t)
+    /// Desired node times and segment middles: the desired law's time at each node's path arc
+    /// length and at the mean of each segment's ([`warp::schedule_times`]).
+    fn desired_times(&self, desired: &dyn TimingLaw) -> Result<(Vec<f64>, Vec<f64>)> {
+        let n = self.grid.nodes.len();
+        let (mut t, mut middles) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        warp::schedule_times(
+            desired,
+            self.grid.nodes.iter().map(|node| node.s),
+            0.0,
+            (&mut t, &mut middles),
+            "desired timing",
+        )?;
+        Ok((t, middles))
     }
 
     /// Node stages with the local acceleration scales: the stored ones unless `strict`
@@ -507,8 +506,10 @@ impl<'g> Refiner<'g> {
                 let v = self.segment_vmax(um);
                 Ok((RefinedTiming::new(sigma, v.clone(), v), exact()))
             }
-            (Job::Warp(t), Some(am)) => self.warp_law_accel(t, am, accel_scale, notes),
-            (Job::Warp(t), None) => self.warp_law(t, um),
+            (Job::Warp(t, middles), Some(am)) => {
+                self.warp_law_accel((t, middles), am, accel_scale, notes)
+            }
+            (Job::Warp(t, _), None) => self.warp_law(t, um),
             (Job::Gamma(t), _) => Ok((self.online_gamma_law(t, um), exact())),
             (Job::Rescale(t, bound), _) => Ok((self.rescale_law(t, um, *bound)?, exact())),
         }
@@ -542,10 +543,11 @@ impl<'g> Refiner<'g> {
         ))
     }
 
-    /// The minimal warp of the desired node times `t` under the acceleration limit `am`.
+    /// The minimal warp of the desired node times `t` and segment middles under the
+    /// acceleration limit `am`.
     fn warp_law_accel(
         &self,
-        t: &[f64],
+        (t, middles): (&[f64], &[f64]),
         am: f64,
         accel_scale: &[f64],
         notes: &mut Vec<Warning>,
@@ -553,8 +555,12 @@ impl<'g> Refiner<'g> {
         let (stages, ends) = self.accel_problem(accel_scale)?;
         let chain = self.chain(&stages, am, ends);
         let fastest = time_optimal(chain, self.settings.solver)?.0;
-        let (b, info) =
-            warp::minimal_warp_law(chain, (t, self.settings.smoothness), &fastest, notes)?;
+        let desired = warp::Desired {
+            times: t,
+            middles,
+            smoothness: self.settings.smoothness,
+        };
+        let (b, info) = warp::minimal_warp_law(chain, desired, &fastest, notes)?;
         Ok((
             RefinedTiming::from_squared_speeds(self.sigma.clone(), &b),
             info,
@@ -667,9 +673,10 @@ mod tests {
         ClosedLoopGeometry::new(robot, path, start, SteeringSettings::default()).ok()
     }
 
-    /// The warp objective of a law against the desired node times.
-    fn objective(law: &RefinedTiming, t: &[f64], smoothness: f64) -> f64 {
-        warp::warp_objective(law.node_times(), t, smoothness)
+    /// The warp objective of a law under an acceleration limit (its squared node speeds `b`)
+    /// against the desired node times and middles.
+    fn objective(b: &[f64], sigma: &[f64], desired: warp::Desired<'_>) -> f64 {
+        warp::law_objective(b, sigma, desired)
     }
 
     proptest! {
@@ -752,10 +759,11 @@ mod tests {
             if let (Some(a), Some(peak)) = (am, refined.report.max_wheel_accel) {
                 prop_assert!(peak <= a * (1.0 + 1e-9), "{} over {}", peak, a);
             }
-            let t = refiner.desired_times(schedule.as_ref()).expect("finite");
-            let ours = objective(&refined.timing, &t, smoothness);
+            let (t, middles) = refiner.desired_times(schedule.as_ref()).expect("finite");
+            let desired = warp::Desired { times: &t, middles: &middles, smoothness };
             let sigma = &refiner.sigma;
-            let reference = match limits.margined().1 {
+            let squared: Vec<f64> = refined.timing.node_speeds().iter().map(|v| v * v).collect();
+            let (ours, reference) = match limits.margined().1 {
                 Some(am) => {
                     let (stages, ends) = refiner.accel_problem(&scales).expect("valid");
                     let quickest = time_optimal(refiner.chain(&stages, am, ends), settings_solver(&refiner))
@@ -767,25 +775,26 @@ mod tests {
                         sigma,
                         accel: am,
                         ends,
-                        desired: &t,
-                        smoothness,
+                        desired,
                     };
-                    [&initial, &quickest]
+                    let reference = [&initial, &quickest]
                         .into_iter()
                         .filter_map(|from| {
                             convex::minimal_warp_accel(problem, (from, &quickest), &mut vec![]).ok()
                         })
-                        .map(|(b, _)| {
-                            objective(&RefinedTiming::from_squared_speeds(sigma.clone(), &b), &t, smoothness)
-                        })
-                        .fold(f64::INFINITY, f64::min)
+                        .map(|(b, _)| objective(&b, sigma, desired))
+                        .fold(f64::INFINITY, f64::min);
+                    (objective(&squared, sigma, desired), reference)
                 }
                 None => {
                     let vmax = refiner.segment_vmax(limits.margined().0);
                     let min_dt: Vec<f64> =
                         (0..vmax.len()).map(|i| (sigma[i + 1] - sigma[i]) / vmax[i]).collect();
                     let (tau, _) = convex::minimal_warp_qp(&t, &min_dt, smoothness).expect("solves");
-                    warp::warp_objective(&tau, &t, smoothness)
+                    (
+                        warp::warp_objective(refined.timing.node_times(), &t, smoothness),
+                        warp::warp_objective(&tau, &t, smoothness),
+                    )
                 }
             };
             let duration = t[t.len() - 1];

@@ -86,7 +86,8 @@ pub struct SolverInfo {
 /// Deviation of the node times from the desired schedule.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ScheduleDeviation {
-    /// Root mean square of $\tau_i - t_i$ over the nodes (s): the minimal-warp objective.
+    /// Root mean square of $\tau_i - t_i$ over the nodes (s): the node part of the
+    /// minimal-warp objective.
     pub rms: f64,
     /// Largest $|\tau_i - t_i|$ (s).
     pub max: f64,

@@ -416,13 +416,19 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         let n = grid.len() - 1;
         let mut stages = disc.nodes.clone();
         let mut scales = vec![1.0; n];
-        let desired: Option<Vec<f64>> = schedule.map(|law| {
-            let mut t: Vec<f64> = grid.iter().map(|&p| law.time_at(p)).collect();
-            for i in 1..t.len() {
-                t[i] = t[i].max(t[i - 1]);
-            }
-            t
-        });
+        let desired = schedule
+            .map(|law| {
+                let (mut t, mut middles) = (Vec::with_capacity(n + 1), Vec::with_capacity(n));
+                warp::schedule_times(
+                    law,
+                    grid.iter().copied(),
+                    0.0,
+                    (&mut t, &mut middles),
+                    "schedule",
+                )
+                .map(|()| (t, middles))
+            })
+            .transpose()?;
         let mut notes = vec![];
         let measured = until_within(
             settings.strict,
@@ -446,9 +452,14 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
                         };
                         let fastest = time_optimal(chain, solver)?.0;
                         match &desired {
-                            Some(t) => {
+                            Some((t, middles)) => {
                                 notes.clear();
-                                warp::minimal_warp_law(chain, (t, 0.0), &fastest, &mut notes)?.0
+                                let desired = warp::Desired {
+                                    times: t,
+                                    middles,
+                                    smoothness: 0.0,
+                                };
+                                warp::minimal_warp_law(chain, desired, &fastest, &mut notes)?.0
                             }
                             None => fastest,
                         }

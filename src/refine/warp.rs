@@ -2,11 +2,24 @@
 //! per iteration.
 //!
 //! # What is minimised
-//! With desired node times $t_k$ ($t_0 = 0$), the law's node times $\tau_k$ and segment
-//! durations $h_i = \tau_{i+1} - \tau_i$,
-//! $$F = \sum_{k=1}^{N} (\tau_k - t_k)^2 + \lambda \sum_{i=0}^{N-1} \big(h_i - (t_{i+1} - t_i)\big)^2,$$
-//! the squared deviation from the schedule at every node and the smoothness term on the
-//! warp rate ($\lambda$ = `RefineSettings::smoothness`).
+//! With desired node times $t_k$ ($t_0 = 0$) and segment middles $t_{i+1/2}$ (the schedule at
+//! the mean of the segment's end positions), the law's node times $\tau_k$, segment durations
+//! $h_i = \tau_{i+1} - \tau_i$ and times $\tau_{i+1/2}$ at the segments' middles,
+//! $$F = \sum_{k=1}^{N} (\tau_k - t_k)^2 + \sum_{i=0}^{N-1} (d_i - c_i)^2 +
+//! \lambda \sum_{i=0}^{N-1} \big(h_i - (t_{i+1} - t_i)\big)^2,$$
+//! the squared deviation from the schedule at every node, the pace term and the smoothness
+//! term on the warp rate ($\lambda$ = `RefineSettings::smoothness`). The pace term compares
+//! the law's pace deviation on each segment, $d_i = \tau_{i+1/2} - (\tau_i + \tau_{i+1})/2$
+//! ([`pace`]), with the schedule's, $c_i = t_{i+1/2} - (t_i + t_{i+1})/2$: $d_i - c_i$ is the
+//! deviation at the middle less the mean of the deviations at the segment's ends, what the
+//! node times cannot see. Without it, under an acceleration limit, a law may keep every node
+//! time and leave the schedule in between: the node times fix only the sums
+//! $\sqrt{x_i} + \sqrt{x_{i+1}}$ of neighbouring node speeds, and a schedule from rest at a
+//! constant speed $v$ is kept at the nodes by a law that alternates between rest and $2v$
+//! node by node, which the limits allow at low speeds; the nearly flat directions on the way
+//! there also left the method below hundreds of iterations from converging. With speed limits
+//! only the law holds one speed per segment, $d_i = 0$, and the pace term is the constant
+//! $\sum c_i^2$, left out.
 //!
 //! **Speed limits only.** The law holds one speed per segment, at most the segment's bound,
 //! so $h_i \ge m_i = \Delta_i/\bar v_i$: a convex QP in $\tau_1, \dots, \tau_N$ whose Hessian
@@ -26,11 +39,15 @@
 //! schedule), so the method finds a point that satisfies the first-order (KKT) conditions,
 //! to a measured residual: a stationary point, in practice the local minimum next to its
 //! start, which the tests compare with independent solves from several starts. Its gradient is
-//! $\partial F/\partial x_j = \sum_i W_i\, \partial h_i/\partial x_j$ with
+//! $\partial F/\partial x_j = \sum_i \big(W_i\, \partial h_i/\partial x_j + 2(d_i - c_i)\,
+//! \partial d_i/\partial x_j\big)$ with
 //! $W_i = 2\sum_{k > i} (\tau_k - t_k) + 2\lambda (h_i - (t_{i+1} - t_i))$, and its Newton
 //! matrix, convexified, is
-//! $$2 J^T S J + 2\lambda J^TJ + \sum_i \max(W_i, 0)\, \nabla^2 h_i + G^T \operatorname{diag}(\lambda/s)\, G$$
-//! with $J = \partial h/\partial x$ (bidiagonal) and $S_{ij} = N - \max(i, j)$ (the
+//! $$2 J^T S J + 2\lambda J^TJ + \sum_i \big(\max(W_i, 0)\, \nabla^2 h_i +
+//! 2\nabla d_i \nabla d_i^T\big) + G^T \operatorname{diag}(\lambda/s)\, G$$
+//! (the exact Hessian, with $W_i \nabla^2 h_i + 2(d_i - c_i)\nabla^2 d_i$ in full, where that
+//! is positive definite), with $J = \partial h/\partial x$ (bidiagonal) and
+//! $S_{ij} = N - \max(i, j)$ (the
 //! Gauss-Newton part of the node times, dense). $S^{-1}$ is tridiagonal
 //! ($\operatorname{tridiag}(-1, [1, 2, \dots, 2], -1)$), so with $y = 2SJ\Delta x$ the Newton
 //! step solves the quasi-definite saddle-point system
@@ -63,6 +80,7 @@ use super::results::{SolveStatus, SolverInfo};
 use super::settings::TimeOptimalSolver;
 use super::windowed;
 use crate::error::{Error, Result, Why};
+use crate::timing::TimingLaw;
 use crate::warning::Warning;
 
 /// Complementarity $\lambda^T s$ at which the method stops, relative to the objective (or to
@@ -240,14 +258,14 @@ pub(crate) struct Outcome {
 }
 
 /// The primal-dual interior-point method of the module docs on `problem` under `rows`, from
-/// the strictly feasible `x` (updated in place); `floor` is the smallest objective the
-/// complementarity tolerance is relative to. `None` where `x` is not strictly feasible or a Newton matrix
-/// cannot be factored.
+/// the strictly feasible `x` (updated in place), for at most `max_iterations`; `floor` is the
+/// smallest objective the complementarity tolerance is relative to. `None` where `x` is not
+/// strictly feasible or a Newton matrix cannot be factored.
 pub(crate) fn interior_point<P: Smooth>(
     problem: &mut P,
     rows: &Rows,
     x: &mut [f64],
-    floor: f64,
+    (floor, max_iterations): (f64, usize),
 ) -> Option<Outcome> {
     let (n, m) = (problem.len(), rows.len());
     let mut s = vec![0.0; m];
@@ -275,7 +293,7 @@ pub(crate) fn interior_point<P: Smooth>(
     let (mut w, mut tmp, mut trial_s) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
     let (mut trial, mut gt) = (vec![0.0; n], vec![0.0; n]);
     let mut last_residual = f64::INFINITY;
-    for iteration in 0..MAX_ITERATIONS {
+    for iteration in 0..max_iterations {
         problem.gradient(x, &mut g);
         rd.copy_from_slice(&g);
         rows.add_gt(&lam, &mut rd);
@@ -432,7 +450,7 @@ pub(crate) fn interior_point<P: Smooth>(
         }
     }
     Some(Outcome {
-        iterations: MAX_ITERATIONS,
+        iterations: max_iterations,
         converged: false,
         residual: last_residual,
     })
@@ -481,6 +499,106 @@ pub(crate) fn warp_objective(tau: &[f64], desired: &[f64], smoothness: f64) -> f
         f += e * e + smoothness * rate * rate;
     }
     f
+}
+
+/// A schedule on the chain: its times at the nodes and at the middle of each segment, and the
+/// weight of the smoothness term.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Desired<'a> {
+    /// $t_k$ at the nodes, from $t_0 = 0$.
+    pub times: &'a [f64],
+    /// $t_{i+1/2}$, the schedule at the mean of segment `i`'s end positions.
+    pub middles: &'a [f64],
+    pub smoothness: f64,
+}
+
+impl Desired<'_> {
+    /// The schedule's own pace deviation on segment `i`: its time to the middle less half its
+    /// time over the segment, $t_{i+1/2} - (t_i + t_{i+1})/2$ (zero at a constant speed).
+    pub(crate) fn pace(&self, i: usize) -> f64 {
+        self.middles[i] - 0.5 * (self.times[i] + self.times[i + 1])
+    }
+}
+
+/// The minimal-warp objective of the law with squared node speeds `b` on `sigma` against
+/// `desired`: the node times' term of [`warp_objective`] and the pace term, the law's pace
+/// deviation ([`pace`]) less the schedule's on every segment, squared.
+pub(crate) fn law_objective(b: &[f64], sigma: &[f64], desired: Desired<'_>) -> f64 {
+    let Desired {
+        times: t,
+        smoothness,
+        ..
+    } = desired;
+    // Three roots a segment: the node times' and the middle's ([`pace`] in closed form).
+    let (mut f, mut tau) = (0.0, 0.0);
+    let mut p = b[0].max(0.0).sqrt();
+    for i in 0..b.len() - 1 {
+        let delta = sigma[i + 1] - sigma[i];
+        let q = b[i + 1].max(0.0).sqrt();
+        let middle = (0.5 * (b[i] + b[i + 1])).max(0.0).sqrt();
+        let h = 2.0 * delta / (p + q);
+        tau += h;
+        let rate = h - (t[i + 1] - t[i]);
+        let pace_deviation = delta / (p + middle) - 0.5 * h - desired.pace(i);
+        f += (tau - t[i + 1]).powi(2) + smoothness * rate * rate + pace_deviation.powi(2);
+        p = q;
+    }
+    f
+}
+
+/// Fraction of a law's own squared pace deviations within which its pace term counts as the
+/// schedule's pace kept (see `minimal_warp_speeds`): the paces within half of the law's own
+/// in the root mean square. The fastest law slowed, sampled at its nodes and interpolated,
+/// keeps it to 7 % (the first segment from rest, which the interpolation cannot follow,
+/// half of that); a law that alternates to keep node times has a pace term of the order of
+/// its own, its schedule's pace being near zero.
+const PACE_KEPT: f64 = 0.25;
+
+/// Whether the law with squared node speeds `b` keeps the pace of `desired`: its pace term
+/// $\sum_i (d_i - c_i)^2$ within [`PACE_KEPT`] of $\sum_i d_i^2$ (or zero).
+fn keeps_pace(b: &[f64], sigma: &[f64], desired: Desired<'_>) -> bool {
+    let (mut term, mut own) = (0.0, 0.0);
+    for i in 0..b.len() - 1 {
+        let d = pace(b[i], b[i + 1], sigma[i + 1] - sigma[i]).0;
+        term += (d - desired.pace(i)).powi(2);
+        own += d * d;
+    }
+    term <= PACE_KEPT * own
+}
+
+/// The desired law's times at `positions` (path arc lengths, or travelled distances for a
+/// shared warp's parameter) and at the mean of each two consecutive ones, less `start`, into
+/// `times` and `middles`: never earlier than the node before, should the positions step back
+/// by rounding, and each middle within its segment's times. `field` names the law in the error
+/// where a time is not finite.
+pub(crate) fn schedule_times(
+    law: &dyn TimingLaw,
+    positions: impl Iterator<Item = f64>,
+    start: f64,
+    (times, middles): (&mut Vec<f64>, &mut Vec<f64>),
+    field: &'static str,
+) -> Result<()> {
+    times.clear();
+    middles.clear();
+    let mut last: Option<f64> = None;
+    for at in positions {
+        let t = law.time_at(at) - start;
+        if let Some(prev) = last {
+            middles.push(law.time_at(0.5 * (prev + at)) - start);
+        }
+        times.push(times.last().map_or(t, |&before: &f64| t.max(before)));
+        last = Some(at);
+    }
+    for (i, m) in middles.iter_mut().enumerate() {
+        *m = m.clamp(times[i], times[i + 1]);
+    }
+    if times.iter().chain(middles.iter()).any(|t| !t.is_finite()) {
+        return Err(Error::NotFinite {
+            field,
+            value: f64::NAN,
+        });
+    }
+    Ok(())
 }
 
 /// The speed-only minimal warp in the node times $\tau_1..\tau_N$ ($\tau_0 = 0$).
@@ -636,7 +754,7 @@ fn interior_point_times(
         band: Band::zeros(n, 1),
     };
     let floor = 1e-8 * (n as f64 + 1.0) * duration * duration;
-    let outcome = interior_point(&mut problem, &rows, &mut x, floor)?;
+    let outcome = interior_point(&mut problem, &rows, &mut x, (floor, MAX_ITERATIONS))?;
     if !outcome.converged {
         return None;
     }
@@ -665,8 +783,7 @@ struct SpeedsProblem<'a> {
     free: Vec<usize>,
     var: Vec<Option<usize>>,
     sigma: &'a [f64],
-    desired: &'a [f64],
-    smoothness: f64,
+    desired: Desired<'a>,
     scale: f64,
     band: Band,
     /// Position of each variable and of each segment's auxiliary in the band system.
@@ -675,9 +792,13 @@ struct SpeedsProblem<'a> {
     rhs: Vec<f64>,
 }
 
+/// A function of a segment's squared end speeds $x, y$ and its first and second derivatives,
+/// $(f, f_x, f_y, f_{xx}, f_{xy}, f_{yy})$.
+type Derivatives = (f64, f64, f64, f64, f64, f64);
+
 /// A segment's duration and its derivatives in the squared speeds at its ends:
 /// $(h, h_x, h_y, h_{xx}, h_{xy}, h_{yy})$.
-fn segment(x: f64, y: f64, delta: f64) -> (f64, f64, f64, f64, f64, f64) {
+fn segment(x: f64, y: f64, delta: f64) -> Derivatives {
     let (p, q) = (x.max(0.0).sqrt(), y.max(0.0).sqrt());
     let s = p + q;
     let h = 2.0 * delta / s;
@@ -703,16 +824,45 @@ fn segment(x: f64, y: f64, delta: f64) -> (f64, f64, f64, f64, f64, f64) {
     (h, hx, hy, hxx, hxy, hyy)
 }
 
+/// A segment's pace deviation and its derivatives in the squared speeds at its ends,
+/// $(d, d_x, d_y, d_{xx}, d_{xy}, d_{yy})$: the law's time over the segment's first half,
+/// $\Delta/(\sqrt{x} + \sqrt{(x + y)/2})$ (the squared speed is linear in the distance under
+/// a constant acceleration, so it is $(x + y)/2$ at the middle), less half the segment's
+/// duration, $\Delta/(\sqrt x + \sqrt y)$. It is zero at a constant speed, of the order of
+/// $\Delta\,(\sqrt y - \sqrt x)^2/(\sqrt x + \sqrt y)^3$ otherwise. The derivatives in a
+/// variable at zero are zero, as in [`segment`] (a node at rest is fixed, never a variable).
+pub(crate) fn pace(x: f64, y: f64, delta: f64) -> Derivatives {
+    pace_of(x, y, delta, segment(x, y, delta))
+}
+
+/// [`pace`] given the segment's [`segment`] (which it subtracts half of).
+fn pace_of(x: f64, y: f64, delta: f64, (h, hx, hy, hxx, hxy, hyy): Derivatives) -> Derivatives {
+    let (u, w) = (x.max(0.0).sqrt(), (0.5 * (x + y)).max(0.0).sqrt());
+    let s = u + w;
+    let q = delta / s;
+    // The half sum's derivatives: s = u + w with u' = 1/(2u), w' = 1/(4w) in either end.
+    let inv = |v: f64, c: f64| if v > 0.0 { c / v } else { 0.0 };
+    let (wx, wxx) = (inv(w, 0.25), inv(w * w * w, -1.0 / 16.0));
+    let (sx, sy) = (inv(u, 0.5) + wx, wx);
+    let (sxx, sxy, syy) = (inv(u * u * u, -0.25) + wxx, wxx, wxx);
+    let s2 = s * s;
+    let s3 = s2 * s;
+    let second = |a: f64, b: f64, ab: f64| delta * (2.0 * a * b / s3 - ab / s2);
+    (
+        q - 0.5 * h,
+        -delta * sx / s2 - 0.5 * hx,
+        -delta * sy / s2 - 0.5 * hy,
+        second(sx, sx, sxx) - 0.5 * hxx,
+        second(sx, sy, sxy) - 0.5 * hxy,
+        second(sy, sy, syy) - 0.5 * hyy,
+    )
+}
+
 impl<'a> SpeedsProblem<'a> {
     /// The problem on `sigma` with the `fixed` node speeds (the others are its variables,
     /// scaled by `scale`), towards the `desired` node times: the saddle-point system's layout,
     /// $x_i$ then $y_i$ node by node (half-bandwidth 2).
-    fn new(
-        fixed: &[Option<f64>],
-        sigma: &'a [f64],
-        (desired, smoothness): (&'a [f64], f64),
-        scale: f64,
-    ) -> Self {
+    fn new(fixed: &[Option<f64>], sigma: &'a [f64], desired: Desired<'a>, scale: f64) -> Self {
         let n = fixed.len() - 1;
         let free: Vec<usize> = (0..=n).filter(|&i| fixed[i].is_none()).collect();
         let mut var = vec![None; n + 1];
@@ -737,7 +887,6 @@ impl<'a> SpeedsProblem<'a> {
             var,
             sigma,
             desired,
-            smoothness,
             scale,
             band: Band::zeros(p, 2),
             at_var,
@@ -765,13 +914,13 @@ impl SpeedsProblem<'_> {
     /// The weights $W_i = \partial F / \partial h_i$ at the node times `tau`.
     fn weights(&self, tau: &[f64]) -> Vec<f64> {
         let n = tau.len() - 1;
-        let t = self.desired;
+        let t = self.desired.times;
         let mut w = vec![0.0; n];
         let mut suffix = 0.0;
         for i in (0..n).rev() {
             suffix += tau[i + 1] - t[i + 1];
             let rate = (tau[i + 1] - tau[i]) - (t[i + 1] - t[i]);
-            w[i] = 2.0 * suffix + 2.0 * self.smoothness * rate;
+            w[i] = 2.0 * suffix + 2.0 * self.desired.smoothness * rate;
         }
         w
     }
@@ -783,8 +932,7 @@ impl Smooth for SpeedsProblem<'_> {
     }
 
     fn value(&self, x: &[f64]) -> f64 {
-        let tau = self.times(&self.nodes_of(x));
-        warp_objective(&tau, self.desired, self.smoothness)
+        law_objective(&self.nodes_of(x), self.sigma, self.desired)
     }
 
     fn gradient(&self, x: &[f64], g: &mut [f64]) {
@@ -793,12 +941,15 @@ impl Smooth for SpeedsProblem<'_> {
         g.iter_mut().for_each(|v| *v = 0.0);
         for (i, &wi) in w.iter().enumerate() {
             let d = self.sigma[i + 1] - self.sigma[i];
-            let (_, hx, hy, ..) = segment(nodes[i], nodes[i + 1], d);
+            let seg = segment(nodes[i], nodes[i + 1], d);
+            let (_, hx, hy, ..) = seg;
+            let (p, px, py, ..) = pace_of(nodes[i], nodes[i + 1], d, seg);
+            let p = p - self.desired.pace(i);
             if let Some(j) = self.var[i] {
-                g[j] += wi * hx * self.scale;
+                g[j] += (wi * hx + 2.0 * p * px) * self.scale;
             }
             if let Some(j) = self.var[i + 1] {
-                g[j] += wi * hy * self.scale;
+                g[j] += (wi * hy + 2.0 * p * py) * self.scale;
             }
         }
     }
@@ -836,7 +987,7 @@ impl SpeedsProblem<'_> {
         off: &[f64],
     ) -> bool {
         let n = nodes.len() - 1;
-        let (scale, lam) = (self.scale, self.smoothness);
+        let (scale, lam) = (self.scale, self.desired.smoothness);
         self.band.clear();
         for (j, &node) in self.free.iter().enumerate() {
             let p = self.at_var[j];
@@ -847,25 +998,40 @@ impl SpeedsProblem<'_> {
         }
         for i in 0..n {
             let d = self.sigma[i + 1] - self.sigma[i];
-            let (_, hx, hy, hxx, hxy, hyy) = segment(nodes[i], nodes[i + 1], d);
+            let seg = segment(nodes[i], nodes[i + 1], d);
+            let (_, hx, hy, hxx, hxy, hyy) = seg;
             let (hx, hy) = (hx * scale, hy * scale);
             let c = if exact { w[i] } else { w[i].max(0.0) } * scale * scale;
+            // The pace term d^2: its Gauss-Newton part 2 grad d grad d^T, and 2 d hess d in
+            // the exact matrix.
+            let (p, px, py, pxx, pxy, pyy) = pace_of(nodes[i], nodes[i + 1], d, seg);
+            let p = p - self.desired.pace(i);
+            let (px, py) = (px * scale, py * scale);
+            let cp = if exact { 2.0 * p } else { 0.0 } * scale * scale;
             let (vx, vy) = (self.var[i], self.var[i + 1]);
             if let Some(a) = vx {
                 let pa = self.at_var[a];
-                self.band.add(pa, pa, 2.0 * lam * hx * hx + c * hxx);
+                self.band.add(
+                    pa,
+                    pa,
+                    2.0 * lam * hx * hx + c * hxx + 2.0 * px * px + cp * pxx,
+                );
                 self.band.add(self.at_seg[i], pa, hx);
             }
             if let Some(b) = vy {
                 let pb = self.at_var[b];
-                self.band.add(pb, pb, 2.0 * lam * hy * hy + c * hyy);
+                self.band.add(
+                    pb,
+                    pb,
+                    2.0 * lam * hy * hy + c * hyy + 2.0 * py * py + cp * pyy,
+                );
                 self.band.add(self.at_seg[i], pb, hy);
             }
             if let (Some(a), Some(b)) = (vx, vy) {
                 self.band.add(
                     self.at_var[b],
                     self.at_var[a],
-                    2.0 * lam * hx * hy + c * hxy,
+                    2.0 * lam * hx * hy + c * hxy + 2.0 * px * py + cp * pxy,
                 );
             }
             // -S^{-1} / 2: tridiag(-1, [1, 2, .., 2], -1) / 2 with the sign.
@@ -923,11 +1089,10 @@ fn schedule_law(fixed: &[Option<f64>], sigma: &[f64], desired: &[f64]) -> Option
 pub(crate) fn best_slowing(
     fastest: &[f64],
     sigma: &[f64],
-    desired: &[f64],
-    smoothness: f64,
+    desired: Desired<'_>,
 ) -> (Vec<f64>, f64) {
     let law = |theta: f64| -> Vec<f64> { fastest.iter().map(|b| theta * b).collect() };
-    let f = |theta: f64| warp_objective(&node_times(&law(theta), sigma), desired, smoothness);
+    let f = |theta: f64| law_objective(&law(theta), sigma, desired);
     // The duration scales as 1 / sqrt(theta): search in u = ln theta over theta in
     // [1e-12, 1].
     let (mut lo, mut hi) = (-12.0f64 * std::f64::consts::LN_10, 0.0f64);
@@ -970,9 +1135,20 @@ pub(crate) fn best_slowing(
 /// re-timer both solve their warps here.
 pub(crate) fn minimal_warp_law<const R: usize>(
     chain: Chain<'_, R>,
-    (desired, smoothness): (&[f64], f64),
+    desired: Desired<'_>,
     fastest: &[f64],
     notes: &mut Vec<Warning>,
+) -> Result<(Vec<f64>, SolverInfo)> {
+    minimal_warp_law_within(chain, desired, fastest, notes, MAX_ITERATIONS)
+}
+
+/// [`minimal_warp_law`] with the interior point stopped after `max_iterations`.
+fn minimal_warp_law_within<const R: usize>(
+    chain: Chain<'_, R>,
+    desired: Desired<'_>,
+    fastest: &[f64],
+    notes: &mut Vec<Warning>,
+    max_iterations: usize,
 ) -> Result<(Vec<f64>, SolverInfo)> {
     let Chain {
         stages,
@@ -987,7 +1163,7 @@ pub(crate) fn minimal_warp_law<const R: usize>(
         });
     };
     let n = sigma.len() - 1;
-    let initial = desired_speeds(sigma, desired, fastest);
+    let initial = desired_speeds(sigma, desired.times, fastest);
     let moving = |b: Option<f64>| b.is_some_and(|v| v > 0.0);
     let inner = if moving(ends.0) || moving(ends.1) {
         const LOWERED: f64 = 1e-3;
@@ -1016,8 +1192,9 @@ pub(crate) fn minimal_warp_law<const R: usize>(
     };
     let interior = minimal_warp_speeds(
         (stages, sigma, accel, ends),
-        (desired, smoothness),
+        desired,
         (&initial, fastest, inner.as_deref()),
+        max_iterations,
     );
     let unsettled = match interior {
         Some(found) if found.info.status == SolveStatus::Solved => {
@@ -1031,16 +1208,26 @@ pub(crate) fn minimal_warp_law<const R: usize>(
         accel,
         ends,
         desired,
-        smoothness,
     };
-    // The QPs linearise first at the interior point's last iterate where it stopped short
-    // (an admissible law, usually much closer than the desired speeds).
-    let first = unsettled
-        .as_ref()
-        .map_or(&initial[..], |found| &found.b[..]);
+    // The QPs linearise first at the desired speeds and, where the interior point stopped
+    // short, also at its last iterate (admissible, and closer the farther it got; from an
+    // early iterate the sequence may settle far from the answer): the closer of the two.
+    let objective = |b: &[f64]| law_objective(b, sigma, desired);
     let mut qp_notes = Vec::new();
-    let (b, mut info) = convex::minimal_warp_accel(problem, (first, fastest), &mut qp_notes)?;
-    let objective = |b: &[f64]| warp_objective(&node_times(b, sigma), desired, smoothness);
+    let (mut b, mut info) =
+        convex::minimal_warp_accel(problem, (&initial, fastest), &mut qp_notes)?;
+    if let Some(found) = &unsettled {
+        let mut notes_there = Vec::new();
+        if let Ok((there, info_there)) =
+            convex::minimal_warp_accel(problem, (&found.b, fastest), &mut notes_there)
+        {
+            let iterations = info.iterations + info_there.iterations;
+            if objective(&there) < objective(&b) {
+                (b, info, qp_notes) = (there, info_there, notes_there);
+            }
+            info.iterations = iterations;
+        }
+    }
     // Nothing the QPs settle on is certified: where the interior point's iterate is closer to
     // the schedule, it is the law, with the residual it reached.
     if let Some(found) = unsettled.filter(|found| objective(&found.b) < objective(&b)) {
@@ -1059,7 +1246,7 @@ pub(crate) fn minimal_warp_law<const R: usize>(
     // Where the QPs stall far from the answer (a schedule much slower than the limits
     // allow), the best uniformly slowed fastest law is the answer given.
     let at_rest = |b: Option<f64>| b.is_none_or(|v| v == 0.0);
-    let (slowed, factor) = best_slowing(fastest, sigma, desired, smoothness);
+    let (slowed, factor) = best_slowing(fastest, sigma, desired);
     if at_rest(ends.0) && at_rest(ends.1) && objective(&slowed) < objective(&b) {
         info.status = SolveStatus::AlmostSolved;
         notes.push(Warning::WarpSlowedFastest { factor });
@@ -1107,8 +1294,9 @@ fn node_times(b: &[f64], sigma: &[f64]) -> Vec<f64> {
 /// feasible or a Newton matrix cannot be factored.
 pub(crate) fn minimal_warp_speeds<const R: usize>(
     (stages, sigma, accel, ends): (&[Stage<R>], &[f64], f64, Ends),
-    (desired, smoothness): (&[f64], f64),
+    desired: Desired<'_>,
     (initial, fastest, inner): (&[f64], &[f64], Option<&[f64]>),
+    max_iterations: usize,
 ) -> Option<Interior> {
     let clock = std::time::Instant::now();
     let n = stages.len() - 1;
@@ -1116,7 +1304,7 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
     let scale = speed_scale(stages);
     // A fixed node's part of a row moves to its side.
     let at = |i: usize| fixed[i].unwrap_or(0.0) / scale;
-    let mut problem = SpeedsProblem::new(&fixed, sigma, (desired, smoothness), scale);
+    let mut problem = SpeedsProblem::new(&fixed, sigma, desired, scale);
     let (free, var) = (problem.free.clone(), problem.var.clone());
     // The rows in the scaled free variables: each segment's acceleration rows as the pass
     // takes them (the sides that can bind below the node's bound, $\pm(x_{i+1} - s x_i) \le
@@ -1144,11 +1332,19 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
         }
     }
     let rows = rows.tightest_bounds(free.len());
-    // A schedule the limits allow is its own minimal warp: the objective's global minimum,
-    // 0, where the law through its node times (from the fixed start speed) holds every row.
-    if let Some(b) = schedule_law(&fixed, sigma, desired) {
+    let duration = desired.times[n].abs().max(f64::MIN_POSITIVE);
+    let floor = 1e-8 * duration * duration;
+    // A schedule the limits allow comes back as it is: where the law through its node times
+    // (from the fixed start speed) holds every row and keeps the schedule's pace, its pace
+    // term within PACE_KEPT of the law's own pace deviations (in the sum of squares). Its
+    // middles come from an interpolation of the user's samples or from a law of position
+    // that is not the law's own constant acceleration in the travelled distance, so the two
+    // paces differ by a little even where the schedule is the law; a law that alternates
+    // between rest and twice the speed to keep a schedule from rest at a constant speed at
+    // the nodes has a pace term of the order of its own deviations.
+    if let Some(b) = schedule_law(&fixed, sigma, desired.times) {
         let x: Vec<f64> = free.iter().map(|&i| b[i] / scale).collect();
-        if rows.hold_within_rounding(&x) {
+        if rows.hold_within_rounding(&x) && keeps_pace(&b, sigma, desired) {
             let info = SolverInfo {
                 status: SolveStatus::Solved,
                 iterations: 0,
@@ -1197,9 +1393,7 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
         .into_iter()
         .flatten()
         .find(|x| rows.slacks(x, &mut s))?;
-    let duration = desired[n].abs().max(f64::MIN_POSITIVE);
-    let floor = 1e-8 * duration * duration;
-    let outcome = interior_point(&mut problem, &rows, &mut x, floor)?;
+    let outcome = interior_point(&mut problem, &rows, &mut x, (floor, max_iterations))?;
     Some(Interior {
         b: problem.nodes_of(&x),
         info: SolverInfo {
@@ -1244,9 +1438,18 @@ mod tests {
         let desired: Vec<f64> = (0..=n)
             .map(|i| 0.5 * i as f64 + 0.1 * (i as f64).sin())
             .collect();
+        // Middles off the segments' mean times, so that the schedule's pace enters.
+        let middles: Vec<f64> = (0..n)
+            .map(|i| 0.5 * (desired[i] + desired[i + 1]) + 0.02 * (i as f64).cos())
+            .collect();
         let fixed: Vec<Option<f64>> = (0..=n).map(|i| (i == 0 || i == n).then_some(0.0)).collect();
         for smoothness in [0.0, 0.3] {
-            let mut problem = SpeedsProblem::new(&fixed, &sigma, (&desired, smoothness), 0.7);
+            let schedule = Desired {
+                times: &desired,
+                middles: &middles,
+                smoothness,
+            };
+            let mut problem = SpeedsProblem::new(&fixed, &sigma, schedule, 0.7);
             let free = problem.free.clone();
             let x: Vec<f64> = (0..free.len()).map(|j| 0.05 + 0.04 * j as f64).collect();
             let m = free.len();
@@ -1308,10 +1511,56 @@ mod tests {
                 let mut notes = Vec::new();
                 let (g, _) =
                     convex::minimal_warp_accel(problem, (start, fastest), &mut notes).ok()?;
-                let tau = node_times(&g, problem.sigma);
-                Some(warp_objective(&tau, problem.desired, problem.smoothness))
+                Some(law_objective(&g, problem.sigma, problem.desired))
             })
             .collect()
+    }
+
+    /// A schedule at a constant `speed` from 0: its node times and middles.
+    fn at_speed(sigma: &[f64], speed: f64) -> (Vec<f64>, Vec<f64>) {
+        (
+            sigma.iter().map(|s| s / speed).collect(),
+            sigma
+                .windows(2)
+                .map(|w| 0.5 * (w[0] + w[1]) / speed)
+                .collect(),
+        )
+    }
+
+    /// The schedule of the law with squared node speeds `b`: its node times and its times at
+    /// each segment's middle, by the constant acceleration's own formula ($\Delta/2 = p t +
+    /// a t^2/2$, $a = (y - x)/(2\Delta)$), not by [`pace`].
+    fn law_schedule(b: &[f64], sigma: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let tau = node_times(b, sigma);
+        let middles = (0..b.len() - 1)
+            .map(|i| {
+                let delta = sigma[i + 1] - sigma[i];
+                let (p, a) = (b[i].sqrt(), (b[i + 1] - b[i]) / (2.0 * delta));
+                let half = if a.abs() < 1e-12 * (b[i] + b[i + 1]) / delta {
+                    0.5 * delta / p
+                } else {
+                    (-p + (p * p + a * delta).sqrt()) / a
+                };
+                tau[i] + half
+            })
+            .collect();
+        (tau, middles)
+    }
+
+    /// The pace deviation is the time to a segment's middle under its constant acceleration,
+    /// less half the segment's duration.
+    #[test]
+    fn the_pace_is_the_time_to_the_middle_less_half_the_segment() {
+        for (x, y) in [(0.0, 1.0), (1.0, 0.0), (0.3, 0.7), (2.0, 0.02), (0.5, 0.5)] {
+            let sigma = [0.0, 0.04];
+            let (tau, middles) = law_schedule(&[x, y], &sigma);
+            let want = middles[0] - 0.5 * tau[1];
+            let got = pace(x, y, 0.04).0;
+            assert!(
+                (got - want).abs() <= 1e-12 * tau[1],
+                "({x}, {y}): {got} against {want}"
+            );
+        }
     }
 
     fn chain_stages(coef: &[(f64, f64, f64)], sigma: &[f64]) -> Vec<Stage<4>> {
@@ -1334,6 +1583,21 @@ mod tests {
             .collect()
     }
 
+    /// The chain from rest to rest of `stages` on `sigma` with the unit acceleration limit.
+    fn at_rest<'a>(
+        stages: &'a [Stage<4>],
+        leans: &'a [crate::refine::chain::Lean<4>],
+        sigma: &'a [f64],
+    ) -> Chain<'a, 4> {
+        Chain {
+            stages,
+            leans,
+            sigma,
+            accel: Some(1.0),
+            ends: (Some(0.0), Some(0.0)),
+        }
+    }
+
     /// A random chain from rest to rest on `nodes` nodes `delta` apart, and its fastest law.
     fn rest_chain(
         nodes: usize,
@@ -1343,17 +1607,58 @@ mod tests {
         let sigma: Vec<f64> = (0..nodes).map(|k| k as f64 * delta).collect();
         let stages = chain_stages(coef, &sigma);
         let all = leans(&stages, &sigma, false);
-        let ends = (Some(0.0), Some(0.0));
-        let chain = Chain {
-            stages: &stages,
-            leans: &all,
-            sigma: &sigma,
-            accel: Some(1.0),
-            ends,
-        };
+        let chain = at_rest(&stages, &all, &sigma);
         let mut ws = reachability::Workspace::default();
         reachability::solve(chain, false, &mut ws).expect("rest is feasible");
         (sigma, stages, ws.x)
+    }
+
+    /// A schedule from rest at a constant speed slow enough that the law through its node
+    /// times, alternating between rest and twice the speed, meets every row: the minimal warp
+    /// is solved, has a twentieth of that law's pace term (most of what is left is the first
+    /// segment's, from rest, which no law from rest avoids), and runs
+    /// at the schedule's speed (to 1e-6) but for a transient at either end (the law from rest
+    /// rings for a few nodes as it catches up, the node times still pulling it that way).
+    #[test]
+    fn a_slow_schedule_from_rest_is_kept_between_the_nodes_too() {
+        let nodes = 80;
+        let (sigma, stages, fastest) = rest_chain(nodes, 0.05, &[(0.0, 0.0, 3.0); 80]);
+        let all = leans(&stages, &sigma, false);
+        let chain = at_rest(&stages, &all, &sigma);
+        let (times, middles) = at_speed(&sigma, 0.1);
+        let desired = Desired {
+            times: &times,
+            middles: &middles,
+            smoothness: 0.0,
+        };
+        let fixed: Vec<Option<f64>> = (0..nodes).map(|i| (i == 0).then_some(0.0)).collect();
+        let alternating = schedule_law(&fixed, &sigma, &times).expect("a law through the times");
+        assert!(
+            violation(&alternating, &stages, &sigma, 1.0) <= 1e-9,
+            "it meets every row"
+        );
+        assert!(
+            alternating[1] > 0.03 && alternating[2] < 1e-12,
+            "and alternates"
+        );
+        let mut notes = Vec::new();
+        let (b, info) = minimal_warp_law(chain, desired, &fastest, &mut notes).expect("a law");
+        assert_eq!(info.status, SolveStatus::Solved, "{notes:?}");
+        assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
+        for (i, &bi) in b.iter().enumerate().take(nodes - 15).skip(15) {
+            assert!((bi / 0.01 - 1.0).abs() <= 1e-6, "node {i}: {bi} in {b:?}");
+        }
+        let pace_term = |b: &[f64]| {
+            law_objective(b, &sigma, desired) - {
+                warp_objective(&node_times(b, &sigma), &times, 0.0)
+            }
+        };
+        assert!(
+            pace_term(&b) <= 0.05 * pace_term(&alternating),
+            "pace term {} against the alternating law's {}",
+            pace_term(&b),
+            pace_term(&alternating)
+        );
     }
 
     proptest! {
@@ -1415,20 +1720,22 @@ mod tests {
             let (sigma, stages, fastest) = rest_chain(nodes, delta, &coef);
             let ends = (Some(0.0), Some(0.0));
             // Desired: a constant speed above every bound, so faster than the law can be.
-            let desired: Vec<f64> = sigma.iter().map(|s| s / speed).collect();
-            let initial: Vec<f64> = fastest.iter().map(|&b| b.min(speed * speed)).collect();
+            let (times, middles) = at_speed(&sigma, speed);
             let lambda = smooth.unwrap_or(0.0);
+            let desired = Desired { times: &times, middles: &middles, smoothness: lambda };
+            let initial: Vec<f64> = fastest.iter().map(|&b| b.min(speed * speed)).collect();
             let Interior { b, info, .. } = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
-                (&desired, lambda),
+                desired,
                 (&initial, &fastest, None),
+                MAX_ITERATIONS,
             )
             .expect("a start");
             prop_assert_eq!(info.status, SolveStatus::Solved);
             prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
-            let f = warp_objective(&node_times(&b, &sigma), &desired, lambda);
+            let f = law_objective(&b, &sigma, desired);
             let problem = convex::WarpProblem {
-                stages: &stages, sigma: &sigma, accel: 1.0, ends, desired: &desired, smoothness: lambda,
+                stages: &stages, sigma: &sigma, accel: 1.0, ends, desired,
             };
             for fg in gauss_newton_objectives(problem, &[&initial, &fastest], &fastest) {
                 prop_assert!(f <= fg * (1.0 + 1e-6) + 1e-15, "interior point {f}, Gauss-Newton {fg}");
@@ -1466,20 +1773,22 @@ mod tests {
                 .collect();
             let inner = pass(&lowered, 1.0 - 1e-3, ends);
             prop_assume!(inner.is_some());
-            let desired: Vec<f64> = sigma.iter().map(|s| s / speed).collect();
+            let (times, middles) = at_speed(&sigma, speed);
+            let desired = Desired { times: &times, middles: &middles, smoothness: 0.0 };
             let initial: Vec<f64> = fastest.iter().map(|&b| b.min(speed * speed)).collect();
             let Interior { b, info, .. } = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
-                (&desired, 0.0),
+                desired,
                 (&initial, &fastest, inner.as_deref()),
+                MAX_ITERATIONS,
             )
             .expect("a start");
             prop_assert_eq!(info.status, SolveStatus::Solved);
             prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
             prop_assert_eq!(b[0], fraction * largest);
-            let f = warp_objective(&node_times(&b, &sigma), &desired, 0.0);
+            let f = law_objective(&b, &sigma, desired);
             let problem = convex::WarpProblem {
-                stages: &stages, sigma: &sigma, accel: 1.0, ends, desired: &desired, smoothness: 0.0,
+                stages: &stages, sigma: &sigma, accel: 1.0, ends, desired,
             };
             for fg in gauss_newton_objectives(problem, &[&initial, &fastest], &fastest) {
                 prop_assert!(f <= fg * (1.0 + 1e-6) + 1e-15, "interior point {f}, Gauss-Newton {fg}");
@@ -1491,36 +1800,38 @@ mod tests {
         /// farther from the schedule than the interior point's last iterate nor than the QPs
         /// from the desired speeds; `solved` only where the interior point converged or the
         /// QPs' law won, and a law that is the iterate says so. Schedules from rest at a
-        /// constant speed below what the chain allows. (On these short chains the interior
-        /// point converges within its iterations; where it stops short the fallback is
-        /// checked by `minimal_warp_says_when_it_did_not_settle` in `tests/refine.rs` and by
-        /// the held lab track in `tests/cli.rs`.)
+        /// constant speed below what the chain allows, the interior point stopped after a
+        /// random number of iterations (from 1, so that the fallback runs) or its default.
         #[test]
         fn the_warp_is_no_farther_than_any_of_its_methods(
             nodes in 5usize..80,
             delta in 0.005f64..0.05,
             coef in prop::collection::vec((-1.0f64..1.0, -20.0f64..20.0, 0.2f64..3.0), 80),
             fraction in 0.05f64..0.6,
+            cap in prop::option::of(1usize..40),
         ) {
+            let cap = cap.unwrap_or(MAX_ITERATIONS);
             let (sigma, stages, fastest) = rest_chain(nodes, delta, &coef);
             let all = leans(&stages, &sigma, false);
             let ends = (Some(0.0), Some(0.0));
             let chain = Chain { stages: &stages, leans: &all, sigma: &sigma, accel: Some(1.0), ends };
             // A constant speed from t = 0, a fraction of the fastest law's mean speed.
             let mean = sigma[nodes - 1] / node_times(&fastest, &sigma)[nodes - 1];
-            let desired: Vec<f64> = sigma.iter().map(|s| s / (fraction * mean)).collect();
+            let (times, middles) = at_speed(&sigma, fraction * mean);
+            let desired = Desired { times: &times, middles: &middles, smoothness: 0.0 };
             let mut notes = Vec::new();
-            let (b, info) = minimal_warp_law(chain, (&desired, 0.0), &fastest, &mut notes)
+            let (b, info) = minimal_warp_law_within(chain, desired, &fastest, &mut notes, cap)
                 .expect("a law");
             prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
-            let f = warp_objective(&node_times(&b, &sigma), &desired, 0.0);
-            let initial = desired_speeds(&sigma, &desired, &fastest);
+            let f = law_objective(&b, &sigma, desired);
+            let initial = desired_speeds(&sigma, &times, &fastest);
             if let Some(found) = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
-                (&desired, 0.0),
+                desired,
                 (&initial, &fastest, None),
+                cap,
             ) {
-                let fi = warp_objective(&node_times(&found.b, &sigma), &desired, 0.0);
+                let fi = law_objective(&found.b, &sigma, desired);
                 prop_assert!(f <= fi * (1.0 + 1e-12) + 1e-15, "law {f}, interior point {fi}");
                 let iterate = notes.iter().any(|w| matches!(w, Warning::WarpNotConverged { .. }));
                 prop_assert!(!iterate || info.status == SolveStatus::AlmostSolved);
@@ -1530,7 +1841,7 @@ mod tests {
                 }
             }
             let problem = convex::WarpProblem {
-                stages: &stages, sigma: &sigma, accel: 1.0, ends, desired: &desired, smoothness: 0.0,
+                stages: &stages, sigma: &sigma, accel: 1.0, ends, desired,
             };
             for fg in gauss_newton_objectives(problem, &[&initial], &fastest) {
                 // (A QP law that stands still somewhere takes forever: no comparison.)
@@ -1555,11 +1866,12 @@ mod tests {
             prop_assume!(fastest[1..nodes - 1].iter().all(|&b| b > 0.0));
             let ends = (Some(0.0), Some(0.0));
             let slow: Vec<f64> = fastest.iter().map(|b| fraction * b).collect();
-            let desired = node_times(&slow, &sigma);
+            let (desired, middles) = law_schedule(&slow, &sigma);
             let Interior { b, .. } = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
-                (&desired, 0.0),
+                Desired { times: &desired, middles: &middles, smoothness: 0.0 },
                 (&slow, &fastest, None),
+                MAX_ITERATIONS,
             )
             .expect("a start");
             let tau = node_times(&b, &sigma);

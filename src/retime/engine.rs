@@ -60,8 +60,9 @@ pub(crate) struct Cache<const R: usize> {
     pub(super) ws: Workspace,
     /// The last law's node times.
     pub(super) times: Vec<f64>,
-    /// The schedule's node times from now, for a re-time that keeps one.
+    /// The schedule's node times and segment middles from now, for a re-time that keeps one.
     desired: Vec<f64>,
+    middles: Vec<f64>,
     /// The controllable sets under the changes from the robot on (see `Core::moved_to`).
     spare: Vec<(f64, f64)>,
     /// The states of a braking start (see `Core::brake`).
@@ -305,6 +306,7 @@ impl<const R: usize> Core<R> {
                 ws,
                 times: Vec::with_capacity(n),
                 desired: Vec::new(),
+                middles: Vec::new(),
                 spare: Vec::with_capacity(n),
                 brake: Vec::with_capacity(n),
                 dirty: (0, 0),
@@ -413,32 +415,28 @@ impl<const R: usize> Core<R> {
                     start += 2.0 * d / (pair[0].max(0.0).sqrt() + pair[1].max(0.0).sqrt());
                 }
             }
-            cache.desired.clear();
-            for w in first..=last {
-                let at = if schedule.by_parameter {
-                    cache.sigma[w]
-                } else {
-                    cache.work[w].s
-                };
-                let t = schedule.law.time_at(at) - start;
-                // Never earlier than the node before (as the refiner's desired times).
-                let t = cache.desired.last().map_or(t, |&prev: &f64| t.max(prev));
-                cache.desired.push(t);
-            }
-            if cache.desired.iter().any(|t| !t.is_finite()) {
-                return Err(Error::NotFinite {
-                    field: "schedule",
-                    value: f64::NAN,
-                });
-            }
+            let (work, sigma) = (&cache.work, &cache.sigma);
+            warp::schedule_times(
+                schedule.law.as_ref(),
+                (first..=last).map(|w| {
+                    if schedule.by_parameter {
+                        sigma[w]
+                    } else {
+                        work[w].s
+                    }
+                }),
+                start,
+                (&mut cache.desired, &mut cache.middles),
+                "schedule",
+            )?;
             let fastest = std::mem::take(&mut cache.ws.x);
             let mut notes = Vec::new();
-            let (law, info) = warp::minimal_warp_law(
-                chain,
-                (&cache.desired, schedule.smoothness),
-                &fastest,
-                &mut notes,
-            )?;
+            let desired = warp::Desired {
+                times: &cache.desired,
+                middles: &cache.middles,
+                smoothness: schedule.smoothness,
+            };
+            let (law, info) = warp::minimal_warp_law(chain, desired, &fastest, &mut notes)?;
             cache.ws.x = law;
             solver = info;
         }
