@@ -685,7 +685,7 @@ mod tests {
         /// Random robots and paths (facing along, at 400 segments, `strict`), schedules the
         /// wheels allow everywhere (the fastest law slowed), faster than they allow in places,
         /// and slower than they allow everywhere, with and without Am: the minimal warp is
-        /// solved (but see below), within the limits on the dense resampling (`strict`), and
+        /// solved, within the limits on the dense resampling (`strict`), and
         /// no worse than the independent solves: the Gauss-Newton QPs on Clarabel from the
         /// desired speeds and from the fastest law under Am, the general QP without.
         #[test]
@@ -741,9 +741,7 @@ mod tests {
             let (refined, scales) = refiner
                 .solve_scaled(Objective::MinimalWarp(schedule.as_ref()))
                 .expect("solves");
-            // Solved, except on schedules slower than the wheels allow everywhere (from rest,
-            // where the interior point does not converge): there the interior point's last
-            // iterate or the Gauss-Newton QPs' law, almost solved and saying so.
+            // Solved, with no warning of how the warp ended.
             let status = refined.report.solver.status;
             let says = refined.report.warnings.iter().any(|w| {
                 matches!(
@@ -753,7 +751,7 @@ mod tests {
                         | Warning::WarpSlowedFastest { .. }
                 )
             });
-            prop_assert!(status == SolveStatus::Solved || (kind == 2 && says),
+            prop_assert!(status == SolveStatus::Solved && !says,
                 "schedule kind {}: {:?}, {:?}", kind, status, refined.report.warnings);
             prop_assert!(refined.report.max_wheel_speed <= um * (1.0 + 1e-9));
             if let (Some(a), Some(peak)) = (am, refined.report.max_wheel_accel) {
