@@ -1190,10 +1190,15 @@ fn minimal_warp_law_within<const R: usize>(
     } else {
         None
     };
+    let catch_up = catch_up_law(chain, desired.times, fastest, &initial);
     let interior = minimal_warp_speeds(
         (stages, sigma, accel, ends),
         desired,
-        (&initial, fastest, inner.as_deref()),
+        (
+            catch_up.as_deref().unwrap_or(&initial),
+            fastest,
+            inner.as_deref(),
+        ),
         max_iterations,
     );
     let unsettled = match interior {
@@ -1253,6 +1258,44 @@ fn minimal_warp_law_within<const R: usize>(
         return Ok((slowed, info));
     }
     Ok((b, info))
+}
+
+/// Where the fastest law is behind the `desired` node times at the start (a law from rest,
+/// or a robot held), the law that catches up as fast as it can and then runs at the desired
+/// speeds: the time-optimal law under the fastest law's speeds up to the first node it
+/// reaches no later than the schedule and the `initial` (desired) squared speeds from there.
+/// The minimal warp is near it where the schedule is feasible once caught up, so the
+/// interior point starts there. `None` where the fastest law is not behind, never catches
+/// up, or the pass fails.
+fn catch_up_law<const R: usize>(
+    chain: Chain<'_, R>,
+    desired: &[f64],
+    fastest: &[f64],
+    initial: &[f64],
+) -> Option<Vec<f64>> {
+    let tau = node_times(fastest, chain.sigma);
+    let caught = (0..tau.len()).find(|&k| tau[k] <= desired[k])?;
+    if caught == 0 {
+        return None;
+    }
+    let capped: Vec<Stage<R>> = chain
+        .stages
+        .iter()
+        .enumerate()
+        .map(|(i, st)| Stage {
+            b_max: st
+                .b_max
+                .min(if i < caught { fastest[i] } else { initial[i] }),
+            ..*st
+        })
+        .collect();
+    let capped_chain = Chain {
+        stages: &capped,
+        ..chain
+    };
+    windowed::time_optimal(capped_chain, TimeOptimalSolver::Reachability)
+        .ok()
+        .map(|found| found.0)
 }
 
 /// The desired squared speed of each node (the mean of its segments' speeds under the
