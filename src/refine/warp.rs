@@ -16,8 +16,8 @@
 //! time and leave the schedule in between: the node times fix only the sums
 //! $\sqrt{x_i} + \sqrt{x_{i+1}}$ of neighbouring node speeds, and a schedule from rest at a
 //! constant speed $v$ is kept at the nodes by a law that alternates between rest and $2v$
-//! node by node, which the limits allow at low speeds; the nearly flat directions on the way
-//! there also left the method below hundreds of iterations from converging. With speed limits
+//! node by node, which the limits allow at low speeds (and the nearly flat directions towards
+//! that law cost the method below hundreds of iterations). With speed limits
 //! only the law holds one speed per segment, $d_i = 0$, and the pace term is the constant
 //! $\sum c_i^2$, left out.
 //!
@@ -509,6 +509,7 @@ pub(crate) struct Desired<'a> {
     pub times: &'a [f64],
     /// $t_{i+1/2}$, the schedule at the mean of segment `i`'s end positions.
     pub middles: &'a [f64],
+    /// $\lambda$, the smoothness term's weight.
     pub smoothness: f64,
 }
 
@@ -548,10 +549,10 @@ pub(crate) fn law_objective(b: &[f64], sigma: &[f64], desired: Desired<'_>) -> f
 
 /// Fraction of a law's own squared pace deviations within which its pace term counts as the
 /// schedule's pace kept (see `minimal_warp_speeds`): the paces within half of the law's own
-/// in the root mean square. The fastest law slowed, sampled at its nodes and interpolated,
-/// keeps it to 7 % (the first segment from rest, which the interpolation cannot follow,
-/// half of that); a law that alternates to keep node times has a pace term of the order of
-/// its own, its schedule's pace being near zero.
+/// in the root mean square. An admissible law sampled at its nodes and interpolated keeps
+/// well within it (most of the difference is on the first segment from rest, which an
+/// interpolation of the samples does not follow); a law that alternates to keep node times
+/// has a pace term of the order of its own, its schedule's pace being near zero.
 const PACE_KEPT: f64 = 0.25;
 
 /// Whether the law with squared node speeds `b` keeps the pace of `desired`: its pace term
@@ -1123,13 +1124,14 @@ pub(crate) fn best_slowing(
 }
 
 /// Squared node speeds of the minimal warp on `chain` (an acceleration limit among its
-/// settings) towards the `desired` node times, from its admissible `fastest` law (the
-/// time-optimal one): the interior point started from the desired speeds clipped to
-/// `fastest`, or, where a fixed nonzero end speed leaves that start outside a row, from the
-/// fastest law under limits lowered by 1e-3 (strictly inside every row); the Gauss-Newton QPs
-/// on Clarabel where it has no start or does not converge (from its last iterate then, which
-/// is the law where it is closer to the schedule than theirs: `almost_solved` with
-/// [`Warning::WarpNotConverged`]), never farther from the schedule than the best uniformly
+/// settings) towards the `desired` schedule, from its admissible `fastest` law (the
+/// time-optimal one): the interior point started from the law that catches up with the
+/// schedule ([`catch_up_law`], where the fastest law is behind it) or the desired speeds
+/// clipped to `fastest`, or, where a fixed nonzero end speed leaves that start outside a row,
+/// from the fastest law under limits lowered by 1e-3 (strictly inside every row); the
+/// Gauss-Newton QPs on Clarabel where it has no start or does not converge (from the desired
+/// speeds and from its last iterate then, which is the law where it is closer to the
+/// schedule than theirs: `almost_solved` with [`Warning::WarpNotConverged`]), never farther from the schedule than the best uniformly
 /// slowed `fastest` (admissible with the ends at rest, and then given `almost_solved` with
 /// [`Warning::WarpSlowedFastest`]). The offline refiner and the online
 /// re-timer both solve their warps here.
@@ -1260,13 +1262,13 @@ fn minimal_warp_law_within<const R: usize>(
     Ok((b, info))
 }
 
-/// Where the fastest law is behind the `desired` node times at the start (a law from rest,
-/// or a robot held), the law that catches up as fast as it can and then runs at the desired
-/// speeds: the time-optimal law under the fastest law's speeds up to the first node it
-/// reaches no later than the schedule and the `initial` (desired) squared speeds from there.
-/// The minimal warp is near it where the schedule is feasible once caught up, so the
-/// interior point starts there. `None` where the fastest law is not behind, never catches
-/// up, or the pass fails.
+/// Where the fastest law is behind the `desired` node times after the start (a law from
+/// rest, or a robot held), the law that catches up as fast as it can and then runs at the
+/// desired speeds: the time-optimal law under the fastest law's speeds up to the first node
+/// it reaches no later than the schedule and the `initial` (desired) squared speeds from
+/// there. The minimal warp is near it where the schedule is feasible once caught up, so the
+/// interior point starts there. `None` where the fastest law is not behind at the first
+/// node after the start, never catches up, or the pass fails.
 fn catch_up_law<const R: usize>(
     chain: Chain<'_, R>,
     desired: &[f64],
@@ -1274,8 +1276,8 @@ fn catch_up_law<const R: usize>(
     initial: &[f64],
 ) -> Option<Vec<f64>> {
     let tau = node_times(fastest, chain.sigma);
-    let caught = (0..tau.len()).find(|&k| tau[k] <= desired[k])?;
-    if caught == 0 {
+    let caught = (1..tau.len()).find(|&k| tau[k] <= desired[k])?;
+    if caught == 1 {
         return None;
     }
     let capped: Vec<Stage<R>> = chain
@@ -1840,8 +1842,8 @@ mod tests {
 
         /// Whatever ends the minimal warp (the interior point converged, or stopped short and
         /// the QPs took over from its last iterate), the law meets every constraint and is no
-        /// farther from the schedule than the interior point's last iterate nor than the QPs
-        /// from the desired speeds; `solved` only where the interior point converged or the
+        /// farther from the schedule than the interior point's last iterate (from the same
+        /// start) nor than the QPs from the desired speeds; `solved` only where the interior point converged or the
         /// QPs' law won, and a law that is the iterate says so. Schedules from rest at a
         /// constant speed below what the chain allows, the interior point stopped after a
         /// random number of iterations (from 1, so that the fallback runs) or its default.
@@ -1868,10 +1870,11 @@ mod tests {
             prop_assert!(violation(&b, &stages, &sigma, 1.0) <= 1e-9);
             let f = law_objective(&b, &sigma, desired);
             let initial = desired_speeds(&sigma, &times, &fastest);
+            let start = catch_up_law(chain, &times, &fastest, &initial);
             if let Some(found) = minimal_warp_speeds(
                 (&stages, &sigma, 1.0, ends),
                 desired,
-                (&initial, &fastest, None),
+                (start.as_deref().unwrap_or(&initial), &fastest, None),
                 cap,
             ) {
                 let fi = law_objective(&found.b, &sigma, desired);
