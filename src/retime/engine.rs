@@ -133,7 +133,8 @@ pub(crate) struct Core<const R: usize> {
     pub(super) schedule: Option<Schedule>,
 }
 
-/// A schedule the re-times keep to: the minimal warp of its node times (with the
+/// A schedule the re-times keep to: the minimal warp of its times at the nodes and segment
+/// middles (with the
 /// smoothness term of [`RefineSettings::smoothness`](crate::refine::RefineSettings::smoothness)) in place of the time-optimal law.
 #[derive(Debug, Clone)]
 pub(crate) struct Schedule {
@@ -406,8 +407,8 @@ impl<const R: usize> Core<R> {
         let mut solver = windowed(chain, &mut cache.ws)?;
         if let Some(schedule) = &self.schedule {
             // From the time the law starts (after a braking start, when the braking ends),
-            // the schedule's node times from then: the minimal warp of those, from the
-            // fastest law just solved.
+            // the schedule's node times and middles from then: the minimal warp of those, from
+            // the fastest law just solved.
             let mut start = state.time;
             if let Some(from) = plan.braked_from {
                 for (k, pair) in cache.brake.windows(2).enumerate() {
