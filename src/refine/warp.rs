@@ -1592,6 +1592,54 @@ mod tests {
         (tau, middles)
     }
 
+    /// The schedule's times at the nodes and middles: a constant speed's exactly, never
+    /// earlier than the node before where the positions step back, each middle within its
+    /// segment's times; a time that is not finite is an error naming the law's field.
+    #[test]
+    fn schedule_times_are_the_laws_at_the_nodes_and_middles() {
+        use crate::timing::ConstantSpeed;
+        let law = ConstantSpeed::new(0.5, 10.0).expect("valid");
+        let (mut times, mut middles) = (Vec::new(), Vec::new());
+        let at = [0.0, 1.0, 3.0, 2.999, 6.0];
+        schedule_times(
+            &law,
+            at.iter().copied(),
+            1.0,
+            (&mut times, &mut middles),
+            "t",
+        )
+        .expect("finite");
+        assert_eq!(times, vec![-1.0, 1.0, 5.0, 5.0, 11.0]);
+        let want = [0.0, 3.0, 5.0, 7.999];
+        for (m, w) in middles.iter().zip(want) {
+            assert!((m - w).abs() <= 1e-12, "{middles:?}");
+        }
+        // Where the positions step back, the segment's times are equal and its middle is
+        // clamped to them.
+        schedule_times(
+            &law,
+            [0.0, 2.0, 1.0].into_iter(),
+            0.0,
+            (&mut times, &mut middles),
+            "t",
+        )
+        .expect("finite");
+        assert_eq!(
+            (times.clone(), middles.clone()),
+            (vec![0.0, 4.0, 4.0], vec![2.0, 4.0])
+        );
+        // Not finite: the error names the field.
+        let err = schedule_times(
+            &law,
+            [0.0, f64::NAN].into_iter(),
+            0.0,
+            (&mut times, &mut middles),
+            "desired timing",
+        )
+        .expect_err("not finite");
+        assert!(err.to_string().contains("desired timing"), "{err}");
+    }
+
     /// The pace deviation is the time to a segment's middle under its constant acceleration,
     /// less half the segment's duration.
     #[test]
