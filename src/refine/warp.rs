@@ -1406,9 +1406,11 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
     // the ends at rest): z = theta x + eps with eps_j a quarter of (1 - theta) times the least
     // of 1 and the limits of the rows at j. A row, its coefficients at most 1 in size, then
     // takes at most theta h + (1 - theta) h / 2 < h, and every free node is positive, also
-    // where x is zero. The desired speeds clipped to the fastest law where that is admissible,
-    // else the fastest law.
-    const THETA: f64 = 0.9;
+    // where x is zero. The caller's law (the catch-up law, or the desired speeds clipped to
+    // the fastest law) where that is admissible, else the fastest law. Close to the law
+    // (1 % inside), as the interior point needs fewer iterations from there where the law
+    // runs along many active rows (a catch-up from rest or after a hold) than from 10 %.
+    const THETA: f64 = 0.99;
     let mut eps = vec![1.0f64; free.len()];
     for r in 0..rows.len() {
         if rows.h[r] > 0.0 {
