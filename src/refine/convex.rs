@@ -304,7 +304,8 @@ const WARP_TIME_RESOLUTION: f64 = 1e-8;
 const GN_DAMPING: f64 = 1e-3;
 
 /// The minimal-warp problem under an acceleration limit: node stages and distances, the
-/// limit, the fixed ends, the desired node times and the smoothness weight.
+/// limit, the fixed ends, and the desired schedule (node times, segment middles and the
+/// smoothness weight).
 #[derive(Clone, Copy)]
 pub(crate) struct WarpProblem<'a, const R: usize> {
     pub stages: &'a [Stage<R>],

@@ -400,7 +400,8 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
 
     /// The time-optimal shared law (strict's loop when asked), with the acceleration scales
     /// strict ended with; with a `schedule` of the common parameter (and an acceleration
-    /// limit), the minimal warp of its node times instead (without the smoothness term).
+    /// limit), the minimal warp of it instead (its times at the nodes and segment middles,
+    /// without the smoothness term).
     pub(crate) fn solve(
         &self,
         schedule: Option<&dyn TimingLaw>,
