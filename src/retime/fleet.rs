@@ -51,8 +51,8 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
 
     /// A shared re-timer whose laws minimise `goal`: with [`Goal::Schedule`] (a schedule of
     /// the common parameter) the original law is the minimal warp of the schedule (its times
-    /// at the nodes and segment middles), and so is every re-time from the state's [`RetimeState::time`] on (without the
-    /// smoothness term).
+    /// at the nodes and segment middles), and so is every re-time from the state's
+    /// [`RetimeState::time`] on (without the smoothness term).
     ///
     /// # Errors
     /// As [`SharedRetimer::new`], and the minimal warp's solver errors.
