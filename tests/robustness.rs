@@ -1352,8 +1352,8 @@ fn a_push_too_far_is_named_by_its_place_in_the_file() {
 }
 
 /// A schedule far slower than the limits need (0.005 m/s on the valid problem): the law given
-/// is near it (its duration within 5 %; the Gauss-Newton QPs alone stall at a law of
-/// 4.7e7 s), solved, and within the acceleration limit.
+/// is near it (its duration within 5 %; the Gauss-Newton QPs alone stall far from it), solved,
+/// and within the acceleration limit.
 #[test]
 fn a_very_slow_schedule_gets_a_law_near_it() {
     let v = with(

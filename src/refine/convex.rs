@@ -473,7 +473,7 @@ impl<const R: usize> WarpProblem<'_, R> {
             );
             zero.row(
                 &[(ip + i, 1.0), (ib + i, -dx), (ib + i + 1, -dy)],
-                d - self.desired.pace(i),
+                d - self.desired.schedule_pace(i),
             );
         }
         for (i, v) in values.iter().enumerate() {

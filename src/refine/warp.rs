@@ -16,8 +16,8 @@
 //! time and leave the schedule in between: the node times fix only the sums
 //! $\sqrt{x_i} + \sqrt{x_{i+1}}$ of neighbouring node speeds, and a schedule from rest at a
 //! constant speed $v$ is kept at the nodes by a law that alternates between rest and $2v$
-//! node by node, which the limits allow at low speeds (and the nearly flat directions towards
-//! that law cost the method below hundreds of iterations). With speed limits
+//! node by node, which the limits allow at low speeds (and whose nearly flat neighbourhood
+//! slows the method below down). With speed limits
 //! only the law holds one speed per segment, $d_i = 0$, and the pace term is the constant
 //! $\sum c_i^2$, left out.
 //!
@@ -516,7 +516,7 @@ pub(crate) struct Desired<'a> {
 impl Desired<'_> {
     /// The schedule's own pace deviation on segment `i`: its time to the middle less half its
     /// time over the segment, $t_{i+1/2} - (t_i + t_{i+1})/2$ (zero at a constant speed).
-    pub(crate) fn pace(&self, i: usize) -> f64 {
+    pub(crate) fn schedule_pace(&self, i: usize) -> f64 {
         self.middles[i] - 0.5 * (self.times[i] + self.times[i + 1])
     }
 }
@@ -530,21 +530,30 @@ pub(crate) fn law_objective(b: &[f64], sigma: &[f64], desired: Desired<'_>) -> f
         smoothness,
         ..
     } = desired;
-    // Three roots a segment: the node times' and the middle's ([`pace`] in closed form).
     let (mut f, mut tau) = (0.0, 0.0);
-    let mut p = b[0].max(0.0).sqrt();
     for i in 0..b.len() - 1 {
         let delta = sigma[i + 1] - sigma[i];
-        let q = b[i + 1].max(0.0).sqrt();
-        let middle = (0.5 * (b[i] + b[i + 1])).max(0.0).sqrt();
-        let h = 2.0 * delta / (p + q);
+        let h = segment_time(b[i], b[i + 1], delta);
         tau += h;
         let rate = h - (t[i + 1] - t[i]);
-        let pace_deviation = delta / (p + middle) - 0.5 * h - desired.pace(i);
-        f += (tau - t[i + 1]).powi(2) + smoothness * rate * rate + pace_deviation.powi(2);
-        p = q;
+        let pace_deviation = middle_time(b[i], b[i + 1], delta) - 0.5 * h;
+        f += (tau - t[i + 1]).powi(2)
+            + smoothness * rate * rate
+            + (pace_deviation - desired.schedule_pace(i)).powi(2);
     }
     f
+}
+
+/// Duration of a segment of length `delta` at constant path acceleration between squared
+/// speeds `x` and `y`.
+fn segment_time(x: f64, y: f64, delta: f64) -> f64 {
+    2.0 * delta / (x.max(0.0).sqrt() + y.max(0.0).sqrt())
+}
+
+/// Time to the middle of that segment: the squared speed is linear in the distance under a
+/// constant acceleration, so it is $(x + y)/2$ there.
+fn middle_time(x: f64, y: f64, delta: f64) -> f64 {
+    delta / (x.max(0.0).sqrt() + (0.5 * (x + y)).max(0.0).sqrt())
 }
 
 /// Fraction of a law's own squared pace deviations within which its pace term counts as the
@@ -560,8 +569,9 @@ const PACE_KEPT: f64 = 0.25;
 fn keeps_pace(b: &[f64], sigma: &[f64], desired: Desired<'_>) -> bool {
     let (mut term, mut own) = (0.0, 0.0);
     for i in 0..b.len() - 1 {
-        let d = pace(b[i], b[i + 1], sigma[i + 1] - sigma[i]).0;
-        term += (d - desired.pace(i)).powi(2);
+        let delta = sigma[i + 1] - sigma[i];
+        let d = middle_time(b[i], b[i + 1], delta) - 0.5 * segment_time(b[i], b[i + 1], delta);
+        term += (d - desired.schedule_pace(i)).powi(2);
         own += d * d;
     }
     term <= PACE_KEPT * own
@@ -945,7 +955,7 @@ impl Smooth for SpeedsProblem<'_> {
             let seg = segment(nodes[i], nodes[i + 1], d);
             let (_, hx, hy, ..) = seg;
             let (p, px, py, ..) = pace_of(nodes[i], nodes[i + 1], d, seg);
-            let p = p - self.desired.pace(i);
+            let p = p - self.desired.schedule_pace(i);
             if let Some(j) = self.var[i] {
                 g[j] += (wi * hx + 2.0 * p * px) * self.scale;
             }
@@ -1006,7 +1016,7 @@ impl SpeedsProblem<'_> {
             // The pace term d^2: its Gauss-Newton part 2 grad d grad d^T, and 2 d hess d in
             // the exact matrix.
             let (p, px, py, pxx, pxy, pyy) = pace_of(nodes[i], nodes[i + 1], d, seg);
-            let p = p - self.desired.pace(i);
+            let p = p - self.desired.schedule_pace(i);
             let (px, py) = (px * scale, py * scale);
             let cp = if exact { 2.0 * p } else { 0.0 } * scale * scale;
             let (vx, vy) = (self.var[i], self.var[i + 1]);
@@ -1325,8 +1335,7 @@ fn node_times(b: &[f64], sigma: &[f64]) -> Vec<f64> {
     let mut tau = Vec::with_capacity(b.len());
     tau.push(0.0);
     for i in 0..b.len() - 1 {
-        let h = 2.0 * (sigma[i + 1] - sigma[i]) / (b[i].max(0.0).sqrt() + b[i + 1].max(0.0).sqrt());
-        tau.push(tau[i] + h);
+        tau.push(tau[i] + segment_time(b[i], b[i + 1], sigma[i + 1] - sigma[i]));
     }
     tau
 }
@@ -1408,8 +1417,8 @@ pub(crate) fn minimal_warp_speeds<const R: usize>(
     // takes at most theta h + (1 - theta) h / 2 < h, and every free node is positive, also
     // where x is zero. The caller's law (the catch-up law, or the desired speeds clipped to
     // the fastest law) where that is admissible, else the fastest law. Close to the law
-    // (1 % inside), as the interior point needs fewer iterations from there where the law
-    // runs along many active rows (a catch-up from rest or after a hold) than from 10 %.
+    // (1 % inside): where it runs along many active rows (a catch-up from rest or after a
+    // hold), the interior point needs fewer iterations the closer it starts.
     const THETA: f64 = 0.99;
     let mut eps = vec![1.0f64; free.len()];
     for r in 0..rows.len() {
@@ -1563,15 +1572,19 @@ mod tests {
             .collect()
     }
 
-    /// A schedule at a constant `speed` from 0: its node times and middles.
+    /// A schedule at a constant `speed` from 0 on `sigma`: its node times and middles.
     fn at_speed(sigma: &[f64], speed: f64) -> (Vec<f64>, Vec<f64>) {
-        (
-            sigma.iter().map(|s| s / speed).collect(),
-            sigma
-                .windows(2)
-                .map(|w| 0.5 * (w[0] + w[1]) / speed)
-                .collect(),
+        let law = crate::timing::ConstantSpeed::new(speed, sigma[sigma.len() - 1]).expect("valid");
+        let (mut times, mut middles) = (Vec::new(), Vec::new());
+        schedule_times(
+            &law,
+            sigma.iter().copied(),
+            0.0,
+            (&mut times, &mut middles),
+            "t",
         )
+        .expect("finite");
+        (times, middles)
     }
 
     /// The schedule of the law with squared node speeds `b`: its node times and its times at
