@@ -32,6 +32,7 @@ fn main() -> Result<()> {
             time: 20.0,
             dx: 0.0,
             dy: 0.05,
+            robot: 0,
         },
     ];
     println!("re-time log (robot 1 of Section V, N = 1000):");

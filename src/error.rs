@@ -234,10 +234,6 @@ impl std::fmt::Display for ConvexProblem {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Why {
-    /// A push on one robot of a fleet: the shared re-timer does not splice its loop.
-    FleetPush,
-    /// A push in a fleet's scenario (the rod would not hold either).
-    FleetPushScenario,
     /// Holds, zones or stops without re-timing, which only a re-timed law honours.
     HoldWithoutRetime,
     /// A boundary layer so thin that the closed loop needs more than 4 million steps.
@@ -261,8 +257,6 @@ pub enum Why {
 impl std::fmt::Display for Why {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let text = match self {
-            Why::FleetPush => "push a robot of a fleet, whose loops the shared re-timer does not splice",
-            Why::FleetPushScenario => "push a robot of a fleet: the shared re-timer does not splice one robot's loop (the rod would not hold either)",
             Why::HoldWithoutRetime => "hold zones or stops, which only a re-timed law can honour (re-timing is off)",
             Why::LayerTooThin => "is so thin against the path that the closed loop needs more than 4 million integration steps (steps of at most eps / (2 eta)); widen it",
             Why::StartTooFar => "is so far from the path against the robot's relaxation length L sin(phi) (robot.com_distance, robot.phi) that the closed loop needs more than 4 million integration steps",

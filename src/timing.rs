@@ -638,12 +638,15 @@ impl SpeedLaw {
     /// odometer then advances exactly as the law does, the commands change by the law's
     /// acceleration (the law's speed at the current distance would fall up to twice as fast
     /// in the last periods before a stop, where the remaining distance shrinks by the held
-    /// speed), and a law that starts at rest gets the robot moving.
+    /// speed), and a law that starts at rest gets the robot moving. A robot a little short
+    /// of the law's start (a fleet's robot, whose law starts where another's odometer puts
+    /// the fleet) runs the law from its start, rather than closing the gap in one period.
     pub fn speed(&self, t: f64, s: f64, sigma: f64, dt: f64) -> f64 {
         match self.source {
             SpeedSource::Time => self.timing.speed(t),
             SpeedSource::PathArcLength => self.timing.speed_at(s),
             SpeedSource::Travel if dt > 0.0 => {
+                let sigma = sigma.max(self.timing.arc_length(0.0));
                 let ahead = self.timing.arc_length(self.timing.time_at(sigma) + dt);
                 ((ahead - sigma) / dt).max(0.0)
             }

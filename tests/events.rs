@@ -397,6 +397,7 @@ fn pushes_far_from_the_path_are_refused_by_name() {
         time: 1.0 + 0.01 * i as f64,
         dx,
         dy,
+        robot: 0,
     };
     let far: Vec<Event> = (0..10_000).map(|i| push(i, 10.0, 0.0)).collect();
     let small: Vec<Event> = (0..200)
@@ -455,6 +456,30 @@ fn bad_events_name_their_field() {
     );
 }
 
+/// Section V's pair of robots carrying a rod, on its plan's paths.
+fn section_v_pair() -> diffdrive_refine::front::paper::SectionVPair {
+    use diffdrive_refine::front::paper::{section_v_plan, SectionVPair};
+    let plan = section_v_plan().expect("circles meet");
+    SectionVPair::new(&plan, SteeringSettings::default()).expect("reaches")
+}
+
+/// The pair's followers on `retimer`'s original member laws.
+fn pair_followers(
+    retimer: &SharedRetimer<'_, '_>,
+    pair: &diffdrive_refine::front::paper::SectionVPair,
+) -> Vec<PathFollower> {
+    let (robot, steering) = (Robot::table_i(), SteeringSettings::default());
+    let um = retimer.limits().wheel_speed;
+    pair.paths
+        .iter()
+        .zip(&retimer.original().members)
+        .map(|(path, m)| {
+            let law = SpeedLaw::new(m.clone(), SpeedSource::Travel);
+            PathFollower::new(robot, path.clone(), steering, law, Some(um)).expect("valid")
+        })
+        .collect()
+}
+
 /// Runs Section V's pair on `retimer`'s member laws through `events`: the run, which
 /// arrives, and the rod's largest length error.
 fn run_pair(
@@ -463,16 +488,18 @@ fn run_pair(
     events: &[Event],
     settings: &EventSettings,
 ) -> (diffdrive_refine::sim::FleetEventRun, f64) {
-    let (robot, steering) = (Robot::table_i(), SteeringSettings::default());
-    let mut followers: Vec<PathFollower> = pair
-        .paths
-        .iter()
-        .zip(&retimer.original().members)
-        .map(|(path, m)| {
-            let law = SpeedLaw::new(m.clone(), SpeedSource::Travel);
-            PathFollower::new(robot, path.clone(), steering, law, Some(20.0)).expect("valid")
-        })
-        .collect();
+    let (run, rods) = run_pair_rods(retimer, pair, events, settings);
+    (run, rods.iter().map(|r| r.1).fold(0.0, f64::max))
+}
+
+/// [`run_pair`] with the rod's length error at every tick (time, error).
+fn run_pair_rods(
+    retimer: &mut SharedRetimer<'_, '_>,
+    pair: &diffdrive_refine::front::paper::SectionVPair,
+    events: &[Event],
+    settings: &EventSettings,
+) -> (diffdrive_refine::sim::FleetEventRun, Vec<(f64, f64)>) {
+    let mut followers = pair_followers(retimer, pair);
     let mut poses = [vec![], vec![]];
     let run = simulate_fleet_events(
         retimer,
@@ -480,26 +507,190 @@ fn run_pair(
         &pair.starts,
         events,
         settings,
-        |i, r| poses[i].push(r.pose.position()),
+        |i, r| poses[i].push((r.t, r.pose.position())),
     )
     .expect("valid");
-    assert_eq!(run.reason, StopReason::Arrived);
-    let rod = poses[0]
+    assert_eq!(
+        run.reason,
+        StopReason::Arrived,
+        "{:?} {:?}",
+        run.summaries,
+        run.retimes
+    );
+    let rods = poses[0]
         .iter()
         .zip(&poses[1])
-        .map(|(a, b)| ((a - b).norm() - 1.0).abs())
-        .fold(0.0, f64::max);
-    (run, rod)
+        .map(|(a, b)| (a.0, ((a.1 - b.1).norm() - 1.0).abs()))
+        .collect();
+    (run, rods)
+}
+
+/// Section V's pair at Um = 10, Am = 40, robot 1 pushed 3 cm off its path at a node of the
+/// common law: the spliced robot's law is the closed loop integrated from the pushed pose
+/// (its travelled distance at each node, against a loop integrated here from that pose on
+/// the whole path, with the fade of its lead written out), and the other robot's is
+/// unchanged. Then in closed loop, pushed at the time of that node: both robots keep their
+/// wheel limits (gamma acts, a little, only while the pushed robot brakes back within
+/// them), arrive, and the rod is back within 0.2 mm of its unpushed error once the pushed
+/// robot has rejoined; a push on a robot the fleet does not have is refused by name.
+#[test]
+fn a_pushed_robot_of_a_carrying_pair_is_spliced_and_both_are_retimed() {
+    use diffdrive_refine::front::paper::SectionVPair;
+    let pair = section_v_pair();
+    let plan = pair.plan;
+    let members = pair.members();
+    let settings = SectionVPair::shared_settings();
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let mut retimer =
+        SharedRetimer::new(&members, plan.total_angle(), limits, settings).expect("valid");
+    let law = retimer.original().parameter.clone();
+    let unpushed = retimer.original().members.clone();
+    let k = 400;
+    let (p, v) = (law.nodes()[k], law.node_speeds()[k]);
+    let travel = unpushed[1].nodes()[k];
+    let on = retimer.sample(1, p).expect("moves");
+    let pose = Pose::new(on.point.x, on.point.y + 0.03, on.heading).expect("finite");
+    let done = retimer
+        .splice(1, &pair.paths[1], (p, travel), pose)
+        .expect("splices");
+    let rejoin = done.rejoin.expect("rejoins before the end");
+    assert!(rejoin > p && done.nodes > 0, "{done:?}");
+    let (r_nodes, r_times) = {
+        let r = retimer
+            .retime(RetimeState::new(p, v), &Changes::default())
+            .expect("feasible");
+        assert_ne!(r.solver.status, SolveStatus::AlmostSolved);
+        (r.nodes.to_vec(), r.times.to_vec())
+    };
+    let laws = retimer.member_laws().expect("re-timed");
+    // The loop from the pushed pose, and the fade of the lead its projection starts with.
+    let path = &pair.paths[1];
+    let piece = ClosedLoopGeometry::new(
+        Robot::table_i(),
+        path.clone(),
+        pose,
+        SteeringSettings::default(),
+    )
+    .expect("reaches");
+    let here = path.project(pose.position(), Some(on.s)).s;
+    let s_at = |q: f64| plan.arc_length_at_angle(1, q).0;
+    let lead = here - s_at(p);
+    let fade = |q: f64| {
+        let t = ((q - p) / (rejoin - p)).clamp(0.0, 1.0);
+        1.0 - t * t * (3.0 - 2.0 * t)
+    };
+    let nodes = laws[1].nodes();
+    let mut checked = 0;
+    for (i, &q) in r_nodes.iter().enumerate() {
+        let s = s_at(q) + lead * fade(q);
+        let Some((x, _)) = piece.travel_at(s) else {
+            continue;
+        };
+        let err = (nodes[i] - travel - x).abs();
+        assert!(
+            err < 1e-4,
+            "node {i} at p = {q}: {} against {}",
+            nodes[i] - travel,
+            x
+        );
+        checked += 1;
+    }
+    assert!(
+        checked > r_nodes.len() / 2,
+        "{checked} of {}",
+        r_nodes.len()
+    );
+    // The other robot's distances are those of its own closed loop at the same parameters.
+    let own = &pair.geometries[0];
+    for (i, &q) in r_nodes.iter().enumerate().skip(1) {
+        let (x, _) = own
+            .travel_at(plan.arc_length_at_angle(0, q).0)
+            .expect("moves");
+        assert!(
+            (laws[0].nodes()[i] - x).abs() < 1e-9,
+            "{} against {x}",
+            laws[0].nodes()[i]
+        );
+    }
+    // How long after the push the re-timed law reaches the rejoin.
+    let j = r_nodes.partition_point(|&q| q < rejoin);
+    let to_rejoin = r_times[j] - r_times[0];
+    // In closed loop, pushed when the common law is at node k.
+    let mut retimer =
+        SharedRetimer::new(&members, plan.total_angle(), limits, settings).expect("valid");
+    let (_, quiet) = run_pair_rods(&mut retimer, &pair, &[], &EventSettings::default());
+    let when = law.node_times()[k];
+    let push = [Event::Push {
+        time: when,
+        dx: 0.0,
+        dy: 0.03,
+        robot: 1,
+    }];
+    let (run, rods) = run_pair_rods(&mut retimer, &pair, &push, &EventSettings::default());
+    assert!(
+        run.retimes.iter().any(|r| r.spliced.is_some()),
+        "{:?}",
+        run.retimes
+    );
+    // Pushed onto a loop whose wheels turn faster than the speed allows, the common law
+    // brakes as hard as it may and gamma acts until the robot is back within the limits;
+    // otherwise the law keeps them and gamma stays 1.
+    let overspeed = run.retimes.iter().any(|r| r.overspeed.is_some());
+    for s in &run.summaries {
+        assert!(overspeed || s.min_gamma == 1.0, "{s:?} {:?}", run.retimes);
+        assert!(s.min_gamma > 0.99, "{s:?}");
+        assert!(s.max_wheel_speed <= 10.0 * (1.0 + 1e-9), "{s:?}");
+    }
+    // Once the pushed robot is back in its place, the rod is as long as without the push,
+    // to a millimetre.
+    let quiet_max = quiet.iter().map(|r| r.1).fold(0.0, f64::max);
+    let back = when + to_rejoin + 0.1;
+    let late: Vec<f64> = rods.iter().filter(|r| r.0 > back).map(|r| r.1).collect();
+    assert!(late.len() > 1000, "{} ticks after {back} s", late.len());
+    let late_max = late.iter().copied().fold(0.0, f64::max);
+    let pushed_max = rods.iter().map(|r| r.1).fold(0.0, f64::max);
+    println!("rod: quiet {quiet_max:.2e}, pushed {pushed_max:.2e}, after {back:.3} s {late_max:.2e}; rejoin {to_rejoin:.3} s after the push");
+    assert!(
+        late_max < quiet_max + 2e-4,
+        "rod {late_max} against {quiet_max}"
+    );
+    // A push names one of the robots.
+    let beyond = [Event::Push {
+        time: when,
+        dx: 0.0,
+        dy: 0.03,
+        robot: 2,
+    }];
+    let mut followers = pair_followers(&retimer, &pair);
+    let refused = simulate_fleet_events(
+        &mut retimer,
+        &mut followers,
+        &pair.starts,
+        &beyond,
+        &EventSettings::default(),
+        |_, _| {},
+    );
+    assert!(
+        matches!(
+            refused,
+            Err(diffdrive_refine::Error::OutOfRange {
+                field: "events.robot",
+                ..
+            })
+        ),
+        "{refused:?}"
+    );
 }
 
 /// Section V's pair with the shared warp at Um = 20, Am = 40; at 10 s the limit drops to 10:
 /// one re-time of the common law for both robots keeps gamma at 1 and the rod within a
-/// millimetre, where the shared gamma alone scales the commands down.
+/// millimetre, where the shared gamma alone scales the commands down. Undisturbed, both
+/// robots arrive at their paths' ends.
 #[test]
 fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
-    use diffdrive_refine::front::paper::{section_v_plan, SectionVPair};
-    let plan = section_v_plan().expect("circles meet");
-    let pair = SectionVPair::new(&plan, SteeringSettings::default()).expect("reaches");
+    use diffdrive_refine::front::paper::SectionVPair;
+    let pair = section_v_pair();
+    let plan = pair.plan;
     let members = pair.members();
     let settings = SectionVPair::shared_settings();
     let limits = Limits::new(20.0).with_accel(40.0);
@@ -533,6 +724,14 @@ fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
     assert!(*rod < 1e-3, "rod error {rod}");
     let (without, _) = &runs[1];
     assert!(without.summaries.iter().all(|s| s.min_gamma < 0.99));
+    // Undisturbed, each robot's odometer is corrected onto its own loop, so both arrive at
+    // their paths' ends (uncorrected, the sampled loop's chattering left one 10.5 mm short,
+    // beyond the 1 cm of arrival).
+    let (quiet, rod) = run_pair(&mut retimer, &pair, &[], &EventSettings::default());
+    for s in &quiet.summaries {
+        assert!(s.distance_to_end < 1e-4 && s.min_gamma == 1.0, "{s:?}");
+    }
+    assert!(rod < 1e-3, "rod error {rod}");
 }
 
 /// A robot placed facing along a curvy spline keeps a schedule the wheels allow at 0.6 of
@@ -621,9 +820,9 @@ fn a_held_robot_rejoins_its_schedule() {
 /// rod within a millimetre, every re-time solved.
 #[test]
 fn a_held_fleet_rejoins_its_schedule() {
-    use diffdrive_refine::front::paper::{section_v_plan, SectionVPair};
-    let plan = section_v_plan().expect("circles meet");
-    let pair = SectionVPair::new(&plan, SteeringSettings::default()).expect("reaches");
+    use diffdrive_refine::front::paper::SectionVPair;
+    let pair = section_v_pair();
+    let plan = pair.plan;
     let members = pair.members();
     let settings = SectionVPair::shared_settings();
     let limits = Limits::new(20.0).with_accel(40.0);
@@ -697,6 +896,48 @@ fn a_held_fleet_rejoins_its_schedule() {
 }
 
 proptest! {
+    #![proptest_config(ProptestConfig::with_cases(6))]
+
+    /// A push of 1.5 to 5 cm on either robot of Section V's pair (Um = 10, Am = 40) at a
+    /// random time: that robot's loop is spliced and the common law re-timed for both, so
+    /// both arrive within their wheel limits, gamma acts only while a robot pushed onto a
+    /// loop whose wheels turn faster brakes back within them, and by the end the rod is as
+    /// long as without the push (to 0.5 mm).
+    #[test]
+    fn a_push_on_either_robot_of_a_pair_is_spliced_for_both(
+        robot in 0usize..2, when in 0.1f64..0.8, size in 0.015f64..0.05, angle in -3.2f64..3.2,
+    ) {
+        use diffdrive_refine::front::paper::SectionVPair;
+        let pair = section_v_pair();
+        let plan = pair.plan;
+        let members = pair.members();
+        let limits = Limits::new(10.0).with_accel(40.0);
+        let mut retimer = SharedRetimer::new(
+            &members, plan.total_angle(), limits, SectionVPair::shared_settings(),
+        ).expect("valid");
+        let duration = retimer.original().duration;
+        let (_, quiet) = run_pair_rods(&mut retimer, &pair, &[], &EventSettings::default());
+        let push = [Event::Push {
+            time: when * duration,
+            dx: size * angle.cos(),
+            dy: size * angle.sin(),
+            robot,
+        }];
+        let (run, rods) = run_pair_rods(&mut retimer, &pair, &push, &EventSettings::default());
+        prop_assert!(run.retimes.iter().any(|r| r.spliced.is_some()), "{:?}", run.retimes);
+        let overspeed = run.retimes.iter().any(|r| r.overspeed.is_some());
+        for s in &run.summaries {
+            prop_assert!(overspeed || s.min_gamma == 1.0, "{:?} {:?}", s, run.retimes);
+            prop_assert!(s.max_wheel_speed <= 10.0 * (1.0 + 1e-9), "{:?}", s);
+        }
+        let quiet_max = quiet.iter().map(|r| r.1).fold(0.0, f64::max);
+        let end = rods.last().map_or(0.0, |r| r.0);
+        let late = rods.iter().filter(|r| r.0 > end - 2.0).map(|r| r.1).fold(0.0, f64::max);
+        prop_assert!(late < quiet_max + 5e-4, "rod {} against {}", late, quiet_max);
+    }
+}
+
+proptest! {
     #![proptest_config(ProptestConfig::with_cases(32))]
 
     /// A push of up to 5 cm at a random time: the loop is spliced from where the robot is
@@ -726,7 +967,7 @@ proptest! {
             },
             ..EventSettings::default()
         };
-        let events = [Event::Push { time: when * original, dx, dy }];
+        let events = [Event::Push { time: when * original, dx, dy, robot: 0 }];
         let mut f = PathFollower::new(robot, path, steering, retimer.original().speed_law(), Some(um))
             .expect("valid");
         let run = simulate_events(&mut retimer, &mut f, start, &events, &settings, |_| {})

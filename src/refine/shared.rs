@@ -33,8 +33,8 @@ use super::settings::{
 use super::timing::RefinedTiming;
 use super::warp;
 use super::windowed::time_optimal;
-use crate::error::{positive, Error, Result, Why};
-use crate::geometry::ClosedLoopGeometry;
+use crate::error::{finite, positive, Error, Result, Why};
+use crate::geometry::{ClosedLoopGeometry, GeometrySample};
 use crate::timing::TimingLaw;
 use crate::warning::Warning;
 
@@ -139,6 +139,91 @@ impl Default for SharedSettings {
     }
 }
 
+/// A piece of a member's closed loop spliced in after a push
+/// ([`SharedRetimer::splice`](crate::retime::SharedRetimer::splice)), from the common
+/// parameter `p_from` (the push) to `p_to`.
+///
+/// The pushed robot's projection leads its place in the formation, $s_j(p)$, by `lead`
+/// ($\ell$, negative behind); on the piece it is taken at
+/// $\tilde s_j(p) = s_j(p) + \ell\thinspace w(p)$, with $w$ the smoothstep from 1 at `p_from` to 0
+/// at `fade_to`, flat at both ends: the robot falls back into its place by `fade_to`, its
+/// travelled distance and its rate $d\sigma_j/dp$ continuous there. Its travelled distance
+/// is `from` plus the piece's at $\tilde s_j$; after the piece, the stored loop's plus
+/// `shift_after`.
+#[derive(Debug, Clone)]
+pub(crate) struct MemberPiece {
+    p_from: f64,
+    /// Where the piece stops holding the member: `fade_to`, or a later push.
+    p_to: f64,
+    fade_to: f64,
+    /// Whether the member is back on its stored loop at `fade_to` (otherwise the piece runs
+    /// to the path's end and holds the end too).
+    rejoined: bool,
+    /// The path arc length where the piece's sub-path starts (the pushed pose's projection).
+    s_from: f64,
+    lead: f64,
+    from: f64,
+    /// The member's travelled distance where the piece stops holding it.
+    to_travel: f64,
+    geometry: ClosedLoopGeometry,
+    shift_after: f64,
+}
+
+/// Where a member is at one common parameter: its travelled distance and rate
+/// $d\sigma_j/dp$, the loop that holds it (a spliced piece or its stored loop) and the
+/// distance along that loop.
+struct MemberAt<'a> {
+    sigma: f64,
+    rate: f64,
+    geometry: &'a ClosedLoopGeometry,
+    local: f64,
+}
+
+/// Member `m` with its spliced `pieces` (in order) at common parameter `p`.
+fn member_at<'a>(
+    m: &'a SharedMember<'_>,
+    pieces: &'a [MemberPiece],
+    p: f64,
+) -> Result<MemberAt<'a>> {
+    let (s, ds) = (m.path_arc_length)(p);
+    let still = || {
+        Error::Infeasible {
+        sigma: p,
+        s,
+        reason: "a member's projection does not move there (it starts off its path's start, or stands still)",
+    }
+    };
+    let on = pieces
+        .iter()
+        .rev()
+        .find(|c| c.p_from <= p && (p < c.p_to || (!c.rejoined && p <= c.p_to)));
+    if let Some(c) = on {
+        let span = c.fade_to - c.p_from;
+        let t = ((p - c.p_from) / span).clamp(0.0, 1.0);
+        let (w, dw) = (1.0 - t * t * (3.0 - 2.0 * t), -6.0 * t * (1.0 - t) / span);
+        let own = s + c.lead * w - c.s_from;
+        let (x, dx) = c.geometry.travel_at(own.max(0.0)).ok_or_else(still)?;
+        return Ok(MemberAt {
+            sigma: c.from + x,
+            rate: dx * (ds + c.lead * dw),
+            geometry: &c.geometry,
+            local: x,
+        });
+    }
+    let shift = pieces
+        .iter()
+        .rev()
+        .find(|c| c.p_to <= p)
+        .map_or(0.0, |c| c.shift_after);
+    let (x, dx) = m.geometry.travel_at(s).ok_or_else(still)?;
+    Ok(MemberAt {
+        sigma: shift + x,
+        rate: dx * ds,
+        geometry: m.geometry,
+        local: x,
+    })
+}
+
 /// Every member's rows at one parameter, each member's travelled distance and rate there,
 /// and the largest strain of their sampled loops (`ClosedLoopGeometry::tick_inflation`).
 pub(crate) struct SharedRows {
@@ -147,11 +232,27 @@ pub(crate) struct SharedRows {
     strain: f64,
 }
 
-/// The rows of every member at parameter `p` in the grid segment `window`, and each member's
-/// travelled distance and rate. The difference for $\sigma_j^{\prime\prime}$ stays inside the window: at a
-/// corner $ds_j/dp$ jumps, and a stencil across it would see the jump.
+/// What [`SharedProblem::splice`] changed: the stages of the nodes from `first` on (stage,
+/// common parameter, unit speed bound each), and what the splice reports.
+pub(crate) struct SplicedNodes {
+    pub first: usize,
+    pub stages: Vec<(Stage<SHARED_ROWS>, f64, f64)>,
+    /// The common parameter where the pushed member is back on its stored loop and in its
+    /// place in the formation, or `None` when the piece runs to the path's end.
+    pub rejoin: Option<f64>,
+    /// How far the pushed member's travelled distance after the piece moved (m).
+    pub delta: f64,
+    /// Nodes after the push whose rows changed.
+    pub nodes: usize,
+}
+
+/// The rows of every member (with its spliced `pieces`) at parameter `p` in the grid segment
+/// `window`, and each member's travelled distance and rate. The difference for
+/// $\sigma_j^{\prime\prime}$ stays inside the window: at a corner $ds_j/dp$ jumps, and a stencil across
+/// it would see the jump.
 fn rows_at(
     members: &[SharedMember<'_>],
+    pieces: &[Vec<MemberPiece>],
     p: f64,
     window: (f64, f64),
     h: f64,
@@ -173,27 +274,20 @@ fn rows_at(
     let inset = 1e-9 * (window.1 - window.0);
     let window = (window.0 + inset, window.1 - inset);
     let p = p.clamp(window.0, window.1);
-    for m in members {
-        let travel = |p: f64| -> Result<(f64, f64)> {
-            let (s, ds) = (m.path_arc_length)(p);
-            let (sigma, dsig) = m.geometry.travel_at(s).ok_or(Error::Infeasible {
-                sigma: p,
-                s,
-                reason: "a member's projection does not move there (it starts off its path's start, or stands still)",
-            })?;
-            Ok((sigma, dsig * ds))
-        };
-        let (sigma, d1) = travel(p)?;
+    for (j, m) in members.iter().enumerate() {
+        let pieces = pieces.get(j).map_or(&[][..], Vec::as_slice);
+        let here = member_at(m, pieces, p)?;
+        let (sigma, d1) = (here.sigma, here.rate);
         let (lo, hi) = ((p - h).max(window.0), (p + h).min(window.1));
+        let rate = |q: f64| member_at(m, pieces, q).map_or(d1, |a| a.rate);
         let d2 = if hi > lo {
-            (travel(hi).map(|x| x.1).unwrap_or(d1) - travel(lo).map(|x| x.1).unwrap_or(d1))
-                / (hi - lo)
+            (rate(hi) - rate(lo)) / (hi - lo)
         } else {
             0.0
         };
-        let smp = m.geometry.sample(sigma);
+        let smp = here.geometry.sample(here.local);
         // The sampled loop's wheel speeds, as for one robot (`Stage::at`).
-        let (wp, tick) = m.geometry.wheel_rows(&smp, wheel_step);
+        let (wp, tick) = here.geometry.wheel_rows(&smp, wheel_step);
         let factor = tick.factor;
         strain = strain.max(tick.strain);
         for k in 0..wp.count {
@@ -226,6 +320,7 @@ fn check_smooth(
     members: &[SharedMember<'_>],
     travels: &[Vec<(f64, f64)>],
     grid: &[f64],
+    reason: &'static str,
 ) -> Result<()> {
     for (i, w) in travels.windows(2).enumerate() {
         let delta = grid[i + 1] - grid[i];
@@ -236,13 +331,19 @@ fn check_smooth(
                 return Err(Error::Infeasible {
                     sigma: a.0,
                     s: (m.path_arc_length)(grid[i]).0,
-                    reason: "a member's closed loop does not advance smoothly with the common parameter here: its projection stands still or jumps while the robot moves off its path (turning towards it at the start, or around a corner); start the robots on their paths, and use the sign law, which slides through corners on the path",
+                    reason,
                 });
             }
         }
     }
     Ok(())
 }
+
+/// Why a member's loop cannot follow the common parameter from the start.
+const NOT_SMOOTH: &str = "a member's closed loop does not advance smoothly with the common parameter here: its projection stands still or jumps while the robot moves off its path (turning towards it at the start, or around a corner); start the robots on their paths, and use the sign law, which slides through corners on the path";
+
+/// Why a pushed member's spliced loop cannot follow the common parameter.
+const PUSHED_NOT_SMOOTH: &str = "after the push a member's closed loop does not advance smoothly with the common parameter: its projection stands still or runs back while the robot turns towards its path, or it was pushed so far along its path that it would have to wait for the others";
 
 /// The common parameter at which `member` reaches path arc length `s` (bisection: the map is
 /// increasing).
@@ -319,6 +420,10 @@ pub(crate) struct SharedProblem<'m, 'g> {
     pub(crate) travels: Vec<Vec<(f64, f64)>>,
     pub(crate) disc: Discretisation<SHARED_ROWS, SHARED_ROWS>,
     pub(crate) leans: Vec<Lean<SHARED_ROWS>>,
+    /// The nodes where the law stops (corners under an acceleration limit).
+    stops: Vec<bool>,
+    /// Each member's pieces of closed loop spliced in after pushes, in order.
+    pieces: Vec<Vec<MemberPiece>>,
 }
 
 impl<'m, 'g> SharedProblem<'m, 'g> {
@@ -356,13 +461,13 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         let mut travels = Vec::with_capacity(n + 1);
         for (i, &p) in grid.iter().enumerate() {
             let window = (grid[i.min(n - 1)], grid[(i + 1).min(n)]);
-            travels.push(rows_at(members, p.min(p_end), window, h, um)?.travels);
+            travels.push(rows_at(members, &[], p.min(p_end), window, h, um)?.travels);
         }
-        check_smooth(members, &travels, &grid)?;
+        check_smooth(members, &travels, &grid, NOT_SMOOTH)?;
         let stops: Vec<bool> = corner.iter().map(|&c| c && am.is_some()).collect();
         let mut strain: f64 = 0.0;
         let sample = |p: f64, window: (f64, f64)| {
-            let rows = rows_at(members, p, window, h, um)?;
+            let rows = rows_at(members, &[], p, window, h, um)?;
             strain = strain.max(rows.strain);
             Ok(rows.stage)
         };
@@ -381,6 +486,8 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
             travels,
             disc,
             leans,
+            pieces: vec![Vec::new(); members.len()],
+            stops,
         })
     }
 
@@ -395,7 +502,260 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
     /// Every member's rows at parameter `p` in the grid segment `window`, and each member's
     /// travelled distance and rate there.
     pub(crate) fn rows_at(&self, p: f64, window: (f64, f64)) -> Result<SharedRows> {
-        rows_at(self.members, p, window, self.h, self.um)
+        rows_at(self.members, &self.pieces, p, window, self.h, self.um)
+    }
+
+    /// Where member `j` is on its closed loop at common parameter `p` (with its splices).
+    ///
+    /// # Errors
+    /// A member's projection that does not move at `p`.
+    pub(crate) fn member_sample(&self, j: usize, p: f64) -> Result<GeometrySample> {
+        let at = member_at(&self.members[j], &self.pieces[j], p)?;
+        Ok(at.geometry.sample(at.local))
+    }
+
+    /// Where member `j`'s stored loop holds it again after its splices: the shift of its
+    /// travelled distance against the stored loop's and the travelled distance from which
+    /// it holds (`None` without a splice; infinite where a piece runs to the path's end).
+    pub(crate) fn member_shift(&self, j: usize) -> Option<(f64, f64)> {
+        self.pieces[j].last().map(|c| {
+            let from = if c.rejoined {
+                c.to_travel
+            } else {
+                f64::INFINITY
+            };
+            (c.shift_after, from)
+        })
+    }
+
+    /// Checks that member `j` and common parameter `p` are in the problem, before a splice.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] (fields `member`, `state.travel`) or [`Error::NotFinite`].
+    pub(crate) fn check_splice(&self, j: usize, p: f64) -> Result<()> {
+        let p_end = self.grid[self.grid.len() - 1];
+        if j >= self.members.len() {
+            return Err(Error::OutOfRange {
+                field: "member",
+                range: "[0, robots)",
+                value: j as f64,
+                note: "",
+            });
+        }
+        let p = finite("state.travel", p)?;
+        if !(0.0..p_end).contains(&p) {
+            return Err(Error::OutOfRange {
+                field: "state.travel",
+                range: "[0, end) of the common parameter",
+                value: p,
+                note: "",
+            });
+        }
+        Ok(())
+    }
+
+    /// Member `j`'s stored closed loop.
+    pub(crate) fn member_geometry(&self, j: usize) -> &ClosedLoopGeometry {
+        self.members[j].geometry
+    }
+
+    /// Splices into member `j`'s closed loop a `piece` integrated from a measured pose (it
+    /// was pushed) at the common parameter `p`, where its odometer reads `travel`: the piece
+    /// starts from the pose's projection at path arc length `here_s`, its path at `s_from`, and
+    /// rejoins the stored loop at its node `rejoin`
+    /// (`None`: it runs to the path's end). [`MemberPiece`] says how the member falls back
+    /// into its place in the formation. The nodes whose rows change, from the one before the
+    /// push to the end of the piece (and of any piece it cuts short), are discretised again,
+    /// the node nearest each break of the piece's loop moved onto it; their stages (bounds
+    /// for the margined limit), parameters and unit bounds go to the re-timer's core.
+    ///
+    /// # Errors
+    /// [`Error::Infeasible`] where the spliced loop does not advance smoothly with the
+    /// common parameter, or a member's projection does not move; a control period too long
+    /// for the piece's sampled loop ([`check_splice`](Self::check_splice) first).
+    pub(crate) fn splice(
+        &mut self,
+        j: usize,
+        (p, travel): (f64, f64),
+        (piece, (s_from, here_s), rejoin): (ClosedLoopGeometry, (f64, f64), Option<f64>),
+    ) -> Result<SplicedNodes> {
+        let n = self.grid.len() - 1;
+        let p_end = self.grid[n];
+        let m = &self.members[j];
+        let stored = m.geometry;
+        let (s_p, _) = (m.path_arc_length)(p);
+        let lead = here_s - s_p;
+        // The fade ends where the piece has rejoined and at least three leads on (the fade's
+        // steepest slope, 1.5 leads over its span, then takes at most half the member's pace).
+        let piece_end_s = s_from + piece.sample(piece.travel()).s;
+        let fade_s = rejoin.map(|x| {
+            let s = s_from + piece.sample(x).s;
+            s.max(s_p + 3.0 * lead.abs()).min(piece_end_s)
+        });
+        let (fade_to, rejoined) = match fade_s {
+            Some(s) if s < piece_end_s || s_p + 3.0 * lead.abs() <= s => {
+                (parameter_at(m, s, p_end), true)
+            }
+            _ => (p_end, false),
+        };
+        if !(fade_to > p) {
+            return Err(Error::Infeasible {
+                sigma: travel,
+                s: here_s,
+                reason: PUSHED_NOT_SMOOTH,
+            });
+        }
+        let shift_after = match fade_s.filter(|_| rejoined) {
+            Some(s) => {
+                let on_piece = piece.travel_at(s - s_from).map(|x| x.0);
+                let on_stored = stored.travel_at(s).map(|x| x.0);
+                match (on_piece, on_stored) {
+                    (Some(a), Some(b)) => travel + a - b,
+                    _ => {
+                        return Err(Error::Infeasible {
+                            sigma: travel,
+                            s,
+                            reason: PUSHED_NOT_SMOOTH,
+                        })
+                    }
+                }
+            }
+            None => 0.0,
+        };
+        // The nodes whose rows change: from the one before the push to the first at or after
+        // the end of the new piece and of the pieces it cuts short.
+        let old_end = self.pieces[j]
+            .iter()
+            .filter(|c| c.p_to > p)
+            .map(|c| c.p_to)
+            .fold(fade_to, f64::max);
+        let first = self.grid.partition_point(|&x| x <= p);
+        let last = self.grid.partition_point(|&x| x < old_end).min(n);
+        let a = first.saturating_sub(1);
+        let moved_from = |pieces: &[MemberPiece], grid: &[f64]| -> Result<f64> {
+            Ok(member_at(&self.members[j], pieces, grid[last + 1])?.sigma)
+        };
+        let before = if last < n {
+            Some(moved_from(&self.pieces[j], &self.grid)?)
+        } else {
+            None
+        };
+        let pieces = &mut self.pieces[j];
+        pieces.retain(|c| c.p_from < p);
+        if let Some(c) = pieces.last_mut() {
+            if c.p_to > p {
+                c.p_to = p;
+                c.to_travel = travel;
+                c.rejoined = true;
+            }
+        }
+        let breaks: Vec<f64> = piece.breaks().iter().map(|&b| travel + b).collect();
+        pieces.push(MemberPiece {
+            p_from: p,
+            p_to: fade_to,
+            fade_to,
+            rejoined,
+            s_from,
+            lead,
+            from: travel,
+            to_travel: f64::INFINITY,
+            geometry: piece,
+            shift_after,
+        });
+        let end = member_at(&self.members[j], &self.pieces[j], fade_to)?.sigma;
+        if let Some(c) = self.pieces[j].last_mut() {
+            c.to_travel = end;
+        }
+        // The stored loop after the piece keeps its rows; its travelled distances move.
+        let delta = match before {
+            Some(b) => moved_from(&self.pieces[j], &self.grid)? - b,
+            None => 0.0,
+        };
+        for t in &mut self.travels[last + 1..] {
+            t[j].0 += delta;
+        }
+        // A break of the piece's loop (where q'' jumps) gets the nearest node on the piece.
+        for b in breaks {
+            let q = self.parameter_of_travel(j, b, (p, fade_to))?;
+            let k = (first..last).min_by(|&x, &y| {
+                (self.grid[x] - q)
+                    .abs()
+                    .total_cmp(&(self.grid[y] - q).abs())
+            });
+            if let Some(k) = k {
+                let spacing = 0.5 * (self.grid[k + 1] - self.grid[k - 1].max(p));
+                if (self.grid[k] - q).abs() < 0.5 * spacing
+                    && q > self.grid[k - 1].max(p)
+                    && q < self.grid[k + 1]
+                    && !self.stops[k]
+                {
+                    self.grid[k] = q;
+                }
+            }
+        }
+        // The nodes again, with one segment on each side for their bounds.
+        let lo = a.saturating_sub(1);
+        let hi = (last + 1).min(n);
+        for i in a..=last {
+            let window = (self.grid[i.min(n - 1)], self.grid[(i + 1).min(n)]);
+            self.travels[i] = self.rows_at(self.grid[i].min(p_end), window)?.travels;
+        }
+        check_smooth(
+            self.members,
+            &self.travels[a..=hi],
+            &self.grid[a..=hi],
+            PUSHED_NOT_SMOOTH,
+        )?;
+        let mut strain: f64 = 0.0;
+        let this = &*self;
+        let sample = |q: f64, window: (f64, f64)| {
+            let rows = this.rows_at(q, window)?;
+            strain = strain.max(rows.strain);
+            Ok(rows.stage)
+        };
+        let disc: Discretisation<SHARED_ROWS, SHARED_ROWS> = discretise(
+            &self.grid[lo..=hi],
+            &self.stops[lo..=hi],
+            self.settings.oversample,
+            true,
+            sample,
+        )?;
+        check_strain("period", strain, self.settings.period)?;
+        // The rows carry the margined limit already (`rows_at`); the core keeps the bound
+        // at a unit limit beside them.
+        let um = self.um.0;
+        let stages = (a..=last)
+            .map(|i| {
+                let st = disc.nodes[i - lo];
+                (st, self.grid[i], st.b_max / (um * um))
+            })
+            .collect();
+        Ok(SplicedNodes {
+            first: a,
+            stages,
+            rejoin: rejoined.then_some(fade_to),
+            delta,
+            nodes: last + 1 - first,
+        })
+    }
+
+    /// The common parameter in `range` at which member `j` has travelled `sigma` (bisection:
+    /// its travelled distance increases with the parameter).
+    fn parameter_of_travel(
+        &self,
+        j: usize,
+        sigma: f64,
+        (mut lo, mut hi): (f64, f64),
+    ) -> Result<f64> {
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if member_at(&self.members[j], &self.pieces[j], mid)?.sigma < sigma {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Ok(hi)
     }
 
     /// The time-optimal shared law (strict's loop when asked), with the acceleration scales
@@ -537,7 +897,20 @@ pub(crate) fn member_laws(
     (0..count)
         .map(|j| {
             let sigma: Vec<f64> = travels.iter().map(|t| t[j].0).collect();
-            let speeds: Vec<f64> = travels.iter().zip(pdot).map(|(t, v)| t[j].1 * v).collect();
+            let mut speeds: Vec<f64> = travels.iter().zip(pdot).map(|(t, v)| t[j].1 * v).collect();
+            // A member's distances are exact at the nodes, and so are its speeds there; between
+            // them its law has one acceleration per segment, whose increment of distance may
+            // differ from the speeds' trapezoid at second order in the segment (its rate
+            // d sigma_j / dp changes along it). Into a stop that difference can ask the
+            // segment to end a hair below rest: the speed leaving the node before is lowered by
+            // that hair (at most a thousandth of itself), so that the law ends at rest.
+            for i in 0..sigma.len() - 1 {
+                let mean = 2.0 * (sigma[i + 1] - sigma[i]) / (times[i + 1] - times[i]);
+                let excess = speeds[i] - mean;
+                if excess > 0.0 && excess <= 1e-3 * speeds[i] {
+                    speeds[i] = mean;
+                }
+            }
             Ok(Arc::new(RefinedTiming::from_nodes(sigma, times, &speeds)?))
         })
         .collect()

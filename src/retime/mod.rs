@@ -66,6 +66,7 @@
 mod changes;
 mod engine;
 mod fleet;
+mod piece;
 mod retimer;
 #[cfg(test)]
 mod tests;

@@ -6,9 +6,10 @@ use std::sync::Arc;
 
 use super::changes::{Changes, Goal, RetimeState, Retimed};
 use super::engine::{Core, Schedule};
+use super::piece::piece_until;
 use crate::error::{finite, Error, Result, Why};
 use crate::geometry::{ClosedLoopGeometry, GeometrySample, Progress};
-use crate::path::{wrap_angle, Path, SubPath};
+use crate::path::Path;
 use crate::refine::discretise::{discretise, Discretisation};
 use crate::refine::discretise::{sample_point, SampleRule};
 use crate::refine::problem::{Stage, NODE_ROWS};
@@ -169,55 +170,27 @@ impl<'g> Retimer<'g> {
     pub fn splice(&mut self, path: &Arc<dyn Path>, travel: f64, pose: Pose) -> Result<Splice> {
         let travel = finite("travel", travel)?;
         Pose::new(pose.x, pose.y, pose.heading)?;
-        let stored = self.geometry;
-        let (robot, steering) = (*stored.robot(), *stored.steering());
-        let len = path.length();
+        let steering = *self.geometry.steering();
         let here = path.project(pose.position(), Some(self.sample(travel).s));
         let off = (pose.position() - here.point).norm();
-        let mut reach = 15.0 * robot.axle_offset() + 2.0 * off;
         // The grid nodes after the robot.
         let n = self.core.problem.nodes.len() - 1;
         let first = self.core.problem.nodes.partition_point(|&x| x <= travel);
-        // The piece, its last grid node (the first at or after the rejoin, whose path arc
-        // length the piece must reach) and the piece's travelled distance there.
-        let (piece, rejoin, last, piece_end) = loop {
-            let to = (here.s + reach).min(len);
-            let sub: Arc<dyn Path> = Arc::new(SubPath::new(path.clone(), here.s, to));
-            let piece = ClosedLoopGeometry::new(robot, sub, pose, steering)?;
-            // The stored loop's distance at each piece node's path arc length, by Newton
-            // steps from the last (the nodes advance along the path).
-            let stored = self.geometry;
-            let mut guess: Option<f64> = None;
-            let rejoin = piece.node_sigmas().find(|&x| {
-                let a = piece.sample(x);
-                let s = a.s + here.s;
-                let b = match guess {
-                    Some(g) => stored_near(stored, s, g),
-                    None => self.stored_at(s),
-                };
-                guess = b.map(|b| b.sigma);
-                b.is_some_and(|b| {
-                    a.sliding == b.sliding
-                        && wrap_angle(a.heading - b.heading).abs() <= 1e-6
-                        && (a.offset - b.offset).abs() <= 1e-6 * (1.0 + robot.axle_offset())
-                })
-            });
-            let joined = rejoin.and_then(|x| {
-                let s = piece.sample(x).s + here.s;
-                let at = self.stored_travel(s)?;
-                let r = self.core.problem.nodes.partition_point(|&y| y < at).min(n);
-                let s_r = self.core.problem.stages[r].s - here.s;
-                let (x_r, _) = piece.travel_at(s_r.max(0.0))?;
-                Some((r, travel + x_r))
-            });
-            match (rejoin, joined) {
-                (Some(x), Some((r, end))) => break (piece, Some(x), r, end),
-                _ if to >= len => {
-                    let end = travel + piece.travel();
-                    break (piece, None, n + 1, end);
-                }
-                _ => reach *= 2.0,
-            }
+        // The piece and, where it rejoins, its node there, its last grid node (the first at
+        // or after the rejoin, whose path arc length the piece must reach) and the piece's
+        // travelled distance there.
+        let join = |piece: &ClosedLoopGeometry, s_from: f64, x: f64| {
+            let s = piece.sample(x).s + s_from;
+            let at = self.stored_travel(s)?;
+            let r = self.core.problem.nodes.partition_point(|&y| y < at).min(n);
+            let s_r = self.core.problem.stages[r].s - s_from;
+            let (x_r, _) = piece.travel_at(s_r.max(0.0))?;
+            Some((x, r, travel + x_r))
+        };
+        let (piece, s_from, joined) = piece_until(self.geometry, path, pose, (here.s, off), join)?;
+        let (rejoin, last, piece_end) = match joined {
+            Some((x, r, end)) => (Some(x), r, end),
+            None => (None, n + 1, travel + piece.travel()),
         };
         let count = last.saturating_sub(first);
         let delta = match rejoin {
@@ -270,7 +243,7 @@ impl<'g> Retimer<'g> {
         let mut cursor = 0;
         let sample = |y: f64, window: (f64, f64)| {
             let (mut p, _) = sample_point(&piece, rule, y, window, &mut cursor);
-            p.s += here.s;
+            p.s += s_from;
             Ok(p)
         };
         let stops = vec![false; grid.len()];
@@ -309,7 +282,7 @@ impl<'g> Retimer<'g> {
         self.pieces.push(Piece {
             from: travel,
             to: piece_end,
-            s_from: here.s,
+            s_from,
             geometry: piece,
             rule,
             shift_after: shift_before + delta,
@@ -337,12 +310,6 @@ impl<'g> Retimer<'g> {
             .or(self.behind.map(|b| b.1))
             .unwrap_or(0.0);
         Some(x + shift)
-    }
-
-    /// The stored loop's sample at path arc length `s`.
-    fn stored_at(&self, s: f64) -> Option<GeometrySample> {
-        let g = self.geometry;
-        g.travel_at(s).map(|(x, _)| g.sample(x))
     }
 
     /// How far the stored loop's travelled distance is moved at `travel` by the splices.
@@ -450,25 +417,4 @@ pub(super) fn loop_at<'a>(
             piece: false,
         },
     }
-}
-
-/// The sample of `geometry` whose path arc length is `s`, by Newton steps from `sigma`
-/// (a nearby distance), or by bisection where those do not settle.
-fn stored_near(geometry: &ClosedLoopGeometry, s: f64, sigma: f64) -> Option<GeometrySample> {
-    let mut x = sigma;
-    for _ in 0..4 {
-        let smp = geometry.sample(x);
-        if (smp.s - s).abs() <= 1e-12 * (1.0 + s.abs()) {
-            return Some(smp);
-        }
-        if !(smp.s_rate > 0.0) {
-            break;
-        }
-        x = (x + (s - smp.s) / smp.s_rate).clamp(0.0, geometry.travel());
-    }
-    let smp = geometry.sample(x);
-    if (smp.s - s).abs() <= 1e-9 * (1.0 + s.abs()) {
-        return Some(smp);
-    }
-    geometry.travel_at(s).map(|(x, _)| geometry.sample(x))
 }

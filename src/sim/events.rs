@@ -117,10 +117,10 @@ pub enum Event {
         #[serde(default)]
         wait: Option<f64>,
     },
-    /// The robot is pushed: its position moves by `(dx, dy)` at once (one robot only). When
-    /// it is then farther than [`EventSettings::deviation`] from its predicted closed-loop
-    /// curve, the re-timer splices in the loop from where it is ([`Retimer::splice`]) and
-    /// re-times.
+    /// A robot is pushed: its position moves by `(dx, dy)` at once. When it is then farther
+    /// than [`EventSettings::deviation`] from its predicted closed-loop curve, the re-timer
+    /// splices in the loop from where it is ([`Retimer::splice`], for a fleet
+    /// [`SharedRetimer::splice`]) and re-times (a fleet's common law, for every robot).
     Push {
         /// When (s).
         time: f64,
@@ -128,6 +128,9 @@ pub enum Event {
         dx: f64,
         /// Displacement along y (m).
         dy: f64,
+        /// Which robot: its index among the followers (the only one, 0, by default).
+        #[serde(default)]
+        robot: usize,
     },
 }
 
@@ -304,11 +307,13 @@ trait Laws {
     /// Where the robots are on their laws and how fast at time `t`: from the first robot's
     /// odometer.
     fn state(&self, followers: &[PathFollower], t: f64) -> RetimeState;
-    /// How far the first robot at `pose` is from its predicted closed-loop curve, where the
-    /// re-timer can splice (one robot).
-    fn deviation(&self, followers: &[PathFollower], pose: &Pose) -> Option<f64>;
-    /// Splices the closed loop from the first robot's `pose`.
-    fn splice(&mut self, followers: &[PathFollower], pose: &Pose) -> Result<Splice>;
+    /// Whether the first robot's distance from its predicted curve is watched every tick (one
+    /// robot: it is spliced whenever it drifts off), not only after a push (a fleet).
+    fn watches_drift(&self) -> bool;
+    /// How far robot `robot` at `pose` is from its predicted closed-loop curve.
+    fn deviation(&self, followers: &[PathFollower], robot: usize, pose: &Pose) -> f64;
+    /// Splices robot `robot`'s closed loop from its `pose`.
+    fn splice(&mut self, followers: &[PathFollower], robot: usize, pose: &Pose) -> Result<Splice>;
     /// What each robot's odometer is corrected by along its laws (`None`: the odometer alone).
     fn progress(&self) -> Vec<Option<Progress>>;
     /// Re-times from `state` under `changes`: what the record reports, and each robot's law.
@@ -353,11 +358,15 @@ impl Laws for Retimer<'_> {
         vec![self.original().speed_law()]
     }
 
-    fn deviation(&self, followers: &[PathFollower], pose: &Pose) -> Option<f64> {
-        Some((pose.position() - self.sample(followers[0].travel()).point).norm())
+    fn watches_drift(&self) -> bool {
+        true
     }
 
-    fn splice(&mut self, followers: &[PathFollower], pose: &Pose) -> Result<Splice> {
+    fn deviation(&self, followers: &[PathFollower], _: usize, pose: &Pose) -> f64 {
+        (pose.position() - self.sample(followers[0].travel()).point).norm()
+    }
+
+    fn splice(&mut self, followers: &[PathFollower], _: usize, pose: &Pose) -> Result<Splice> {
         Retimer::splice(self, followers[0].path(), followers[0].travel(), *pose)
     }
 
@@ -387,6 +396,19 @@ struct Fleet<'r, 'm, 'g> {
     parameter: Arc<RefinedTiming>,
 }
 
+impl Fleet<'_, '_, '_> {
+    /// The fleet's time on its laws: the member laws share the common law's node times, so
+    /// the first robot's time on its law is the fleet's.
+    fn time_on_law(&self, followers: &[PathFollower]) -> f64 {
+        followers[0].law().timing.time_at(followers[0].travel())
+    }
+
+    /// The fleet's common parameter now.
+    fn parameter_at(&self, followers: &[PathFollower]) -> f64 {
+        self.parameter.arc_length(self.time_on_law(followers))
+    }
+}
+
 impl Laws for Fleet<'_, '_, '_> {
     fn limits(&self) -> Limits {
         *self.retimer.limits()
@@ -397,27 +419,36 @@ impl Laws for Fleet<'_, '_, '_> {
         members.iter().map(|m| by_travel(m.clone())).collect()
     }
 
-    fn deviation(&self, _: &[PathFollower], _: &Pose) -> Option<f64> {
-        None
+    fn watches_drift(&self) -> bool {
+        false
+    }
+
+    fn deviation(&self, followers: &[PathFollower], robot: usize, pose: &Pose) -> f64 {
+        // Where the robot is predicted at the fleet's parameter; a member whose projection
+        // does not move there has no prediction to be near.
+        let p = self.parameter_at(followers);
+        self.retimer
+            .sample(robot, p)
+            .map_or(f64::INFINITY, |s| (pose.position() - s.point).norm())
     }
 
     fn progress(&self) -> Vec<Option<Progress>> {
-        // The members' laws share one parameter: their odometers stay as they are, so that
-        // the rod's robots stay in step.
-        vec![None; self.retimer.original().members.len()]
+        // Each robot's odometer is corrected onto its own loop, so that each stays at its
+        // place in the formation (uncorrected, each drifts by its own amount).
+        let members = self.retimer.original().members.len();
+        (0..members)
+            .map(|j| Some(self.retimer.progress(j)))
+            .collect()
     }
 
-    fn splice(&mut self, _: &[PathFollower], _: &Pose) -> Result<Splice> {
-        Err(Error::Unsupported {
-            field: "events",
-            why: Why::FleetPush,
-        })
+    fn splice(&mut self, followers: &[PathFollower], robot: usize, pose: &Pose) -> Result<Splice> {
+        let p = self.parameter_at(followers);
+        let f = &followers[robot];
+        self.retimer.splice(robot, f.path(), (p, f.travel()), *pose)
     }
 
     fn state(&self, followers: &[PathFollower], t: f64) -> RetimeState {
-        // The member laws share the common law's node times: the first robot's time on its
-        // law is the fleet's.
-        let tau = followers[0].law().timing.time_at(followers[0].travel());
+        let tau = self.time_on_law(followers);
         RetimeState::new(self.parameter.arc_length(tau), self.parameter.speed(tau)).at_time(t)
     }
 
@@ -442,8 +473,9 @@ impl Laws for Fleet<'_, '_, '_> {
 /// law meets it).
 ///
 /// # Errors
-/// Invalid events or settings; with `retime` off, a zone or a stop; the re-timer's errors
-/// (a robot pushed faster than it can slow down for the limits ahead).
+/// Invalid events or settings (a push on a robot other than 0 among them: `events.robot`);
+/// with `retime` off, a zone or a stop; the re-timer's errors (a robot pushed faster than it
+/// can slow down for the limits ahead).
 pub fn simulate_events<S: FnMut(&Record)>(
     retimer: &mut Retimer<'_>,
     follower: &mut PathFollower,
@@ -479,9 +511,12 @@ pub struct FleetEventRun {
 /// [`simulate_events`] for robots that move in step (a cooperative carry): at each event
 /// one re-time of the common law by `retimer`, every robot taking its member law at the same
 /// tick, so that the rod stays rigid. Positions in the events (zones, stops) are in the
-/// common parameter; the fleet's state is read off the first robot's odometer. The robots'
-/// $\gamma$ is shared (the smallest of them for all, [`crate::sim::shared_gamma`]), so that even
-/// without re-timing the rod holds. `sink` gets each record with its robot's index.
+/// common parameter; the fleet's state is read off the first robot's odometer, and each
+/// robot's odometer is corrected onto its own closed loop ([`SharedRetimer::progress`]). A
+/// push names its robot: that robot's loop is spliced ([`SharedRetimer::splice`]) and the
+/// common law re-timed for all. The robots' $\gamma$ is shared (the smallest of them for
+/// all, [`crate::sim::shared_gamma`]), so that even without re-timing the rod holds. `sink`
+/// gets each record with its robot's index.
 ///
 /// # Errors
 /// As [`simulate_events`], and as many start poses as followers, in the retimer's order.
@@ -500,12 +535,6 @@ pub fn simulate_fleet_events<S: FnMut(usize, &Record)>(
             field: "followers",
             expected: members,
             got: followers.len().min(starts.len()),
-        });
-    }
-    if events.iter().any(|e| matches!(e, Event::Push { .. })) {
-        return Err(Error::Unsupported {
-            field: "events",
-            why: Why::FleetPushScenario,
         });
     }
     let mut fleet = Fleet { retimer, parameter };
@@ -532,6 +561,19 @@ fn run<L: Laws, S: FnMut(usize, &Record)>(
     validate_events(events)?;
     for s in starts {
         Pose::new(s.x, s.y, s.heading)?;
+    }
+    // A push names its robot among the followers.
+    let pushed_robot = |e: &Event| match *e {
+        Event::Push { robot, .. } if robot >= followers.len() => Some(robot),
+        _ => None,
+    };
+    if let Some(robot) = events.iter().find_map(pushed_robot) {
+        return Err(Error::OutOfRange {
+            field: "events.robot",
+            range: "[0, robots) of the scenario",
+            value: robot as f64,
+            note: "",
+        });
     }
     let needs_retime = |e: &Event| matches!(e, Event::Zone { .. } | Event::Stop { .. });
     if !settings.retime && events.iter().any(needs_retime) {
@@ -648,6 +690,8 @@ impl<L: Laws> Hook for Scenario<'_, L> {
         let at = state.map_or(f64::NAN, |s| s.travel);
         let mut cause = None;
         let mut pushed = None;
+        // The robots pushed this tick, by index (a fleet holds at most six).
+        let mut pushed_robots = 0u64;
         while *next_event < order.len() && events[order[*next_event]].time() <= t + 1e-12 {
             match events[order[*next_event]] {
                 Event::Limits {
@@ -674,11 +718,12 @@ impl<L: Laws> Hook for Scenario<'_, L> {
                     speed,
                 }),
                 Event::Zone { .. } => {}
-                Event::Push { dx, dy, .. } => {
-                    robots.poses[0].x += dx;
-                    robots.poses[0].y += dy;
+                Event::Push { dx, dy, robot, .. } => {
+                    robots.poses[robot].x += dx;
+                    robots.poses[robot].y += dy;
                     // Only a deviation from the predicted curve calls for a new law.
                     pushed = Some(order[*next_event]);
+                    pushed_robots |= 1 << robot;
                     *next_event += 1;
                     continue;
                 }
@@ -697,36 +742,38 @@ impl<L: Laws> Hook for Scenario<'_, L> {
         // Off the predicted curve (a push): the loop from where the robot is, and a re-time.
         let mut spliced = None;
         let mut splice_seconds = 0.0;
-        if settings.retime && standing.is_none() {
-            if let Some(d) = laws.deviation(followers, &robots.poses[0]) {
-                if d > settings.deviation {
-                    // A splice integrates the closed loop back from where the robot is:
-                    // within the path's length of the path, as a start is.
-                    let path = followers[0].path();
-                    let at = robots.poses[0].position();
-                    let distance = (at - path.project(at, None).point).norm();
-                    if distance > path.length() {
-                        return Err(Error::PushTooFar {
-                            event: pushed.unwrap_or(0),
-                            distance,
-                            length: path.length(),
-                        });
-                    }
-                    let clock = Instant::now();
-                    match laws.splice(followers, &robots.poses[0]) {
-                        Ok(done) => {
-                            spliced = Some(done);
-                            splice_seconds = clock.elapsed().as_secs_f64();
-                            for (f, p) in followers.iter_mut().zip(laws.progress()) {
-                                f.set_progress(p);
-                            }
+        // One robot is watched every tick (it may drift off its curve); a fleet's robots when
+        // pushed.
+        let watched = pushed_robots | u64::from(laws.watches_drift());
+        let robots_watched = (0..followers.len()).filter(|r| watched >> r & 1 == 1);
+        for r in robots_watched.take_while(|_| settings.retime && standing.is_none()) {
+            if laws.deviation(followers, r, &robots.poses[r]) > settings.deviation {
+                // A splice integrates the closed loop back from where the robot is:
+                // within the path's length of the path, as a start is.
+                let path = followers[r].path();
+                let at = robots.poses[r].position();
+                let distance = (at - path.project(at, None).point).norm();
+                if distance > path.length() {
+                    return Err(Error::PushTooFar {
+                        event: pushed.unwrap_or(0),
+                        distance,
+                        length: path.length(),
+                    });
+                }
+                let clock = Instant::now();
+                match laws.splice(followers, r, &robots.poses[r]) {
+                    Ok(done) => {
+                        spliced = Some(done);
+                        splice_seconds += clock.elapsed().as_secs_f64();
+                        for (f, p) in followers.iter_mut().zip(laws.progress()) {
+                            f.set_progress(p);
                         }
-                        // Pushed beside the path's end: no closed loop is left to splice in
-                        // or re-time. The run ends there, and its summary says how far from
-                        // the end the robot stands.
-                        Err(Error::StartAtEnd { .. }) => {}
-                        Err(e) => return Err(e),
                     }
+                    // Pushed beside the path's end: no closed loop is left to splice in
+                    // or re-time. The run ends there, and its summary says how far from
+                    // the end the robot stands.
+                    Err(Error::StartAtEnd { .. }) => {}
+                    Err(e) => return Err(e),
                 }
             }
         }
