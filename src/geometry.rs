@@ -1348,34 +1348,52 @@ impl ClosedLoopGeometry {
 
     /// The travelled distance at which the projection first reaches path arc length `s`,
     /// with $d\sigma/ds$ there, or `None` outside $[0, \ell]$ or where the projection stands
-    /// still. The inverse of [`GeometrySample::s`] along the loop, by bisection on the
-    /// interpolant.
+    /// still. The inverse of [`GeometrySample::s`] along the loop: Newton steps on the
+    /// interpolant of the node interval that holds `s`, inside its bracket (a bisection step
+    /// where one would leave it).
     pub fn travel_at(&self, s: f64) -> Option<(f64, f64)> {
         let last = self.nodes.last()?;
         if !(s >= 0.0 && s <= last.value.s) {
             return None;
         }
         let k = self.nodes.partition_point(|n| n.value.s < s);
-        let (mut lo, mut hi) = match k {
-            0 => {
-                let rate = self.nodes[0].rate.s;
-                return (rate > 0.0).then(|| (0.0, 1.0 / rate));
-            }
-            _ => (
-                self.nodes[k - 1].sigma,
-                self.nodes[k.min(self.nodes.len() - 1)].sigma,
-            ),
-        };
-        for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            if self.sample(mid).s < s {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
+        if k == 0 {
+            let rate = self.nodes[0].rate.s;
+            return (rate > 0.0).then(|| (0.0, 1.0 / rate));
         }
-        let smp = self.sample(hi);
-        (smp.s_rate > 0.0).then(|| (hi, 1.0 / smp.s_rate))
+        let (a, b) = (&self.nodes[k - 1], &self.nodes[k.min(self.nodes.len() - 1)]);
+        let (mut lo, mut hi) = (a.sigma, b.sigma);
+        let span = b.value.s - a.value.s;
+        let mut x = if span > 0.0 {
+            lo + (hi - lo) * (s - a.value.s) / span
+        } else {
+            hi
+        };
+        let tol = 4.0 * f64::EPSILON * (1.0 + s.abs());
+        let mut smp = self.sample_in(k - 1, x);
+        for _ in 0..100 {
+            let f = smp.s - s;
+            if f.abs() <= tol {
+                break;
+            }
+            if f < 0.0 {
+                lo = x;
+            } else {
+                hi = x;
+            }
+            let newton = x - f / smp.s_rate;
+            let next = if smp.s_rate > 0.0 && newton > lo && newton < hi {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
+            if next == x || hi - lo <= f64::EPSILON * hi.abs() {
+                break;
+            }
+            x = next;
+            smp = self.sample_in(k - 1, x);
+        }
+        (smp.s_rate > 0.0).then(|| (x, 1.0 / smp.s_rate))
     }
 
     /// Samples at each of `sigmas`.

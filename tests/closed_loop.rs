@@ -248,6 +248,42 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// `travel_at` inverts the projection's arc length along the loop: against a bisection
+    /// on `sample` written here, from starts facing along the path and turned off it, both
+    /// switching laws, at arc lengths all along the path (the first distance reaching each).
+    #[test]
+    fn travel_at_is_the_first_distance_at_an_arc_length(
+        points in noisy_points(), robot in practical_robot(), turn in -0.6f64..0.6,
+        layer in any::<bool>(),
+    ) {
+        let path: Arc<dyn Path> = Arc::new(Spline::new(&points).expect("distinct points"));
+        let f = path.frame(0.0);
+        let start = Pose::new(f.point.x, f.point.y, f.tangent_angle + std::f64::consts::PI + turn)
+            .expect("finite");
+        let switching = if layer { Switching::BoundaryLayer(0.01) } else { Switching::Sign };
+        let steering = SteeringSettings { switching, ..SteeringSettings::default() };
+        let geo = ClosedLoopGeometry::new(robot, path.clone(), start, steering).expect("reaches");
+        let end = geo.sample(geo.travel()).s;
+        for k in 1..200 {
+            let s = end * k as f64 / 200.0;
+            let Some((x, rate)) = geo.travel_at(s) else { continue };
+            // The bisection: the least distance whose arc length is at least s.
+            let (mut lo, mut hi) = (0.0, geo.travel());
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if geo.sample(mid).s < s { lo = mid } else { hi = mid }
+            }
+            let smp = geo.sample(x);
+            prop_assert!((smp.s - s).abs() <= 1e-12 * (1.0 + s), "s {} against {}", smp.s, s);
+            prop_assert!((x - hi).abs() <= 1e-9 * (1.0 + hi), "travel {} against {}", x, hi);
+            prop_assert!((rate * smp.s_rate - 1.0).abs() <= 1e-12);
+        }
+    }
+}
+
 #[test]
 fn projection_rate_at_the_path_start() {
     // Started exactly on the start of a line, heading back along it (the steady heading), the
