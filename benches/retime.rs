@@ -8,7 +8,8 @@
 //! Section V robot 1 path at N = 1000 and 10000, pushed 5 cm sideways 40 % along it: the
 //! splice of the closed loop from the pushed pose, and with the re-time after it. Group
 //! `fleet`: the Section V pair's shared warp at N = 2000, the limit dropping from 20 to 10
-//! rad/s 30 % along. Group
+//! rad/s 30 % along, and robot 1 pushed 3 cm sideways there (the splice of its loop, then
+//! the re-time of the common law and both robots' laws). Group
 //! `retime_to_schedule`: the S-curve at N = 1000 and 10000 re-timed to the minimal warp of a
 //! schedule at 0.6 of the time-optimal law's mean speed, from a robot 30 % along on its law
 //! and from one held there at rest for 2 s.
@@ -217,6 +218,42 @@ fn fleet(c: &mut Criterion) {
             retimer.member_laws().expect("laws").len()
         })
     });
+    let travel = retimer.original().members[1].arc_length(law.time_at(p));
+    let at = retimer.sample(1, p).expect("moves");
+    let normal = pair.paths[1].frame(at.s).normal();
+    let pushed = Pose::new(
+        at.point.x + 0.03 * normal.x,
+        at.point.y + 0.03 * normal.y,
+        at.heading,
+    )
+    .expect("valid");
+    let path = pair.paths[1].clone();
+    group.bench_function("section_v_pair_n2000/push_3cm_splice", |b| {
+        b.iter_batched(
+            || retimer.clone(),
+            // Handed back, so that its drop falls outside the timing.
+            |mut r| {
+                r.splice(1, &path, (p, travel), pushed).expect("integrates");
+                r
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    group.bench_function(
+        "section_v_pair_n2000/push_3cm_splice_retime_and_member_laws",
+        |b| {
+            b.iter_batched(
+                || retimer.clone(),
+                |mut r| {
+                    r.splice(1, &path, (p, travel), pushed).expect("integrates");
+                    r.retime(state, &Changes::default()).expect("feasible");
+                    black_box(r.member_laws().expect("laws").len());
+                    r
+                },
+                BatchSize::LargeInput,
+            )
+        },
+    );
     group.finish();
 }
 

@@ -532,7 +532,8 @@ fn run_pair_rods(
 /// unchanged. Then in closed loop, pushed at the time of that node: both robots keep their
 /// wheel limits (gamma acts, a little, only while the pushed robot brakes back within
 /// them), arrive, and the rod is back within 0.2 mm of its unpushed error once the pushed
-/// robot has rejoined; a push on a robot the fleet does not have is refused by name.
+/// robot has rejoined; a push on a robot the fleet does not have is refused by name, and
+/// one behind a path's start as one the common parameter cannot follow.
 #[test]
 fn a_pushed_robot_of_a_carrying_pair_is_spliced_and_both_are_retimed() {
     use diffdrive_refine::front::paper::SectionVPair;
@@ -678,6 +679,21 @@ fn a_pushed_robot_of_a_carrying_pair_is_spliced_and_both_are_retimed() {
                 ..
             })
         ),
+        "{refused:?}"
+    );
+    // Pushed back behind its path's start, a robot's projection stands there while it moves:
+    // no law of the common parameter expresses that, and the splice says so (instead of a
+    // law whose start the robot would creep towards).
+    let f = pair.paths[0].frame(0.0);
+    let behind = Pose::new(
+        pair.starts[0].x - 0.02 * f.tangent().x,
+        pair.starts[0].y - 0.02 * f.tangent().y,
+        pair.starts[0].heading,
+    )
+    .expect("finite");
+    let refused = retimer.splice(0, &pair.paths[0], (0.0, 0.0), behind);
+    assert!(
+        matches!(refused, Err(diffdrive_refine::Error::Infeasible { .. })),
         "{refused:?}"
     );
 }

@@ -159,8 +159,10 @@ pub(crate) struct MemberPiece {
     /// Whether the member is back on its stored loop at `fade_to` (otherwise the piece runs
     /// to the path's end and holds the end too).
     rejoined: bool,
-    /// The path arc length where the piece's sub-path starts (the pushed pose's projection).
+    /// The path arc length where the piece's sub-path starts (just before the pushed pose's
+    /// projection), and the piece's last arc length on it.
     s_from: f64,
+    s_end: f64,
     lead: f64,
     from: f64,
     /// The member's travelled distance where the piece stops holding it.
@@ -201,8 +203,9 @@ fn member_at<'a>(
         let span = c.fade_to - c.p_from;
         let t = ((p - c.p_from) / span).clamp(0.0, 1.0);
         let (w, dw) = (1.0 - t * t * (3.0 - 2.0 * t), -6.0 * t * (1.0 - t) / span);
-        let own = s + c.lead * w - c.s_from;
-        let (x, dx) = c.geometry.travel_at(own.max(0.0)).ok_or_else(still)?;
+        // Within the piece's own arc lengths: at the path's end the two differ by rounding.
+        let own = (s + c.lead * w - c.s_from).clamp(0.0, c.s_end);
+        let (x, dx) = c.geometry.travel_at(own).ok_or_else(still)?;
         return Ok(MemberAt {
             sigma: c.from + x,
             rate: dx * (ds + c.lead * dw),
@@ -343,7 +346,7 @@ fn check_smooth(
 const NOT_SMOOTH: &str = "a member's closed loop does not advance smoothly with the common parameter here: its projection stands still or jumps while the robot moves off its path (turning towards it at the start, or around a corner); start the robots on their paths, and use the sign law, which slides through corners on the path";
 
 /// Why a pushed member's spliced loop cannot follow the common parameter.
-const PUSHED_NOT_SMOOTH: &str = "after the push a member's closed loop does not advance smoothly with the common parameter: its projection stands still or runs back while the robot turns towards its path, or it was pushed so far along its path that it would have to wait for the others";
+const PUSHED_NOT_SMOOTH: &str = "after the push a member's closed loop does not advance smoothly with the common parameter: its projection stands still or runs back while the robot turns towards its path (or is behind the path's start), or it was pushed so far along its path that it would have to wait for the others";
 
 /// The common parameter at which `member` reaches path arc length `s` (bisection: the map is
 /// increasing).
@@ -408,6 +411,7 @@ pub fn shared_time_optimal(
 
 /// The discretised shared warp: the grid in the common parameter, each member's travelled
 /// distance and rate at the nodes, the node stages and their rows for the pass.
+#[derive(Clone)]
 pub(crate) struct SharedProblem<'m, 'g> {
     members: &'m [SharedMember<'g>],
     pub(crate) limits: Limits,
@@ -585,6 +589,19 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         let stored = m.geometry;
         let (s_p, _) = (m.path_arc_length)(p);
         let lead = here_s - s_p;
+        // The piece must carry the member on from where it is: a pose whose projection stands
+        // still (behind the path's start, or turning towards it) would have the member's
+        // distance jump to where it moves again.
+        let continues = piece
+            .travel_at(here_s - s_from)
+            .is_some_and(|(x, _)| x <= 1e-6 * (1.0 + travel.abs()));
+        if !continues {
+            return Err(Error::Infeasible {
+                sigma: travel,
+                s: here_s,
+                reason: PUSHED_NOT_SMOOTH,
+            });
+        }
         // The fade ends where the piece has rejoined and at least three leads on (the fade's
         // steepest slope, 1.5 leads over its span, then takes at most half the member's pace).
         let piece_end_s = s_from + piece.sample(piece.travel()).s;
@@ -656,6 +673,7 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
             fade_to,
             rejoined,
             s_from,
+            s_end: piece_end_s - s_from,
             lead,
             from: travel,
             to_travel: f64::INFINITY,

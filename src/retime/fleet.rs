@@ -24,6 +24,7 @@ use crate::steering::Pose;
 /// carrying plan, the rotation angle), the new wheel limits hold for every robot. The rows of
 /// every member at the start are sampled from their closed loops (a few small allocations);
 /// the rest is the one-robot [`Retimer`](crate::retime::Retimer)'s machinery.
+#[derive(Clone)]
 pub struct SharedRetimer<'m, 'g> {
     problem: SharedProblem<'m, 'g>,
     original: SharedRefined,
