@@ -18,6 +18,17 @@
 //! segment's acceleration constrained at its start, middle and end), with every member's
 //! rows at each sample, and the report measures the same dense resampling
 //! (`SharedSettings::oversample` points per segment and each segment's end).
+//!
+//! After a push a member's loop is spliced (`SharedProblem::splice`, for
+//! [`SharedRetimer::splice`](crate::retime::SharedRetimer::splice)): from the common parameter
+//! of the push on it follows the loop integrated from its measured pose, at the path arc
+//! length $\tilde s_j(p) = s_j(p) + \ell\thinspace w(p)$, where $\ell$ is how far its
+//! projection leads its place in the formation at the push and $w$ a smoothstep from 1 to 0
+//! (flat at both ends) up to where the piece has rejoined the stored loop: its travelled
+//! distance and rate stay continuous, and from there on it is in its place again, its
+//! distance the stored loop's moved by what the piece added. The rows of the nodes on the
+//! piece are sampled again; the grid stays, the node nearest each break of the piece's loop
+//! moved onto it.
 
 use std::sync::Arc;
 

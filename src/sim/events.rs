@@ -12,6 +12,13 @@
 //! the law at rest; with a `wait` the robot stands for that long and a re-time from rest
 //! takes it on (a hold is a stop at once with a wait).
 //!
+//! A push moves a robot: farther than [`EventSettings::deviation`] from its predicted
+//! curve, its closed loop is spliced from where it is ([`Retimer::splice`]) and re-timed.
+//! Robots that move in step ([`simulate_fleet_events`], a carrying pair) share one law of
+//! their common parameter: a push on one of them splices its loop
+//! ([`SharedRetimer::splice`]) and re-times the common law for all, each robot's odometer
+//! corrected onto its own loop so that it stays at its place in the formation.
+//!
 //! With `retime` off ([`EventSettings`]) only limit changes are allowed, and they change only
 //! the limit the follower's $\gamma$ of eq. (18) scales to: the baseline the re-timer is
 //! compared with.
