@@ -357,6 +357,8 @@ impl<const R: usize> Core<R> {
             cache.sigma[i + 1] = problem.nodes[i];
         }
         cache.dirty = (0, 0);
+        // The last law was for the loop before the piece.
+        self.last_span = None;
     }
 
     /// As [`Retimer::retime`](crate::retime::Retimer::retime), with `point` giving the rows

@@ -217,7 +217,8 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
     /// node times of the common law, each robot's distances and speeds at its nodes).
     ///
     /// # Errors
-    /// [`Error::Unsupported`] before a re-time, and a member's projection that does not move
+    /// [`Error::Unsupported`] before a re-time (and after a splice, until the next re-time),
+    /// and a member's projection that does not move
     /// at the state.
     pub fn member_laws(&self) -> Result<Vec<Arc<RefinedTiming>>> {
         let Some((first, last)) = self.core.last_span else {
