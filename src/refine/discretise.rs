@@ -90,9 +90,26 @@ pub(crate) fn discretise_into<const R: usize, const Q: usize>(
     dense.reserve(n * (m + 1));
     nodes.clear();
     nodes.reserve(n + 1);
-    // Each segment's bounds for its two end nodes, taken while its samples are at hand.
+    // Each segment's bounds for its two end nodes, and its start node's stage, taken while
+    // its samples are at hand (at N = 10000 the dense samples fill megabytes: a second
+    // sweep over them would read each segment's from memory again).
     corner_bounds.clear();
     corner_bounds.reserve(n);
+    let node = |seg: &[Stage<Q>], left: f64, right: f64, i: usize| {
+        let mut st: Stage<R> = seg[0].widen();
+        if between_nodes {
+            st.b_max = left.min(right);
+        }
+        if stops[i] {
+            st.b_max = 0.0;
+        }
+        if between_nodes {
+            let delta = grid[i + 1] - grid[i];
+            st.add_segment_point(&seg[m / 2], 0.5, delta);
+            st.add_segment_point(&seg[m], 1.0, delta);
+        }
+        st
+    };
     for i in 0..n {
         let window = (grid[i], grid[i + 1]);
         let first = dense.len();
@@ -104,33 +121,22 @@ pub(crate) fn discretise_into<const R: usize, const Q: usize>(
         end.sigma = grid[i + 1];
         dense.push(end);
         bounds_between(&dense[first..], points);
-        corner_bounds.push(segment_corner(points));
+        let corner = segment_corner(points);
+        corner_bounds.push(corner);
+        let left = i
+            .checked_sub(1)
+            .map_or(f64::INFINITY, |j| corner_bounds[j].1);
+        nodes.push(node(&dense[first..], left, corner.0, i));
     }
-    let segment = |i: usize| segment_of(dense, m, i);
-    for i in 0..=n {
-        let mut st: Stage<R> = if i < n {
-            segment(i)[0].widen()
-        } else {
-            segment(n - 1)[m].widen()
-        };
-        if between_nodes {
-            let right = corner_bounds.get(i).map_or(f64::INFINITY, |c| c.0);
-            let left = i
-                .checked_sub(1)
-                .map_or(f64::INFINITY, |j| corner_bounds[j].1);
-            st.b_max = left.min(right);
-        }
-        if stops[i] {
-            st.b_max = 0.0;
-        }
-        if i < n && between_nodes {
-            let delta = grid[i + 1] - grid[i];
-            let seg = segment(i);
-            st.add_segment_point(&seg[m / 2], 0.5, delta);
-            st.add_segment_point(&seg[m], 1.0, delta);
-        }
-        nodes.push(st);
+    // The last node: the last segment's end, bounded by that segment alone.
+    let mut last: Stage<R> = dense[dense.len() - 1].widen();
+    if between_nodes {
+        last.b_max = corner_bounds[n - 1].1;
     }
+    if stops[n] {
+        last.b_max = 0.0;
+    }
+    nodes.push(last);
     Ok(())
 }
 
