@@ -698,6 +698,47 @@ fn a_pushed_robot_of_a_carrying_pair_is_spliced_and_both_are_retimed() {
     );
 }
 
+/// Pushed 2.4 cm beside the pole switch (a corner of its path, where the common law stops),
+/// robot 0's projection runs back and jumps while it turns towards its path: no law of the
+/// common parameter follows that, and the scenario ends with the error that says so rather
+/// than with laws the robots cannot keep.
+#[test]
+fn a_push_beside_the_pole_switch_is_refused_by_name() {
+    use diffdrive_refine::front::paper::SectionVPair;
+    let pair = section_v_pair();
+    let plan = pair.plan;
+    let members = pair.members();
+    let limits = Limits::new(10.0).with_accel(40.0);
+    let mut retimer = SharedRetimer::new(
+        &members,
+        plan.total_angle(),
+        limits,
+        SectionVPair::shared_settings(),
+    )
+    .expect("valid");
+    let duration = retimer.original().duration;
+    let (dx, dy) = (0.024 * 3.02f64.cos(), 0.024 * 3.02f64.sin());
+    let push = [Event::Push {
+        time: 0.2079 * duration,
+        dx,
+        dy,
+        robot: 0,
+    }];
+    let mut followers = pair_followers(&retimer, &pair);
+    let run = simulate_fleet_events(
+        &mut retimer,
+        &mut followers,
+        &pair.starts,
+        &push,
+        &EventSettings::default(),
+        |_, _| {},
+    );
+    assert!(
+        matches!(&run, Err(diffdrive_refine::Error::Infeasible { reason, .. }) if reason.contains("beside a corner")),
+        "{run:?}"
+    );
+}
+
 /// Section V's pair with the shared warp at Um = 20, Am = 40; at 10 s the limit drops to 10:
 /// one re-time of the common law for both robots keeps gamma at 1 and the rod within a
 /// millimetre, where the shared gamma alone scales the commands down. Undisturbed, both
@@ -932,6 +973,14 @@ proptest! {
             &members, plan.total_angle(), limits, SectionVPair::shared_settings(),
         ).expect("valid");
         let duration = retimer.original().duration;
+        // Away from the pole switch, a corner of both paths where the common law stops:
+        // pushed beside it a robot's projection jumps or runs back, which no law of the
+        // common parameter follows (`a_push_beside_the_pole_switch_is_refused_by_name`).
+        let law = retimer.original().parameter.clone();
+        let speeds = law.node_speeds();
+        let n = speeds.len() - 1;
+        let switch = (1..n).find(|&i| speeds[i] == 0.0).map(|i| law.node_times()[i]);
+        prop_assume!(switch.is_none_or(|t| (when * duration - t).abs() > 1.5));
         let (_, quiet) = run_pair_rods(&mut retimer, &pair, &[], &EventSettings::default());
         let push = [Event::Push {
             time: when * duration,

@@ -357,7 +357,7 @@ fn check_smooth(
 const NOT_SMOOTH: &str = "a member's closed loop does not advance smoothly with the common parameter here: its projection stands still or jumps while the robot moves off its path (turning towards it at the start, or around a corner); start the robots on their paths, and use the sign law, which slides through corners on the path";
 
 /// Why a pushed member's spliced loop cannot follow the common parameter.
-const PUSHED_NOT_SMOOTH: &str = "after the push a member's closed loop does not advance smoothly with the common parameter: its projection stands still or runs back while the robot turns towards its path (or is behind the path's start), or it was pushed so far along its path that it would have to wait for the others";
+const PUSHED_NOT_SMOOTH: &str = "after the push a member's closed loop does not advance smoothly with the common parameter: its projection stands still, runs back or jumps (the robot turning towards its path, behind the path's start, or beside a corner of it), or it was pushed so far along its path that it would have to wait for the others";
 
 /// The common parameter at which `member` reaches path arc length `s` (bisection: the map is
 /// increasing).
@@ -614,17 +614,17 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
             });
         }
         // The fade ends where the piece has rejoined and at least three leads on (the fade's
-        // steepest slope, 1.5 leads over its span, then takes at most half the member's pace).
+        // steepest slope, 1.5 leads over its span, then takes at most half the member's pace),
+        // within the piece (which after its rejoin node is the stored loop). Without a rejoin
+        // it runs to the path's end.
         let piece_end_s = s_from + piece.sample(piece.travel()).s;
         let fade_s = rejoin.map(|x| {
             let s = s_from + piece.sample(x).s;
             s.max(s_p + 3.0 * lead.abs()).min(piece_end_s)
         });
         let (fade_to, rejoined) = match fade_s {
-            Some(s) if s < piece_end_s || s_p + 3.0 * lead.abs() <= s => {
-                (parameter_at(m, s, p_end), true)
-            }
-            _ => (p_end, false),
+            Some(s) => (parameter_at(m, s, p_end), true),
+            None => (p_end, false),
         };
         if !(fade_to > p) {
             return Err(Error::Infeasible {
@@ -660,11 +660,12 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         let first = self.grid.partition_point(|&x| x <= p);
         let last = self.grid.partition_point(|&x| x < old_end).min(n);
         let a = first.saturating_sub(1);
-        let moved_from = |pieces: &[MemberPiece], grid: &[f64]| -> Result<f64> {
+        // The member's travelled distance at the node after them, before and after the splice.
+        let after_them = |pieces: &[MemberPiece], grid: &[f64]| -> Result<f64> {
             Ok(member_at(&self.members[j], pieces, grid[last + 1])?.sigma)
         };
         let before = if last < n {
-            Some(moved_from(&self.pieces[j], &self.grid)?)
+            Some(after_them(&self.pieces[j], &self.grid)?)
         } else {
             None
         };
@@ -677,7 +678,7 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
                 c.rejoined = true;
             }
         }
-        let breaks: Vec<f64> = piece.breaks().iter().map(|&b| travel + b).collect();
+        let piece_breaks: Vec<f64> = piece.breaks().iter().map(|&b| travel + b).collect();
         pieces.push(MemberPiece {
             p_from: p,
             p_to: fade_to,
@@ -695,9 +696,12 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         if let Some(c) = self.pieces[j].last_mut() {
             c.to_travel = end;
         }
+        // The piece's own breaks: those before the fade's end (after it, the piece's are the
+        // stored loop's, nodes already).
+        let breaks = piece_breaks.into_iter().filter(|&b| b < end);
         // The stored loop after the piece keeps its rows; its travelled distances move.
         let delta = match before {
-            Some(b) => moved_from(&self.pieces[j], &self.grid)? - b,
+            Some(b) => after_them(&self.pieces[j], &self.grid)? - b,
             None => 0.0,
         };
         for t in &mut self.travels[last + 1..] {
