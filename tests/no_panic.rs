@@ -31,7 +31,7 @@ proptest! {
                     let tight = set.bound(SpeedBound::TightDisc);
                     prop_assert!(tight.is_finite() && tight > 0.0, "{tight}");
                 }
-                Err(e) => prop_assert!(!(um > 0.0 && um < 1e300), "{um}: {e}"),
+                Err(e) => prop_assert!(!(1e-30..=1e30).contains(&um), "{um}: {e}"),
             }
         }
     }

@@ -668,7 +668,11 @@ proptest! {
         } else {
             fastest
         };
-        let settings = SimSettings { period, max_time: 10.0 * refined.report.duration + 1.0, ..SimSettings::default() };
+        // Within the simulator's 2e7 ticks (a short period and a long law may not fit).
+        let duration = refined.report.duration;
+        prop_assume!(1.9e7 * period > 1.5 * duration + 1.0);
+        let max_time = (10.0 * duration + 1.0).min(1.9e7 * period);
+        let settings = SimSettings { period, max_time, ..SimSettings::default() };
         let steering = SteeringSettings { eta: 0.3, switching };
         let mut f = PathFollower::new(robot, path, steering, refined.speed_law(), Some(um)).expect("valid");
         let (log, reason) = simulate(&mut f, start, &settings).expect("valid");

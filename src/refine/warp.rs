@@ -1773,7 +1773,9 @@ mod tests {
         #![proptest_config(ProptestConfig::with_cases(128))]
 
         /// Speed limits only: the law is the QP's optimum on Clarabel (to its tolerance,
-        /// 1e-6 relative below, 1e-9 above) with and without smoothness; without it the exact
+        /// 1e-5 relative below, 1e-9 above: Clarabel's objective has been found 1.07e-6 above
+        /// the exact pool's, whose times are checked feasible here) with and without
+        /// smoothness; without it the exact
         /// pool adjacent violators, checked also against the interior point that solves the
         /// smooth case (to 1e-9 relative).
         #[test]
@@ -1800,7 +1802,7 @@ mod tests {
             let (t, _) = convex::minimal_warp_qp(&desired, &min_dt, lambda).expect("solves");
             let qp = warp_objective(&t, &desired, lambda);
             prop_assert!(
-                f <= qp * (1.0 + 1e-9) + floor && f >= qp * (1.0 - 1e-6) - floor,
+                f <= qp * (1.0 + 1e-9) + floor && f >= qp * (1.0 - 1e-5) - floor,
                 "warp {f}, QP on Clarabel {qp}"
             );
             if smooth.is_none() {
@@ -1925,6 +1927,8 @@ mod tests {
             let chain = Chain { stages: &stages, leans: &all, sigma: &sigma, accel: Some(1.0), ends };
             // A constant speed from t = 0, a fraction of the fastest law's mean speed.
             let mean = sigma[nodes - 1] / node_times(&fastest, &sigma)[nodes - 1];
+            // A chain whose fastest law stands still somewhere has no schedule to keep.
+            prop_assume!(mean > 0.0 && mean.is_finite());
             let (times, middles) = at_speed(&sigma, fraction * mean);
             let desired = Desired { times: &times, middles: &middles, smoothness: 0.0 };
             let mut notes = Vec::new();

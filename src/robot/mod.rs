@@ -134,6 +134,10 @@ impl WheelSpeeds {
 
 const SQRT_2: f64 = std::f64::consts::SQRT_2;
 
+/// The smallest $\phi$ (rad) a robot may have: below it the CoM is on the axle to rounding,
+/// and the lateral cost $1/\tan\phi$ overflows the wheel speeds it multiplies.
+pub const MIN_PHI: f64 = 1e-6;
+
 impl Robot {
     /// A robot from wheel radius `r`, CoM-to-wheel distance `l` and angle `phi` (radians).
     ///
@@ -146,13 +150,15 @@ impl Robot {
         crate::error::robot_length("wheel_radius", r)?;
         crate::error::robot_length("com_distance", l)?;
         crate::error::finite("phi", phi)?;
-        if phi <= 0.0 || phi >= std::f64::consts::FRAC_PI_2 {
+        if !(MIN_PHI..std::f64::consts::FRAC_PI_2).contains(&phi) {
             return Err(Error::OutOfRange {
                 field: "phi",
                 range: "(0, pi/2)",
                 value: phi,
                 note: if phi == 0.0 {
                     " (phi = 0 puts the CoM on the axle and makes B_V singular)"
+                } else if phi > 0.0 && phi < MIN_PHI {
+                    " (below 1e-6 rad the CoM is on the axle to rounding: B_V is singular and the lateral cost 1/tan(phi) overflows the wheel speeds)"
                 } else {
                     ""
                 },

@@ -28,7 +28,7 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{positive, Result};
+use crate::error::{scale, Result};
 use crate::robot::Robot;
 
 /// Which heading-independent speed bound to use.
@@ -54,9 +54,11 @@ impl ReachableSet {
     /// The reachable set of `robot` under the wheel-speed limit `um` (rad/s).
     ///
     /// # Errors
-    /// [`crate::Error::NotFinite`] or [`crate::Error::NotPositive`] for `um`.
+    /// [`crate::Error::NotFinite`], [`crate::Error::NotPositive`] or
+    /// [`crate::Error::OutOfRange`] (outside [`crate::error::SCALE_RANGE`], as every limit)
+    /// for `um`.
     pub fn new(robot: Robot, um: f64) -> Result<Self> {
-        positive("wheel_speed", um)?;
+        scale("wheel_speed", um)?;
         Ok(ReachableSet { robot, um })
     }
 
