@@ -11,7 +11,7 @@ Floats = npt.NDArray[np.float64]
 
 class Robot:
     """A differential-drive robot (eq. 1): wheel radius r (m), CoM-to-wheel-contact
-    distance L (m), angle phi in (0, pi/2) between that line and the axle."""
+    distance L (m), angle phi in (0, pi/2), at least 1e-6, between that line and the axle."""
 
     def __init__(self, wheel_radius: float, com_distance: float, phi: float) -> None: ...
     @staticmethod
