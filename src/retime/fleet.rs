@@ -1,4 +1,5 @@
-//! The [`SharedRetimer`]: one re-time of the common law of robots that move in step.
+//! The [`SharedRetimer`]: one re-time of the common law of robots that move in step, and the
+//! splice of one robot's loop after a push.
 
 use std::sync::Arc;
 
@@ -23,7 +24,10 @@ use crate::steering::Pose;
 /// The state, the changes and the stop are in the common parameter ($p$ and $\dot p$; for a
 /// carrying plan, the rotation angle), the new wheel limits hold for every robot. The rows of
 /// every member at the start are sampled from their closed loops (a few small allocations);
-/// the rest is the one-robot [`Retimer`](crate::retime::Retimer)'s machinery.
+/// the rest is the one-robot [`Retimer`](crate::retime::Retimer)'s machinery. A pushed robot's
+/// loop is spliced ([`SharedRetimer::splice`]) and the next re-time is the common law on it;
+/// each robot's follower corrects its odometer along its own loop
+/// ([`SharedRetimer::progress`]).
 #[derive(Clone)]
 pub struct SharedRetimer<'m, 'g> {
     problem: SharedProblem<'m, 'g>,
