@@ -463,6 +463,38 @@ fn section_v_pair() -> diffdrive_refine::front::paper::SectionVPair {
     SectionVPair::new(&plan, SteeringSettings::default()).expect("reaches")
 }
 
+/// The time-optimal re-timer of the pair's `members` at wheel-speed limit `um` (Am = 40),
+/// with Section V's shared settings.
+fn pair_retimer<'m, 'g>(
+    members: &'m [diffdrive_refine::refine::SharedMember<'g>],
+    pair: &diffdrive_refine::front::paper::SectionVPair,
+    um: f64,
+) -> SharedRetimer<'m, 'g> {
+    use diffdrive_refine::front::paper::SectionVPair;
+    let limits = Limits::new(um).with_accel(40.0);
+    let settings = SectionVPair::shared_settings();
+    SharedRetimer::new(members, pair.plan.total_angle(), limits, settings).expect("valid")
+}
+
+/// The pair through `events` on `retimer`'s original laws, each record to `sink`.
+fn pair_run<S: FnMut(usize, &diffdrive_refine::sim::Record)>(
+    retimer: &mut SharedRetimer<'_, '_>,
+    pair: &diffdrive_refine::front::paper::SectionVPair,
+    events: &[Event],
+    settings: &EventSettings,
+    sink: S,
+) -> diffdrive_refine::Result<diffdrive_refine::sim::FleetEventRun> {
+    let mut followers = pair_followers(retimer, pair);
+    simulate_fleet_events(
+        retimer,
+        &mut followers,
+        &pair.starts,
+        events,
+        settings,
+        sink,
+    )
+}
+
 /// The pair's followers on `retimer`'s original member laws.
 fn pair_followers(
     retimer: &SharedRetimer<'_, '_>,
@@ -499,16 +531,10 @@ fn run_pair_rods(
     events: &[Event],
     settings: &EventSettings,
 ) -> (diffdrive_refine::sim::FleetEventRun, Vec<(f64, f64)>) {
-    let mut followers = pair_followers(retimer, pair);
     let mut poses = [vec![], vec![]];
-    let run = simulate_fleet_events(
-        retimer,
-        &mut followers,
-        &pair.starts,
-        events,
-        settings,
-        |i, r| poses[i].push((r.t, r.pose.position())),
-    )
+    let run = pair_run(retimer, pair, events, settings, |i, r| {
+        poses[i].push((r.t, r.pose.position()))
+    })
     .expect("valid");
     assert_eq!(
         run.reason,
@@ -536,14 +562,10 @@ fn run_pair_rods(
 /// one behind a path's start as one the common parameter cannot follow.
 #[test]
 fn a_pushed_robot_of_a_carrying_pair_is_spliced_and_both_are_retimed() {
-    use diffdrive_refine::front::paper::SectionVPair;
     let pair = section_v_pair();
     let plan = pair.plan;
     let members = pair.members();
-    let settings = SectionVPair::shared_settings();
-    let limits = Limits::new(10.0).with_accel(40.0);
-    let mut retimer =
-        SharedRetimer::new(&members, plan.total_angle(), limits, settings).expect("valid");
+    let mut retimer = pair_retimer(&members, &pair, 10.0);
     let law = retimer.original().parameter.clone();
     let unpushed = retimer.original().members.clone();
     let k = 400;
@@ -617,8 +639,7 @@ fn a_pushed_robot_of_a_carrying_pair_is_spliced_and_both_are_retimed() {
     let j = r_nodes.partition_point(|&q| q < rejoin);
     let to_rejoin = r_times[j] - r_times[0];
     // In closed loop, pushed when the common law is at node k.
-    let mut retimer =
-        SharedRetimer::new(&members, plan.total_angle(), limits, settings).expect("valid");
+    let mut retimer = pair_retimer(&members, &pair, 10.0);
     let (_, quiet) = run_pair_rods(&mut retimer, &pair, &[], &EventSettings::default());
     let when = law.node_times()[k];
     let push = [Event::Push {
@@ -662,11 +683,9 @@ fn a_pushed_robot_of_a_carrying_pair_is_spliced_and_both_are_retimed() {
         dy: 0.03,
         robot: 2,
     }];
-    let mut followers = pair_followers(&retimer, &pair);
-    let refused = simulate_fleet_events(
+    let refused = pair_run(
         &mut retimer,
-        &mut followers,
-        &pair.starts,
+        &pair,
         &beyond,
         &EventSettings::default(),
         |_, _| {},
@@ -704,18 +723,9 @@ fn a_pushed_robot_of_a_carrying_pair_is_spliced_and_both_are_retimed() {
 /// than with laws the robots cannot keep.
 #[test]
 fn a_push_beside_the_pole_switch_is_refused_by_name() {
-    use diffdrive_refine::front::paper::SectionVPair;
     let pair = section_v_pair();
-    let plan = pair.plan;
     let members = pair.members();
-    let limits = Limits::new(10.0).with_accel(40.0);
-    let mut retimer = SharedRetimer::new(
-        &members,
-        plan.total_angle(),
-        limits,
-        SectionVPair::shared_settings(),
-    )
-    .expect("valid");
+    let mut retimer = pair_retimer(&members, &pair, 10.0);
     let duration = retimer.original().duration;
     let (dx, dy) = (0.024 * 3.02f64.cos(), 0.024 * 3.02f64.sin());
     let push = [Event::Push {
@@ -724,11 +734,9 @@ fn a_push_beside_the_pole_switch_is_refused_by_name() {
         dy,
         robot: 0,
     }];
-    let mut followers = pair_followers(&retimer, &pair);
-    let run = simulate_fleet_events(
+    let run = pair_run(
         &mut retimer,
-        &mut followers,
-        &pair.starts,
+        &pair,
         &push,
         &EventSettings::default(),
         |_, _| {},
@@ -745,14 +753,9 @@ fn a_push_beside_the_pole_switch_is_refused_by_name() {
 /// robots arrive at their paths' ends.
 #[test]
 fn a_fleet_is_retimed_at_once_and_keeps_its_rod() {
-    use diffdrive_refine::front::paper::SectionVPair;
     let pair = section_v_pair();
-    let plan = pair.plan;
     let members = pair.members();
-    let settings = SectionVPair::shared_settings();
-    let limits = Limits::new(20.0).with_accel(40.0);
-    let mut retimer =
-        SharedRetimer::new(&members, plan.total_angle(), limits, settings).expect("valid");
+    let mut retimer = pair_retimer(&members, &pair, 20.0);
     // No change from a node of the common law: its remainder.
     let law = retimer.original().parameter.clone();
     let (p, v) = (law.nodes().to_vec(), law.node_speeds());
@@ -964,14 +967,9 @@ proptest! {
     fn a_push_on_either_robot_of_a_pair_is_spliced_for_both(
         robot in 0usize..2, when in 0.1f64..0.8, size in 0.015f64..0.05, angle in -3.2f64..3.2,
     ) {
-        use diffdrive_refine::front::paper::SectionVPair;
         let pair = section_v_pair();
-        let plan = pair.plan;
         let members = pair.members();
-        let limits = Limits::new(10.0).with_accel(40.0);
-        let mut retimer = SharedRetimer::new(
-            &members, plan.total_angle(), limits, SectionVPair::shared_settings(),
-        ).expect("valid");
+        let mut retimer = pair_retimer(&members, &pair, 10.0);
         let duration = retimer.original().duration;
         // Away from the pole switch, a corner of both paths where the common law stops:
         // pushed beside it a robot's projection jumps or runs back, which no law of the

@@ -199,12 +199,10 @@ fn member_at<'a>(
     p: f64,
 ) -> Result<MemberAt<'a>> {
     let (s, ds) = (m.path_arc_length)(p);
-    let still = || {
-        Error::Infeasible {
+    let still = || Error::Infeasible {
         sigma: p,
         s,
-        reason: "a member's projection does not move there (it starts off its path's start, or stands still)",
-    }
+        reason: STANDS_STILL,
     };
     let on = pieces
         .iter()
@@ -352,6 +350,10 @@ fn check_smooth(
     }
     Ok(())
 }
+
+/// Why a member has no travelled distance at a common parameter.
+const STANDS_STILL: &str =
+    "a member's projection does not move there (it starts off its path's start, or stands still)";
 
 /// Why a member's loop cannot follow the common parameter from the start.
 const NOT_SMOOTH: &str = "a member's closed loop does not advance smoothly with the common parameter here: its projection stands still or jumps while the robot moves off its path (turning towards it at the start, or around a corner); start the robots on their paths, and use the sign law, which slides through corners on the path";
@@ -543,12 +545,11 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
         })
     }
 
-    /// Checks that member `j` and common parameter `p` are in the problem, before a splice.
+    /// Checks that there is a member `j`.
     ///
     /// # Errors
-    /// [`Error::OutOfRange`] (fields `member`, `state.travel`) or [`Error::NotFinite`].
-    pub(crate) fn check_splice(&self, j: usize, p: f64) -> Result<()> {
-        let p_end = self.grid[self.grid.len() - 1];
+    /// [`Error::OutOfRange`] (field `member`).
+    pub(crate) fn check_member(&self, j: usize) -> Result<()> {
         if j >= self.members.len() {
             return Err(Error::OutOfRange {
                 field: "member",
@@ -557,6 +558,21 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
                 note: "",
             });
         }
+        Ok(())
+    }
+
+    /// The common parameter's end.
+    pub(crate) fn p_end(&self) -> f64 {
+        self.grid[self.grid.len() - 1]
+    }
+
+    /// Checks that member `j` and common parameter `p` are in the problem, before a splice.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] (fields `member`, `state.travel`) or [`Error::NotFinite`].
+    pub(crate) fn check_splice(&self, j: usize, p: f64) -> Result<()> {
+        let p_end = self.p_end();
+        self.check_member(j)?;
         let p = finite("state.travel", p)?;
         if !(0.0..p_end).contains(&p) {
             return Err(Error::OutOfRange {
@@ -633,12 +649,14 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
                 reason: PUSHED_NOT_SMOOTH,
             });
         }
-        let shift_after = match fade_s.filter(|_| rejoined) {
+        // Where the piece stops holding the member (its travelled distance) and the stored
+        // loop's shift from there on.
+        let (to_travel, shift_after) = match fade_s {
             Some(s) => {
                 let on_piece = piece.travel_at(s - s_from).map(|x| x.0);
                 let on_stored = stored.travel_at(s).map(|x| x.0);
                 match (on_piece, on_stored) {
-                    (Some(a), Some(b)) => travel + a - b,
+                    (Some(a), Some(b)) => (travel + a, travel + a - b),
                     _ => {
                         return Err(Error::Infeasible {
                             sigma: travel,
@@ -648,7 +666,7 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
                     }
                 }
             }
-            None => 0.0,
+            None => (travel + piece.travel(), 0.0),
         };
         // The nodes whose rows change: from the one before the push to the first at or after
         // the end of the new piece and of the pieces it cuts short.
@@ -688,17 +706,13 @@ impl<'m, 'g> SharedProblem<'m, 'g> {
             s_end: piece_end_s - s_from,
             lead,
             from: travel,
-            to_travel: f64::INFINITY,
+            to_travel,
             geometry: piece,
             shift_after,
         });
-        let end = member_at(&self.members[j], &self.pieces[j], fade_to)?.sigma;
-        if let Some(c) = self.pieces[j].last_mut() {
-            c.to_travel = end;
-        }
         // The piece's own breaks: those before the fade's end (after it, the piece's are the
         // stored loop's, nodes already).
-        let breaks = piece_breaks.into_iter().filter(|&b| b < end);
+        let breaks = piece_breaks.into_iter().filter(|&b| b < to_travel);
         // The stored loop after the piece keeps its rows; its travelled distances move.
         let delta = match before {
             Some(b) => after_them(&self.pieces[j], &self.grid)? - b,

@@ -1141,9 +1141,9 @@ pub(crate) fn best_slowing(
 /// from the fastest law under limits lowered by 1e-3 (strictly inside every row); the
 /// Gauss-Newton QPs on Clarabel where it has no start or does not converge (from the desired
 /// speeds and from its last iterate then, which is the law where it is closer to the
-/// schedule than theirs: `almost_solved` with [`Warning::WarpNotConverged`]), never farther from the schedule than the best uniformly
-/// slowed `fastest` (admissible with the ends at rest, and then given `almost_solved` with
-/// [`Warning::WarpSlowedFastest`]). The offline refiner and the online
+/// schedule than theirs: `almost_solved` with [`Warning::WarpNotConverged`]), never farther
+/// from the schedule than the best uniformly slowed `fastest` (admissible with the ends at
+/// rest, and then given `almost_solved` with [`Warning::WarpSlowedFastest`]). The offline refiner and the online
 /// re-timer both solve their warps here.
 pub(crate) fn minimal_warp_law<const R: usize>(
     chain: Chain<'_, R>,
@@ -1772,12 +1772,11 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(128))]
 
-        /// Speed limits only: the law is the QP's optimum on Clarabel (to its tolerance,
-        /// 1e-5 relative below, 1e-9 above: Clarabel's objective has been found 1.07e-6 above
-        /// the exact pool's, whose times are checked feasible here) with and without
-        /// smoothness; without it the exact
-        /// pool adjacent violators, checked also against the interior point that solves the
-        /// smooth case (to 1e-9 relative).
+        /// Speed limits only: the law is the QP's optimum on Clarabel (to its tolerance:
+        /// 1e-9 relative above, 1e-5 below, where Clarabel's own objective may lie above the
+        /// exact optimum; the law's times are checked feasible here) with and without
+        /// smoothness; without it the exact pool adjacent violators, checked also against the
+        /// interior point that solves the smooth case (to 1e-9 relative).
         #[test]
         fn the_speed_only_warp_is_the_qps_optimum(
             dts in prop::collection::vec((0.01f64..1.0, 0.0f64..2.0), 2..300),
@@ -1908,8 +1907,8 @@ mod tests {
         /// Whatever ends the minimal warp (the interior point converged, or stopped short and
         /// the QPs took over from its last iterate), the law meets every constraint and is no
         /// farther from the schedule than the interior point's last iterate (from the same
-        /// start) nor than the QPs from the desired speeds; `solved` only where the interior point converged or the
-        /// QPs' law won, and a law that is the iterate says so. Schedules from rest at a
+        /// start) nor than the QPs from the desired speeds; `solved` only where the interior
+        /// point converged or the QPs' law won, and a law that is the iterate says so. Schedules from rest at a
         /// constant speed below what the chain allows, the interior point stopped after a
         /// random number of iterations (from 1, so that the fallback runs) or its default.
         #[test]

@@ -211,9 +211,8 @@ impl<'m, 'g> SharedRetimer<'m, 'g> {
     /// [`Error::OutOfRange`] for a member outside the problem, [`Error::NotFinite`] for `p`,
     /// and a member's projection that does not move at `p`.
     pub fn sample(&self, member: usize, p: f64) -> Result<GeometrySample> {
-        let end = self.problem.grid[self.problem.grid.len() - 1];
-        let p = finite("p", p)?.clamp(0.0, end);
-        self.problem.check_splice(member, 0.0)?;
+        let p = finite("p", p)?.clamp(0.0, self.problem.p_end());
+        self.problem.check_member(member)?;
         self.problem.member_sample(member, p)
     }
 

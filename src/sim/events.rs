@@ -750,10 +750,12 @@ impl<L: Laws> Hook for Scenario<'_, L> {
         let mut spliced = None;
         let mut splice_seconds = 0.0;
         // One robot is watched every tick (it may drift off its curve); a fleet's robots when
-        // pushed.
-        let watched = pushed_robots | u64::from(laws.watches_drift());
-        let robots_watched = (0..followers.len()).filter(|r| watched >> r & 1 == 1);
-        for r in robots_watched.take_while(|_| settings.retime && standing.is_none()) {
+        // pushed; none while standing or without re-timing.
+        let watched = match settings.retime && standing.is_none() {
+            true => pushed_robots | u64::from(laws.watches_drift()),
+            false => 0,
+        };
+        for r in (0..followers.len()).filter(|r| watched >> r & 1 == 1) {
             if laws.deviation(followers, r, &robots.poses[r]) > settings.deviation {
                 // A splice integrates the closed loop back from where the robot is:
                 // within the path's length of the path, as a start is.
